@@ -1,0 +1,1 @@
+"""ftx8 controller chain: observer, admittance (FA, AA), MRAC position control, attitude/rate and allocation (numpy/scipy only, no rclpy)."""

@@ -1,0 +1,217 @@
+"""Strict parameter loading shared by every ftx8 block.
+
+Parameters are frozen dataclasses whose fields each carry a unit, a one-line meaning and bounds
+(``param(...)``). Files use the ROS 2 parameter-file layout::
+
+    node_name:            # or "/**" for values every node shares
+      ros__parameters:
+        section:          # nested dicts become dotted ROS parameter names
+          key: value
+
+so the same YAML feeds ``--ros-args --params-file`` later. Loading is strict: an unknown key, a
+missing key, a wrong type or an out-of-range value raises :class:`ConfigError` naming the file, the
+key, the value and the bound. Cross-parameter rules live in a dataclass's ``validate()`` method,
+called after the fields are checked.
+
+This module imports only the standard library, numpy and PyYAML (never rclpy).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+__all__ = [
+    "ConfigError",
+    "param",
+    "from_dict",
+    "to_dict",
+    "load_yaml",
+    "node_params",
+    "load_section",
+    "describe",
+    "with_overrides",
+]
+
+
+class ConfigError(ValueError):
+    """A parameter file or value is invalid. The message names file, key, value and bound."""
+
+
+def param(unit: str, doc: str, *, gt=None, ge=None, lt=None, le=None, length=None,
+          choices=None, default=dataclasses.MISSING):
+    """Declare a parameter field: ``unit`` (SI, '-' for none), a one-line ``doc`` and bounds.
+
+    Bounds apply to a scalar or to every element of a tuple; ``length`` fixes a tuple's length;
+    ``choices`` restricts a string. No default means the key is required in the file.
+    """
+    meta = dict(unit=unit, doc=doc, gt=gt, ge=ge, lt=lt, le=le, length=length, choices=choices)
+    if default is dataclasses.MISSING:
+        return dataclasses.field(metadata=meta)
+    return dataclasses.field(default=default, metadata=meta)
+
+
+def _bound_error(where: str, value, op: str, bound) -> ConfigError:
+    return ConfigError(f"{where} = {value!r}: must be {op} {bound}")
+
+
+def _check_scalar(where: str, value, meta: Mapping[str, Any]) -> None:
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ConfigError(f"{where} = {value!r}: must be a finite number")
+    for key, op, ok in (("gt", ">", lambda v, b: v > b), ("ge", ">=", lambda v, b: v >= b),
+                        ("lt", "<", lambda v, b: v < b), ("le", "<=", lambda v, b: v <= b)):
+        bound = meta.get(key)
+        if bound is not None and not ok(value, bound):
+            raise _bound_error(where, value, op, bound)
+
+
+def _coerce(where: str, tp, value, meta: Mapping[str, Any]):
+    origin = typing.get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"{where} = {value!r}: expected a mapping of {tp.__name__} keys")
+        return _from_mapping(tp, value, where)
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where} = {value!r}: expected a number (float)")
+        value = float(value)
+        _check_scalar(where, value, meta)
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where} = {value!r}: expected an integer")
+        _check_scalar(where, value, meta)
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where} = {value!r}: expected true or false")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where} = {value!r}: expected a string")
+        choices = meta.get("choices")
+        if choices is not None and value not in choices:
+            raise ConfigError(f"{where} = {value!r}: must be one of {list(choices)}")
+        return value
+    if origin is tuple:
+        args = typing.get_args(tp)
+        elem = args[0] if args else float
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where} = {value!r}: expected a list")
+        length = meta.get("length")
+        if length is not None and len(value) != length:
+            raise ConfigError(f"{where} = {value!r}: expected a list of length {length}, got {len(value)}")
+        return tuple(_coerce(f"{where}[{i}]", elem, v, meta) for i, v in enumerate(value))
+    raise TypeError(f"unsupported parameter type {tp!r} at {where}")
+
+
+def _from_mapping(cls, data: Mapping[str, Any], where: str):
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {unknown}; known keys are {sorted(fields)}")
+    kwargs = {}
+    for name, f in fields.items():
+        key_where = f"{where}.{name}"
+        if name not in data:
+            if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING:
+                continue
+            raise ConfigError(f"{key_where}: missing key ({f.metadata.get('doc', '')}, "
+                              f"unit {f.metadata.get('unit', '?')})")
+        kwargs[name] = _coerce(key_where, hints[name], data[name], f.metadata)
+    obj = cls(**kwargs)
+    validate = getattr(obj, "validate", None)
+    if validate is not None:
+        try:
+            validate()
+        except ConfigError as exc:
+            raise ConfigError(f"{where}: {exc}") from None
+    return obj
+
+
+def from_dict(cls, data: Mapping[str, Any], where: str = "<dict>"):
+    """Build dataclass ``cls`` from ``data`` strictly; ``where`` prefixes every error message."""
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
+    return _from_mapping(cls, data, where)
+
+
+def to_dict(obj) -> dict:
+    """Inverse of :func:`from_dict` (tuples become lists), for writing files or ROS parameters."""
+    out = {}
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        if dataclasses.is_dataclass(v):
+            v = to_dict(v)
+        elif isinstance(v, tuple):
+            v = list(v)
+        out[f.name] = v
+    return out
+
+
+def load_yaml(path) -> dict:
+    """Read a YAML file; a missing file or a syntax error is a :class:`ConfigError` naming it."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read parameter file ({exc.strerror})") from None
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: invalid YAML: {exc}") from None
+    if not isinstance(doc, dict):
+        raise ConfigError(f"{path}: expected a mapping at the top level (node_name: ros__parameters: ...)")
+    return doc
+
+
+def node_params(path, node: str = "/**") -> dict:
+    """The ``ros__parameters`` of ``node`` in ``path``, laid over those of ``/**`` (ROS 2 semantics)."""
+    doc = load_yaml(path)
+    merged: dict = {}
+    found = False
+    for name in ("/**", node) if node != "/**" else ("/**",):
+        if name in doc:
+            entry = doc[name]
+            if not isinstance(entry, dict) or "ros__parameters" not in entry:
+                raise ConfigError(f"{path}: {name}: expected a 'ros__parameters' mapping")
+            merged.update(entry["ros__parameters"] or {})
+            found = True
+    if not found:
+        raise ConfigError(f"{path}: no parameters for node {node!r}; nodes in file: {sorted(doc)}")
+    return merged
+
+
+def load_section(path, cls, section: str, node: str = "/**"):
+    """Load ``section`` of ``node``'s parameters in ``path`` as dataclass ``cls``, strictly."""
+    params = node_params(path, node)
+    if section not in params:
+        raise ConfigError(f"{path}: {node}.ros__parameters: missing section {section!r}; "
+                          f"sections present: {sorted(params)}")
+    return from_dict(cls, params[section], where=f"{path}: {section}")
+
+
+def describe(cls, prefix: str = "") -> list[dict]:
+    """Flat list of parameter descriptors (dotted name, type, unit, doc, bounds) for ROS declaration."""
+    rows = []
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        tp = hints[f.name]
+        name = f"{prefix}{f.name}"
+        if dataclasses.is_dataclass(tp):
+            rows.extend(describe(tp, prefix=name + "."))
+        else:
+            rows.append(dict(name=name, type=tp, **f.metadata))
+    return rows
+
+
+def with_overrides(obj, where: str = "<override>", **changes):
+    """``dataclasses.replace`` that re-runs the strict checks on the result."""
+    data = to_dict(obj)
+    data.update({k: (to_dict(v) if dataclasses.is_dataclass(v) else v) for k, v in changes.items()})
+    return from_dict(type(obj), data, where=where)
