@@ -1,0 +1,111 @@
+"""The paper's contact metrics (Section 4.1) and its Tables 3 and 4.
+
+Over the contact interval T_c = [t_c^-, t_c^+]:
+
+    e_a(t)   = a_n(t)^T (p_n(t) - q_sp,n(t))                    (interaction-axis tracking error)
+    MAE_a    = 1/|T_c| int_{T_c} |e_a| dt
+    F_max    = max_{T_c} |a_n^T f_T,n|,   F_MA = 1/|T_c| int_{T_c} |a_n^T f_T,n| dt
+    xi_max   = max_{T_c} |a_n^T xi|
+
+**T_c is not defined by the paper** (paper-notes item 11). We define it as the span from the first to
+the last sample inside the prescribed-motion window [T1, T1 + 2 T_ramp + T_hold] at which the
+interaction-axis contact force |a_n^T f_T,n| exceeds ``F_THRESHOLD`` = 1 mN. If the force never
+exceeds it, T_c is empty and every metric is NaN (reported, not hidden). Integrals use the trapezoid
+rule on the samples in T_c. Numpy only.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["F_THRESHOLD", "contact_interval", "compute_metrics", "PAPER", "METRIC_KEYS",
+           "format_comparison"]
+
+F_THRESHOLD = 1e-3  # N
+METRIC_KEYS = ("MAE_a", "F_max", "F_MA", "xi_max")
+
+#: Tables 3 (yb) and 4 (zb): PAPER[(case, controller, alpha)] = {metric: value} in SI units.
+PAPER = {}
+_T3 = {0.25: ((6.46e-4, 0.0718, 0.0267, 1.78e-2), (5.51e-4, 0.0810, 0.0467, 2.01e-2)),
+       1.00: ((1.50e-3, 0.205, 0.0449, 1.27e-2), (9.66e-4, 0.317, 0.183, 1.96e-2)),
+       1.25: ((1.82e-3, 0.237, 0.0486, 1.17e-2), (1.13e-3, 0.394, 0.227, 1.95e-2))}
+_T4 = {0.75: ((1.26e-3, 0.152, 0.0596, 1.25e-2), (1.25e-4, 0.242, 0.142, 1.99e-2)),
+       1.00: ((1.71e-3, 0.184, 0.0654, 1.13e-2), (1.34e-4, 0.322, 0.189, 1.97e-2)),
+       1.25: ((2.29e-3, 0.210, 0.0697, 1.04e-2), (1.43e-4, 0.397, 0.233, 1.96e-2))}
+for _case, _tab in (("yb", _T3), ("zb", _T4)):
+    for _alpha, (_fa, _aa) in _tab.items():
+        PAPER[(_case, "fa", _alpha)] = dict(zip(METRIC_KEYS, _fa))
+        PAPER[(_case, "aa", _alpha)] = dict(zip(METRIC_KEYS, _aa))
+
+
+def _contact_window(arm) -> tuple[float, float]:
+    return arm.T1, arm.T1 + 2.0 * arm.T_ramp + arm.T_hold
+
+
+def contact_interval(t, f_a, window: tuple[float, float], threshold: float = F_THRESHOLD):
+    """(i0, i1) sample indices (inclusive) of T_c, or None when no sample exceeds ``threshold``."""
+    t = np.asarray(t, dtype=float)
+    f_a = np.abs(np.asarray(f_a, dtype=float))
+    inside = (t >= window[0]) & (t <= window[1]) & (f_a > threshold)
+    idx = np.flatnonzero(inside)
+    if idx.size == 0:
+        return None
+    return int(idx[0]), int(idx[-1])
+
+
+def compute_metrics(t, a_n, p_n, q_sp, f_T_n, xi, window, threshold: float = F_THRESHOLD) -> dict:
+    """MAE_a, F_max, F_MA, xi_max and t_c = [t_c^-, t_c^+] (Section 4.1), SI units.
+
+    Arrays: ``t`` (N,), ``a_n``, ``p_n``, ``f_T_n``, ``xi`` (N, 3), ``q_sp`` (N, 3 or 4; the first three
+    are the translational setpoint). ``window`` is (T1, T1 + 2 T_ramp + T_hold) or an ArmParams.
+    """
+    if hasattr(window, "T1"):
+        window = _contact_window(window)
+    t = np.asarray(t, dtype=float)
+    a_n = np.asarray(a_n, dtype=float)
+    for name, arr in (("a_n", a_n), ("p_n", p_n), ("f_T_n", f_T_n), ("xi", xi), ("q_sp", q_sp)):
+        if np.shape(arr)[0] != t.shape[0]:
+            raise ValueError(f"compute_metrics: {name} has {np.shape(arr)[0]} samples, t has {t.shape[0]}")
+    e_a = np.einsum("ij,ij->i", a_n, np.asarray(p_n, float) - np.asarray(q_sp, float)[:, :3])
+    f_a = np.einsum("ij,ij->i", a_n, np.asarray(f_T_n, float))
+    xi_a = np.einsum("ij,ij->i", a_n, np.asarray(xi, float))
+    span = contact_interval(t, f_a, window, threshold)
+    if span is None:
+        nan = math.nan
+        return dict(MAE_a=nan, F_max=nan, F_MA=nan, xi_max=nan, t_c=[nan, nan])
+    i0, i1 = span
+    ts = t[i0:i1 + 1]
+    dur = ts[-1] - ts[0]
+
+    def mean_abs(x):
+        x = np.abs(x[i0:i1 + 1])
+        if dur <= 0:
+            return float(x[0])
+        return float(np.sum(0.5 * (x[1:] + x[:-1]) * np.diff(ts)) / dur)
+
+    return dict(
+        MAE_a=mean_abs(e_a),
+        F_max=float(np.max(np.abs(f_a[i0:i1 + 1]))),
+        F_MA=mean_abs(f_a),
+        xi_max=float(np.max(np.abs(xi_a[i0:i1 + 1]))),
+        t_c=[float(ts[0]), float(ts[-1])],
+    )
+
+
+def format_comparison(record: dict) -> str:
+    """A small table of one run's metrics beside the paper's (and the ratio ours / paper)."""
+    key = (record["case"], record["controller"], float(record["alpha"]))
+    paper = PAPER.get(key)
+    lines = [f"case {key[0]}  controller {key[1].upper()}  alpha {key[2]:g}   "
+             f"T_c = [{record['t_c'][0]:.3f}, {record['t_c'][1]:.3f}] s",
+             f"{'metric':<10}{'ours':>12}{'paper':>12}{'ratio':>9}"]
+    units = dict(MAE_a="m", F_max="N", F_MA="N", xi_max="m")
+    for k in METRIC_KEYS:
+        ours = record[k]
+        if paper is None:
+            lines.append(f"{k + ' (' + units[k] + ')':<10}{ours:>12.4g}{'-':>12}{'-':>9}")
+        else:
+            lines.append(f"{k + ' (' + units[k] + ')':<10}{ours:>12.4g}{paper[k]:>12.4g}"
+                         f"{ours / paper[k]:>9.3f}")
+    return "\n".join(lines)
