@@ -20,7 +20,7 @@ setup: $(STAMP)
 
 # Default scenario: y_b contact, adaptive admittance, alpha = 1.
 run: $(STAMP)
-	$(PY) scripts/run_default.py
+	$(PY) scripts/simulate.py --scenario yb --controller aa --alpha 1.0
 
 test: $(STAMP)
 	$(PY) -m pytest -q test

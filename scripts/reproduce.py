@@ -1,0 +1,198 @@
+#!/usr/bin/env python3
+"""Reproduce the paper's Tables 3 and 4 and Figures 4-11: all twelve runs, both cores.
+
+    scripts/reproduce.py --out DIR [--jobs N] [--t-end T]
+
+Writes DIR/results.json (list of simulate.py --json records), DIR/table3.md, DIR/table4.md (ours
+beside the paper's, with ratios), DIR/claims.md (each claim of the paper PASS/FAIL with numbers),
+DIR/fig*.png (Figures 4-11) and DIR/logs/*.npz (the alpha = 1 time series behind the figures).
+Exit status 0 when every run finished (whatever the claims say), 1 when a run failed.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing as mp
+import sys
+import time
+from pathlib import Path
+
+TOL_XI_AA = 0.05   # the issue's goal: AA xi_max within 5 percent of the paper
+TOL_FACTOR = 2.0   # every other metric within a factor of 2
+
+
+def runs_list():
+    from ftx8_sim.scenario import load_scenario
+
+    out = []
+    for case in ("yb", "zb"):
+        for alpha in load_scenario(case).alphas:
+            for ctrl in ("fa", "aa"):
+                out.append((case, ctrl, float(alpha)))
+    return out
+
+
+def _one(job):
+    case, ctrl, alpha, out_dir, overrides = job
+    import numpy as np
+
+    from ftx8_control.batch import run
+
+    keep_log = abs(alpha - 1.0) < 1e-12
+    try:
+        rec, log = run(case, ctrl, alpha, log=keep_log, **overrides)
+    except Exception as exc:  # reported per run, the others go on
+        return dict(case=case, controller=ctrl, alpha=alpha, error=f"{type(exc).__name__}: {exc}")
+    if keep_log:
+        keys = ("t", "p_n", "q_sp", "r", "f_T_n", "xi", "a_n", "s", "delta", "w_hat")
+        np.savez_compressed(Path(out_dir) / "logs" / f"{case}_{ctrl}_{alpha:g}.npz",
+                            **{k: log[k] for k in keys if k in log})
+    return rec
+
+
+def _fmt(v):
+    return "nan" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.4g}"
+
+
+def table_md(results, case, number):
+    from ftx8_sim.metrics import PAPER
+
+    units = dict(MAE_a="m", F_max="N", F_MA="N", xi_max="m")
+    rows = [f"# Table {number}: {case[0]}_{case[1]}-axis case, robustness under parameter scaling",
+            "", "Ours (this implementation, batch runner) beside the paper's; ratio = ours / paper.", "",
+            "| alpha | metric | FA ours | FA paper | FA ratio | AA ours | AA paper | AA ratio |",
+            "|---|---|---|---|---|---|---|---|"]
+    alphas = sorted({r["alpha"] for r in results if r["case"] == case})
+    for a in alphas:
+        rec = {r["controller"]: r for r in results if r["case"] == case and r["alpha"] == a}
+        for m in ("MAE_a", "F_max", "F_MA", "xi_max"):
+            cells = [f"{a:g}", f"{m} ({units[m]})"]
+            for ctrl in ("fa", "aa"):
+                ours = rec.get(ctrl, {}).get(m, float("nan"))
+                paper = PAPER[(case, ctrl, a)][m]
+                cells += [_fmt(ours), _fmt(paper), _fmt(ours / paper)]
+            rows.append("| " + " | ".join(cells) + " |")
+    t_c = {(r["controller"], r["alpha"]): r.get("t_c") for r in results if r["case"] == case}
+    rows += ["", "Contact interval T_c (s) per run: " +
+             ", ".join(f"{c.upper()} alpha {a:g}: [{_fmt(v[0])}, {_fmt(v[1])}]"
+                       for (c, a), v in sorted(t_c.items()) if v)]
+    return "\n".join(rows) + "\n"
+
+
+def claims(results):
+    """[(claim text, PASS/FAIL, detail)] for each claim of the paper, checked on ``results``."""
+    from ftx8_sim.metrics import PAPER
+
+    by = {(r["case"], r["controller"], r["alpha"]): r for r in results}
+    out = []
+    for case, name in (("yb", "y_b"), ("zb", "z_b")):
+        alphas = sorted({r["alpha"] for r in results if r["case"] == case})
+        for metric, text, cmp in (
+                ("MAE_a", "AA gives lower MAE_a than FA", lambda aa, fa: aa < fa),
+                ("xi_max", "AA gives larger xi_max than FA", lambda aa, fa: aa > fa),
+                ("F_max", "higher peak force accompanies it (AA F_max > FA F_max)", lambda aa, fa: aa > fa),
+                ("F_MA", "higher mean force accompanies it (AA F_MA > FA F_MA)", lambda aa, fa: aa > fa)):
+            for a in alphas:
+                aa, fa = by[(case, "aa", a)][metric], by[(case, "fa", a)][metric]
+                ok = cmp(aa, fa)
+                out.append((f"{name}, alpha {a:g}: {text}", "PASS" if ok else "FAIL",
+                            f"AA {_fmt(aa)} vs FA {_fmt(fa)}"))
+    peak = max(results, key=lambda r: r["F_max"] if not math.isnan(r["F_max"]) else -1)
+    out.append(("every peak force below F_max,c = 12 N", "PASS" if all(r["F_max"] < 12.0 for r in results)
+                else "FAIL", f"largest {_fmt(peak['F_max'])} N ({peak['case']} {peak['controller']} "
+                             f"alpha {peak['alpha']:g})"))
+    out.append(("every peak force below 0.4 N (as in the paper: <= 0.394 / 0.397 N)",
+                "PASS" if all(r["F_max"] < 0.4 for r in results) else "FAIL",
+                f"largest {_fmt(peak['F_max'])} N"))
+    # closeness to the paper's numbers (the issue's goal)
+    for r in results:
+        p = PAPER[(r["case"], r["controller"], r["alpha"])]
+        for m in ("MAE_a", "F_max", "F_MA", "xi_max"):
+            ratio = r[m] / p[m]
+            if m == "xi_max" and r["controller"] == "aa":
+                ok = abs(ratio - 1.0) <= TOL_XI_AA
+                tol = "within 5 %"
+            else:
+                ok = 1.0 / TOL_FACTOR <= ratio <= TOL_FACTOR
+                tol = "within a factor 2"
+            out.append((f"{r['case']} {r['controller'].upper()} alpha {r['alpha']:g}: {m} {tol} of the paper",
+                        "PASS" if ok else "FAIL", f"ours {_fmt(r[m])}, paper {_fmt(p[m])}, ratio {_fmt(ratio)}"))
+    return out
+
+
+def claims_md(results, notes: str = "") -> str:
+    rows = claims(results)
+    n_pass = sum(1 for _, s, _ in rows if s == "PASS")
+    lines = ["# The paper's claims, checked one by one", "",
+             f"{n_pass} of {len(rows)} PASS. Generated by `scripts/reproduce.py` from `results.json`.", "",
+             "| claim | result | numbers |", "|---|---|---|"]
+    lines += [f"| {c} | {s} | {d} |" for c, s, d in rows]
+    if notes:
+        lines += ["", notes]
+    return "\n".join(lines) + "\n"
+
+
+NOTES = """## Choices the paper leaves open that drive these numbers
+See `config/control.yaml` and `config/sim.yaml` for each value and its reason. The ones that move the
+metrics most: the observer bandwidth K_F (it shapes the FA transient and hence FA's MAE_a), the
+definition of T_c (first to last sample above 1 mN in [T1, T1 + 2 T_ramp + T_hold]), the approach
+trajectory (quintic over T_approach), the compliance-adaptation gains (eq. 8 omits u), and J, C_t, C_r
+and the inner-loop gains, none of which the paper gives.
+"""
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", type=Path, required=True, help="output directory (created)")
+    ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2 = both cores)")
+    ap.add_argument("--t-end", type=float, help="override the scenario duration (s), for quick checks")
+    args = ap.parse_args(argv)
+
+    out = args.out
+    (out / "logs").mkdir(parents=True, exist_ok=True)
+    overrides = {} if args.t_end is None else {"t_end": args.t_end}
+    jobs = [(c, k, a, str(out), overrides) for c, k, a in runs_list()]
+    t0 = time.perf_counter()
+    results = []
+    failed = []
+    ctx = mp.get_context("fork")
+    with ctx.Pool(max(1, args.jobs)) as pool:
+        for i, rec in enumerate(pool.imap_unordered(_one, jobs), 1):
+            tag = f"{rec['case']} {rec['controller'].upper()} alpha {rec['alpha']:g}"
+            if "error" in rec:
+                failed.append(rec)
+                print(f"[{i:2d}/{len(jobs)}] {tag}: FAILED {rec['error']}", flush=True)
+                continue
+            results.append(rec)
+            print(f"[{i:2d}/{len(jobs)}] {tag}: MAE_a {rec['MAE_a']:.3e} m  F_max {rec['F_max']:.3f} N  "
+                  f"F_MA {rec['F_MA']:.3f} N  xi_max {rec['xi_max']:.3e} m  ({rec['wall_s']:.1f} s wall)",
+                  flush=True)
+    wall = time.perf_counter() - t0
+    order = {j[:3]: n for n, j in enumerate(jobs)}
+    results.sort(key=lambda r: order[(r["case"], r["controller"], r["alpha"])])
+    (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
+    if failed:
+        print(f"{len(failed)} run(s) failed; tables and claims not written", file=sys.stderr)
+        return 1
+    (out / "table3.md").write_text(table_md(results, "yb", 3))
+    (out / "table4.md").write_text(table_md(results, "zb", 4))
+    (out / "claims.md").write_text(claims_md(results, NOTES))
+
+    import numpy as np
+
+    from ftx8_control.figures import paper_figures
+
+    runs = {}
+    for f in sorted((out / "logs").glob("*.npz")):
+        case, ctrl, alpha = f.stem.split("_")
+        runs[(case, ctrl, float(alpha))] = dict(np.load(f))
+    figs = paper_figures(runs, out)
+    n_pass = sum(1 for _, s, _ in claims(results) if s == "PASS")
+    print(f"wrote {out}/results.json, table3.md, table4.md, claims.md ({n_pass}/{len(claims(results))} PASS), "
+          f"{len(figs)} figures; wall time {wall:.1f} s for {len(jobs)} runs")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,69 @@
+#!/usr/bin/env python3
+"""Run one Section 4 scenario in one process (batch runner) and print its metrics beside the paper's.
+
+    scripts/simulate.py --scenario {yb,zb} --controller {fa,aa} --alpha A [--json PATH] [--log PATH.npz]
+
+--json writes {"case", "controller", "alpha", "MAE_a", "F_max", "F_MA", "xi_max", "t_c", "wall_s",
+"sim_s"} (SI units); --log writes the time series (keys in README, "Batch log").
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--scenario", choices=("yb", "zb"), default="yb", help="contact case (default yb)")
+    ap.add_argument("--controller", choices=("fa", "aa"), default="aa", help="admittance (default aa)")
+    ap.add_argument("--alpha", type=float, default=1.0, help="beam scaling alpha (default 1.0)")
+    ap.add_argument("--json", type=Path, help="write the metrics record here")
+    ap.add_argument("--log", type=Path, help="write the time series here (.npz)")
+    ap.add_argument("--t-end", type=float, help="override the scenario duration (s)")
+    ap.add_argument("--config-dir", type=Path, help="config directory (default: the repo's config/)")
+    ap.add_argument("--quiet", action="store_true", help="no progress line")
+    args = ap.parse_args(argv)
+
+    from ftx8_control.batch import run
+    from ftx8_sim.config import ConfigError
+    from ftx8_sim.metrics import format_comparison
+
+    for path in (args.json, args.log):
+        if path is not None and not path.parent.exists():
+            print(f"simulate.py: output directory {path.parent} does not exist", file=sys.stderr)
+            return 2
+    overrides = {} if args.t_end is None else {"t_end": args.t_end}
+
+    def progress(t, t_end):
+        if not args.quiet:
+            print(f"\r  t = {t:6.1f} / {t_end:.1f} s", end="", file=sys.stderr, flush=True)
+
+    try:
+        record, log = run(args.scenario, args.controller, args.alpha, log=args.log is not None,
+                          config_dir=args.config_dir, progress=progress, **overrides)
+    except ConfigError as exc:
+        print(f"\nsimulate.py: configuration error: {exc}", file=sys.stderr)
+        return 2
+    if not args.quiet:
+        print(file=sys.stderr)
+    print(format_comparison(record))
+    print(f"wall {record['wall_s']:.2f} s for {record['sim_s']:.1f} s simulated "
+          f"({record['sim_s'] / record['wall_s']:.1f}x real time)")
+    if args.json is not None:
+        tmp = args.json.with_suffix(args.json.suffix + ".tmp")
+        tmp.write_text(json.dumps(record, indent=2) + "\n")
+        tmp.replace(args.json)
+    if args.log is not None:
+        import numpy as np
+        target = args.log if args.log.suffix == ".npz" else args.log.with_suffix(".npz")
+        tmp = target.with_name(target.stem + ".tmp.npz")
+        np.savez_compressed(tmp, **log)
+        tmp.replace(target)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,147 @@
+"""One Section 4 scenario in one process, through the same step functions the node graph runs.
+
+Data flow per 1 ms step k (docs/architecture.md), identical to the lock-step graph:
+
+    x_k --measure--> Measurement(p_n, v_b, omega_b, q, w)      (what the simulator node publishes)
+    r_k = reference(t_k)                                         (quintic approach, then hold)
+    chain_step: observer -> admittance (FA | AA) -> position MRAC -> attitude/allocation -> w_cmd_k
+    x_{k+1} = plant.step(x_k, w_cmd_k, params, dt)
+
+The truth needed by the metrics (contact force, beam deformation, arm axis) is read from
+``plant.outputs(x_k)`` at the same sample as the setpoint computed from x_k.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+
+from ftx8_sim import plant as plant_mod
+from ftx8_sim.metrics import compute_metrics
+from ftx8_sim.scenario import load_scenario
+
+from . import chain as chain_mod
+from .reference import reference
+
+__all__ = ["setup", "measure", "run", "LOG_DOC"]
+
+#: the --log time series (npz keys), documented in README
+LOG_DOC = {
+    "t": "s, sample time t_k (N,)",
+    "p_n": "m, position in F_n (N, 3)",
+    "v_n": "m/s, velocity in F_n (N, 3)",
+    "eta": "rad, ZYX Euler angles phi, theta, psi (N, 3)",
+    "omega_b": "rad/s, body rates (N, 3)",
+    "r": "reference r_q = [x, y, z, psi] (m, rad) (N, 4)",
+    "q_sp": "compliant setpoint [x, y, z, psi] (m, rad) (N, 4)",
+    "q_sp_dot": "setpoint rate (N, 4)",
+    "w_hat": "observer estimate [f_x,n f_y,n f_z,n (N), m_psi (N m)] (N, 4)",
+    "f_T_n": "N, true contact force on the beam tip in F_n, eq. (9) (N, 3)",
+    "xi": "m, beam-tip deformation in F_n (N, 3)",
+    "s": "m, prescribed arm-tip offset s(t) (N,)",
+    "delta": "m, contact penetration (N,)",
+    "a_n": "-, contact-arm axis in F_n (N, 3)",
+    "a_cmd": "m/s^2, position MRAC acceleration command in F_n (N, 3)",
+    "omega": "rad/s, actual rotor speeds (N, 8)",
+    "omega_cmd": "rad/s, commanded rotor speeds (N, 8)",
+}
+
+
+def setup(case: str, controller: str, alpha: float | None = None, config_dir=None, **overrides):
+    """(scenario, plant params, chain params) for one run, loaded strictly from ``config/``."""
+    sc = load_scenario(case, alpha=alpha, config_dir=config_dir, **overrides)
+    pp = plant_mod.load_plant_params(sc.path("vehicle_file", config_dir), sc.path("sim_file", config_dir),
+                                     a_b=sc.a_b, alpha=sc.alpha, p_T0=sc.p_T0)
+    cp = chain_mod.load_chain_params(sc.path("vehicle_file", config_dir),
+                                     sc.path("control_file", config_dir), controller)
+    return sc, pp, cp
+
+
+def measure(x) -> "chain_mod.Measurement":
+    """What the simulator publishes of the state (odometry + rotor speeds)."""
+    return chain_mod.Measurement(t=x.t, p_n=x.p_n, v_b=x.v_b, omega_b=x.omega_b, q=x.q, w=x.w)
+
+
+def _extra_fields(out) -> list[str]:
+    """ChainOutputs fields logged besides the fixed ones (adapted parameters, errors, Lyapunov)."""
+    fixed = {"w_hat", "q_sp", "q_sp_dot", "q_sp_ddot", "a_cmd", "w_cmd"}
+    names = []
+    for f in dataclasses.fields(out):
+        if f.name in fixed:
+            continue
+        v = getattr(out, f.name)
+        if v is None or isinstance(v, (str, bool)):
+            continue
+        if isinstance(v, (float, int, np.floating, np.ndarray)):
+            names.append(f.name)
+    return names
+
+
+def run(case: str = "yb", controller: str = "aa", alpha: float | None = None, *, log: bool = False,
+        config_dir=None, progress=None, **overrides):
+    """Run one scenario. Returns ``(record, log_dict_or_None)``.
+
+    ``record`` = {"case", "controller", "alpha", "MAE_a", "F_max", "F_MA", "xi_max", "t_c", "wall_s",
+    "sim_s"} (SI). ``overrides`` go to the scenario (e.g. ``t_end=14.0``). ``progress(t, t_end)`` is
+    called about once per simulated second.
+    """
+    sc, pp, cp = setup(case, controller, alpha, config_dir, **overrides)
+    dt = sc.dt
+    n = int(round(sc.t_end / dt)) + 1
+    x = plant_mod.initial_state(pp, p_n0=sc.p_start, psi0=sc.psi0)
+    cs = chain_mod.chain_init(cp, measure(x), reference(0.0, sc))
+
+    keep = ("t", "p_n", "q_sp", "f_T_n", "xi", "a_n")
+    T = {k: [] for k in (LOG_DOC if log else keep)}
+    extra: dict[str, list] = {}
+    wall0 = time.perf_counter()
+    every = max(1, int(round(1.0 / dt)))
+    for k in range(n):
+        t = k * dt
+        if x.t != t:  # the plant's clock is the run's clock; keep them in step
+            x = dataclasses.replace(x, t=t)
+        o = plant_mod.outputs(x, pp)
+        ref = reference(t, sc)
+        cs, co = chain_mod.chain_step(cs, measure(x), ref, cp, dt)
+        T["t"].append(t)
+        T["p_n"].append(o.p_n)
+        T["q_sp"].append(co.q_sp)
+        T["f_T_n"].append(o.f_T_n)
+        T["xi"].append(o.xi)
+        T["a_n"].append(o.a_n)
+        if log:
+            T["v_n"].append(o.v_n)
+            T["eta"].append(o.eta)
+            T["omega_b"].append(o.omega_b)
+            T["r"].append(ref.r)
+            T["q_sp_dot"].append(co.q_sp_dot)
+            T["w_hat"].append(co.w_hat)
+            T["s"].append(o.s)
+            T["delta"].append(o.delta)
+            T["a_cmd"].append(co.a_cmd)
+            T["omega"].append(o.w)
+            T["omega_cmd"].append(co.w_cmd)
+            if k == 0:
+                extra = {name: [] for name in _extra_fields(co)}
+            for name, buf in extra.items():
+                buf.append(np.array(getattr(co, name), dtype=float))
+        if progress is not None and k % every == 0:
+            progress(t, sc.t_end)
+        if k < n - 1:
+            x = plant_mod.step(x, co.w_cmd, pp, dt)
+    wall = time.perf_counter() - wall0
+
+    arrays = {k: np.array(v, dtype=float) for k, v in T.items()}
+    m = compute_metrics(arrays["t"], arrays["a_n"], arrays["p_n"], arrays["q_sp"], arrays["f_T_n"],
+                        arrays["xi"], pp.arm)
+    record = dict(case=sc.name, controller=controller, alpha=float(sc.alpha), **m,
+                  wall_s=float(wall), sim_s=float(sc.t_end))
+    for key in ("MAE_a", "F_max", "F_MA", "xi_max"):
+        if not math.isfinite(record[key]):
+            record[key] = float("nan")
+    if not log:
+        return record, None
+    arrays.update({name: np.array(buf) for name, buf in extra.items()})
+    return record, arrays
