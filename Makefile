@@ -26,7 +26,7 @@ test: $(STAMP)
 	$(PY) -m pytest -q test
 
 bench: $(STAMP)
-	$(PY) scripts/bench.py
+	for b in scripts/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 reproduce: $(STAMP)
 	$(PY) scripts/reproduce.py --out results
