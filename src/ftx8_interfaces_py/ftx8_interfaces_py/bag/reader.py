@@ -1,0 +1,326 @@
+"""Read rosbag2 MCAP bags (ours and those ROS tools write), summarise them and recover killed ones.
+
+A bag is a directory with ``metadata.yaml`` and the ``.mcap`` files it names, a directory with one
+``.mcap`` file, or an ``.mcap`` file. Every error is a :class:`BagError` whose message says what is
+wrong and what to do (a truncated file names ``bag.py recover``). Decoding uses the definitions stored
+in the bag (``mcap_ros2``), so a type that is not installed can still be decoded.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
+from mcap.records import Channel, Message, Schema
+
+from . import qos as qosmod
+from .writer import BagWriter, mcap_path_for
+
+__all__ = ["BagError", "TopicInfo", "BagReader", "open_bag", "recover", "info_text", "DecodeError"]
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+class BagError(RuntimeError):
+    """The path is not a readable bag; the message says why and what to do."""
+
+
+class DecodeError(BagError):
+    """A message cannot be decoded (unknown encoding, no definition)."""
+
+
+@dataclass
+class TopicInfo:
+    name: str
+    type: str
+    count: int
+    message_encoding: str
+    schema_encoding: str
+    schema_data: bytes = field(repr=False)
+    offered_qos_profiles: list = field(default_factory=list)
+    type_hash: str = ""
+    channel_ids: list = field(default_factory=list)
+
+    def decode_problem(self) -> str | None:
+        """Why this topic's messages cannot be decoded, or None."""
+        if self.message_encoding != "cdr":
+            return f"message encoding {self.message_encoding!r} is not cdr"
+        if self.schema_encoding != "ros2msg":
+            return f"schema encoding {self.schema_encoding!r} is not ros2msg"
+        if not self.schema_data:
+            from . import msgdefs
+            try:
+                msgdefs.schema_text(self.type)
+            except msgdefs.MsgDefError as exc:
+                return f"the bag holds no definition of {self.type} and {exc}"
+        return None
+
+
+def _check_mcap(path: Path) -> None:
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(8)
+    except OSError as exc:
+        raise BagError(f"{path}: cannot read ({exc.strerror})") from None
+    if head != MCAP_MAGIC:
+        raise BagError(f"{path}: not an MCAP file (bad magic bytes)")
+
+
+def _resolve(path) -> tuple[Path, list[Path], dict | None]:
+    p = Path(path)
+    if not p.exists():
+        raise BagError(f"{p}: no such file or directory")
+    if p.is_file():
+        if p.name == "metadata.yaml":
+            return _resolve(p.parent)
+        _check_mcap(p)
+        return p, [p], None
+    meta_path = p / "metadata.yaml"
+    if meta_path.is_file():
+        try:
+            doc = yaml.safe_load(meta_path.read_text())
+            info = doc["rosbag2_bagfile_information"]
+            files = [p / f for f in info.get("relative_file_paths", [])]
+        except (yaml.YAMLError, KeyError, TypeError) as exc:
+            raise BagError(f"{meta_path}: not a rosbag2 metadata file ({exc})") from None
+        if info.get("storage_identifier", "mcap") != "mcap":
+            raise BagError(f"{p}: storage {info.get('storage_identifier')!r} is not supported (only mcap)")
+        for f in files:
+            if not f.is_file():
+                raise BagError(f"{p}: metadata.yaml names {f.name}, which is missing")
+            _check_mcap(f)
+        if not files:
+            raise BagError(f"{meta_path}: names no bag files")
+        return p, files, info
+    mcaps = sorted(p.glob("*.mcap"))
+    if not mcaps:
+        raise BagError(f"{p}: not a bag (no metadata.yaml and no .mcap file)")
+    for f in mcaps:
+        _check_mcap(f)
+    return p, mcaps, None
+
+
+class BagReader:
+    """An open bag: ``topics`` (name -> :class:`TopicInfo`), ``start_ns``, ``end_ns``, ``messages()``."""
+
+    def __init__(self, path):
+        self.path, self.files, self.metadata = _resolve(path)
+        self.topics: dict[str, TopicInfo] = {}
+        self.start_ns, self.end_ns, self.message_count = None, None, 0
+        self.profile = ""
+        self.library = ""
+        for f in self.files:
+            self._load_summary(f)
+        if self.start_ns is None:
+            self.start_ns = self.end_ns = 0
+        self._decoders: dict = {}
+
+    def _load_summary(self, f: Path) -> None:
+        try:
+            with open(f, "rb") as fh:
+                reader = make_reader(fh)
+                header = reader.get_header()
+                summary = reader.get_summary()
+        except (McapError, EOFError, ValueError, OSError, AssertionError) as exc:
+            summary, header = None, None
+            why = str(exc) or type(exc).__name__
+        else:
+            why = "it has no summary section"
+        if summary is None or summary.statistics is None:
+            raise BagError(f"{f}: the file is truncated or incomplete ({why}); a recorder was probably "
+                           f"killed. Run: scripts/bag.py recover {self.path}")
+        self.profile, self.library = header.profile, header.library
+        st = summary.statistics
+        for cid, ch in summary.channels.items():
+            sc = summary.schemas.get(ch.schema_id)
+            try:
+                profiles = qosmod.load_profiles(ch.metadata.get("offered_qos_profiles", ""))
+            except qosmod.QosError:
+                profiles = []
+            n = st.channel_message_counts.get(cid, 0)
+            t = self.topics.get(ch.topic)
+            if t is None:
+                t = self.topics[ch.topic] = TopicInfo(
+                    ch.topic, sc.name if sc else "", 0, ch.message_encoding,
+                    sc.encoding if sc else "", sc.data if sc else b"", profiles,
+                    ch.metadata.get("topic_type_hash", ""))
+            t.count += n
+            t.channel_ids.append((f, cid))
+        if st.message_count:
+            self.message_count += st.message_count
+            self.start_ns = st.message_start_time if self.start_ns is None else min(self.start_ns, st.message_start_time)
+            self.end_ns = st.message_end_time if self.end_ns is None else max(self.end_ns, st.message_end_time)
+
+    def check_topics(self, topics) -> list[str]:
+        """``topics`` if all are in the bag, else a :class:`BagError` listing the bag's topics."""
+        unknown = [t for t in topics if t not in self.topics]
+        if unknown:
+            raise BagError(f"{self.path}: topic(s) {unknown} not in the bag; topics: {sorted(self.topics)}")
+        return list(topics)
+
+    def messages(self, topics=None):
+        """Yield ``(topic, log_time_ns, publish_time_ns, data)`` in log-time order."""
+        if topics is not None:
+            topics = self.check_topics(topics)
+        for f in self.files:
+            with open(f, "rb") as fh:
+                reader = make_reader(fh)
+                for _sc, ch, msg in reader.iter_messages(topics=topics, log_time_order=True):
+                    yield ch.topic, msg.log_time, msg.publish_time, msg.data
+
+    def decoder(self, topic: str):
+        """A function CDR bytes -> message object (fields as attributes) for ``topic``."""
+        if topic in self._decoders:
+            return self._decoders[topic]
+        info = self.topics[self.check_topics([topic])[0]]
+        problem = info.decode_problem()
+        if problem:
+            raise DecodeError(f"cannot decode {topic} ({info.type}): {problem}")
+        from mcap_ros2._dynamic import generate_dynamic
+        text = info.schema_data.decode() if info.schema_data else None
+        if text is None:
+            from . import msgdefs
+            text = msgdefs.schema_text(info.type)
+        try:
+            dec = generate_dynamic(info.type, text)[info.type]
+        except Exception as exc:  # mcap_ros2 raises plain exceptions on bad definitions
+            raise DecodeError(f"cannot decode {topic} ({info.type}): bad definition in bag ({exc})") from None
+        self._decoders[topic] = dec
+        return dec
+
+    def decoded(self, topics=None):
+        """Yield ``(topic, log_time_ns, message)``; undecodable topics raise :class:`DecodeError`."""
+        for topic, t, _pt, data in self.messages(topics):
+            yield topic, t, self.decoder(topic)(data)
+
+
+def open_bag(path) -> BagReader:
+    """Open a bag directory or MCAP file for reading; :class:`BagError` if it is not a complete bag."""
+    return BagReader(path)
+
+
+def _fmt_time(ns: int) -> str:
+    d = _dt.datetime.fromtimestamp(ns / 1e9, tz=_dt.timezone.utc)
+    return f"{d.strftime('%b %d %Y %H:%M:%S')}.{d.microsecond // 1000:03d} UTC ({ns // 1_000_000_000}.{ns % 1_000_000_000:09d})"
+
+
+def _size(n: int) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if n < 1024 or unit == "GiB":
+            return f"{n:.1f} {unit}" if unit != "B" else f"{n} B"
+        n /= 1024
+    return str(n)
+
+
+def info_text(bag: BagReader) -> str:
+    """A summary like ``ros2 bag info``: files, size, duration, start/end, per-topic type/count/rate."""
+    dur_s = (bag.end_ns - bag.start_ns) / 1e9 if bag.message_count else 0.0
+    size = sum(f.stat().st_size for f in bag.files)
+    distro = (bag.metadata or {}).get("ros_distro", "")
+    lines = [f"Files:             {', '.join(f.name for f in bag.files)}",
+             f"Bag size:          {_size(size)}",
+             "Storage id:        mcap",
+             f"Profile:           {bag.profile} (written by {bag.library})"]
+    if distro:
+        lines.append(f"ROS Distro:        {distro}")
+    lines += [f"Duration:          {dur_s:.9f}s",
+              f"Start:             {_fmt_time(bag.start_ns) if bag.message_count else '-'}",
+              f"End:               {_fmt_time(bag.end_ns) if bag.message_count else '-'}",
+              f"Messages:          {bag.message_count}"]
+    rows = []
+    for name in sorted(bag.topics):
+        t = bag.topics[name]
+        rate = f"{(t.count - 1) / dur_s:.2f} Hz" if dur_s > 0 and t.count > 1 else "-"
+        row = (f"Topic: {name} | Type: {t.type} | Count: {t.count} | Rate: {rate} | "
+               f"Serialization Format: {t.message_encoding}")
+        problem = t.decode_problem()
+        if problem:
+            row += f" | cannot decode: {problem}"
+        rows.append(row)
+    if not rows:
+        rows = ["(none)"]
+    lines.append("Topic information: " + rows[0])
+    lines += ["                   " + r for r in rows[1:]]
+    return "\n".join(lines)
+
+
+def _scan(path: Path):
+    """Linear scan of a possibly truncated MCAP: (header, schemas, channels, messages, stopped_why)."""
+    schemas, channels, messages, header, why = {}, {}, [], None, None
+    with open(path, "rb") as fh:
+        try:
+            for rec in StreamReader(fh, skip_magic=False, emit_chunks=False).records:
+                if isinstance(rec, Schema):
+                    schemas[rec.id] = rec
+                elif isinstance(rec, Channel):
+                    channels[rec.id] = rec
+                elif isinstance(rec, Message):
+                    messages.append(rec)
+                elif header is None and type(rec).__name__ == "Header":
+                    header = rec
+        except Exception as exc:  # the torn tail of a killed writer: stop at the last whole record
+            why = f"{type(exc).__name__}: {exc}"
+    return header, schemas, channels, messages, why
+
+
+def recover(path, out=None) -> tuple[Path, int, str | None]:
+    """Rewrite a bag whose recorder was killed into a complete bag.
+
+    Scans the file linearly, keeps every complete chunk (messages of a torn last chunk are lost),
+    and writes a new bag with summary, ``rosbag2`` metadata record and ``metadata.yaml``: in place
+    (``out`` None) or into the new directory ``out``. Returns ``(bag_dir, messages kept, why the scan
+    stopped)``.
+    """
+    p = Path(path)
+    if not p.exists():
+        raise BagError(f"{p}: no such file or directory")
+    if p.is_dir():
+        mcaps = sorted(p.glob("*.mcap"))
+        if not mcaps:
+            raise BagError(f"{p}: not a bag (no .mcap file)")
+        if len(mcaps) > 1:
+            raise BagError(f"{p}: holds {len(mcaps)} .mcap files; recover one file at a time")
+        src, bag_dir = mcaps[0], p
+    else:
+        src, bag_dir = p, p.parent
+    _check_mcap(src)
+    header, schemas, channels, messages, why = _scan(src)
+    messages.sort(key=lambda m: m.log_time)
+    target = Path(out) if out is not None else bag_dir
+    tmp = target.parent / f".{target.name}.recovering"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    name = src.name if out is None else mcap_path_for(target).name
+    w = BagWriter(tmp, mcap_name=name)
+    try:
+        for cid, ch in channels.items():
+            sc = schemas.get(ch.schema_id)
+            try:
+                prof = qosmod.load_profiles(ch.metadata.get("offered_qos_profiles", ""))
+            except qosmod.QosError:
+                prof = []
+            w.add_topic(ch.topic, sc.name, prof, schema=sc.data.decode(),
+                        type_hash=ch.metadata.get("topic_type_hash", ""))
+        topic_of = {cid: ch.topic for cid, ch in channels.items()}
+        for m in messages:
+            w.write(topic_of[m.channel_id], m.data, m.log_time, m.publish_time, m.sequence)
+        w.close()
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    if out is None:
+        os.replace(tmp / name, bag_dir / name)
+        os.replace(tmp / "metadata.yaml", bag_dir / "metadata.yaml")
+        shutil.rmtree(tmp)
+    else:
+        if target.exists():
+            shutil.rmtree(tmp)
+            raise BagError(f"{target}: output already exists")
+        os.replace(tmp, target)
+    return target, len(messages), why

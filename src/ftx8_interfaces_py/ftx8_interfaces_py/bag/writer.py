@@ -1,0 +1,168 @@
+"""Write rosbag2-layout MCAP bags from serialized (CDR) messages.
+
+A bag is a directory ``D`` holding ``D/<name(D)>_0.mcap`` and ``D/metadata.yaml``, as ``ros2 bag
+record -s mcap`` (Jazzy) writes it: header profile ``ros2``; one ``ros2msg`` schema per type (with
+nested definitions, :func:`msgdefs.schema_text`); channels with message encoding ``cdr`` and metadata
+``offered_qos_profiles`` + ``topic_type_hash``; zstd chunks; a Metadata record ``rosbag2`` holding
+``serialized_metadata`` (the bag metadata, version 9). Message data is stored exactly as received.
+
+``metadata.yaml`` is written only by :meth:`BagWriter.close`, so a bag without it is visibly
+incomplete (see :func:`reader.recover`). :meth:`BagWriter.flush` ends the open chunk and flushes the
+file; a recorder calls it about once a second to bound what a kill can lose.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import yaml
+from mcap.writer import CompressionType, Writer
+
+from . import msgdefs, qos as qosmod
+
+__all__ = ["BagWriter", "BagWriteError", "bag_metadata", "mcap_path_for"]
+
+METADATA_VERSION = 9
+
+
+class BagWriteError(RuntimeError):
+    """The bag cannot be created or written."""
+
+
+def mcap_path_for(bag_dir) -> Path:
+    """``D/<name(D)>_0.mcap`` (rosbag2's first split file)."""
+    bag_dir = Path(bag_dir)
+    return bag_dir / f"{bag_dir.resolve().name}_0.mcap"
+
+
+def bag_metadata(topics: list[dict], counts: dict, start_ns: int, end_ns: int, files: list[str],
+                 compression: str = "") -> dict:
+    """The ``rosbag2_bagfile_information`` mapping (version 9). ``topics``: dicts with keys
+    ``name, type, offered_qos_profiles (list of dicts), type_description_hash``."""
+    count = int(sum(counts.values()))
+    if count == 0:
+        start_ns, duration = 0, 0
+    else:
+        duration = max(0, end_ns - start_ns)
+    return {
+        "version": METADATA_VERSION,
+        "storage_identifier": "mcap",
+        "duration": {"nanoseconds": duration},
+        "starting_time": {"nanoseconds_since_epoch": start_ns},
+        "message_count": count,
+        "topics_with_message_count": [
+            {"topic_metadata": {
+                "name": t["name"], "type": t["type"], "serialization_format": "cdr",
+                "offered_qos_profiles": [qosmod.normalize_profile(p) for p in t["offered_qos_profiles"]],
+                "type_description_hash": t.get("type_description_hash", ""),
+            }, "message_count": int(counts.get(t["name"], 0))}
+            for t in topics],
+        "compression_format": compression,
+        "compression_mode": "",
+        "relative_file_paths": list(files),
+        "files": [{"path": f, "starting_time": {"nanoseconds_since_epoch": start_ns},
+                   "duration": {"nanoseconds": duration}, "message_count": count} for f in files],
+        "custom_data": None,
+        "ros_distro": os.environ.get("ROS_DISTRO") or "jazzy",
+    }
+
+
+class BagWriter:
+    """A bag being written. Use as a context manager or call :meth:`close`.
+
+    Parameters
+    ----------
+    bag_dir : path
+        Directory to create; it must not exist yet (as with ``ros2 bag record -o``).
+    chunk_size : int
+        Uncompressed chunk size, bytes, at which a chunk is ended and compressed.
+    """
+
+    def __init__(self, bag_dir, chunk_size: int = 1 << 20, mcap_name: str | None = None):
+        self.bag_dir = Path(bag_dir)
+        if self.bag_dir.exists():
+            raise BagWriteError(f"{self.bag_dir}: output already exists (choose a new bag directory)")
+        try:
+            self.bag_dir.mkdir(parents=True)
+        except OSError as exc:
+            raise BagWriteError(f"{self.bag_dir}: cannot create bag directory ({exc.strerror})") from None
+        self.path = self.bag_dir / mcap_name if mcap_name else mcap_path_for(self.bag_dir)
+        self._file = open(self.path, "wb")
+        self._mcap = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._mcap.start(profile="ros2", library="ftx8 bag writer (mcap-python)")
+        self._schemas: dict[str, int] = {}
+        self._topics: dict[str, dict] = {}
+        self._channels: dict[str, int] = {}
+        self.counts: dict[str, int] = {}
+        self.start_ns: int | None = None
+        self.end_ns: int | None = None
+        self.closed = False
+
+    def add_topic(self, name: str, msg_type: str, offered_qos_profiles=(), schema: str | None = None,
+                  type_hash: str | None = None) -> int:
+        """Register topic ``name`` of ``msg_type``; returns the channel id. ``schema`` and
+        ``type_hash`` default to the installed definitions (:mod:`msgdefs`)."""
+        if name in self._channels:
+            return self._channels[name]
+        full = msgdefs.normalize_type(msg_type)
+        if full not in self._schemas:
+            text = schema if schema is not None else msgdefs.schema_text(full)
+            self._schemas[full] = self._mcap.register_schema(full, "ros2msg", text.encode())
+        if type_hash is None:
+            try:
+                type_hash = msgdefs.type_hash(full)
+            except msgdefs.MsgDefError:
+                type_hash = ""
+        profiles = [qosmod.normalize_profile(p) for p in offered_qos_profiles]
+        meta = {"offered_qos_profiles": qosmod.dump_profiles(profiles), "topic_type_hash": type_hash}
+        cid = self._mcap.register_channel(name, "cdr", self._schemas[full], meta)
+        self._channels[name] = cid
+        self._topics[name] = {"name": name, "type": full, "offered_qos_profiles": profiles,
+                              "type_description_hash": type_hash}
+        self.counts[name] = 0
+        return cid
+
+    def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None,
+              sequence: int = 0) -> None:
+        """Append one serialized message (CDR with its encapsulation header) to ``topic``."""
+        cid = self._channels[topic]
+        self._mcap.add_message(cid, log_time=log_time_ns, data=data,
+                               publish_time=log_time_ns if publish_time_ns is None else publish_time_ns,
+                               sequence=sequence)
+        self.counts[topic] += 1
+        if self.start_ns is None or log_time_ns < self.start_ns:
+            self.start_ns = log_time_ns
+        if self.end_ns is None or log_time_ns > self.end_ns:
+            self.end_ns = log_time_ns
+
+    def flush(self) -> None:
+        """End the open chunk and push everything to the OS (a kill after this loses nothing)."""
+        if not self.closed:
+            self._mcap.flush()
+
+    def metadata(self) -> dict:
+        return bag_metadata(list(self._topics.values()), self.counts, self.start_ns or 0,
+                            self.end_ns or 0, [self.path.name], compression="")
+
+    def close(self) -> None:
+        """Write the summary, the ``rosbag2`` metadata record and ``metadata.yaml``."""
+        if self.closed:
+            return
+        info = self.metadata()
+        self._mcap.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(
+            info, sort_keys=False, default_flow_style=False)})
+        self._mcap.finish()
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self._file.close()
+        tmp = self.bag_dir / "metadata.yaml.tmp"
+        tmp.write_text(yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False,
+                                      default_flow_style=False))
+        os.replace(tmp, self.bag_dir / "metadata.yaml")
+        self.closed = True
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
