@@ -1,0 +1,32 @@
+"""QoS profiles of the ftx8 graph (one place; nodes and tools import these).
+
+* ``CONTROL``: the per-step data flow (measurements, estimate, setpoint, commands). Reliable and
+  volatile, keep-last 20: in lock-step no step may be lost; in free-running 20 ms of backlog at
+  1 kHz is the most a slow subscriber may see (stale data is rejected by the receiver anyway).
+* ``TELEMETRY``: ground truth, reference and internal states. Reliable, keep-last 50 so a recorder
+  in another process loses nothing at 1 kHz.
+* ``CLOCK``: /clock. Reliable keep-last 1 publisher; rclpy's time source subscribes best-effort,
+  which a reliable publisher serves.
+* ``SENSOR``: best-effort keep-last 5, for a hardware bridge that prefers dropping to queuing
+  (free-running mode only; lock-step needs ``CONTROL``).
+"""
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+__all__ = ["CONTROL", "TELEMETRY", "CLOCK", "SENSOR", "describe"]
+
+CONTROL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20,
+                     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+TELEMETRY = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
+                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                   reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+SENSOR = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
+                    reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
+
+
+def describe(profile: QoSProfile) -> str:
+    """One-line text of a profile for docs and logs, e.g. 'reliable, volatile, keep_last(20)'."""
+    return (f"{profile.reliability.name.lower()}, {profile.durability.name.lower()}, "
+            f"{profile.history.name.lower()}({profile.depth})")

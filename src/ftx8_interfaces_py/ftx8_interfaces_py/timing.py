@@ -1,0 +1,167 @@
+"""Time keeping, lock-step bookkeeping and input checking shared by every ftx8 node.
+
+* Step times: in lock-step the simulator publishes step k at t_k = k dt, stamped with the integer
+  nanoseconds ``round(t_k * 1e9)``; a node recovers k from the stamp (:func:`step_index`) and uses
+  ``t_k = k * dt``, exactly the float the batch runner uses (``ftx8_control.batch.run``).
+* :class:`InputGuard`: every subscriber checks what it receives. A sample is *rejected* when it is
+  not finite, has the wrong length, leaves its documented range, or is older than the last accepted
+  one (stale or out of order). The node then *holds* the last good value for at most ``hold_s`` of
+  node time; beyond that the input is in *failsafe* and the node applies its documented failsafe
+  value (each node's docstring says which). In free-running mode a value older than ``max_age_s``
+  counts as missing in the same way.
+* :class:`StampSync`: collects the inputs of one step by stamp, so a node steps exactly once per
+  stamp, when every required input of that stamp has arrived (valid or not).
+
+No rclpy import here: the logic is tested without middleware.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Optional
+
+import numpy as np
+
+__all__ = ["NS", "t_ns_of", "step_index", "FRESH", "HELD", "FAILSAFE", "InputGuard", "StampSync",
+           "RateMeter"]
+
+NS = 1_000_000_000
+FRESH, HELD, FAILSAFE = "fresh", "held", "failsafe"
+
+
+def t_ns_of(k: int, dt: float) -> int:
+    """Integer-nanosecond stamp of step k (t_k = k dt)."""
+    return int(round(k * dt * NS))
+
+
+def step_index(t_ns: int, dt: float) -> int:
+    """Step index k of a stamp (inverse of :func:`t_ns_of`)."""
+    return int(round(t_ns / (dt * NS)))
+
+
+@dataclass
+class InputGuard:
+    """Validate one input stream; hold the last good value for ``hold_s``, then report failsafe.
+
+    ``lo``/``hi``: element-wise bounds (scalars or arrays of ``size``). ``initial``: the value used
+    before the first good sample (status ``held`` from t = 0, so a silent input reaches failsafe
+    after ``hold_s`` like any other). ``log(reason)`` is called on every rejection; the node passes a
+    throttled logger.
+    """
+
+    name: str
+    size: int
+    lo: object = -math.inf
+    hi: object = math.inf
+    hold_s: float = 0.1
+    max_age_s: float = 0.0
+    initial: Optional[np.ndarray] = None
+    log: Callable[[str], None] = print
+    value: Optional[np.ndarray] = field(default=None, init=False)
+    t_good_ns: Optional[int] = field(default=None, init=False)
+    rejected: int = field(default=0, init=False)
+    last_reason: str = field(default="", init=False)
+
+    def __post_init__(self):
+        self._lo = np.broadcast_to(np.asarray(self.lo, dtype=float), (self.size,))
+        self._hi = np.broadcast_to(np.asarray(self.hi, dtype=float), (self.size,))
+        if self.initial is not None:
+            self.value = np.array(self.initial, dtype=float)
+
+    def check(self, values) -> str:
+        """'' if ``values`` is acceptable, else the reason (non-finite, length, range)."""
+        v = np.asarray(values, dtype=float)
+        if v.shape != (self.size,):
+            return f"expected {self.size} values, got shape {v.shape}"
+        if not np.all(np.isfinite(v)):
+            return f"non-finite value(s) {v.tolist()}"
+        bad = (v < self._lo) | (v > self._hi)
+        if np.any(bad):
+            i = int(np.flatnonzero(bad)[0])
+            return f"element {i} = {v[i]:.6g} outside [{self._lo[i]:.6g}, {self._hi[i]:.6g}]"
+        return ""
+
+    def offer(self, t_ns: int, values) -> bool:
+        """Accept ``values`` stamped ``t_ns`` (True) or reject it with a logged reason (False)."""
+        reason = self.check(values)
+        if not reason and self.t_good_ns is not None and t_ns < self.t_good_ns:
+            reason = (f"stale stamp {t_ns * 1e-9:.6f} s older than the last good sample "
+                      f"{self.t_good_ns * 1e-9:.6f} s")
+        if reason:
+            self.rejected += 1
+            self.last_reason = reason
+            self.log(f"{self.name}: rejected ({reason}); holding the last good value")
+            return False
+        self.value = np.array(values, dtype=float)
+        self.t_good_ns = int(t_ns)
+        return True
+
+    def status(self, now_ns: int) -> str:
+        """``fresh`` (good sample at most max_age_s old), ``held`` (up to hold_s beyond that) or
+        ``failsafe``. Before any good sample the ``initial`` value counts as held since t = 0."""
+        if self.value is None:
+            return FAILSAFE
+        ref = self.t_good_ns if self.t_good_ns is not None else 0
+        age = (now_ns - ref) * 1e-9
+        if self.t_good_ns is not None and age <= self.max_age_s:
+            return FRESH
+        return HELD if age <= self.max_age_s + self.hold_s else FAILSAFE
+
+    def get(self, now_ns: int, failsafe_value=None):
+        """(value, status) at node time ``now_ns``; in failsafe the given failsafe value is returned."""
+        st = self.status(now_ns)
+        if st == FAILSAFE:
+            if failsafe_value is None:
+                return self.value, st
+            return np.asarray(failsafe_value, dtype=float), st
+        return self.value, st
+
+
+class StampSync:
+    """Per-stamp collection of a step's inputs: ``put(topic, t_ns, item)``; ``pop_ready()``.
+
+    A stamp is ready when every topic in ``required`` has delivered an item with that stamp. Older
+    incomplete stamps are dropped when a newer stamp completes (they can never complete in order).
+    """
+
+    def __init__(self, required, keep: int = 8):
+        self.required = tuple(required)
+        self.keep = keep
+        self._by_stamp: dict[int, dict] = {}
+
+    def put(self, topic: str, t_ns: int, item) -> None:
+        slot = self._by_stamp.setdefault(int(t_ns), {})
+        slot[topic] = item
+        if len(self._by_stamp) > self.keep:
+            for old in sorted(self._by_stamp)[:-self.keep]:
+                del self._by_stamp[old]
+
+    def pop_ready(self):
+        """(t_ns, {topic: item}) of the oldest complete stamp, or None."""
+        for t_ns in sorted(self._by_stamp):
+            slot = self._by_stamp[t_ns]
+            if all(tp in slot for tp in self.required):
+                for old in [s for s in self._by_stamp if s <= t_ns]:
+                    del self._by_stamp[old]
+                return t_ns, slot
+        return None
+
+    def missing(self, t_ns: int) -> list:
+        slot = self._by_stamp.get(int(t_ns), {})
+        return [tp for tp in self.required if tp not in slot]
+
+
+class RateMeter:
+    """Real-time factor and per-step wall latency statistics (median, p99)."""
+
+    def __init__(self):
+        self.samples: list[float] = []
+
+    def add(self, seconds: float) -> None:
+        self.samples.append(seconds)
+
+    def summary(self) -> dict:
+        if not self.samples:
+            return dict(n=0, median_us=float("nan"), p99_us=float("nan"))
+        a = np.asarray(self.samples) * 1e6
+        return dict(n=int(a.size), median_us=float(np.median(a)), p99_us=float(np.percentile(a, 99)))

@@ -1,0 +1,103 @@
+"""Topic names, frame ids, node names and message types of the ftx8 node graph: the one place.
+
+Everything that publishes or subscribes imports the names from here (never hard-codes them). The
+table in ``docs/topics.md`` documents each topic: type, frame, units, rate, publisher, subscribers.
+
+Frames
+------
+* ``ned``            inertial F_n, North-East-Down (paper Sec. 2), origin at p_n(0) = 0.
+* ``base_link_frd``  body F_b, Forward-Right-Down at the centre of mass (paper Sec. 2).
+* ``beam_tip0``      parallel to ``ned`` at the undeformed beam tip p_T0,n; the beam tip's
+                     pose in it is the deformation xi (paper Sec. 4).
+"""
+from __future__ import annotations
+
+__all__ = [
+    "FRAME_NED", "FRAME_BODY", "FRAME_BEAM0", "FRAME_BEAM_TIP", "ROTOR_NAMES",
+    "CLOCK", "ODOM", "ROTOR_SPEED", "ROTOR_CMD", "CONTACT_FORCE", "CONTACT_WRENCH_BODY",
+    "CONTACT_STATE", "BEAM_TIP", "WRENCH_ESTIMATE", "REFERENCE_POSE", "REFERENCE_TWIST",
+    "REFERENCE_ACCEL", "SETPOINT_POSE", "SETPOINT_TWIST", "SETPOINT_ACCEL", "ACCEL_CMD",
+    "OBSERVER_STATE", "ADMITTANCE_STATE", "POSITION_STATE", "ATTITUDE_STATE", "SIM_STATUS",
+    "NODE_SIM", "NODE_OBSERVER", "NODE_ADMITTANCE", "NODE_POSITION", "NODE_ATTITUDE", "NODE_BRIDGE",
+    "CONTROL_NODES", "LOCKSTEP_CHAIN", "TOPIC_TYPES", "ALL_TOPICS",
+]
+
+# -- frames ------------------------------------------------------------------------------------
+FRAME_NED = "ned"
+FRAME_BODY = "base_link_frd"
+FRAME_BEAM0 = "beam_tip0"
+FRAME_BEAM_TIP = "beam_tip"
+#: JointState names of the 8 rotors, in the numbering of ftx8_sim.vehicle (paper Lambda columns)
+ROTOR_NAMES = tuple(f"rotor_{i}" for i in range(1, 9))
+
+# -- topics ------------------------------------------------------------------------------------
+CLOCK = "/clock"
+# simulator (or hardware bridge) -> controllers
+ODOM = "/ftx8/odom"                          # p_n, q (F_b -> F_n), v_b, omega_b
+ROTOR_SPEED = "/ftx8/rotor_speed"            # actual rotor speeds w (8), rad/s
+# controllers -> simulator (or hardware bridge)
+ROTOR_CMD = "/ftx8/rotor_cmd"                # commanded rotor speeds w_cmd (8), rad/s
+# simulator ground truth (not used by the controllers)
+CONTACT_FORCE = "/ftx8/contact/force"        # f_T,n on the beam tip, eq. (9)
+CONTACT_WRENCH_BODY = "/ftx8/contact/wrench_body"  # w_e,b on the vehicle (Sec. 4)
+CONTACT_STATE = "/ftx8/contact/state"        # s, s_dot, delta, delta_dot, a_n
+BEAM_TIP = "/ftx8/beam/tip"                  # xi, xi_dot
+SIM_STATUS = "/ftx8/sim/status"              # step index, real-time factor, done flag
+# controller chain
+WRENCH_ESTIMATE = "/ftx8/wrench_estimate"    # w_hat_e,n: force (3) and torque.z = m_psi
+REFERENCE_POSE = "/ftx8/reference/pose"      # r_q: position and yaw
+REFERENCE_TWIST = "/ftx8/reference/twist"    # r_q'
+REFERENCE_ACCEL = "/ftx8/reference/accel"    # r_q''
+SETPOINT_POSE = "/ftx8/setpoint/pose"        # q_sp
+SETPOINT_TWIST = "/ftx8/setpoint/twist"      # q_sp'
+SETPOINT_ACCEL = "/ftx8/setpoint/accel"      # q_sp''
+ACCEL_CMD = "/ftx8/accel_cmd"                # a_cmd (F_n), Sec. 3.3
+# internal states of each stage (labelled Float64MultiArray, first element t)
+OBSERVER_STATE = "/ftx8/observer/state"
+ADMITTANCE_STATE = "/ftx8/admittance/state"
+POSITION_STATE = "/ftx8/position/state"
+ATTITUDE_STATE = "/ftx8/attitude/state"
+
+# -- nodes -------------------------------------------------------------------------------------
+NODE_SIM = "ftx8_sim"
+NODE_BRIDGE = "ftx8_bridge"          # the stand-in hardware bridge (replaces ftx8_sim)
+NODE_OBSERVER = "observer"
+NODE_ADMITTANCE = "admittance"
+NODE_POSITION = "position"
+NODE_ATTITUDE = "attitude"
+CONTROL_NODES = (NODE_OBSERVER, NODE_ADMITTANCE, NODE_POSITION, NODE_ATTITUDE)
+
+#: the lock-step data flow of one step, in order: (topic, publishing node). The simulator names the
+#: first of these without a message for the current step when it times out.
+LOCKSTEP_CHAIN = (
+    (WRENCH_ESTIMATE, NODE_OBSERVER),
+    (SETPOINT_POSE, NODE_ADMITTANCE),
+    (ACCEL_CMD, NODE_POSITION),
+    (ROTOR_CMD, NODE_ATTITUDE),
+)
+
+#: topic -> "pkg/msg/Type" (standard common_interfaces types only)
+TOPIC_TYPES = {
+    CLOCK: "rosgraph_msgs/msg/Clock",
+    ODOM: "nav_msgs/msg/Odometry",
+    ROTOR_SPEED: "sensor_msgs/msg/JointState",
+    ROTOR_CMD: "sensor_msgs/msg/JointState",
+    CONTACT_FORCE: "geometry_msgs/msg/WrenchStamped",
+    CONTACT_WRENCH_BODY: "geometry_msgs/msg/WrenchStamped",
+    CONTACT_STATE: "std_msgs/msg/Float64MultiArray",
+    BEAM_TIP: "nav_msgs/msg/Odometry",
+    SIM_STATUS: "std_msgs/msg/Float64MultiArray",
+    WRENCH_ESTIMATE: "geometry_msgs/msg/WrenchStamped",
+    REFERENCE_POSE: "geometry_msgs/msg/PoseStamped",
+    REFERENCE_TWIST: "geometry_msgs/msg/TwistStamped",
+    REFERENCE_ACCEL: "geometry_msgs/msg/AccelStamped",
+    SETPOINT_POSE: "geometry_msgs/msg/PoseStamped",
+    SETPOINT_TWIST: "geometry_msgs/msg/TwistStamped",
+    SETPOINT_ACCEL: "geometry_msgs/msg/AccelStamped",
+    ACCEL_CMD: "geometry_msgs/msg/AccelStamped",
+    OBSERVER_STATE: "std_msgs/msg/Float64MultiArray",
+    ADMITTANCE_STATE: "std_msgs/msg/Float64MultiArray",
+    POSITION_STATE: "std_msgs/msg/Float64MultiArray",
+    ATTITUDE_STATE: "std_msgs/msg/Float64MultiArray",
+}
+ALL_TOPICS = tuple(TOPIC_TYPES)

@@ -1,0 +1,106 @@
+"""Interfaces: topic table, conversions round trips (exact), labelled arrays, input guard, stamp sync."""
+import math
+
+import numpy as np
+import pytest
+
+from ftx8_interfaces_py import conversions as cv
+from ftx8_interfaces_py import qos, timing, topics
+from ftx8_sim.rotation import quat_from_euler
+
+
+def test_topic_table_types_resolve_to_standard_messages():
+    import importlib
+    for name, tp in topics.TOPIC_TYPES.items():
+        pkg, _, cls = tp.split("/")
+        assert pkg in {"rosgraph_msgs", "nav_msgs", "sensor_msgs", "geometry_msgs", "std_msgs"}
+        assert hasattr(importlib.import_module(f"{pkg}.msg"), cls), tp
+        assert name.startswith("/")
+    assert len(set(topics.ALL_TOPICS)) == len(topics.ALL_TOPICS)
+    for topic, _node in topics.LOCKSTEP_CHAIN:
+        assert topic in topics.TOPIC_TYPES
+
+
+def test_odom_round_trip_is_exact_and_framed():
+    rng = np.random.default_rng(1)
+    p, v, w = rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
+    q = quat_from_euler(0.1, -0.2, 2.5)
+    m = cv.odom_msg(12_345_678_901, p, q, v, w)
+    assert (m.header.frame_id, m.child_frame_id) == (topics.FRAME_NED, topics.FRAME_BODY)
+    t, p2, q2, v2, w2 = cv.odom_arrays(m)
+    assert t == 12_345_678_901
+    for a, b in ((p, p2), (q, q2), (v, v2), (w, w2)):
+        assert np.array_equal(a, b)
+    # ROS stores (x, y, z, w): the scalar part must land in .w
+    assert m.pose.pose.orientation.w == q[0]
+
+
+def test_stamp_split_and_step_index():
+    s = cv.stamp(3 * cv.NS + 7)
+    assert (s.sec, s.nanosec) == (3, 7) and cv.stamp_ns(s) == 3 * cv.NS + 7
+    for k in (0, 1, 999, 10_000, 40_000):
+        assert timing.step_index(timing.t_ns_of(k, 0.001), 0.001) == k
+
+
+@pytest.mark.parametrize("psi", [0.0, 0.3, -1.2, 3.0, -3.1])
+def test_yaw_channel_round_trip(psi):
+    q4 = np.array([1.0, -2.0, 0.5, psi])
+    _, back = cv.pose4_arrays(cv.pose4_msg(5, q4))
+    assert np.allclose(back, q4, atol=1e-15, rtol=0)
+    _, d = cv.twist4_arrays(cv.twist4_msg(5, q4))
+    assert np.array_equal(d, q4)
+    _, dd = cv.accel4_arrays(cv.accel4_msg(5, q4))
+    assert np.array_equal(dd, q4)
+
+
+def test_rotor_wrench_tip_and_reuse_in_place():
+    w = np.linspace(350.0, 1774.0, 8)
+    m = cv.rotor_msg(1, w)
+    assert list(m.name) == list(topics.ROTOR_NAMES)
+    m2 = cv.rotor_msg(2, w[::-1], m)
+    assert m2 is m and np.array_equal(cv.rotor_arrays(m)[1], w[::-1])
+    wm = cv.wrench_msg(9, topics.FRAME_NED, [1, 2, 3], [4, 5, 6])
+    t, f, tau = cv.wrench_arrays(wm)
+    assert t == 9 and f.tolist() == [1, 2, 3] and tau.tolist() == [4, 5, 6]
+    t, xi, xid = cv.tip_arrays(cv.tip_msg(4, [0.01, 0.02, 0.03], [1, 2, 3]))
+    assert xi.tolist() == [0.01, 0.02, 0.03] and xid.tolist() == [1, 2, 3]
+
+
+def test_labelled_array_round_trip_and_mismatch():
+    m = cv.labelled_msg(("t", "V", "M_hat"), [1.0, 2.0, 3.0])
+    assert cv.labelled_dict(m) == {"t": 1.0, "V": 2.0, "M_hat": 3.0}
+    with pytest.raises(ValueError):
+        cv.labelled_msg(("a", "b"), [1.0])
+
+
+def test_guard_rejects_nan_inf_range_stale_then_holds_then_failsafe():
+    logs = []
+    g = timing.InputGuard("odom", 3, lo=-10, hi=10, hold_s=0.05, log=logs.append)
+    assert g.offer(0, [1, 2, 3]) and g.get(0)[1] == timing.FRESH
+    assert not g.offer(1_000_000, [math.nan, 0, 0])
+    assert not g.offer(1_000_000, [math.inf, 0, 0])
+    assert not g.offer(1_000_000, [11, 0, 0])
+    assert not g.offer(1_000_000, [1, 2])
+    assert len(logs) == 4 and "non-finite" in logs[0] and "outside" in logs[2]
+    v, st = g.get(1_000_000)
+    assert st == timing.HELD and v.tolist() == [1, 2, 3]
+    v, st = g.get(60_000_000, failsafe_value=[0, 0, 0])
+    assert st == timing.FAILSAFE and v.tolist() == [0, 0, 0]
+    assert g.offer(70_000_000, [4, 5, 6]) and g.get(70_000_000)[1] == timing.FRESH
+    assert not g.offer(69_000_000, [1, 1, 1]) and "stale" in g.last_reason
+
+
+def test_stamp_sync_steps_once_per_complete_stamp():
+    s = timing.StampSync(("a", "b"))
+    s.put("a", 1, "a1")
+    assert s.pop_ready() is None and s.missing(1) == ["b"]
+    s.put("a", 2, "a2")
+    s.put("b", 2, "b2")
+    t, slot = s.pop_ready()
+    assert t == 2 and slot == {"a": "a2", "b": "b2"}
+    assert s.pop_ready() is None  # stamp 1 can never complete after 2: dropped
+
+
+def test_qos_profiles():
+    assert qos.describe(qos.CONTROL).startswith("reliable")
+    assert qos.describe(qos.SENSOR).startswith("best_effort")
