@@ -1,0 +1,40 @@
+#!/usr/bin/env python3
+"""Record topics of a live ROS 2 graph into a rosbag2-layout MCAP bag (like ``ros2 bag record -s mcap``).
+
+    scripts/record.py /ftx8/odom /ftx8/setpoint/pose -o runs/bag1
+    scripts/record.py --all -o runs/bag1
+
+Stores the serialized messages as received; topics that appear later are picked up; flushes about
+once a second; Ctrl-C or SIGTERM closes the bag properly (exit 0). The bag is BAG_DIR/BAG_DIR_0.mcap
+plus BAG_DIR/metadata.yaml; ros2 bag, Foxglove, rosbags and scripts/bag.py read it.
+"""
+import argparse
+import sys
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
+    ap.add_argument("topics", nargs="*", metavar="TOPIC", help="topics to record")
+    ap.add_argument("-a", "--all", action="store_true", help="record every topic (except hidden ones)")
+    ap.add_argument("-o", "--output", required=True, metavar="BAG_DIR",
+                    help="bag directory to create (must not exist)")
+    ap.add_argument("--exclude", metavar="REGEX", help="with --all: skip topics matching REGEX")
+    ap.add_argument("--events-executor", action="store_true",
+                    help="use rclpy's EventsExecutor (higher rates; log time = callback time)")
+    ap.add_argument("--max-duration", type=float, metavar="S", help="stop after S seconds")
+    args = ap.parse_args(argv)
+    if not args.topics and not args.all:
+        ap.error("name at least one TOPIC or use --all")
+    from ftx8_interfaces_py.bag.recorder import run_recorder
+    from ftx8_interfaces_py.bag.writer import BagWriteError
+    try:
+        return run_recorder(args.output, args.topics, args.all, args.exclude, args.events_executor,
+                            args.max_duration)
+    except BagWriteError as exc:
+        print(f"record.py: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
