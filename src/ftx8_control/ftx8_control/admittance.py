@@ -1,0 +1,356 @@
+"""Admittance layer (Section 3.1, 3.2): fixed admittance (FA, eq. 5) and MRAC adaptive admittance (AA).
+
+Four decoupled channels q in {x_n, y_n, z_n, psi}, vectorised as arrays of shape (4,). Inputs are
+the reference r_q and its first two derivatives and the wrench estimate w_hat_e,n; outputs are the
+compliant setpoint q_sp and its two derivatives.
+
+FA, eq. (5): M_q (q_sp'' - r'') + C_q (q_sp' - r') + K_q (q_sp - r) = f_hat, i.e. a linear filter on
+e^c = q_sp - r driven by f_hat, discretised exactly (zero-order hold on f_hat). The outputs of a
+step are the samples (e^c, e^c', e^c'') at t_k; the state then advances to t_{k+1}.
+
+AA, Section 3.2, as written (paper-notes item 1: the estimated force cancels, do not "fix" it):
+
+* adaptive filter  M_hat e'' + C_hat e' + K_hat e = f_hat + u                      (Sec. 3.2, last eq.)
+* direct-MRAC input u = K1 q_sp + K2 q_sp' + Kr r - nu - Kd,                          [17]
+  nu = f_hat + M_hat r'' + C_hat r' + K_hat r (the "known matched term" with the current
+  (M_hat, C_hat, K_hat), so that x_q' = A_q x_q + B_q (u + nu) holds with A_q, B_q of the hats)
+* reference model x_ref' = A_ref x_ref + B_ref r, w' = 4 / (zeta T_set), T_set = 1.5 x 2 s
+* sigma_q = e^mT P_q B_q, P_q A_ref + A_ref^T P_q = -Q_q; K1' = -G1 q_sp sigma,
+  K2' = -G2 q_sp' sigma, Kr' = -Gr r sigma, Kd' = Gd sigma                           (adaptive laws)
+* eq. (8) compliance adaptation: x_m' = A_c* x_m + B_c b* f_hat, e^cm = x^c - x_m,
+  sigma^c = e^cmT P^c B_c; a1' = Ga1 e^c' sigma^c, a0' = Ga0 e^c sigma^c, b' = -Gb f_hat sigma^c,
+  M_hat = 1/b, C_hat = a1/b, K_hat = a0/b.
+
+Discretisation: the reference and compliance models are linear and discretised exactly (ZOH). The
+adaptive filter is advanced as x_{k+1} = Phi x_k + Gamma_r r_k + Gamma_u delta_k, where
+x' = A_ref x + B_ref r + [0, delta] is the filter rewritten around the reference model (delta = 0
+at the ideal gains K1* = K_hat - M_hat w'^2, K2* = C_hat - 2 zeta w' M_hat, Kr* = M_hat w'^2,
+Kd* = 0): exact in the matched case, so e^m stays zero there. The adaptive laws are forward Euler
+through the projection operator plus a clamp (:mod:`.projection`), which keeps every gain inside
+its box and M_hat, C_hat, K_hat, b_hat > 0 whatever the input. Positions enter the regressors
+relative to the initial reference r(0) (task-relative coordinates; the filter is translation
+invariant, so this changes no response, only the scale of the regressor).
+
+Numpy/scipy only; no rclpy.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy.linalg import expm, solve_continuous_lyapunov
+
+from ftx8_sim.config import ConfigError, param
+
+from .projection import check_finite, euler_project
+
+__all__ = ["FAParams", "AAParams", "AdmittanceInputs", "AdmittanceOutputs", "FAState", "AAState",
+           "fa_init", "fa_step", "aa_init", "aa_step", "fa_gains", "second_order_zoh"]
+
+
+@dataclasses.dataclass(frozen=True)
+class FAParams:
+    """Fixed admittance, Section 4: M_q = 1, zeta_q = 1, T_set^c = 2 s for every channel."""
+
+    M: tuple[float, ...] = param("kg (kg m^2 for psi)", "virtual mass M_q per channel x, y, z, psi",
+                                 gt=0.0, length=4)
+    zeta: tuple[float, ...] = param("-", "damping ratio zeta_q", gt=0.0, length=4)
+    T_set: tuple[float, ...] = param("s", "settling time T_set^c; w_n = 4 / (zeta T_set)", gt=0.0,
+                                     length=4)
+
+
+def fa_gains(p: FAParams):
+    """(M, C, K, w_n) arrays (4,) of eq. (5): w_n = 4/(zeta T_set), K = M w_n^2, C = 2 zeta M w_n."""
+    M, z, T = (np.array(v, float) for v in (p.M, p.zeta, p.T_set))
+    w = 4.0 / (z * T)
+    return M, 2.0 * z * M * w, M * w * w, w
+
+
+@dataclasses.dataclass(frozen=True)
+class AAParams:
+    """MRAC adaptive admittance (Section 3.2). Bounds are [lo, hi] boxes for the projection."""
+
+    ref_T_set: tuple[float, ...] = param("s", "reference model settling time (Sec. 4: 1.5 T_set^c = 3)",
+                                         gt=0.0, length=4)
+    ref_zeta: tuple[float, ...] = param("-", "reference model damping (Sec. 4: 1)", gt=0.0, length=4)
+    Q: tuple[float, ...] = param("-", "diag of Q_q in the Lyapunov equation (not in paper)", gt=0.0,
+                                 length=2)
+    Gamma_1: float = param("-", "adaptation gain of K_q1 (Sec. 4: 50)", gt=0.0)
+    Gamma_2: float = param("-", "adaptation gain of K_q2 (Sec. 4: 50)", gt=0.0)
+    Gamma_r: float = param("-", "adaptation gain of K_qr (Sec. 4: 50)", gt=0.0)
+    Gamma_d: float = param("-", "adaptation gain of K_qd (Sec. 4: 50)", gt=0.0)
+    comp_omega: tuple[float, ...] = param("rad/s", "ideal compliance model w_n: a0* = w^2, a1* = 2 zeta w",
+                                          gt=0.0, length=4)
+    comp_zeta: tuple[float, ...] = param("-", "ideal compliance model damping ratio", gt=0.0, length=4)
+    b_star: tuple[float, ...] = param("1/kg", "ideal compliance model input gain b*", gt=0.0, length=4)
+    Q_c: tuple[float, ...] = param("-", "diag of Q^c in the compliance Lyapunov equation", gt=0.0,
+                                   length=2)
+    Gamma_a1: float = param("-", "adaptation gain of a1 (eq. 8 misses u: keep small)", ge=0.0)
+    Gamma_a0: float = param("-", "adaptation gain of a0", ge=0.0)
+    Gamma_b: float = param("-", "adaptation gain of b", ge=0.0)
+    K1_bounds: tuple[float, ...] = param("N/m", "projection box of K_q1", length=2)
+    K2_bounds: tuple[float, ...] = param("N s/m", "projection box of K_q2", length=2)
+    Kr_bounds: tuple[float, ...] = param("N/m", "projection box of K_qr", length=2)
+    Kd_bounds: tuple[float, ...] = param("N", "projection box of K_qd", length=2)
+    a1_bounds: tuple[float, ...] = param("1/s", "box of a1 = C/M (lo > 0 keeps C_hat > 0)", gt=0.0,
+                                         length=2)
+    a0_bounds: tuple[float, ...] = param("1/s^2", "box of a0 = K/M (lo > 0 keeps K_hat > 0)", gt=0.0,
+                                         length=2)
+    b_bounds: tuple[float, ...] = param("1/kg", "box of b = 1/M (M_hat in [1/hi, 1/lo])", gt=0.0,
+                                        length=2)
+    proj_eps: float = param("-", "projection transition band (f = 0 at 1/sqrt(1+eps) of the box)",
+                            gt=0.0, le=1.0)
+
+    def validate(self) -> None:
+        for name in ("K1_bounds", "K2_bounds", "Kr_bounds", "Kd_bounds", "a1_bounds", "a0_bounds",
+                     "b_bounds"):
+            lo, hi = getattr(self, name)
+            if not lo < hi:
+                raise ConfigError(f"{name} = {[lo, hi]}: need lo < hi")
+
+
+@dataclasses.dataclass
+class AdmittanceInputs:
+    """r, r_dot, r_ddot (4 each: x, y, z m; psi rad) and w_hat (4: f_n N, m_psi N m)."""
+
+    r: np.ndarray
+    r_dot: np.ndarray
+    r_ddot: np.ndarray
+    w_hat: np.ndarray
+
+
+@dataclasses.dataclass
+class AdmittanceOutputs:
+    """q_sp, q_sp_dot, q_sp_ddot (4) and, for AA, the adapted internals (NaN for FA)."""
+
+    q_sp: np.ndarray
+    q_sp_dot: np.ndarray
+    q_sp_ddot: np.ndarray
+    K_q1: np.ndarray
+    K_q2: np.ndarray
+    K_qr: np.ndarray
+    K_qd: np.ndarray
+    a1: np.ndarray
+    a0: np.ndarray
+    b: np.ndarray
+    M_hat: np.ndarray
+    C_hat: np.ndarray
+    K_hat: np.ndarray
+    e_m: np.ndarray     # (4, 2)
+    V_m: np.ndarray     # (4,)
+    V_c: np.ndarray     # (4,)
+
+
+def second_order_zoh(w: np.ndarray, zeta: np.ndarray, dt: float):
+    """Exact ZOH of x' = [[0, 1], [-w^2, -2 zeta w]] x + [0, 1] u per channel.
+
+    Returns Phi (n, 2, 2) and Gamma (n, 2) (the input column for a unit input on x2).
+    """
+    n = len(w)
+    Phi = np.empty((n, 2, 2))
+    Gam = np.empty((n, 2))
+    for i in range(n):
+        A = np.array([[0.0, 1.0], [-w[i] ** 2, -2.0 * zeta[i] * w[i]]])
+        big = np.zeros((3, 3))
+        big[:2, :2] = A
+        big[1, 2] = 1.0
+        E = expm(big * dt)
+        Phi[i] = E[:2, :2]
+        Gam[i] = E[:2, 2]
+    return Phi, Gam
+
+
+def _lyap(w: np.ndarray, zeta: np.ndarray, Qd) -> np.ndarray:
+    """P (n, 2, 2) solving P A + A^T P = -Q for each channel's A = [[0,1],[-w^2,-2 zeta w]]."""
+    out = np.empty((len(w), 2, 2))
+    for i in range(len(w)):
+        A = np.array([[0.0, 1.0], [-w[i] ** 2, -2.0 * zeta[i] * w[i]]])
+        out[i] = solve_continuous_lyapunov(A.T, -np.diag(Qd))
+    return out
+
+
+def _check_inputs(block, inp: AdmittanceInputs):
+    check_finite(block, r=inp.r, r_dot=inp.r_dot, r_ddot=inp.r_ddot, w_hat=inp.w_hat)
+
+
+_NAN4 = np.full(4, np.nan)
+_NAN42 = np.full((4, 2), np.nan)
+
+
+# ------------------------------------------------------------------------------------------- FA
+@dataclasses.dataclass
+class FAState:
+    e: np.ndarray        # e^c = q_sp - r (4)
+    e_dot: np.ndarray    # e^c' (4)
+    Phi: np.ndarray      # (4, 2, 2) exact ZOH
+    Gam: np.ndarray      # (4, 2), input f / M
+    M: np.ndarray
+    C: np.ndarray
+    K: np.ndarray
+
+
+def fa_init(params: FAParams, dt: float) -> FAState:
+    """FA filter at rest (q_sp = r), with its exact ZOH discretisation for step dt."""
+    M, C, K, w = fa_gains(params)
+    Phi, Gam = second_order_zoh(w, np.array(params.zeta, float), dt)
+    return FAState(e=np.zeros(4), e_dot=np.zeros(4), Phi=Phi, Gam=Gam / M[:, None], M=M, C=C, K=K)
+
+
+def fa_step(state: FAState, inputs: AdmittanceInputs, params: FAParams, dt: float):
+    """Eq. (5): outputs the setpoint at t_k, advances the filter to t_{k+1} (exact ZOH on f_hat)."""
+    _check_inputs("fa_admittance", inputs)
+    e, ed, f = state.e, state.e_dot, inputs.w_hat
+    edd = (f - state.C * ed - state.K * e) / state.M
+    P, G = state.Phi, state.Gam
+    e_n = P[:, 0, 0] * e + P[:, 0, 1] * ed + G[:, 0] * f
+    ed_n = P[:, 1, 0] * e + P[:, 1, 1] * ed + G[:, 1] * f
+    new = dataclasses.replace(state, e=e_n, e_dot=ed_n)
+    out = AdmittanceOutputs(q_sp=inputs.r + e, q_sp_dot=inputs.r_dot + ed, q_sp_ddot=inputs.r_ddot + edd,
+                            K_q1=_NAN4, K_q2=_NAN4, K_qr=_NAN4, K_qd=_NAN4, a1=state.C / state.M,
+                            a0=state.K / state.M, b=1.0 / state.M, M_hat=state.M, C_hat=state.C,
+                            K_hat=state.K, e_m=_NAN42, V_m=_NAN4, V_c=_NAN4)
+    return new, out
+
+
+# ------------------------------------------------------------------------------------------- AA
+@dataclasses.dataclass(frozen=True)
+class _AAConsts:
+    w: np.ndarray          # reference model w' (4)
+    zeta: np.ndarray
+    Phi_r: np.ndarray      # (4, 2, 2)
+    Gam_r: np.ndarray      # (4, 2) input r (includes w'^2)
+    Gam_u: np.ndarray      # (4, 2) unit input on x2
+    P01: np.ndarray        # P_q B direction: sigma = (P01 e1 + P11 e2) b
+    P11: np.ndarray
+    P: np.ndarray          # (4, 2, 2)
+    Phi_c: np.ndarray
+    Gam_c: np.ndarray      # (4, 2) input f (includes b*)
+    Pc: np.ndarray
+    a1_star: np.ndarray
+    a0_star: np.ndarray
+    b_star: np.ndarray
+    lo: dict
+    hi: dict
+
+
+@dataclasses.dataclass
+class AAState:
+    consts: _AAConsts
+    origin: np.ndarray     # r(0): task-relative coordinates
+    x1: np.ndarray         # q_sp - origin
+    x2: np.ndarray         # q_sp'
+    xr1: np.ndarray        # reference model state
+    xr2: np.ndarray
+    xm1: np.ndarray        # compliance reference model state
+    xm2: np.ndarray
+    K1: np.ndarray
+    K2: np.ndarray
+    Kr: np.ndarray
+    Kd: np.ndarray
+    a1: np.ndarray
+    a0: np.ndarray
+    b: np.ndarray
+
+
+def aa_ideal_gains(M_hat, C_hat, K_hat, w, zeta):
+    """Matching gains of Section 3.2: A_q + B_q [K1* K2*] = A_ref, B_q Kr* = B_ref, Kd* = 0."""
+    return K_hat - M_hat * w * w, C_hat - 2.0 * zeta * w * M_hat, M_hat * w * w, np.zeros_like(w)
+
+
+def aa_init(params: AAParams, fa: FAParams, r0, r_dot0, dt: float) -> AAState:
+    """AA at rest on the reference: q_sp = x_ref = r(0), hats at the FA values, gains at the ideal.
+
+    (The paper initialises "at the fixed-admittance values"; for the MRAC gains the values that make
+    the filter equal its reference model are the ideal gains, paper-notes item 5.)
+    """
+    r0 = np.asarray(r0, float)
+    r_dot0 = np.asarray(r_dot0, float)
+    check_finite("aa_init", r0=r0, r_dot0=r_dot0)
+    zeta = np.array(params.ref_zeta, float)
+    w = 4.0 / (zeta * np.array(params.ref_T_set, float))
+    Phi_r, Gam_u = second_order_zoh(w, zeta, dt)
+    P = _lyap(w, zeta, params.Q)
+    cw, cz, bs = (np.array(v, float) for v in (params.comp_omega, params.comp_zeta, params.b_star))
+    Phi_c, Gam_c = second_order_zoh(cw, cz, dt)
+    Pc = _lyap(cw, cz, params.Q_c)
+    names = {"K1": params.K1_bounds, "K2": params.K2_bounds, "Kr": params.Kr_bounds,
+             "Kd": params.Kd_bounds, "a1": params.a1_bounds, "a0": params.a0_bounds,
+             "b": params.b_bounds}
+    lo = {k: np.full(4, v[0]) for k, v in names.items()}
+    hi = {k: np.full(4, v[1]) for k, v in names.items()}
+    c = _AAConsts(w=w, zeta=zeta, Phi_r=Phi_r, Gam_r=Gam_u * (w * w)[:, None], Gam_u=Gam_u,
+                  P01=P[:, 0, 1].copy(), P11=P[:, 1, 1].copy(), P=P, Phi_c=Phi_c,
+                  Gam_c=Gam_c * bs[:, None], Pc=Pc, a1_star=2.0 * cz * cw, a0_star=cw * cw,
+                  b_star=bs, lo=lo, hi=hi)
+    M, C, K, _ = fa_gains(fa)
+    a1, a0, b = C / M, K / M, 1.0 / M
+    for name, val in (("a1", a1), ("a0", a0), ("b", b)):
+        if np.any(val < lo[name]) or np.any(val > hi[name]):
+            raise ConfigError(f"aa: initial {name} = {val.tolist()} (from FA) outside {name}_bounds")
+    K1, K2, Kr, Kd = aa_ideal_gains(M, C, K, w, zeta)
+    for name, val in (("K1", K1), ("K2", K2), ("Kr", Kr), ("Kd", Kd)):
+        if np.any(val < lo[name]) or np.any(val > hi[name]):
+            raise ConfigError(f"aa: ideal {name} = {val.tolist()} outside {name}_bounds")
+    z = np.zeros(4)
+    return AAState(consts=c, origin=r0.copy(), x1=z.copy(), x2=r_dot0.copy(), xr1=z.copy(),
+                   xr2=r_dot0.copy(), xm1=z.copy(), xm2=z.copy(), K1=K1, K2=K2, Kr=Kr, Kd=Kd,
+                   a1=a1, a0=a0, b=b)
+
+
+def aa_step(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: float):
+    """One AA sample (module doc). Outputs at t_k, state advanced to t_{k+1}."""
+    _check_inputs("aa_admittance", inputs)
+    c = state.consts
+    s = state
+    rr = inputs.r - s.origin
+    rd, rdd, f = inputs.r_dot, inputs.r_ddot, inputs.w_hat
+    b = s.b
+    M_hat = 1.0 / b
+    C_hat = s.a1 * M_hat
+    K_hat = s.a0 * M_hat
+    q, qd = s.x1, s.x2
+    ec, ecd = q - rr, qd - rd
+    nu = f + M_hat * rdd + C_hat * rd + K_hat * rr
+    u = s.K1 * q + s.K2 * qd + s.Kr * rr - nu - s.Kd
+    qdd = (u + nu - C_hat * qd - K_hat * q) * b          # = r'' + (f + u - C e' - K e) / M
+    w2 = c.w * c.w
+    delta = qdd - (-w2 * q - 2.0 * c.zeta * c.w * qd + w2 * rr)
+    em1, em2 = q - s.xr1, qd - s.xr2
+    sigma = (c.P01 * em1 + c.P11 * em2) * b
+    ecm1, ecm2 = ec - s.xm1, ecd - s.xm2
+    sigma_c = c.Pc[:, 0, 1] * ecm1 + c.Pc[:, 1, 1] * ecm2
+    # Lyapunov functions with the ideal values of the current hats / of the compliance model
+    K1s, K2s, Krs, _ = aa_ideal_gains(M_hat, C_hat, K_hat, c.w, c.zeta)
+    P = c.P
+    V_m = (P[:, 0, 0] * em1 * em1 + 2.0 * P[:, 0, 1] * em1 * em2 + P[:, 1, 1] * em2 * em2
+           + (s.K1 - K1s) ** 2 / params.Gamma_1 + (s.K2 - K2s) ** 2 / params.Gamma_2
+           + (s.Kr - Krs) ** 2 / params.Gamma_r + s.Kd ** 2 / params.Gamma_d)
+    Pc = c.Pc
+    V_c = Pc[:, 0, 0] * ecm1 * ecm1 + 2.0 * Pc[:, 0, 1] * ecm1 * ecm2 + Pc[:, 1, 1] * ecm2 * ecm2
+    for g, val, star in ((params.Gamma_a1, s.a1, c.a1_star), (params.Gamma_a0, s.a0, c.a0_star),
+                         (params.Gamma_b, b, c.b_star)):
+        if g > 0.0:
+            V_c = V_c + (val - star) ** 2 / g
+    # advance: filter (around the reference model), reference models exactly, laws by Euler + Proj
+    Pr, Gr, Gu = c.Phi_r, c.Gam_r, c.Gam_u
+    x1n = Pr[:, 0, 0] * q + Pr[:, 0, 1] * qd + Gr[:, 0] * rr + Gu[:, 0] * delta
+    x2n = Pr[:, 1, 0] * q + Pr[:, 1, 1] * qd + Gr[:, 1] * rr + Gu[:, 1] * delta
+    xr1n = Pr[:, 0, 0] * s.xr1 + Pr[:, 0, 1] * s.xr2 + Gr[:, 0] * rr
+    xr2n = Pr[:, 1, 0] * s.xr1 + Pr[:, 1, 1] * s.xr2 + Gr[:, 1] * rr
+    Pm, Gm = c.Phi_c, c.Gam_c
+    xm1n = Pm[:, 0, 0] * s.xm1 + Pm[:, 0, 1] * s.xm2 + Gm[:, 0] * f
+    xm2n = Pm[:, 1, 0] * s.xm1 + Pm[:, 1, 1] * s.xm2 + Gm[:, 1] * f
+    lo, hi, eps = c.lo, c.hi, params.proj_eps
+    K1n = euler_project(s.K1, -params.Gamma_1 * q * sigma, lo["K1"], hi["K1"], eps, dt)
+    K2n = euler_project(s.K2, -params.Gamma_2 * qd * sigma, lo["K2"], hi["K2"], eps, dt)
+    Krn = euler_project(s.Kr, -params.Gamma_r * rr * sigma, lo["Kr"], hi["Kr"], eps, dt)
+    Kdn = euler_project(s.Kd, params.Gamma_d * sigma, lo["Kd"], hi["Kd"], eps, dt)
+    a1n = euler_project(s.a1, params.Gamma_a1 * ecd * sigma_c, lo["a1"], hi["a1"], eps, dt)
+    a0n = euler_project(s.a0, params.Gamma_a0 * ec * sigma_c, lo["a0"], hi["a0"], eps, dt)
+    bn = euler_project(b, -params.Gamma_b * f * sigma_c, lo["b"], hi["b"], eps, dt)
+    new = AAState(consts=c, origin=s.origin, x1=x1n, x2=x2n, xr1=xr1n, xr2=xr2n, xm1=xm1n, xm2=xm2n,
+                  K1=K1n, K2=K2n, Kr=Krn, Kd=Kdn, a1=a1n, a0=a0n, b=bn)
+    out = AdmittanceOutputs(q_sp=q + s.origin, q_sp_dot=qd, q_sp_ddot=qdd, K_q1=s.K1, K_q2=s.K2,
+                            K_qr=s.Kr, K_qd=s.Kd, a1=s.a1, a0=s.a0, b=b, M_hat=M_hat, C_hat=C_hat,
+                            K_hat=K_hat, e_m=np.stack([em1, em2], axis=1), V_m=V_m, V_c=V_c)
+    return new, out

@@ -1,0 +1,83 @@
+"""Control allocation (Section 2): commanded body wrench u_b,cmd to rotor thrusts and speeds.
+
+The allocator uses the controller's model, the nominal Lambda of Section 2 (never the real
+geometry). Feasible set: f_min <= f_i <= f_max with f_min,max = k_f w_min,max^2.
+
+1. Fast path: the minimum-norm solution f = Lambda^+ u. If it lies in the box it reproduces u
+   exactly and is returned.
+2. Otherwise (pseudo-inverse out of the box): bounded least squares over all eight thrusts
+   (scipy ``lsq_linear``, BVLS), min || W (Lambda f - u) ||^2 s.t. f in the box, which uses the
+   two-dimensional null space of Lambda. A feasible u is still reproduced exactly. If u is not
+   feasible the error is distributed by priority weights (documented degradation order, weights in
+   ``AllocationParams``): first roll/pitch moments and vertical thrust (keep attitude and stay
+   airborne), then the yaw moment, last the horizontal forces f_x, f_y.
+
+w_cmd,i = sqrt(f_cmd,i / k_f) (Section 2). Never NaN, never a negative thrust.
+Numpy/scipy only; no rclpy.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy.optimize import lsq_linear
+
+from ftx8_sim.config import param
+from ftx8_sim.vehicle import VehicleParams, nominal_lambda
+
+from .projection import check_finite
+
+__all__ = ["AllocationParams", "AllocationState", "AllocationOutputs", "allocation_init",
+           "allocation_step"]
+
+
+@dataclasses.dataclass(frozen=True)
+class AllocationParams:
+    """Degradation weights of the saturated allocation (not in the paper)."""
+
+    weights: tuple[float, ...] = param(
+        "-", "priority weights of [f_x, f_y, f_z, m_x, m_y, m_z] when infeasible "
+             "(large: kept first)", gt=0.0, length=6)
+    tol: float = param("N", "box tolerance of the fast path", ge=0.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class AllocationState:
+    Lam: np.ndarray        # (6, 8)
+    Lam_pinv: np.ndarray   # (8, 6)
+    WLam: np.ndarray       # W Lambda
+    W: np.ndarray
+    f_min: float
+    f_max: float
+    k_f: float
+
+
+@dataclasses.dataclass
+class AllocationOutputs:
+    f_r_cmd: np.ndarray    # (8,) N
+    w_cmd: np.ndarray      # (8,) rad/s
+    u_b_alloc: np.ndarray  # (6,) Lambda f_r_cmd: the wrench actually requested of the rotors
+    saturated: bool
+
+
+def allocation_init(params: AllocationParams, vehicle: VehicleParams) -> AllocationState:
+    Lam = nominal_lambda(vehicle)
+    W = np.array(params.weights)
+    return AllocationState(Lam=Lam, Lam_pinv=np.linalg.pinv(Lam), WLam=W[:, None] * Lam, W=W,
+                           f_min=vehicle.f_min, f_max=vehicle.f_max, k_f=vehicle.k_f)
+
+
+def allocation_step(state: AllocationState, u_b_cmd: np.ndarray, params: AllocationParams, dt: float = 0.0):
+    """Allocate u_b_cmd (6: f_b N, m_b N m, F_b). The allocator is static: state is returned unchanged."""
+    check_finite("allocation", u_b_cmd=u_b_cmd)
+    s = state
+    f = s.Lam_pinv @ u_b_cmd
+    saturated = False
+    if f.min() < s.f_min - params.tol or f.max() > s.f_max + params.tol:
+        saturated = True
+        res = lsq_linear(s.WLam, s.W * u_b_cmd, bounds=(s.f_min, s.f_max), method="bvls",
+                         tol=1e-12)
+        f = res.x
+    f = np.clip(f, s.f_min, s.f_max)
+    return state, AllocationOutputs(f_r_cmd=f, w_cmd=np.sqrt(f / s.k_f), u_b_alloc=s.Lam @ f,
+                                    saturated=saturated)

@@ -1,0 +1,117 @@
+"""Inner flight controller (Section 3, Fig. 2, PX4-style cascade [15]): a_cmd, psi_sp to u_b,cmd.
+
+The FT-X8 is fully actuated (Section 2), so roll and pitch are held level and the translational
+command goes straight to the body force:
+
+* body force      f_b,cmd = m R_n^b (a_cmd - g z_n)           (from eq. 2, drag neglected)
+* attitude P      q_e = q^-1 (x) q_sp, q_sp = q(0, 0, psi_sp);  w_sp = 2 K_att sgn(q_e,w) vec(q_e)
+* rate PID        m_b,cmd = J (K_p e_w + K_i int e_w - K_d w'_f) + w x J w,  e_w = w_sp - w,
+                  derivative on the measurement through a first-order filter, integral clamped.
+
+The stage then calls the allocator (:mod:`.allocation`) to get rotor thrusts and speed commands.
+Numpy only; no rclpy.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ftx8_sim.config import param
+from ftx8_sim.rotation import R_from_quat
+from ftx8_sim.vehicle import VehicleParams
+
+from .allocation import AllocationOutputs, AllocationParams, AllocationState, allocation_init, allocation_step
+from .projection import check_finite
+
+__all__ = ["AttitudeParams", "AttitudeInputs", "AttitudeState", "AttitudeOutputs", "attitude_init",
+           "attitude_step"]
+
+
+@dataclasses.dataclass(frozen=True)
+class AttitudeParams:
+    """Attitude P and rate PID gains (not in the paper) and the allocator's settings."""
+
+    att_P: tuple[float, ...] = param("1/s", "attitude P gain (roll, pitch, yaw)", gt=0.0, length=3)
+    rate_P: tuple[float, ...] = param("1/s", "rate P gain (times J)", ge=0.0, length=3)
+    rate_I: tuple[float, ...] = param("1/s^2", "rate I gain (times J)", ge=0.0, length=3)
+    rate_D: tuple[float, ...] = param("-", "rate D gain (times J) on the measured rate", ge=0.0, length=3)
+    rate_int_limit: tuple[float, ...] = param("rad/s^2", "clamp of the I term", ge=0.0, length=3)
+    rate_max: tuple[float, ...] = param("rad/s", "clamp of the rate setpoint", gt=0.0, length=3)
+    d_filter_tau: float = param("s", "time constant of the D-term low-pass", gt=0.0)
+    allocation: AllocationParams = param("-", "allocator settings")
+
+
+@dataclasses.dataclass
+class AttitudeInputs:
+    """a_cmd (3, m/s^2, F_n), psi_sp (rad), q (4, wxyz body->NED), omega_b (3, rad/s)."""
+
+    a_cmd: np.ndarray
+    psi_sp: float
+    q: np.ndarray
+    omega_b: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True)
+class _AttConsts:
+    mass: float
+    gz: np.ndarray
+    J: np.ndarray
+
+
+@dataclasses.dataclass
+class AttitudeState:
+    consts: _AttConsts
+    alloc: AllocationState
+    integ: np.ndarray       # integral term (3), rad/s^2
+    omega_prev: np.ndarray
+    omega_dot_f: np.ndarray
+
+
+@dataclasses.dataclass
+class AttitudeOutputs:
+    u_b_cmd: np.ndarray     # (6,) requested wrench
+    omega_sp: np.ndarray    # (3,)
+    alloc: AllocationOutputs
+
+
+def attitude_init(params: AttitudeParams, vehicle: VehicleParams, omega_b0) -> AttitudeState:
+    check_finite("attitude_init", omega_b0=omega_b0)
+    c = _AttConsts(mass=vehicle.mass, gz=np.array([0.0, 0.0, vehicle.g]), J=np.array(vehicle.J))
+    return AttitudeState(consts=c, alloc=allocation_init(params.allocation, vehicle),
+                         integ=np.zeros(3), omega_prev=np.array(omega_b0, float),
+                         omega_dot_f=np.zeros(3))
+
+
+def attitude_step(state: AttitudeState, inputs: AttitudeInputs, params: AttitudeParams, dt: float):
+    """Body wrench from (a_cmd, psi_sp), then allocation (module doc). Returns (state, outputs)."""
+    check_finite("attitude", a_cmd=inputs.a_cmd, psi_sp=inputs.psi_sp, q=inputs.q,
+                 omega_b=inputs.omega_b)
+    c, s = state.consts, state
+    q = inputs.q
+    om = inputs.omega_b
+    R = R_from_quat(q)
+    f_b = c.mass * (R.T @ (inputs.a_cmd - c.gz))
+    # q_e = conj(q) (x) q_sp with q_sp = (cos(psi/2), 0, 0, sin(psi/2))
+    ch, sh = math.cos(0.5 * inputs.psi_sp), math.sin(0.5 * inputs.psi_sp)
+    w, x, y, z = q
+    ew = w * ch + z * sh
+    ex = -x * ch - y * sh        # vec(conj(q) (x) q_sp)
+    ey = x * sh - y * ch
+    ez = w * sh - z * ch
+    sgn = 1.0 if ew >= 0.0 else -1.0
+    omega_sp = 2.0 * sgn * np.array(params.att_P) * np.array([ex, ey, ez])
+    rmax = np.array(params.rate_max)
+    omega_sp = np.clip(omega_sp, -rmax, rmax)
+    e_w = omega_sp - om
+    lim = np.array(params.rate_int_limit)
+    integ = np.clip(s.integ + dt * np.array(params.rate_I) * e_w, -lim, lim)
+    a = dt / (params.d_filter_tau + dt)
+    wdf = s.omega_dot_f + a * ((om - s.omega_prev) / dt - s.omega_dot_f)
+    m_b = c.J * (np.array(params.rate_P) * e_w + integ - np.array(params.rate_D) * wdf) \
+        + np.cross(om, c.J * om)
+    u = np.concatenate([f_b, m_b])
+    alloc_state, aout = allocation_step(s.alloc, u, params.allocation, dt)
+    new = AttitudeState(consts=c, alloc=alloc_state, integ=integ, omega_prev=om.copy(), omega_dot_f=wdf)
+    return new, AttitudeOutputs(u_b_cmd=u, omega_sp=omega_sp, alloc=aout)

@@ -1,0 +1,169 @@
+"""The controller chain of Fig. 2 in the node graph's order (docs/architecture.md):
+
+    observer -> admittance (FA | AA) -> MRAC position -> attitude/rate + allocation
+
+``chain_step`` is nothing but the block step functions called with the inputs the ROS nodes get
+from their messages (measurement, reference, wrench estimate, setpoint, acceleration command), so
+the batch simulator, the nodes and the tests run the same code. Numpy/scipy only; no rclpy.
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import Union
+
+import numpy as np
+
+from ftx8_sim.config import ConfigError, load_section, param
+from ftx8_sim.vehicle import VehicleParams
+
+from .admittance import (AAParams, AAState, AdmittanceInputs, FAParams, FAState, aa_init, aa_step,
+                         fa_init, fa_step)
+from .attitude import AttitudeInputs, AttitudeParams, AttitudeState, attitude_init, attitude_step
+from .observer import ObserverInputs, ObserverParams, ObserverState, observer_init, observer_step
+from .position import PositionInputs, PositionParams, PositionState, position_init, position_step
+
+__all__ = ["Measurement", "Reference", "ChainParams", "ChainState", "ChainOutputs", "load_chain_params",
+           "chain_init", "chain_step", "NODE_SECTIONS"]
+
+# control.yaml layout: node name -> (section, dataclass)
+NODE_SECTIONS = {
+    "observer": ("ftx8_observer", ObserverParams),
+    "fa": ("ftx8_admittance", FAParams),
+    "aa": ("ftx8_admittance", AAParams),
+    "position": ("ftx8_position", PositionParams),
+    "attitude": ("ftx8_attitude", AttitudeParams),
+}
+
+
+@dataclasses.dataclass
+class Measurement:
+    """t (s), p_n (3, m, NED), v_b (3, m/s, F_b), omega_b (3, rad/s), q (4, wxyz body->NED),
+    w (8, actual rotor speeds rad/s)."""
+
+    t: float
+    p_n: np.ndarray
+    v_b: np.ndarray
+    omega_b: np.ndarray
+    q: np.ndarray
+    w: np.ndarray
+
+
+@dataclasses.dataclass
+class Reference:
+    """r, r_dot, r_ddot (4 each: x, y, z in m (NED), psi in rad)."""
+
+    r: np.ndarray
+    r_dot: np.ndarray
+    r_ddot: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True)
+class ChainParams:
+    vehicle: VehicleParams
+    observer: ObserverParams
+    fa: FAParams
+    aa: AAParams
+    position: PositionParams
+    attitude: AttitudeParams
+    controller: str = param("-", "admittance used: fixed (fa) or MRAC adaptive (aa)",
+                            choices=("fa", "aa"))
+
+    def __post_init__(self):
+        if self.controller not in ("fa", "aa"):
+            raise ConfigError(f"controller = {self.controller!r}: must be one of ['fa', 'aa']")
+
+
+def load_chain_params(vehicle_yaml, control_yaml, controller: str) -> ChainParams:
+    """Load the vehicle (``/**: vehicle``) and every controller node's section, strictly."""
+    kw = {name: load_section(control_yaml, cls, name, node=node)
+          for name, (node, cls) in NODE_SECTIONS.items()}
+    return ChainParams(vehicle=load_section(vehicle_yaml, VehicleParams, "vehicle"),
+                       controller=controller, **kw)
+
+
+@dataclasses.dataclass
+class ChainState:
+    dt: float
+    observer: ObserverState
+    admittance: Union[FAState, AAState]
+    position: PositionState
+    attitude: AttitudeState
+
+
+@dataclasses.dataclass
+class ChainOutputs:
+    w_hat: np.ndarray
+    q_sp: np.ndarray
+    q_sp_dot: np.ndarray
+    q_sp_ddot: np.ndarray
+    a_cmd: np.ndarray
+    psi_sp: float
+    u_b_cmd: np.ndarray
+    f_r_cmd: np.ndarray
+    w_cmd: np.ndarray
+    saturated: bool
+    # admittance internals (AA; NaN for the adaptive gains under FA)
+    K_q1: np.ndarray
+    K_q2: np.ndarray
+    K_qr: np.ndarray
+    K_qd: np.ndarray
+    a1: np.ndarray
+    a0: np.ndarray
+    b: np.ndarray
+    M_hat: np.ndarray
+    C_hat: np.ndarray
+    K_hat: np.ndarray
+    e_m: np.ndarray
+    V_m: np.ndarray
+    V_c: np.ndarray
+    # position MRAC internals
+    K_x: np.ndarray
+    K_r: np.ndarray
+    Theta: np.ndarray
+    K_d: np.ndarray
+    e_p: np.ndarray
+    V_p: np.ndarray
+    x_ref_p: np.ndarray
+    w_hat_raw: np.ndarray
+
+
+def chain_init(params: ChainParams, meas0: Measurement, ref0: Reference, dt: float = 1e-3) -> ChainState:
+    """Every block at rest on the first measurement and reference; discretisations for step dt."""
+    vp = params.vehicle
+    obs = observer_init(params.observer, vp, ObserverInputs(meas0.t, meas0.v_b, meas0.omega_b,
+                                                            meas0.q, meas0.w))
+    if params.controller == "fa":
+        adm = fa_init(params.fa, dt)
+    else:
+        adm = aa_init(params.aa, params.fa, ref0.r, ref0.r_dot, dt)
+    pos = position_init(params.position, vp, meas0.p_n, meas0.v_b, meas0.q, dt)
+    att = attitude_init(params.attitude, vp, meas0.omega_b)
+    return ChainState(dt=dt, observer=obs, admittance=adm, position=pos, attitude=att)
+
+
+def chain_step(state: ChainState, meas: Measurement, ref: Reference, params: ChainParams, dt: float):
+    """observer -> admittance -> position -> attitude/allocation, one 1 ms sample."""
+    if dt != state.dt:
+        raise ValueError(f"chain_step: dt = {dt} differs from the dt = {state.dt} of chain_init")
+    obs, o = observer_step(state.observer,
+                           ObserverInputs(meas.t, meas.v_b, meas.omega_b, meas.q, meas.w),
+                           params.observer, dt)
+    adm_in = AdmittanceInputs(ref.r, ref.r_dot, ref.r_ddot, o.w_hat)
+    if params.controller == "fa":
+        adm, a = fa_step(state.admittance, adm_in, params.fa, dt)
+    else:
+        adm, a = aa_step(state.admittance, adm_in, params.aa, dt)
+    pos, p = position_step(state.position,
+                           PositionInputs(a.q_sp[:3], meas.p_n, meas.v_b, meas.q, meas.w),
+                           params.position, dt)
+    att, t = attitude_step(state.attitude, AttitudeInputs(p.a_cmd, float(a.q_sp[3]), meas.q,
+                                                          meas.omega_b), params.attitude, dt)
+    new = ChainState(dt=dt, observer=obs, admittance=adm, position=pos, attitude=att)
+    out = ChainOutputs(
+        w_hat=o.w_hat, q_sp=a.q_sp, q_sp_dot=a.q_sp_dot, q_sp_ddot=a.q_sp_ddot, a_cmd=p.a_cmd,
+        psi_sp=float(a.q_sp[3]), u_b_cmd=t.u_b_cmd, f_r_cmd=t.alloc.f_r_cmd, w_cmd=t.alloc.w_cmd,
+        saturated=t.alloc.saturated, K_q1=a.K_q1, K_q2=a.K_q2, K_qr=a.K_qr, K_qd=a.K_qd, a1=a.a1,
+        a0=a.a0, b=a.b, M_hat=a.M_hat, C_hat=a.C_hat, K_hat=a.K_hat, e_m=a.e_m, V_m=a.V_m, V_c=a.V_c,
+        K_x=p.K_x, K_r=p.K_r, Theta=p.Theta, K_d=p.K_d, e_p=p.e_p, V_p=p.V_p, x_ref_p=p.x_ref,
+        w_hat_raw=o.w_hat_raw)
+    return new, out

@@ -1,0 +1,156 @@
+"""External wrench observer (Section 3.1, ref. [16]): w_hat_e,n = [f_x,n f_y,n f_z,n m_psi].
+
+A first-order momentum observer (Ruggiero et al., ICRA 2014; Tomic, Ott, Haddadin, T-RO 2017) on
+the translational dynamics (1)-(2) and the rotational dynamics (3):
+
+    force, F_n:  I_k = I_{k-1} + T_s (m g z_n + R_{k-1} (f_b,{k-1} - C_t v_b,{k-1}) + f_hat_{k-1})
+                 f_hat_k = K_F (m R_k v_b,k - m R_0 v_b,0 - I_k)
+    moment, F_b: J_k = J_{k-1} + T_s (m_b,{k-1} - C_r w_{k-1} - w_{k-1} x J w_{k-1} + tau_hat_{k-1})
+                 tau_hat_k = K_tau (J w_k - J w_0 - J_k)
+                 m_psi = z_n^T R_k tau_hat_k (the moment about the inertial z axis)
+
+so that in continuous time f_hat' = K_F (f_e,n - f_hat) and tau_hat' = K_tau (tau_e,b - tau_hat):
+first-order estimates with time constants 1/K_F and 1/K_tau and no steady-state error. The
+rotor wrench w_b = Lambda k_f w^2 comes from the **actual** rotor speeds through the nominal
+Lambda of Section 2 (the controller's model, never the real geometry). The known terms of the
+previous sample enter the integral (rectangle rule consistent with a zero-order-hold plant step).
+
+Model bias. The real rotor geometry (eq. 4: rotor heights, 0.8 lower-rotor effectiveness) lifts
+about 10 % less than the nominal Lambda says, so the raw estimate shows a constant ~0.9 N
+"external" force in free flight. ``bias_freeze_time > 0`` enables the usual force-sensor tare:
+while t < bias_freeze_time a bias b follows the raw estimate through a first-order filter of time
+constant ``bias_tau`` and is frozen afterwards; the output is raw - b (continuous at the freeze).
+``bias_freeze_time = 0`` gives the raw observer.
+
+Numpy only; no rclpy.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ftx8_sim.config import ConfigError, param
+from ftx8_sim.rotation import R_from_quat
+from ftx8_sim.vehicle import VehicleParams, nominal_lambda
+
+from .projection import check_finite
+
+__all__ = ["ObserverParams", "ObserverInputs", "ObserverState", "ObserverOutputs",
+           "observer_init", "observer_step", "rotor_wrench"]
+
+
+@dataclasses.dataclass(frozen=True)
+class ObserverParams:
+    """Gains of the momentum observer (not given in the paper: [16] only)."""
+
+    K_F: float = param("1/s", "force observer bandwidth (time constant 1/K_F)", gt=0.0, le=500.0)
+    K_tau: float = param("1/s", "moment observer bandwidth (time constant 1/K_tau)", gt=0.0, le=500.0)
+    bias_freeze_time: float = param("s", "tare: bias tracked until this time, then frozen; 0 = off",
+                                    ge=0.0)
+    bias_tau: float = param("s", "time constant of the bias tracker before the freeze", gt=0.0)
+
+    def validate(self) -> None:
+        # forward-Euler stability of the discrete observer at 1 ms needs K dt < 2; keep K dt << 1
+        for name in ("K_F", "K_tau"):
+            if getattr(self, name) * 1e-3 >= 0.5:
+                raise ConfigError(f"{name} = {getattr(self, name)}: K * 1 ms must be < 0.5")
+
+
+@dataclasses.dataclass
+class ObserverInputs:
+    """t (s), v_b (3, m/s, F_b), omega_b (3, rad/s), q (4, wxyz body->NED), w (8, actual rad/s)."""
+
+    t: float
+    v_b: np.ndarray
+    omega_b: np.ndarray
+    q: np.ndarray
+    w: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True)
+class _ObserverConsts:
+    mass: float
+    mgz: np.ndarray       # m g z_n (3)
+    C_t: np.ndarray
+    J: np.ndarray
+    C_r: np.ndarray
+    Lam_kf: np.ndarray    # nominal Lambda * k_f (6, 8): w_b = Lam_kf @ w^2
+
+
+@dataclasses.dataclass
+class ObserverState:
+    consts: _ObserverConsts
+    h0: np.ndarray          # m R_0 v_b,0 (3)
+    L0: np.ndarray          # J omega_0 (3)
+    I_f: np.ndarray
+    I_t: np.ndarray
+    f_hat: np.ndarray       # raw force estimate F_n (3)
+    tau_hat: np.ndarray     # raw moment estimate F_b (3)
+    known_f: np.ndarray     # known force terms of the previous sample (3, F_n)
+    known_t: np.ndarray     # known moment terms of the previous sample (3, F_b)
+    bias: np.ndarray        # tare bias of [f_n, m_psi] (4)
+
+
+@dataclasses.dataclass
+class ObserverOutputs:
+    """w_hat (4): [f_x,n f_y,n f_z,n m_psi] after the tare; raw (4) before it; f_b, m_b of the rotors."""
+
+    w_hat: np.ndarray
+    w_hat_raw: np.ndarray
+    tau_hat_b: np.ndarray
+    wrench_b: np.ndarray
+
+
+def rotor_wrench(Lam_kf: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Body wrench [f_b; m_b] (6) of rotor speeds w (8) through the nominal Lambda (Section 2)."""
+    return Lam_kf @ (w * w)
+
+
+def _known(c: _ObserverConsts, R, v_b, omega_b, wrench_b):
+    known_f = c.mgz + R @ (wrench_b[:3] - c.C_t * v_b)
+    Jw = c.J * omega_b
+    known_t = wrench_b[3:] - c.C_r * omega_b - np.cross(omega_b, Jw)
+    return known_f, known_t
+
+
+def observer_init(params: ObserverParams, vehicle: VehicleParams, inputs: ObserverInputs) -> ObserverState:
+    """Observer at rest on the first measurement: both estimates zero, momenta referenced to it."""
+    check_finite("observer_init", v_b=inputs.v_b, omega_b=inputs.omega_b, q=inputs.q, w=inputs.w)
+    c = _ObserverConsts(
+        mass=vehicle.mass, mgz=np.array([0.0, 0.0, vehicle.mass * vehicle.g]),
+        C_t=np.array(vehicle.C_t), J=np.array(vehicle.J), C_r=np.array(vehicle.C_r),
+        Lam_kf=nominal_lambda(vehicle) * vehicle.k_f)
+    R = R_from_quat(inputs.q)
+    v_b = np.asarray(inputs.v_b, float)
+    om = np.asarray(inputs.omega_b, float)
+    wb = rotor_wrench(c.Lam_kf, np.asarray(inputs.w, float))
+    kf, kt = _known(c, R, v_b, om, wb)
+    return ObserverState(consts=c, h0=c.mass * (R @ v_b), L0=c.J * om, I_f=np.zeros(3),
+                         I_t=np.zeros(3), f_hat=np.zeros(3), tau_hat=np.zeros(3), known_f=kf,
+                         known_t=kt, bias=np.zeros(4))
+
+
+def observer_step(state: ObserverState, inputs: ObserverInputs, params: ObserverParams, dt: float):
+    """One observer sample (module doc equations). Returns (state, ObserverOutputs)."""
+    check_finite("observer", t=inputs.t, v_b=inputs.v_b, omega_b=inputs.omega_b, q=inputs.q,
+                 w=inputs.w)
+    c = state.consts
+    R = R_from_quat(inputs.q)
+    v_b, om = inputs.v_b, inputs.omega_b
+    I_f = state.I_f + dt * (state.known_f + state.f_hat)
+    I_t = state.I_t + dt * (state.known_t + state.tau_hat)
+    f_hat = params.K_F * (c.mass * (R @ v_b) - state.h0 - I_f)
+    tau_hat = params.K_tau * (c.J * om - state.L0 - I_t)
+    wb = rotor_wrench(c.Lam_kf, inputs.w)
+    known_f, known_t = _known(c, R, v_b, om, wb)
+    raw = np.empty(4)
+    raw[:3] = f_hat
+    raw[3] = R[2] @ tau_hat
+    bias = state.bias
+    if inputs.t < params.bias_freeze_time:
+        bias = bias + (dt / (params.bias_tau + dt)) * (raw - bias)
+    new = ObserverState(consts=c, h0=state.h0, L0=state.L0, I_f=I_f, I_t=I_t, f_hat=f_hat,
+                        tau_hat=tau_hat, known_f=known_f, known_t=known_t, bias=bias)
+    return new, ObserverOutputs(w_hat=raw - bias, w_hat_raw=raw, tau_hat_b=tau_hat, wrench_b=wb)

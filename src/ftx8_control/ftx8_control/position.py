@@ -1,0 +1,183 @@
+"""MRAC position controller (Section 3.3): q_sp (F_n) to the acceleration command a_cmd (F_n).
+
+Per axis q in {x_n, y_n, z_n}, with x_q = [q_n, q_n'] (task-relative: positions minus the initial
+position p_n(0), a translation that changes no response, only the regressor's scale):
+
+* model      x_q' = A x_q + B (u^p + Theta^T Phi_q + d_q),  A = [[0,1],[0,0]], B = [0, 1]
+* regressor  Phi_q = [rho_q1 f_x,b, rho_q2 f_y,b, rho_q3 f_z,b] / (m g), rho_q^T = i_q^T R_b^n
+  (normalised by m g, paper-notes; f_b from the **measured** rotor speeds through the nominal
+  Lambda, so no algebraic loop with this step's command)
+* reference  x_ref' = A_ref x_ref + B_ref q_sp, critically damped, w_p = 4/(zeta T_set^p), T_set^p = 1 s
+* law        u^p = K_x^T x_q + K_r q_sp - Theta^T Phi_q - K_d
+* sigma^p = e^pT P^p B, P^p A_ref + A_ref^T P^p = -Q^p;  K_x' = -G_x x_q sigma, K_r' = -G_r q_sp sigma,
+  Theta' = G_Theta Phi sigma, K_d' = G_d sigma (forward Euler + projection + clamp)
+* V^p = e^T P e + K~_x^T G_x^-1 K~_x + K~_r^2 / G_r: the part of the paper's V^p computable without
+  the unknown Theta*, d_q (tests that know them add the rest).
+
+The reference model is discretised exactly (ZOH on q_sp). Numpy/scipy only; no rclpy.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ftx8_sim.config import ConfigError, param
+from ftx8_sim.rotation import R_from_quat
+from ftx8_sim.vehicle import VehicleParams, nominal_lambda
+
+from .admittance import _lyap, second_order_zoh
+from .projection import check_finite, euler_project
+
+__all__ = ["PositionParams", "PositionInputs", "PositionState", "PositionOutputs", "position_init",
+           "position_step", "position_ideal_gains"]
+
+
+@dataclasses.dataclass(frozen=True)
+class PositionParams:
+    """Section 3.3 and Section 4 (critically damped, T_set^p = 1 s); the rest is not in the paper."""
+
+    T_set: float = param("s", "reference model settling time T_set^p (Sec. 4: 1)", gt=0.0)
+    zeta: float = param("-", "reference model damping ratio (Sec. 4: critically damped, 1)", gt=0.0)
+    Q: tuple[float, ...] = param("-", "diag of Q^p in the Lyapunov equation", gt=0.0, length=2)
+    Gamma_x: tuple[float, ...] = param("-", "diag of Gamma_x (position, velocity gain)", ge=0.0, length=2)
+    Gamma_r: float = param("-", "adaptation gain of K_r", ge=0.0)
+    Gamma_Theta: float = param("-", "adaptation gain of Theta (Phi normalised by m g)", ge=0.0)
+    Gamma_d: float = param("-", "adaptation gain of K_d (acts as an integrator; < ~33 with 0.15 s lag)",
+                           ge=0.0)
+    Kx1_bounds: tuple[float, ...] = param("1/s^2", "projection box of the position gain K_x[0]", length=2)
+    Kx2_bounds: tuple[float, ...] = param("1/s", "projection box of the velocity gain K_x[1]", length=2)
+    Kr_bounds: tuple[float, ...] = param("1/s^2", "projection box of K_r", length=2)
+    Theta_bounds: tuple[float, ...] = param("m/s^2", "projection box of every Theta element", length=2)
+    Kd_bounds: tuple[float, ...] = param("m/s^2", "projection box of K_d", length=2)
+    proj_eps: float = param("-", "projection transition band", gt=0.0, le=1.0)
+
+    def validate(self) -> None:
+        w = 4.0 / (self.zeta * self.T_set)
+        ideal = {"Kx1_bounds": -w * w, "Kx2_bounds": -2.0 * self.zeta * w, "Kr_bounds": w * w,
+                 "Theta_bounds": 0.0, "Kd_bounds": 0.0}
+        for name, val in ideal.items():
+            lo, hi = getattr(self, name)
+            if not lo < val < hi:
+                raise ConfigError(f"{name} = {[lo, hi]}: must contain the initial value {val:g}")
+
+
+def position_ideal_gains(p: PositionParams):
+    """(K_x* (2,), K_r*) of A + B K_x*^T = A_ref, B K_r* = B_ref."""
+    w = 4.0 / (p.zeta * p.T_set)
+    return np.array([-w * w, -2.0 * p.zeta * w]), w * w
+
+
+@dataclasses.dataclass
+class PositionInputs:
+    """q_sp (3, m, F_n), p_n (3, m), v_b (3, m/s, F_b), q (4, wxyz body->NED), w (8, actual rad/s)."""
+
+    q_sp: np.ndarray
+    p_n: np.ndarray
+    v_b: np.ndarray
+    q: np.ndarray
+    w: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True)
+class _PosConsts:
+    Phi_r: np.ndarray      # (3, 2, 2)
+    Gam_r: np.ndarray      # (3, 2)
+    P: np.ndarray          # (3, 2, 2)
+    Lam_f: np.ndarray      # (3, 8) nominal force rows * k_f / (m g)
+    Kx_star: np.ndarray    # (2,)
+    Kr_star: float
+    lo: dict
+    hi: dict
+
+
+@dataclasses.dataclass
+class PositionState:
+    consts: _PosConsts
+    origin: np.ndarray
+    xr: np.ndarray         # (3, 2) reference model state
+    Kx: np.ndarray         # (3, 2)
+    Kr: np.ndarray         # (3,)
+    Theta: np.ndarray      # (3, 3): row q is Theta_q
+    Kd: np.ndarray         # (3,)
+
+
+@dataclasses.dataclass
+class PositionOutputs:
+    a_cmd: np.ndarray      # (3,) m/s^2, F_n
+    x_ref: np.ndarray      # (3, 2), task-relative... plus origin in column 0
+    e_p: np.ndarray        # (3, 2)
+    V_p: np.ndarray        # (3,)
+    K_x: np.ndarray
+    K_r: np.ndarray
+    Theta: np.ndarray
+    K_d: np.ndarray
+    Phi: np.ndarray        # (3, 3)
+
+
+def position_init(params: PositionParams, vehicle: VehicleParams, p_n0, v_b0, q0, dt: float) -> PositionState:
+    """MRAC at the ideal gains (Theta = K_d = 0), reference model at the initial state."""
+    check_finite("position_init", p_n0=p_n0, v_b0=v_b0, q0=q0)
+    zeta = np.full(3, params.zeta)
+    w = np.full(3, 4.0 / (params.zeta * params.T_set))
+    Phi_r, Gam = second_order_zoh(w, zeta, dt)
+    P = _lyap(w, zeta, params.Q)
+    Kx_s, Kr_s = position_ideal_gains(params)
+    lo = {"Kx": np.array([params.Kx1_bounds[0], params.Kx2_bounds[0]]),
+          "Kr": np.full(3, params.Kr_bounds[0]), "Theta": np.full((3, 3), params.Theta_bounds[0]),
+          "Kd": np.full(3, params.Kd_bounds[0])}
+    hi = {"Kx": np.array([params.Kx1_bounds[1], params.Kx2_bounds[1]]),
+          "Kr": np.full(3, params.Kr_bounds[1]), "Theta": np.full((3, 3), params.Theta_bounds[1]),
+          "Kd": np.full(3, params.Kd_bounds[1])}
+    lo["Kx"] = np.tile(lo["Kx"], (3, 1))
+    hi["Kx"] = np.tile(hi["Kx"], (3, 1))
+    c = _PosConsts(Phi_r=Phi_r, Gam_r=Gam * (w * w)[:, None], P=P,
+                   Lam_f=nominal_lambda(vehicle)[:3] * (vehicle.k_f / (vehicle.mass * vehicle.g)),
+                   Kx_star=Kx_s, Kr_star=Kr_s, lo=lo, hi=hi)
+    p0 = np.asarray(p_n0, float)
+    v_n0 = R_from_quat(q0) @ np.asarray(v_b0, float)
+    xr = np.stack([np.zeros(3), v_n0], axis=1)
+    return PositionState(consts=c, origin=p0.copy(), xr=xr, Kx=np.tile(Kx_s, (3, 1)),
+                         Kr=np.full(3, Kr_s), Theta=np.zeros((3, 3)), Kd=np.zeros(3))
+
+
+def position_step(state: PositionState, inputs: PositionInputs, params: PositionParams, dt: float):
+    """One MRAC sample (module doc). a_cmd at t_k; reference model and gains advanced to t_{k+1}."""
+    check_finite("position", q_sp=inputs.q_sp, p_n=inputs.p_n, v_b=inputs.v_b, q=inputs.q, w=inputs.w)
+    c, s = state.consts, state
+    R = R_from_quat(inputs.q)
+    x1 = inputs.p_n - s.origin
+    x2 = R @ inputs.v_b
+    qsp = inputs.q_sp - s.origin
+    Phi = R * (c.Lam_f @ (inputs.w * inputs.w))[None, :]      # Phi[q, j] = R[q, j] f_b[j] / (m g)
+    a_cmd = (s.Kx[:, 0] * x1 + s.Kx[:, 1] * x2 + s.Kr * qsp - np.sum(s.Theta * Phi, axis=1) - s.Kd)
+    xr = s.xr
+    e1, e2 = x1 - xr[:, 0], x2 - xr[:, 1]
+    P = c.P
+    sigma = P[:, 0, 1] * e1 + P[:, 1, 1] * e2
+    dKx = s.Kx - c.Kx_star
+    gx = np.array(params.Gamma_x)
+    V = P[:, 0, 0] * e1 * e1 + 2.0 * P[:, 0, 1] * e1 * e2 + P[:, 1, 1] * e2 * e2
+    if gx[0] > 0:
+        V = V + dKx[:, 0] ** 2 / gx[0]
+    if gx[1] > 0:
+        V = V + dKx[:, 1] ** 2 / gx[1]
+    if params.Gamma_r > 0:
+        V = V + (s.Kr - c.Kr_star) ** 2 / params.Gamma_r
+    Pr, Gr = c.Phi_r, c.Gam_r
+    xr_n = np.empty((3, 2))
+    xr_n[:, 0] = Pr[:, 0, 0] * xr[:, 0] + Pr[:, 0, 1] * xr[:, 1] + Gr[:, 0] * qsp
+    xr_n[:, 1] = Pr[:, 1, 0] * xr[:, 0] + Pr[:, 1, 1] * xr[:, 1] + Gr[:, 1] * qsp
+    eps = params.proj_eps
+    xs = np.stack([x1, x2], axis=1)
+    Kx_n = euler_project(s.Kx, -gx[None, :] * xs * sigma[:, None], c.lo["Kx"], c.hi["Kx"], eps, dt)
+    Kr_n = euler_project(s.Kr, -params.Gamma_r * qsp * sigma, c.lo["Kr"], c.hi["Kr"], eps, dt)
+    Th_n = euler_project(s.Theta, params.Gamma_Theta * Phi * sigma[:, None], c.lo["Theta"],
+                         c.hi["Theta"], eps, dt)
+    Kd_n = euler_project(s.Kd, params.Gamma_d * sigma, c.lo["Kd"], c.hi["Kd"], eps, dt)
+    new = PositionState(consts=c, origin=s.origin, xr=xr_n, Kx=Kx_n, Kr=Kr_n, Theta=Th_n, Kd=Kd_n)
+    x_ref = xr.copy()
+    x_ref[:, 0] += s.origin
+    out = PositionOutputs(a_cmd=a_cmd, x_ref=x_ref, e_p=np.stack([e1, e2], axis=1), V_p=V, K_x=s.Kx,
+                          K_r=s.Kr, Theta=s.Theta, K_d=s.Kd, Phi=Phi)
+    return new, out
