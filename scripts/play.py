@@ -1,0 +1,47 @@
+#!/usr/bin/env python3
+"""Replay a bag into a live ROS 2 graph (like ``ros2 bag play``): recorded bytes, timing and QoS.
+
+    scripts/play.py runs/bag1
+    scripts/play.py runs/bag1 --rate 2 --topics /ftx8/odom /ftx8/rotor_speed --clock 1000
+    scripts/play.py runs/bag1 --fast --loop
+
+``--clock HZ`` publishes /clock (bag time) for nodes with use_sim_time, instead of a recorded /clock.
+``--stats`` prints one JSON line with the publication count and lateness percentiles (ms).
+"""
+import argparse
+import json
+import sys
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("bag", help="bag directory or .mcap file")
+    ap.add_argument("--rate", type=float, default=1.0, help="time scale (default 1: recorded timing)")
+    ap.add_argument("--topics", nargs="+", metavar="TOPIC", help="play only these topics")
+    ap.add_argument("--loop", action="store_true", help="play again and again until Ctrl-C")
+    ap.add_argument("--clock", type=float, metavar="HZ", help="publish /clock at HZ (bag time)")
+    ap.add_argument("--fast", action="store_true", help="publish as fast as possible")
+    ap.add_argument("--delay", type=float, default=1.0, metavar="S",
+                    help="pause after creating publishers, for discovery (default 1 s)")
+    ap.add_argument("--wait-subscribers", type=float, default=0.0, metavar="S",
+                    help="wait up to S s until every played topic has a subscriber")
+    ap.add_argument("--stats", action="store_true", help="print a JSON line with lateness stats")
+    args = ap.parse_args(argv)
+    from ftx8_interfaces_py.bag.player import play
+    from ftx8_interfaces_py.bag.reader import BagError
+    try:
+        stats = play(args.bag, args.rate, args.topics, args.loop, args.clock, args.fast, args.delay,
+                     args.wait_subscribers)
+    except BagError as exc:
+        print(f"play.py: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"[play] published {stats['published']} messages on {len(stats['topics'])} topics; "
+          f"lateness p99 {stats['late_p99_ms']:.3f} ms", file=sys.stderr)
+    if args.stats:
+        print(json.dumps(stats))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
