@@ -1,0 +1,39 @@
+#!/usr/bin/env python3
+"""Inspect and repair bags (like ``ros2 bag info``; ``recover`` has no ros2 equivalent).
+
+    scripts/bag.py info runs/bag1            # duration, start/end, per-topic type, count, rate
+    scripts/bag.py recover runs/bag1         # rewrite a bag whose recorder was killed, in place
+    scripts/bag.py recover runs/bag1 -o runs/bag1_fixed
+
+A killed recorder leaves an MCAP file without its summary (indexed readers and Foxglove reject it)
+and no metadata.yaml; ``recover`` keeps every complete chunk and writes both.
+"""
+import argparse
+import sys
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    p = sub.add_parser("info", help="summary of a bag")
+    p.add_argument("bag", help="bag directory or .mcap file")
+    p = sub.add_parser("recover", help="rewrite a truncated bag into a complete one")
+    p.add_argument("bag", help="bag directory or .mcap file")
+    p.add_argument("-o", "--output", metavar="BAG_DIR", help="write a new bag here instead of in place")
+    args = ap.parse_args(argv)
+    from ftx8_interfaces_py.bag import BagError, BagWriteError, info_text, open_bag, recover
+    try:
+        if args.cmd == "info":
+            print(info_text(open_bag(args.bag)))
+        else:
+            out, n, why = recover(args.bag, args.output)
+            print(f"recovered {n} messages into {out}" + (f" (scan stopped at: {why})" if why else ""))
+    except (BagError, BagWriteError) as exc:
+        print(f"bag.py {args.cmd}: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
