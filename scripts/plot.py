@@ -1,0 +1,116 @@
+#!/usr/bin/env python3
+"""Plot fields of recorded topics, or the paper's Figures 4-11 from a recorded run.
+
+    scripts/plot.py runs/bag1 /ftx8/odom:pose.pose.position.z -o z.png
+    scripts/plot.py runs/bag1 /ftx8/rotor_speed:velocity /ftx8/rotor_cmd:velocity[0] -o w.png
+    scripts/plot.py runs/bag1 --paper -o figs/
+
+A field may be a number, an array (one line per element) or a sub-message (one line per numeric
+leaf). Time is the header stamp where there is one (sim time in a lock-step run), else the receive
+time, in seconds from the first message. ``--paper`` converts the run's topics into the log dict
+of ``scripts/simulate.py --log`` and calls ``ftx8_control.figures.paper_figures``; one bag holds one
+run, so it draws the figures that run supports and names them.
+"""
+import argparse
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+
+def plot_fields(bag_path, specs, out, x="auto", title=None) -> Path:
+    from ftx8_interfaces_py.bag import open_bag
+    from ftx8_interfaces_py.bag.series import field_series, parse_spec
+    bag = open_bag(bag_path)
+    series = []
+    parsed = [parse_spec(s) for s in specs]
+    bag.check_topics([t for t, _f in parsed])
+    for topic, field in parsed:
+        series.append((topic, field, *field_series(bag, topic, field, x)))
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    t0 = min(s[2][0] for s in series)
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for topic, _field, t, vals, labels in series:
+        for j, lab in enumerate(labels):
+            ax.plot(t - t0, vals[:, j], lw=1, label=f"{topic}:{lab}")
+    ax.set_xlabel("t (s)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    ax.set_title(title or Path(bag_path).name)
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}.png")
+    try:
+        fig.savefig(tmp, dpi=120)
+        os.replace(tmp, out)
+    finally:
+        plt.close(fig)
+        tmp.unlink(missing_ok=True)
+    return out
+
+
+def plot_paper(bag_path, out_dir, case=None, controller=None, alpha=1.0) -> list:
+    from ftx8_control.figures import paper_figures
+    from ftx8_interfaces_py.bag import open_bag
+    from ftx8_interfaces_py.bag.series import detect_case, run_log
+    import numpy as np
+    bag = open_bag(bag_path)
+    log = run_log(bag)
+    case = case or detect_case(np.mean(log["a_n"], axis=0))
+    if controller is None:
+        controller = (bag.metadata or {}).get("custom_data") or {}
+        controller = controller.get("controller") if isinstance(controller, dict) else None
+        controller = controller or "aa"
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".plot_", dir=out_dir))
+    try:
+        written = paper_figures({(case, controller, alpha): log}, tmp, alpha=alpha)
+        final = []
+        for p in written:
+            os.replace(p, out_dir / p.name)
+            final.append(out_dir / p.name)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return case, controller, final
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("bag", help="bag directory or .mcap file")
+    ap.add_argument("series", nargs="*", metavar="TOPIC:field.path", help="what to plot")
+    ap.add_argument("-o", "--output", required=True, help="PNG file (or directory with --paper)")
+    ap.add_argument("--paper", action="store_true", help="draw the paper's Figures 4-11 this run supports")
+    ap.add_argument("--x", choices=("auto", "stamp", "log"), default="auto",
+                    help="time axis: header stamp, log (receive) time, or stamp where available")
+    ap.add_argument("--case", choices=("yb", "zb"), help="--paper: the run's case (default: from a_n)")
+    ap.add_argument("--controller", choices=("fa", "aa"),
+                    help="--paper: the run's admittance (default: bag custom_data, else aa)")
+    ap.add_argument("--alpha", type=float, default=1.0, help="--paper: the run's alpha (default 1)")
+    args = ap.parse_args(argv)
+    if args.paper == bool(args.series):
+        ap.error("give either TOPIC:field.path series or --paper")
+    from ftx8_interfaces_py.bag import BagError, FieldError, MsgDefError
+    try:
+        if args.paper:
+            case, ctrl, paths = plot_paper(args.bag, args.output, args.case, args.controller, args.alpha)
+            print(f"run ({case}, {ctrl}, alpha={args.alpha:g}): drew {len(paths)} figure(s):")
+            for p in paths:
+                print(f"  {p}")
+            if not paths:
+                print("  (none: this run supports none of Figures 4-11)")
+        else:
+            print(plot_fields(args.bag, args.series, args.output, args.x))
+    except (BagError, FieldError, MsgDefError) as exc:
+        print(f"plot.py: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
