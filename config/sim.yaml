@@ -1,0 +1,31 @@
+# FT-X8 contact scenario physics: cantilever beam tip, contact law, contact arm and plant integration.
+# ROS 2 parameter-file layout (node ftx8_sim), loaded strictly by ftx8_sim.plant.load_plant_params:
+# unknown or missing keys, wrong types and out-of-range values stop with an error naming the file,
+# the key, the value and the bound. SI units. The scenario (config/scenarios/*.yaml) supplies the
+# arm axis a_b, the beam scale alpha and the undeformed tip p_T0.
+ftx8_sim:
+  ros__parameters:
+    beam:                        # Table 2; decoupled tip model on the inertial axes, unscaled
+      L_B: 1.0                   # m, beam length; base at p_T0 - L_B x_n (Section 4)
+      M_B: [0.10, 0.02, 0.02]    # kg, tip mass diag (x axial, y, z)
+      C_B: [204.74, 0.25, 0.25]  # N s/m, tip damping diag
+      K_B: [2.6e+6, 10.78, 10.78] # N/m, tip stiffness diag (x: 811 Hz axial mode; y, z: 3.7 Hz)
+    contact:                     # Table 2; eq. (9)
+      k_c: 600.0                 # N/m, contact stiffness
+      b_c: 2.41                  # N s/m, contact damping
+      delta_max: 0.02            # m, penetration limit (k_c delta_max = F_max,c)
+      F_max_c: 12.0              # N, contact force limit; also clamps the total incl. b_c delta'
+                                 #   (paper-notes item 12: saturating delta alone does not bound it)
+    arm:                         # Section 4
+      r_a_b: [0.0, 0.0, 0.0]     # m, arm base in F_b. Not given by the paper: at the CoM, because the
+                                 #   reference is the beam tip itself (paper-notes item 9); then the
+                                 #   contact force is along a_b and gives no moment.
+      s_star: 0.02               # m, hold value s* of the prescribed tip offset
+      T1: 10.0                   # s, start of the ramp; no contact wrench before T1
+      T_ramp: 3.0                # s, cosine ramp duration (up and, symmetrically, down)
+      T_hold: 20.0               # s, hold at s*
+    plant:
+      substeps: 1                # -, sub-steps per 1 ms step. Not a paper quantity: the beam is
+                                 #   advanced exactly (ZOH), the contact implicitly and the body at
+                                 #   2nd order, so 1 ms needs no sub-steps (test_plant_beam.py compares
+                                 #   with 20 sub-steps); raise it only for studies of the scheme.
