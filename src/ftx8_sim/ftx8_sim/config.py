@@ -25,6 +25,9 @@ from typing import Any, Mapping
 
 import yaml
 
+# libyaml's C loader when PyYAML has it (about 10x faster); same safe semantics
+_Loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
 __all__ = [
     "ConfigError",
     "param",
@@ -162,7 +165,7 @@ def load_yaml(path) -> dict:
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read parameter file ({exc.strerror})") from None
     try:
-        doc = yaml.safe_load(text)
+        doc = yaml.load(text, Loader=_Loader)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: invalid YAML: {exc}") from None
     if not isinstance(doc, dict):
