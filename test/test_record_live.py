@@ -1,0 +1,150 @@
+"""record.py on a live graph: publishers in another process, real DDS, own ROS_DOMAIN_ID per test.
+
+Checks against what was published (sequence numbers and values in the messages), read back with the
+independent ``rosbags`` reader: no loss, order, log/publish times, a topic that appears later, QoS and
+type hash in the channel metadata, clean close on SIGINT and SIGTERM, and recovery after SIGKILL.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ftx8_interfaces_py.bag import BagError, open_bag, recover, type_hash
+
+ROOT = Path(__file__).resolve().parents[1]
+PY = sys.executable
+sys.path.insert(0, str(ROOT / "scripts"))
+from bench_bag import wait_for_line  # noqa: E402
+
+
+def _env(domain):
+    return dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+
+
+def _start_recorder(bag, domain, *extra):
+    rec = subprocess.Popen([PY, str(ROOT / "scripts/record.py"), *extra, "-o", str(bag)],
+                           env=_env(domain), stderr=subprocess.PIPE)
+    assert wait_for_line(rec, "[record] writing", 20), "recorder did not start"
+    return rec
+
+
+def _stop(proc, sig=signal.SIGINT, timeout=20):
+    if proc.poll() is None:
+        proc.send_signal(sig)
+    try:
+        return proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        raise
+
+
+def _publish(domain, rate, topics, count, *extra, wait=False):
+    cmd = [PY, str(ROOT / "scripts/bench_bag.py"), "publish", "--rate", str(rate), "--topics",
+           str(topics), "--count", str(count), *extra]
+    p = subprocess.Popen(cmd, env=_env(domain))
+    if wait:
+        assert p.wait(timeout=120) == 0
+    return p
+
+
+def _read_rosbags(bag):
+    from rosbags.highlevel import AnyReader
+    out = {}
+    with AnyReader([bag]) as r:
+        meta = {c.topic: c for c in r.connections}
+        conns = [c for c in r.connections if c.msgtype == "std_msgs/msg/Float64MultiArray"]
+        for c, t, raw in r.messages(connections=conns):
+            m = r.deserialize(raw, c.msgtype)
+            out.setdefault(c.topic, []).append((t, m.data[0], m.data[1]))
+    return meta, out
+
+
+@pytest.mark.timeout(120)
+def test_record_all_no_loss_late_topic_sigint(tmp_path):
+    domain, bag = 101, tmp_path / "rec"
+    rec = _start_recorder(bag, domain, "--all")
+    try:
+        t_start = time.time()
+        _publish(domain, 500, 3, 1000, "--late-topic", "/late", "--late-after", "0.8", wait=True)
+        t_stop = time.time()
+        time.sleep(0.3)
+        assert _stop(rec) == 0
+    finally:
+        if rec.poll() is None:
+            rec.kill()
+    meta, msgs = _read_rosbags(bag)
+    for i in range(3):
+        topic = f"/bench/t{i}"
+        seq = [s for _t, s, _ts in msgs[topic]]
+        assert seq == [float(k) for k in range(1000)], f"{topic}: lost or reordered messages"
+        log_t = np.array([t for t, _s, _ts in msgs[topic]])
+        assert np.all(np.diff(log_t) >= 0)
+        assert t_start * 1e9 <= log_t[0] and log_t[-1] <= t_stop * 1e9 + 1e9
+        # the publisher wrote its send time into data[1]: received after it was sent
+        sent = np.array([ts for _t, _s, ts in msgs[topic]])
+        assert np.all(log_t * 1e-9 >= sent - 1e-3)
+        assert meta[topic].msgtype == "std_msgs/msg/Float64MultiArray"
+        assert meta[topic].ext.offered_qos_profiles[0].reliability.name == "RELIABLE"
+        # discovery does not carry history/depth: like rosbag2, they are stored as unknown / 0
+        assert meta[topic].ext.offered_qos_profiles[0].durability.name == "VOLATILE"
+    late = [s for _t, s, _ts in msgs["/late"]]
+    assert late[-1] == 999.0 and len(late) > 100 and late == [float(k) for k in range(int(late[0]), 1000)]
+    from mcap.reader import make_reader
+    with open(bag / "rec_0.mcap", "rb") as fh:
+        chans = make_reader(fh).get_summary().channels.values()
+        assert {c.metadata["topic_type_hash"] for c in chans if c.topic.startswith("/bench")} == \
+            {type_hash("std_msgs/msg/Float64MultiArray")}
+    # publish times (source timestamps) are not after the receive times
+    b = open_bag(bag)
+    for _topic, t_log, t_pub, _d in b.messages(["/bench/t0"]):
+        assert 0 < t_pub <= t_log
+
+
+@pytest.mark.timeout(120)
+def test_named_topic_sigterm_closes_bag(tmp_path):
+    domain, bag = 102, tmp_path / "rec"
+    rec = _start_recorder(bag, domain, "/bench/t1")
+    try:
+        _publish(domain, 200, 2, 300, wait=True)
+        assert _stop(rec, signal.SIGTERM) == 0
+    finally:
+        if rec.poll() is None:
+            rec.kill()
+    b = open_bag(bag)  # complete: summary and metadata.yaml
+    assert set(b.topics) == {"/bench/t1"} and b.topics["/bench/t1"].count == 300
+    assert (bag / "metadata.yaml").is_file()
+
+
+@pytest.mark.timeout(120)
+def test_sigkill_loses_at_most_about_a_second(tmp_path):
+    domain, bag = 103, tmp_path / "rec"
+    rec = _start_recorder(bag, domain, "/bench/t0")
+    pub = _publish(domain, 500, 1, 3000)  # 6 s
+    try:
+        time.sleep(3.0)
+        rec.kill()
+        rec.wait()
+        t_kill = time.time()
+    finally:
+        pub.kill()
+        pub.wait()
+        if rec.poll() is None:
+            rec.kill()
+    with pytest.raises(BagError, match="recover"):
+        open_bag(bag)
+    r = subprocess.run([PY, str(ROOT / "scripts/bag.py"), "recover", str(bag)], capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    meta, msgs = _read_rosbags(bag)
+    seq = [s for _t, s, _ts in msgs["/bench/t0"]]
+    assert seq == [float(k) for k in range(len(seq))]
+    last_sent = msgs["/bench/t0"][-1][2]
+    assert t_kill - last_sent < 1.0 + 0.6, "more than about a second lost"
