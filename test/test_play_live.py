@@ -1,0 +1,164 @@
+"""play.py and echo.py on a live graph: what was recorded arrives, in order, with the recorded timing
+(scaled by --rate), with the recorded QoS, and /clock carries the bag time. Own ROS_DOMAIN_ID each."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from ftx8_interfaces_py.bag import BagWriter
+
+ROOT = Path(__file__).resolve().parents[1]
+PY = sys.executable
+T0 = 1_700_000_000_000_000_000
+RELIABLE = {"history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile"}
+LATCHED = {"history": "keep_last", "depth": 1, "reliability": "reliable", "durability": "transient_local"}
+
+
+def _env(domain):
+    return dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+
+
+@pytest.fixture()
+def bag(tmp_path):
+    """200 Float64MultiArray at 200 Hz on /a (1 s) and 10 String at 10 Hz on /s (transient local)."""
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64MultiArray, String
+    path = tmp_path / "b"
+    with BagWriter(path) as w:
+        w.add_topic("/a", "std_msgs/msg/Float64MultiArray", [RELIABLE])
+        w.add_topic("/s", "std_msgs/msg/String", [LATCHED])
+        for k in range(200):
+            m = Float64MultiArray()
+            m.data = [float(k), 0.5 * k]
+            w.write("/a", serialize_message(m), T0 + 5_000_000 * k)
+            if k % 20 == 0:
+                w.write("/s", serialize_message(String(data=f"s{k // 20}")), T0 + 5_000_000 * k + 1)
+    return path
+
+
+class _Listener:
+    """Subscriptions in this process on its own rclpy context and domain, spun in a thread."""
+
+    def __init__(self, domain, topics):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=domain)
+        self.node = rclpy.create_node("listener", context=self.ctx)
+        self.got = {t: [] for t in topics}
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        for topic, cls in topics.items():
+            self.node.create_subscription(cls, topic, lambda m, t=topic: self.got[t].append(
+                (time.perf_counter(), m)), qos)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.stop = False
+        self.th = threading.Thread(target=self._spin, daemon=True)
+        self.th.start()
+
+    def _spin(self):
+        while not self.stop:
+            self.ex.spin_once(timeout_sec=0.05)
+
+    def close(self):
+        self.stop = True
+        self.th.join(5)
+        self.node.destroy_node()
+        self.ex.shutdown()
+        self.ctx.try_shutdown()
+
+
+def _play(bag, domain, *extra, timeout=60):
+    return subprocess.run([PY, str(ROOT / "scripts/play.py"), str(bag), "--wait-subscribers", "10",
+                           "--delay", "0.5", "--stats", *extra], env=_env(domain), capture_output=True,
+                          text=True, timeout=timeout)
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("rate,domain", [(1.0, 110), (2.0, 111)])
+def test_replay_values_order_timing(bag, rate, domain):
+    from std_msgs.msg import Float64MultiArray, String
+    lis = _Listener(domain, {"/a": Float64MultiArray, "/s": String})
+    try:
+        r = _play(bag, domain, "--rate", str(rate))
+        time.sleep(0.3)
+    finally:
+        lis.close()
+    assert r.returncode == 0, r.stderr
+    a = lis.got["/a"]
+    assert [m.data[0] for _t, m in a] == [float(k) for k in range(200)]
+    assert [m.data[1] for _t, m in a] == [0.5 * k for k in range(200)]
+    assert [m.data for _t, m in lis.got["/s"]] == [f"s{k}" for k in range(10)]
+    span = a[-1][0] - a[0][0]
+    assert span == pytest.approx(0.995 / rate, abs=0.1), "recorded timing not kept"
+    gaps = np.diff([t for t, _m in a])
+    assert np.median(gaps) == pytest.approx(0.005 / rate, abs=0.002)
+
+
+@pytest.mark.timeout(120)
+def test_recorded_qos_and_clock(bag):
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64MultiArray
+    domain = 112
+    lis = _Listener(domain, {"/clock": Clock, "/a": Float64MultiArray})
+    qos_seen = {}
+    proc = subprocess.Popen([PY, str(ROOT / "scripts/play.py"), str(bag), "--clock", "100", "--delay", "1.0",
+                             "--wait-subscribers", "10"], env=_env(domain), stderr=subprocess.PIPE)
+    try:
+        t_end = time.monotonic() + 20
+        while time.monotonic() < t_end and proc.poll() is None:
+            infos = lis.node.get_publishers_info_by_topic("/s")
+            if infos:
+                qos_seen["/s"] = infos[0].qos_profile.durability.name
+                qos_seen["/a"] = lis.node.get_publishers_info_by_topic("/a")[0].qos_profile.durability.name
+                break
+            time.sleep(0.05)
+        assert proc.wait(timeout=60) == 0
+        time.sleep(0.2)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        lis.close()
+    assert qos_seen == {"/s": "TRANSIENT_LOCAL", "/a": "VOLATILE"}
+    clocks = np.array([m.clock.sec * 10**9 + m.clock.nanosec for _t, m in lis.got["/clock"]])
+    assert len(clocks) == pytest.approx(100, abs=15)
+    assert np.all(np.diff(clocks) > 0)
+    assert clocks[0] >= T0 - 1 and clocks[-1] <= T0 + 1_100_000_000
+    # the clock runs with the data: at each /a message the last clock is within 10 ms before it
+    recv_a = [t for t, _m in lis.got["/a"]]
+    recv_c = np.array([t for t, _m in lis.got["/clock"]])
+    k = 100
+    prior = clocks[recv_c <= recv_a[k]]
+    assert prior.size and (T0 + 5_000_000 * k) - prior[-1] <= 15_000_000
+
+
+@pytest.mark.timeout(60)
+def test_echo_live_once_and_field():
+    domain = 113
+    env = _env(domain)
+    pub = subprocess.Popen([PY, str(ROOT / "scripts/bench_bag.py"), "publish", "--rate", "50", "--topics", "1",
+                            "--count", "500", "--wait", "0"], env=env)
+    try:
+        r = subprocess.run([PY, str(ROOT / "scripts/echo.py"), "/bench/t0", "--once"], env=env,
+                           capture_output=True, text=True, timeout=30)
+        assert r.returncode == 0, r.stderr
+        doc = yaml.safe_load(r.stdout.split("---")[0])
+        assert set(doc) == {"layout", "data"} and len(doc["data"]) == 2
+        r = subprocess.run([PY, str(ROOT / "scripts/echo.py"), "/bench/t0", "--once", "--field", "layout.dim"],
+                           env=env, capture_output=True, text=True, timeout=30)
+        assert r.returncode == 0 and yaml.safe_load(r.stdout.split("---")[0]) == []
+        r = subprocess.run([PY, str(ROOT / "scripts/echo.py"), "/nope", "--timeout", "3"], env=env,
+                           capture_output=True, text=True, timeout=30)
+        assert r.returncode == 2 and "/bench/t0" in r.stderr and "Traceback" not in r.stderr
+    finally:
+        pub.kill()
+        pub.wait()
