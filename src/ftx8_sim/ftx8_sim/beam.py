@@ -35,15 +35,17 @@ class BeamParams:
 
 @dataclasses.dataclass(frozen=True)
 class BeamZOH:
-    """Exact ZOH step of the three beam axes for step h (floats, for the plant's hot path).
+    """Exact discretisation of the three beam axes for step h (floats, for the plant's hot path).
 
-    For axis i: ``[xi, xi'](t+h) = Phi_i [xi, xi'](t) + Gam_i f_i`` with f_i held over the step.
-    ``phi[i] = (p00, p01, p10, p11)``, ``gam[i] = (gx, gv)``.
+    For axis i with force f(t) = f0 + (f1 - f0) t / h over the step:
+    ``[xi, xi'](t+h) = Phi_i [xi, xi'](t) + Gam_i f0 + Gam1_i (f1 - f0)`` (Gam1 = 0 weight for a
+    held force). ``phi[i] = (p00, p01, p10, p11)``, ``gam[i]``, ``gam1[i] = (gx, gv)``.
     """
 
     h: float
     phi: tuple[tuple[float, float, float, float], ...]
     gam: tuple[tuple[float, float], ...]
+    gam1: tuple[tuple[float, float], ...]
 
 
 def beam_natural(beam: BeamParams, alpha: float = 1.0):
@@ -59,27 +61,31 @@ def beam_natural(beam: BeamParams, alpha: float = 1.0):
 def beam_zoh(beam: BeamParams, alpha: float, h: float) -> BeamZOH:
     """Exact ZOH discretisation of the alpha-scaled beam-tip axes for step ``h`` (s).
 
-    Uses the matrix exponential of the augmented system [[A, B], [0, 0]] h, A = [[0, 1], [-k/m, -c/m]],
-    B = [0, 1/m]; valid for K_B = 0 (free mass) too.
+    Uses the matrix exponential of the augmented system [[A h, B h, 0], [0, 0, 1], [0, 0, 0]],
+    A = [[0, 1], [-k/m, -c/m]], B = [0, 1/m], which holds Phi, Gam (held force) and Gam1 (unit force
+    ramp over the step); valid for K_B = 0 (free mass) too.
     """
     if not (h > 0.0 and np.isfinite(h)):
         raise ValueError(f"beam step h = {h!r}: must be a finite number > 0")
     if not (alpha > 0.0 and np.isfinite(alpha)):
         raise ValueError(f"beam scale alpha = {alpha!r}: must be a finite number > 0")
-    phi, gam = [], []
+    phi, gam, gam1 = [], [], []
     for m, c, k in zip(beam.M_B, beam.C_B, beam.K_B):
         m, c, k = alpha * m, alpha * c, alpha * k
-        aug = np.array([[0.0, 1.0, 0.0], [-k / m, -c / m, 1.0 / m], [0.0, 0.0, 0.0]]) * h
+        aug = np.array([[0.0, h, 0.0, 0.0], [-k / m * h, -c / m * h, h / m, 0.0],
+                        [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 0.0]])
         E = scipy.linalg.expm(aug)
         phi.append((float(E[0, 0]), float(E[0, 1]), float(E[1, 0]), float(E[1, 1])))
         gam.append((float(E[0, 2]), float(E[1, 2])))
-    return BeamZOH(h=float(h), phi=tuple(phi), gam=tuple(gam))
+        gam1.append((float(E[0, 3]), float(E[1, 3])))
+    return BeamZOH(h=float(h), phi=tuple(phi), gam=tuple(gam), gam1=tuple(gam1))
 
 
-def beam_step(xi, xi_dot, f_n, zoh: BeamZOH):
-    """One exact ZOH step of the beam tip: returns (xi, xi_dot) as (3,) arrays after ``zoh.h``.
+def beam_step(xi, xi_dot, f_n, zoh: BeamZOH, f_end=None):
+    """One exact step of the beam tip: returns (xi, xi_dot) as (3,) arrays after ``zoh.h``.
 
-    ``f_n`` (N, (3,)) is the tip force in F_n held over the step.
+    ``f_n`` (N, (3,)) is the tip force in F_n at the start of the step; it is held over the step
+    (ZOH), or ramps linearly to ``f_end`` (first-order hold) when that is given.
     """
     xi_new = np.empty(3)
     xd_new = np.empty(3)
@@ -89,4 +95,9 @@ def beam_step(xi, xi_dot, f_n, zoh: BeamZOH):
         x, v, f = float(xi[i]), float(xi_dot[i]), float(f_n[i])
         xi_new[i] = p00 * x + p01 * v + gx * f
         xd_new[i] = p10 * x + p11 * v + gv * f
+        if f_end is not None:
+            hx, hv = zoh.gam1[i]
+            df = float(f_end[i]) - f
+            xi_new[i] += hx * df
+            xd_new[i] += hv * df
     return xi_new, xd_new

@@ -29,14 +29,15 @@ Integration (one call of :func:`step` = ``substeps`` equal sub-steps h = dt / su
 
 * motor lag: exact first-order response to the held command; the rotor wrench over the sub-step is
   the exact mean of ``k_f w(t)^2`` along that response (not the start value);
-* beam: exact zero-order-hold discretisation per axis (:mod:`ftx8_sim.beam`), stable and exact at any
-  step for the 811 Hz axial mode;
-* contact: the force held over the sub-step is the trapezoidal mean ``(F_k + F_k+1) / 2``, where F_k+1 is
-  eq. (9) at the end of the sub-step, computed from the beam's exact response and the vehicle's
-  response to that same force (a scalar monotone equation, solved exactly). The beam gets ``+F a_n``
-  and the vehicle ``-F a_n`` (momentum balance). This makes the stiff contact (600 N/m on the
-  0.02 kg tip, 175 rad/s) an implicit, energy-consistent coupling: an explicit force would feed
-  energy into the contact mode at 1 ms;
+* beam: exact discretisation per axis (:mod:`ftx8_sim.beam`, matrix exponential), stable and exact
+  at any step for the 811 Hz axial mode;
+* contact: F_k is eq. (9) at the start of the sub-step and F_k+1 eq. (9) at its end, computed
+  implicitly from the beam's exact response to the force ramp F_k -> F_k+1 (first-order hold) and
+  the vehicle's response to the mean (F_k + F_k+1) / 2 (a scalar monotone equation, solved exactly).
+  The beam gets ``+F a_n`` and the vehicle ``-F a_n`` with the same impulse (momentum balance). This
+  makes the stiff contact (600 N/m on the 0.02 kg tip, 175 rad/s) an implicit, energy-consistent
+  coupling (an explicit force feeds energy into the contact mode at 1 ms), and the ramp keeps a
+  staircase force from ringing the 811 Hz axis;
 * rigid body: explicit midpoint (second order) for omega_b and the drag, quaternion update with the
   mean body rate, force rotated with the mean of the start and end attitude, trapezoidal position.
 
@@ -181,10 +182,11 @@ class _StepCoeffs:
         d = p._derived
         z = self.zoh
         # everything step() needs, unpacked in one statement (attribute loads cost ~40 ns each)
-        self.consts = (self.E, self.c1x2, self.c2, *z.phi[0], *z.phi[1], *z.phi[2], *z.gam[0], *z.gam[1],
-                       *z.gam[2], d.m, d.g, 1.0 / d.m, *d.J, *(1.0 / j for j in d.J), *d.Ct, *d.Cr,
+        ramp = [(g0 - g1, v0 - v1) for (g0, v0), (g1, v1) in zip(z.gam, z.gam1)]  # share of F at start
+        self.consts = (self.E, self.c1x2, self.c2, *z.phi[0], *z.phi[1], *z.phi[2], *ramp[0], *ramp[1],
+                       *ramp[2], *z.gam1[0], *z.gam1[1], *z.gam1[2], d.m, d.g, 1.0 / d.m, *d.J, *(1.0 / j for j in d.J), *d.Ct, *d.Cr,
                        *d.a_b, *d.rxa, d.abr, *d.p_T0, d.T1, p.arm, p.contact, d.rotors, 0.5 * h,
-                       0.5 * h * h, self.hh2m, self.hm)
+                       0.5 * h * h, 0.5 * self.hh2m, 0.5 * self.hm)
 
 
 class _Derived:
@@ -319,42 +321,29 @@ def initial_state(params: PlantParams, p_n0=(0.0, 0.0, 0.0), psi0: float = 0.0, 
                       omega_b=np.zeros(3), w=w.copy(), xi=np.zeros(3), xi_dot=np.zeros(3))
 
 
-def _solve_mean_force(F0: float, p0: float, d1: float, r0: float, e1: float, cp: ContactParams) -> float:
-    """Trapezoidal mean contact force Fm over a sub-step: ``2 Fm = F0 + g(p0 + d1 Fm, r0 + e1 Fm)``.
+def _solve_end_force(P0: float, D1: float, R0: float, E1: float, cp: ContactParams) -> float:
+    """Contact force F1 at the end of a sub-step, implicit: ``F1 = g(P0 + D1 F1, R0 + E1 F1)``.
 
-    g is eq. (9) with limits (:func:`contact_magnitude`) at the end of the sub-step; p0, r0 are the
-    end-of-step penetration and rate without contact force, d1, e1 <= 0 their sensitivities to it.
-    g is non-increasing in Fm, so the residual 2 Fm - F0 - g is strictly increasing: one root,
-    found exactly by checking the four linear pieces of g (bisection only at a jump of g).
+    g is eq. (9) with limits (:func:`contact_magnitude`); P0, R0 are the end-of-step penetration and
+    rate without F1 and D1, E1 <= 0 their sensitivities to it (beam and vehicle give way). g is then
+    non-increasing in F1, so the residual F1 - g is strictly increasing: one root, found exactly by
+    checking the linear pieces of g (bisection only when the root sits at g's jump at delta = 0+).
     """
+    if contact_magnitude(P0, R0, cp) == 0.0:  # g is largest at F1 = 0
+        return 0.0
     k, b, dmax, Fmax = cp.k_c, cp.b_c, cp.delta_max, cp.F_max_c
-    if contact_magnitude(p0, r0, cp) == 0.0:  # g is largest at Fm = 0
-        return 0.5 * F0
-    # spring unsaturated, force within (0, Fmax)
-    Fm = (F0 + k * p0 + b * r0) / (2.0 - k * d1 - b * e1)
-    pen = p0 + d1 * Fm
-    if 0.0 < pen <= dmax:
-        val = k * pen + b * (r0 + e1 * Fm)
-        if 0.0 <= val <= Fmax:
-            return Fm
-    # penetration saturated at delta_max
-    Fm = (F0 + k * dmax + b * r0) / (2.0 - b * e1)
-    if p0 + d1 * Fm > dmax:
-        val = k * dmax + b * (r0 + e1 * Fm)
-        if 0.0 <= val <= Fmax:
-            return Fm
-    # total clamped at F_max,c
-    Fm = 0.5 * (F0 + Fmax)
-    if contact_magnitude(p0 + d1 * Fm, r0 + e1 * Fm, cp) >= Fmax:
-        return Fm
-    # clamped at zero / separated by the end of the sub-step
-    Fm = 0.5 * F0
-    if contact_magnitude(p0 + d1 * Fm, r0 + e1 * Fm, cp) == 0.0:
-        return Fm
-    lo, hi = 0.5 * F0, 0.5 * (F0 + Fmax)  # the root sits at a jump of g (delta' > 0 at delta = 0+)
+    F1 = (k * P0 + b * R0) / (1.0 - k * D1 - b * E1)  # spring unsaturated, force within limits
+    if 0.0 <= F1 <= Fmax and 0.0 < P0 + D1 * F1 <= dmax:
+        return F1
+    F1 = (k * dmax + b * R0) / (1.0 - b * E1)  # penetration saturated at delta_max
+    if 0.0 <= F1 <= Fmax and P0 + D1 * F1 > dmax:
+        return F1
+    if contact_magnitude(P0 + D1 * Fmax, R0 + E1 * Fmax, cp) >= Fmax:  # total clamped at F_max,c
+        return Fmax
+    lo, hi = 0.0, Fmax
     for _ in range(60):
         mid = 0.5 * (lo + hi)
-        if 2.0 * mid - F0 - contact_magnitude(p0 + d1 * mid, r0 + e1 * mid, cp) > 0.0:
+        if mid - contact_magnitude(P0 + D1 * mid, R0 + E1 * mid, cp) > 0.0:
             hi = mid
         else:
             lo = mid
@@ -411,9 +400,9 @@ def step(state: PlantState, w_cmd, params: PlantParams, dt: float) -> PlantState
     n = params.substeps
     h = dt / n
     c = d.coeffs(params, h)
-    (E, c1x2, c2, P00, P01, P02, P03, P10, P11, P12, P13, P20, P21, P22, P23, G00, G01, G10, G11, G20,
-     G21, m, g, im, Jx, Jy, Jz, iJx, iJy, iJz, ctx, cty, ctz, crx, cry, crz, abx, aby, abz, sx, sy, sz,
-     abr, pTx, pTy, pTz, T1, arm, cp, rotors, h2, hh2, hh2m, hm) = c.consts
+    (E, c1x2, c2, P00, P01, P02, P03, P10, P11, P12, P13, P20, P21, P22, P23, Q00, Q01, Q10, Q11, Q20,
+     Q21, H00, H01, H10, H11, H20, H21, m, g, im, Jx, Jy, Jz, iJx, iJy, iJz, ctx, cty, ctz, crx, cry, crz, abx, aby, abz, sx, sy, sz,
+     abr, pTx, pTy, pTz, T1, arm, cp, rotors, h2, hh2, hh4m, h2m) = c.consts
     qkey = (qw, qx, qy, qz)
 
     last = d.last_R  # R of the quaternion the previous call returned (same floats: reuse is exact)
@@ -444,6 +433,7 @@ def step(state: PlantState, w_cmd, params: PlantParams, dt: float) -> PlantState
         t_end = t + h
         if t_end <= T1:
             Fm = 0.0
+            x0, u0, x1, u1, x2, u2 = xf0, uf0, xf1, uf1, xf2, uf2
         else:
             va = abx * vx + aby * vy + abz * vz + ox * sx + oy * sy + oz * sz  # a_n . (v_c,n - s' a_n)
             dpa = anx * (px - pTx) + any_ * (py - pTy) + anz * (pz - pTz) + abr  # a_n . (p_c - p_T0 - s a_n)
@@ -456,17 +446,23 @@ def step(state: PlantState, w_cmd, params: PlantParams, dt: float) -> PlantState
             s1, sd1 = arm_offset(t_end, arm)
             # vehicle acceleration along a_n without the contact force (a_n . R x = a_b . x)
             acc = g * anz + (abx * (fbx - ctx * vx) + aby * (fby - cty * vy) + abz * (fbz - ctz * vz)) * im
-            p0 = (dpa + s1 + h * (abx * vx + aby * vy + abz * vz) + hh2 * acc
-                  - (anx * xf0 + any_ * xf1 + anz * xf2))
-            r0 = va + sd1 + h * acc - (anx * uf0 + any_ * uf1 + anz * uf2)
-            d1 = -(anx * anx * G00 + any_ * any_ * G10 + anz * anz * G20) - hh2m
-            e1 = -(anx * anx * G01 + any_ * any_ * G11 + anz * anz * G21) - hm
-            Fm = _solve_mean_force(F0, p0, d1, r0, e1, cp)
-
-        # --- beam tip: exact ZOH with f_T,n = Fm a_n held over the sub-step
-        x0, u0 = xf0 + G00 * anx * Fm, uf0 + G01 * anx * Fm
-        x1, u1 = xf1 + G10 * any_ * Fm, uf1 + G11 * any_ * Fm
-        x2, u2 = xf2 + G20 * anz * Fm, uf2 + G21 * anz * Fm
+            # end-of-sub-step penetration P0 + D1 F1 and rate R0 + E1 F1: the beam sees the force ramp
+            # F0 -> F1 (first-order hold), the vehicle its mean (F0 + F1) / 2
+            P0 = (dpa + s1 + h * (abx * vx + aby * vy + abz * vz) + hh2 * acc - hh4m * F0
+                  - (anx * xf0 + any_ * xf1 + anz * xf2)
+                  - F0 * (anx * anx * Q00 + any_ * any_ * Q10 + anz * anz * Q20))
+            R0 = (va + sd1 + h * acc - h2m * F0 - (anx * uf0 + any_ * uf1 + anz * uf2)
+                  - F0 * (anx * anx * Q01 + any_ * any_ * Q11 + anz * anz * Q21))
+            D1 = -(anx * anx * H00 + any_ * any_ * H10 + anz * anz * H20) - hh4m
+            E1 = -(anx * anx * H01 + any_ * any_ * H11 + anz * anz * H21) - h2m
+            F1 = _solve_end_force(P0, D1, R0, E1, cp)
+            Fm = 0.5 * (F0 + F1)
+            # --- beam tip: exact step with f_T,n = a_n (F0 -> F1) over the sub-step
+            f0x, f0y, f0z = F0 * anx, F0 * any_, F0 * anz
+            f1x, f1y, f1z = F1 * anx, F1 * any_, F1 * anz
+            x0, u0 = xf0 + Q00 * f0x + H00 * f1x, uf0 + Q01 * f0x + H01 * f1x
+            x1, u1 = xf1 + Q10 * f0y + H10 * f1y, uf1 + Q11 * f0y + H11 * f1y
+            x2, u2 = xf2 + Q20 * f0z + H20 * f1z, uf2 + Q21 * f0z + H21 * f1z
 
         # --- vehicle: body force/moment without drag; f_e,b = -Fm a_b, tau_e,b = -Fm (r_a,b x a_b)
         Fx, Fy, Fz = fbx - Fm * abx, fby - Fm * aby, fbz - Fm * abz
