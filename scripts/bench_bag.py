@@ -99,8 +99,8 @@ def run_once(rate: float, n_topics: int, seconds: float, domain: int, workdir: P
     env = _env(domain)
     count = int(rate * seconds)
     rec_cmd = [PY, str(ROOT / "scripts/record.py"), "--all", "-o", str(bag), "--exclude", "^/(rosout|parameter_events)$"]
-    if events:
-        rec_cmd.append("--events-executor")
+    if not events:
+        rec_cmd.append("--source-timestamps")
     rec = subprocess.Popen(rec_cmd, env=env, stderr=subprocess.PIPE)
     try:
         pub = subprocess.run([PY, __file__, "publish", "--rate", str(rate), "--topics", str(n_topics),
@@ -143,7 +143,8 @@ def main(argv=None) -> int:
     ap.add_argument("--topics", type=int, default=5)
     ap.add_argument("--seconds", type=float, default=3.0, help="duration of each run")
     ap.add_argument("--domain", type=int, default=150, help="ROS_DOMAIN_ID to use")
-    ap.add_argument("--events-executor", action="store_true", help="recorder uses the EventsExecutor")
+    ap.add_argument("--source-timestamps", action="store_true",
+                    help="recorder uses --source-timestamps (SingleThreadedExecutor)")
     ap.add_argument("--keep", metavar="DIR", help="keep the bags in DIR")
     ap.add_argument("--json", action="store_true", help="print the results as JSON")
     args = ap.parse_args(argv)
@@ -152,7 +153,7 @@ def main(argv=None) -> int:
     results, best = [], None
     try:
         for rate in args.rates:
-            r = run_once(rate, args.topics, args.seconds, args.domain, workdir, args.events_executor)
+            r = run_once(rate, args.topics, args.seconds, args.domain, workdir, not args.source_timestamps)
             results.append(r)
             print(f"{args.topics} topics x {rate:.0f} Hz ({r['executor']} executor): "
                   f"lost {r['lost']} of {r['per_topic'] * args.topics}", flush=True)

@@ -20,8 +20,10 @@ def main(argv=None) -> int:
     ap.add_argument("-o", "--output", required=True, metavar="BAG_DIR",
                     help="bag directory to create (must not exist)")
     ap.add_argument("--exclude", metavar="REGEX", help="with --all: skip topics matching REGEX")
-    ap.add_argument("--events-executor", action="store_true",
-                    help="use rclpy's EventsExecutor (higher rates; log time = callback time)")
+    ap.add_argument("--source-timestamps", action="store_true",
+                    help="store the DDS receive and source timestamps as log and publish time "
+                         "(SingleThreadedExecutor: about 5k msg/s without loss here, against 15k "
+                         "with the default EventsExecutor, whose log = publish time = callback time)")
     ap.add_argument("--max-duration", type=float, metavar="S", help="stop after S seconds")
     args = ap.parse_args(argv)
     if not args.topics and not args.all:
@@ -29,7 +31,7 @@ def main(argv=None) -> int:
     from ftx8_interfaces_py.bag.recorder import run_recorder
     from ftx8_interfaces_py.bag.writer import BagWriteError
     try:
-        return run_recorder(args.output, args.topics, args.all, args.exclude, args.events_executor,
+        return run_recorder(args.output, args.topics, args.all, args.exclude, not args.source_timestamps,
                             args.max_duration)
     except BagWriteError as exc:
         print(f"record.py: error: {exc}", file=sys.stderr)

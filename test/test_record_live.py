@@ -102,16 +102,12 @@ def test_record_all_no_loss_late_topic_sigint(tmp_path):
         chans = make_reader(fh).get_summary().channels.values()
         assert {c.metadata["topic_type_hash"] for c in chans if c.topic.startswith("/bench")} == \
             {type_hash("std_msgs/msg/Float64MultiArray")}
-    # publish times (source timestamps) are not after the receive times
-    b = open_bag(bag)
-    for _topic, t_log, t_pub, _d in b.messages(["/bench/t0"]):
-        assert 0 < t_pub <= t_log
 
 
 @pytest.mark.timeout(120)
 def test_named_topic_sigterm_closes_bag(tmp_path):
     domain, bag = 102, tmp_path / "rec"
-    rec = _start_recorder(bag, domain, "/bench/t1")
+    rec = _start_recorder(bag, domain, "/bench/t1", "--source-timestamps")
     try:
         _publish(domain, 200, 2, 300, wait=True)
         assert _stop(rec, signal.SIGTERM) == 0
@@ -121,6 +117,12 @@ def test_named_topic_sigterm_closes_bag(tmp_path):
     b = open_bag(bag)  # complete: summary and metadata.yaml
     assert set(b.topics) == {"/bench/t1"} and b.topics["/bench/t1"].count == 300
     assert (bag / "metadata.yaml").is_file()
+    # --source-timestamps: publish time = source timestamp, not after the receive (log) time
+    n = 0
+    for _topic, t_log, t_pub, _d in b.messages(["/bench/t1"]):
+        assert 0 < t_pub <= t_log and t_log - t_pub < 1e9
+        n += t_pub < t_log
+    assert n > 0, "publish time is the source timestamp, which precedes receipt"
 
 
 @pytest.mark.timeout(120)

@@ -7,10 +7,10 @@ that matches every offered profile (:func:`qos.recording_profile`) and the offer
 in the channel metadata, as ``ros2 bag record`` does. The file is flushed about once a second, so a
 killed recorder loses at most about a second (``bag.py recover`` rewrites the rest).
 
-Times: with the default executor each message's log time is the DDS receive time and its publish
-time the source timestamp (``MessageInfo``). With ``events=True`` (rclpy's EventsExecutor, which
-keeps up with higher rates but cannot pass ``MessageInfo`` in rclpy 7.1.6) both are the callback
-time, ``time.time_ns()``.
+Times: with ``events=True`` (the default: rclpy's EventsExecutor, which keeps up with about 15k
+msg/s here but cannot pass ``MessageInfo`` in rclpy 7.1.6) log and publish time are both the
+callback time, ``time.time_ns()``. With ``events=False`` (SingleThreadedExecutor, about 5k msg/s
+without loss here) the log time is the DDS receive time and the publish time the source timestamp.
 """
 from __future__ import annotations
 
@@ -34,7 +34,7 @@ class Recorder:
     """Subscribe to ``topics`` (or every topic with ``all_topics``) and write them to ``writer``."""
 
     def __init__(self, node, writer: BagWriter, topics=(), all_topics=False, exclude=None,
-                 events=False, depth=1000, log=None):
+                 events=True, depth=1000, log=None):
         self.node, self.writer = node, writer
         self.wanted = set(topics)
         self.all_topics = all_topics
@@ -88,7 +88,7 @@ class Recorder:
         self.writer.flush()
 
 
-def run_recorder(bag_dir, topics=(), all_topics=False, exclude=None, events=False,
+def run_recorder(bag_dir, topics=(), all_topics=False, exclude=None, events=True,
                  max_duration=None, node_name="ftx8_recorder") -> int:
     """Record until SIGINT/SIGTERM (or ``max_duration`` s), close the bag properly; returns 0."""
     import rclpy
