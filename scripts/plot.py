@@ -6,8 +6,8 @@
     scripts/plot.py runs/bag1 --paper -o figs/
 
 A field may be a number, an array (one line per element) or a sub-message (one line per numeric
-leaf). Time is the header stamp where there is one (sim time in a lock-step run), else the receive
-time, in seconds from the first message. ``--paper`` converts the run's topics into the log dict
+leaf). Time is the header stamp if every plotted topic has a header (sim time in a lock-step run),
+else the receive (log) time; in seconds from the first message. ``--paper`` converts the run's topics into the log dict
 of ``scripts/simulate.py --log`` and calls ``ftx8_control.figures.paper_figures``; one bag holds one
 run, so it draws the figures that run supports and names them.
 """
@@ -21,11 +21,13 @@ from pathlib import Path
 
 def plot_fields(bag_path, specs, out, x="auto", title=None) -> Path:
     from ftx8_interfaces_py.bag import open_bag
-    from ftx8_interfaces_py.bag.series import field_series, parse_spec
+    from ftx8_interfaces_py.bag.series import field_series, has_header, parse_spec
     bag = open_bag(bag_path)
     series = []
     parsed = [parse_spec(s) for s in specs]
     bag.check_topics([t for t, _f in parsed])
+    if x == "auto":  # one clock for all lines: stamps only if every topic has a header
+        x = "stamp" if all(has_header(bag, t) for t, _f in parsed) else "log"
     for topic, field in parsed:
         series.append((topic, field, *field_series(bag, topic, field, x)))
     import matplotlib

@@ -14,7 +14,7 @@ import numpy as np
 from .fmt import FieldError, flatten_numeric, get_field, to_plain
 from .reader import BagError, BagReader
 
-__all__ = ["parse_spec", "field_series", "run_log", "detect_case"]
+__all__ = ["parse_spec", "has_header", "field_series", "run_log", "detect_case"]
 
 
 def parse_spec(spec: str) -> tuple[str, str]:
@@ -30,6 +30,14 @@ def _stamp_s(plain) -> float | None:
     if isinstance(h, dict) and isinstance(h.get("stamp"), dict):
         return h["stamp"]["sec"] + 1e-9 * h["stamp"]["nanosec"]
     return None
+
+
+def has_header(bag: BagReader, topic: str) -> bool:
+    """Whether ``topic``'s messages carry ``header.stamp`` (judged on the first message)."""
+    decode = bag.decoder(topic)
+    for _t, _tl, _pt, data in bag.messages([topic]):
+        return _stamp_s(to_plain(decode(data))) is not None
+    return False
 
 
 def field_series(bag: BagReader, topic: str, field: str, x: str = "auto"):
