@@ -42,7 +42,7 @@ from scipy.linalg import expm, solve_continuous_lyapunov
 
 from ftx8_sim.config import ConfigError, param
 
-from .projection import check_finite, euler_project
+from .projection import ProjBox, check_finite, euler_project
 
 __all__ = ["FAParams", "AAParams", "AdmittanceInputs", "AdmittanceOutputs", "FAState", "AAState",
            "fa_init", "fa_step", "aa_init", "aa_step", "fa_gains", "second_order_zoh"]
@@ -173,6 +173,13 @@ def _check_inputs(block, inp: AdmittanceInputs):
     check_finite(block, r=inp.r, r_dot=inp.r_dot, r_ddot=inp.r_ddot, w_hat=inp.w_hat)
 
 
+def _pair(a, b):
+    out = np.empty((len(a), 2))
+    out[:, 0] = a
+    out[:, 1] = b
+    return out
+
+
 _NAN4 = np.full(4, np.nan)
 _NAN42 = np.full((4, 2), np.nan)
 
@@ -229,8 +236,8 @@ class _AAConsts:
     a1_star: np.ndarray
     a0_star: np.ndarray
     b_star: np.ndarray
-    lo: dict
-    hi: dict
+    box: ProjBox           # (7, 4) rows K1, K2, Kr, Kd, a1, a0, b
+    G: np.ndarray          # (7, 1) signed adaptation gains of those rows
 
 
 @dataclasses.dataclass
@@ -243,13 +250,18 @@ class AAState:
     xr2: np.ndarray
     xm1: np.ndarray        # compliance reference model state
     xm2: np.ndarray
-    K1: np.ndarray
-    K2: np.ndarray
-    Kr: np.ndarray
-    Kd: np.ndarray
-    a1: np.ndarray
-    a0: np.ndarray
-    b: np.ndarray
+    theta: np.ndarray      # (7, 4) adapted K1, K2, Kr, Kd, a1, a0, b per channel
+
+    K1 = property(lambda s: s.theta[0])
+    K2 = property(lambda s: s.theta[1])
+    Kr = property(lambda s: s.theta[2])
+    Kd = property(lambda s: s.theta[3])
+    a1 = property(lambda s: s.theta[4])
+    a0 = property(lambda s: s.theta[5])
+    b = property(lambda s: s.theta[6])
+
+
+AA_ROWS = ("K1", "K2", "Kr", "Kd", "a1", "a0", "b")
 
 
 def aa_ideal_gains(M_hat, C_hat, K_hat, w, zeta):
@@ -278,10 +290,14 @@ def aa_init(params: AAParams, fa: FAParams, r0, r_dot0, dt: float) -> AAState:
              "b": params.b_bounds}
     lo = {k: np.full(4, v[0]) for k, v in names.items()}
     hi = {k: np.full(4, v[1]) for k, v in names.items()}
+    box = ProjBox(np.array([lo[k] for k in AA_ROWS]), np.array([hi[k] for k in AA_ROWS]),
+                  params.proj_eps)
+    G = np.array([[-params.Gamma_1], [-params.Gamma_2], [-params.Gamma_r], [params.Gamma_d],
+                  [params.Gamma_a1], [params.Gamma_a0], [-params.Gamma_b]])
     c = _AAConsts(w=w, zeta=zeta, Phi_r=Phi_r, Gam_r=Gam_u * (w * w)[:, None], Gam_u=Gam_u,
                   P01=P[:, 0, 1].copy(), P11=P[:, 1, 1].copy(), P=P, Phi_c=Phi_c,
                   Gam_c=Gam_c * bs[:, None], Pc=Pc, a1_star=2.0 * cz * cw, a0_star=cw * cw,
-                  b_star=bs, lo=lo, hi=hi)
+                  b_star=bs, box=box, G=G)
     M, C, K, _ = fa_gains(fa)
     a1, a0, b = C / M, K / M, 1.0 / M
     for name, val in (("a1", a1), ("a0", a0), ("b", b)):
@@ -293,8 +309,8 @@ def aa_init(params: AAParams, fa: FAParams, r0, r_dot0, dt: float) -> AAState:
             raise ConfigError(f"aa: ideal {name} = {val.tolist()} outside {name}_bounds")
     z = np.zeros(4)
     return AAState(consts=c, origin=r0.copy(), x1=z.copy(), x2=r_dot0.copy(), xr1=z.copy(),
-                   xr2=r_dot0.copy(), xm1=z.copy(), xm2=z.copy(), K1=K1, K2=K2, Kr=Kr, Kd=Kd,
-                   a1=a1, a0=a0, b=b)
+                   xr2=r_dot0.copy(), xm1=z.copy(), xm2=z.copy(),
+                   theta=np.array([K1, K2, Kr, Kd, a1, a0, b]))
 
 
 def aa_step(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: float):
@@ -304,14 +320,15 @@ def aa_step(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: floa
     s = state
     rr = inputs.r - s.origin
     rd, rdd, f = inputs.r_dot, inputs.r_ddot, inputs.w_hat
-    b = s.b
+    th = s.theta
+    K1, K2, Kr, Kd, a1, a0, b = th
     M_hat = 1.0 / b
-    C_hat = s.a1 * M_hat
-    K_hat = s.a0 * M_hat
+    C_hat = a1 * M_hat
+    K_hat = a0 * M_hat
     q, qd = s.x1, s.x2
     ec, ecd = q - rr, qd - rd
     nu = f + M_hat * rdd + C_hat * rd + K_hat * rr
-    u = s.K1 * q + s.K2 * qd + s.Kr * rr - nu - s.Kd
+    u = K1 * q + K2 * qd + Kr * rr - nu - Kd
     qdd = (u + nu - C_hat * qd - K_hat * q) * b          # = r'' + (f + u - C e' - K e) / M
     w2 = c.w * c.w
     delta = qdd - (-w2 * q - 2.0 * c.zeta * c.w * qd + w2 * rr)
@@ -323,11 +340,11 @@ def aa_step(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: floa
     K1s, K2s, Krs, _ = aa_ideal_gains(M_hat, C_hat, K_hat, c.w, c.zeta)
     P = c.P
     V_m = (P[:, 0, 0] * em1 * em1 + 2.0 * P[:, 0, 1] * em1 * em2 + P[:, 1, 1] * em2 * em2
-           + (s.K1 - K1s) ** 2 / params.Gamma_1 + (s.K2 - K2s) ** 2 / params.Gamma_2
-           + (s.Kr - Krs) ** 2 / params.Gamma_r + s.Kd ** 2 / params.Gamma_d)
+           + (K1 - K1s) ** 2 / params.Gamma_1 + (K2 - K2s) ** 2 / params.Gamma_2
+           + (Kr - Krs) ** 2 / params.Gamma_r + Kd ** 2 / params.Gamma_d)
     Pc = c.Pc
     V_c = Pc[:, 0, 0] * ecm1 * ecm1 + 2.0 * Pc[:, 0, 1] * ecm1 * ecm2 + Pc[:, 1, 1] * ecm2 * ecm2
-    for g, val, star in ((params.Gamma_a1, s.a1, c.a1_star), (params.Gamma_a0, s.a0, c.a0_star),
+    for g, val, star in ((params.Gamma_a1, a1, c.a1_star), (params.Gamma_a0, a0, c.a0_star),
                          (params.Gamma_b, b, c.b_star)):
         if g > 0.0:
             V_c = V_c + (val - star) ** 2 / g
@@ -340,17 +357,12 @@ def aa_step(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: floa
     Pm, Gm = c.Phi_c, c.Gam_c
     xm1n = Pm[:, 0, 0] * s.xm1 + Pm[:, 0, 1] * s.xm2 + Gm[:, 0] * f
     xm2n = Pm[:, 1, 0] * s.xm1 + Pm[:, 1, 1] * s.xm2 + Gm[:, 1] * f
-    lo, hi, eps = c.lo, c.hi, params.proj_eps
-    K1n = euler_project(s.K1, -params.Gamma_1 * q * sigma, lo["K1"], hi["K1"], eps, dt)
-    K2n = euler_project(s.K2, -params.Gamma_2 * qd * sigma, lo["K2"], hi["K2"], eps, dt)
-    Krn = euler_project(s.Kr, -params.Gamma_r * rr * sigma, lo["Kr"], hi["Kr"], eps, dt)
-    Kdn = euler_project(s.Kd, params.Gamma_d * sigma, lo["Kd"], hi["Kd"], eps, dt)
-    a1n = euler_project(s.a1, params.Gamma_a1 * ecd * sigma_c, lo["a1"], hi["a1"], eps, dt)
-    a0n = euler_project(s.a0, params.Gamma_a0 * ec * sigma_c, lo["a0"], hi["a0"], eps, dt)
-    bn = euler_project(b, -params.Gamma_b * f * sigma_c, lo["b"], hi["b"], eps, dt)
+    rates = c.G * np.array([q * sigma, qd * sigma, rr * sigma, sigma, ecd * sigma_c, ec * sigma_c,
+                            f * sigma_c])
+    theta_n = euler_project(s.theta, rates, c.box, dt)
     new = AAState(consts=c, origin=s.origin, x1=x1n, x2=x2n, xr1=xr1n, xr2=xr2n, xm1=xm1n, xm2=xm2n,
-                  K1=K1n, K2=K2n, Kr=Krn, Kd=Kdn, a1=a1n, a0=a0n, b=bn)
-    out = AdmittanceOutputs(q_sp=q + s.origin, q_sp_dot=qd, q_sp_ddot=qdd, K_q1=s.K1, K_q2=s.K2,
-                            K_qr=s.Kr, K_qd=s.Kd, a1=s.a1, a0=s.a0, b=b, M_hat=M_hat, C_hat=C_hat,
-                            K_hat=K_hat, e_m=np.stack([em1, em2], axis=1), V_m=V_m, V_c=V_c)
+                  theta=theta_n)
+    out = AdmittanceOutputs(q_sp=q + s.origin, q_sp_dot=qd, q_sp_ddot=qdd, K_q1=K1, K_q2=K2,
+                            K_qr=Kr, K_qd=Kd, a1=a1, a0=a0, b=b, M_hat=M_hat, C_hat=C_hat,
+                            K_hat=K_hat, e_m=_pair(em1, em2), V_m=V_m, V_c=V_c)
     return new, out

@@ -3,7 +3,13 @@
 The FT-X8 is fully actuated (Section 2), so roll and pitch are held level and the translational
 command goes straight to the body force:
 
-* body force      f_b,cmd = m R_n^b (a_cmd - g z_n)           (from eq. 2, drag neglected)
+* body force      f_b,cmd = m R_z(psi)^T (a_cmd - g z_n)      (from eq. 2, drag neglected)
+  computed for the level attitude at the current heading psi, not with the full R_n^b: the real
+  rotors sit at -h_t / +h_b (eq. 4) while the allocator's Lambda puts them in the CoM plane, so a
+  lateral body force makes an unmodelled moment (m_x = -0.037 f_y, m_y = -0.056 f_x N m/N for the
+  FT-X8). Compensating gravity for the measured tilt would feed roll back into m_x with
+  +h_b m g ~ 86 rad/s^2 per rad, faster than the 0.15 s motors can stabilise. With the level
+  frame a tilt only tilts the thrust (the position loop absorbs it) and roll/pitch stay stable.
 * attitude P      q_e = q^-1 (x) q_sp, q_sp = q(0, 0, psi_sp);  w_sp = 2 K_att sgn(q_e,w) vec(q_e)
 * rate PID        m_b,cmd = J (K_p e_w + K_i int e_w - K_d w'_f) + w x J w,  e_w = w_sp - w,
                   derivative on the measurement through a first-order filter, integral clamped.
@@ -19,10 +25,10 @@ import math
 import numpy as np
 
 from ftx8_sim.config import param
-from ftx8_sim.rotation import R_from_quat
 from ftx8_sim.vehicle import VehicleParams
 
 from .allocation import AllocationOutputs, AllocationParams, AllocationState, allocation_init, allocation_step
+from .observer import _cross
 from .projection import check_finite
 
 __all__ = ["AttitudeParams", "AttitudeInputs", "AttitudeState", "AttitudeOutputs", "attitude_init",
@@ -91,11 +97,15 @@ def attitude_step(state: AttitudeState, inputs: AttitudeInputs, params: Attitude
     c, s = state.consts, state
     q = inputs.q
     om = inputs.omega_b
-    R = R_from_quat(q)
-    f_b = c.mass * (R.T @ (inputs.a_cmd - c.gz))
+    w, x, y, z = q
+    # level frame with the current heading: R_level = Rz(psi), psi from q (ZYX)
+    psi = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    cp, sp = math.cos(psi), math.sin(psi)
+    a = inputs.a_cmd
+    ax, ay, az = a[0], a[1], a[2] - c.gz[2]
+    f_b = c.mass * np.array([cp * ax + sp * ay, -sp * ax + cp * ay, az])
     # q_e = conj(q) (x) q_sp with q_sp = (cos(psi/2), 0, 0, sin(psi/2))
     ch, sh = math.cos(0.5 * inputs.psi_sp), math.sin(0.5 * inputs.psi_sp)
-    w, x, y, z = q
     ew = w * ch + z * sh
     ex = -x * ch - y * sh        # vec(conj(q) (x) q_sp)
     ey = x * sh - y * ch
@@ -107,10 +117,10 @@ def attitude_step(state: AttitudeState, inputs: AttitudeInputs, params: Attitude
     e_w = omega_sp - om
     lim = np.array(params.rate_int_limit)
     integ = np.clip(s.integ + dt * np.array(params.rate_I) * e_w, -lim, lim)
-    a = dt / (params.d_filter_tau + dt)
-    wdf = s.omega_dot_f + a * ((om - s.omega_prev) / dt - s.omega_dot_f)
+    kf = dt / (params.d_filter_tau + dt)
+    wdf = s.omega_dot_f + kf * ((om - s.omega_prev) / dt - s.omega_dot_f)
     m_b = c.J * (np.array(params.rate_P) * e_w + integ - np.array(params.rate_D) * wdf) \
-        + np.cross(om, c.J * om)
+        + _cross(om, c.J * om)
     u = np.concatenate([f_b, m_b])
     alloc_state, aout = allocation_step(s.alloc, u, params.allocation, dt)
     new = AttitudeState(consts=c, alloc=alloc_state, integ=integ, omega_prev=om.copy(), omega_dot_f=wdf)

@@ -108,10 +108,14 @@ def rotor_wrench(Lam_kf: np.ndarray, w: np.ndarray) -> np.ndarray:
     return Lam_kf @ (w * w)
 
 
+def _cross(a, b):
+    """a x b for 3-vectors (np.cross is ~20x slower on tiny arrays)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def _known(c: _ObserverConsts, R, v_b, omega_b, wrench_b):
     known_f = c.mgz + R @ (wrench_b[:3] - c.C_t * v_b)
-    Jw = c.J * omega_b
-    known_t = wrench_b[3:] - c.C_r * omega_b - np.cross(omega_b, Jw)
+    known_t = wrench_b[3:] - c.C_r * omega_b - _cross(omega_b, c.J * omega_b)
     return known_f, known_t
 
 

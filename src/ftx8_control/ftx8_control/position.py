@@ -27,7 +27,7 @@ from ftx8_sim.rotation import R_from_quat
 from ftx8_sim.vehicle import VehicleParams, nominal_lambda
 
 from .admittance import _lyap, second_order_zoh
-from .projection import check_finite, euler_project
+from .projection import ProjBox, check_finite, euler_project
 
 __all__ = ["PositionParams", "PositionInputs", "PositionState", "PositionOutputs", "position_init",
            "position_step", "position_ideal_gains"]
@@ -84,11 +84,14 @@ class _PosConsts:
     Phi_r: np.ndarray      # (3, 2, 2)
     Gam_r: np.ndarray      # (3, 2)
     P: np.ndarray          # (3, 2, 2)
+    P00: np.ndarray
+    P01: np.ndarray
+    P11: np.ndarray
     Lam_f: np.ndarray      # (3, 8) nominal force rows * k_f / (m g)
     Kx_star: np.ndarray    # (2,)
     Kr_star: float
-    lo: dict
-    hi: dict
+    box: ProjBox           # (3, 7): per axis [K_x1, K_x2, K_r, Theta_1..3, K_d]
+    G: np.ndarray          # (7,) signed adaptation gains of those columns
 
 
 @dataclasses.dataclass
@@ -96,10 +99,12 @@ class PositionState:
     consts: _PosConsts
     origin: np.ndarray
     xr: np.ndarray         # (3, 2) reference model state
-    Kx: np.ndarray         # (3, 2)
-    Kr: np.ndarray         # (3,)
-    Theta: np.ndarray      # (3, 3): row q is Theta_q
-    Kd: np.ndarray         # (3,)
+    theta: np.ndarray      # (3, 7): per axis [K_x (2), K_r, Theta_q (3), K_d]
+
+    Kx = property(lambda s: s.theta[:, 0:2])
+    Kr = property(lambda s: s.theta[:, 2])
+    Theta = property(lambda s: s.theta[:, 3:6])
+    Kd = property(lambda s: s.theta[:, 6])
 
 
 @dataclasses.dataclass
@@ -123,22 +128,23 @@ def position_init(params: PositionParams, vehicle: VehicleParams, p_n0, v_b0, q0
     Phi_r, Gam = second_order_zoh(w, zeta, dt)
     P = _lyap(w, zeta, params.Q)
     Kx_s, Kr_s = position_ideal_gains(params)
-    lo = {"Kx": np.array([params.Kx1_bounds[0], params.Kx2_bounds[0]]),
-          "Kr": np.full(3, params.Kr_bounds[0]), "Theta": np.full((3, 3), params.Theta_bounds[0]),
-          "Kd": np.full(3, params.Kd_bounds[0])}
-    hi = {"Kx": np.array([params.Kx1_bounds[1], params.Kx2_bounds[1]]),
-          "Kr": np.full(3, params.Kr_bounds[1]), "Theta": np.full((3, 3), params.Theta_bounds[1]),
-          "Kd": np.full(3, params.Kd_bounds[1])}
-    lo["Kx"] = np.tile(lo["Kx"], (3, 1))
-    hi["Kx"] = np.tile(hi["Kx"], (3, 1))
-    c = _PosConsts(Phi_r=Phi_r, Gam_r=Gam * (w * w)[:, None], P=P,
+    pb = (params.Kx1_bounds, params.Kx2_bounds, params.Kr_bounds, params.Theta_bounds,
+          params.Theta_bounds, params.Theta_bounds, params.Kd_bounds)
+    box = ProjBox(np.tile([b[0] for b in pb], (3, 1)), np.tile([b[1] for b in pb], (3, 1)),
+                  params.proj_eps)
+    G = np.array([-params.Gamma_x[0], -params.Gamma_x[1], -params.Gamma_r, params.Gamma_Theta,
+                  params.Gamma_Theta, params.Gamma_Theta, params.Gamma_d])
+    c = _PosConsts(Phi_r=Phi_r, Gam_r=Gam * (w * w)[:, None], P=P, P00=P[:, 0, 0].copy(),
+                   P01=P[:, 0, 1].copy(), P11=P[:, 1, 1].copy(),
                    Lam_f=nominal_lambda(vehicle)[:3] * (vehicle.k_f / (vehicle.mass * vehicle.g)),
-                   Kx_star=Kx_s, Kr_star=Kr_s, lo=lo, hi=hi)
+                   Kx_star=Kx_s, Kr_star=Kr_s, box=box, G=G)
     p0 = np.asarray(p_n0, float)
     v_n0 = R_from_quat(q0) @ np.asarray(v_b0, float)
     xr = np.stack([np.zeros(3), v_n0], axis=1)
-    return PositionState(consts=c, origin=p0.copy(), xr=xr, Kx=np.tile(Kx_s, (3, 1)),
-                         Kr=np.full(3, Kr_s), Theta=np.zeros((3, 3)), Kd=np.zeros(3))
+    theta = np.zeros((3, 7))
+    theta[:, 0:2] = Kx_s
+    theta[:, 2] = Kr_s
+    return PositionState(consts=c, origin=p0.copy(), xr=xr, theta=theta)
 
 
 def position_step(state: PositionState, inputs: PositionInputs, params: PositionParams, dt: float):
@@ -150,34 +156,38 @@ def position_step(state: PositionState, inputs: PositionInputs, params: Position
     x2 = R @ inputs.v_b
     qsp = inputs.q_sp - s.origin
     Phi = R * (c.Lam_f @ (inputs.w * inputs.w))[None, :]      # Phi[q, j] = R[q, j] f_b[j] / (m g)
-    a_cmd = (s.Kx[:, 0] * x1 + s.Kx[:, 1] * x2 + s.Kr * qsp - np.sum(s.Theta * Phi, axis=1) - s.Kd)
+    th = s.theta
+    a_cmd = (th[:, 0] * x1 + th[:, 1] * x2 + th[:, 2] * qsp - (th[:, 3:6] * Phi).sum(axis=1)
+             - th[:, 6])
     xr = s.xr
     e1, e2 = x1 - xr[:, 0], x2 - xr[:, 1]
     P = c.P
-    sigma = P[:, 0, 1] * e1 + P[:, 1, 1] * e2
-    dKx = s.Kx - c.Kx_star
-    gx = np.array(params.Gamma_x)
-    V = P[:, 0, 0] * e1 * e1 + 2.0 * P[:, 0, 1] * e1 * e2 + P[:, 1, 1] * e2 * e2
+    sigma = c.P01 * e1 + c.P11 * e2
+    gx = params.Gamma_x
+    V = c.P00 * e1 * e1 + 2.0 * c.P01 * e1 * e2 + c.P11 * e2 * e2
     if gx[0] > 0:
-        V = V + dKx[:, 0] ** 2 / gx[0]
+        V = V + (th[:, 0] - c.Kx_star[0]) ** 2 / gx[0]
     if gx[1] > 0:
-        V = V + dKx[:, 1] ** 2 / gx[1]
+        V = V + (th[:, 1] - c.Kx_star[1]) ** 2 / gx[1]
     if params.Gamma_r > 0:
-        V = V + (s.Kr - c.Kr_star) ** 2 / params.Gamma_r
+        V = V + (th[:, 2] - c.Kr_star) ** 2 / params.Gamma_r
     Pr, Gr = c.Phi_r, c.Gam_r
     xr_n = np.empty((3, 2))
     xr_n[:, 0] = Pr[:, 0, 0] * xr[:, 0] + Pr[:, 0, 1] * xr[:, 1] + Gr[:, 0] * qsp
     xr_n[:, 1] = Pr[:, 1, 0] * xr[:, 0] + Pr[:, 1, 1] * xr[:, 1] + Gr[:, 1] * qsp
-    eps = params.proj_eps
-    xs = np.stack([x1, x2], axis=1)
-    Kx_n = euler_project(s.Kx, -gx[None, :] * xs * sigma[:, None], c.lo["Kx"], c.hi["Kx"], eps, dt)
-    Kr_n = euler_project(s.Kr, -params.Gamma_r * qsp * sigma, c.lo["Kr"], c.hi["Kr"], eps, dt)
-    Th_n = euler_project(s.Theta, params.Gamma_Theta * Phi * sigma[:, None], c.lo["Theta"],
-                         c.hi["Theta"], eps, dt)
-    Kd_n = euler_project(s.Kd, params.Gamma_d * sigma, c.lo["Kd"], c.hi["Kd"], eps, dt)
-    new = PositionState(consts=c, origin=s.origin, xr=xr_n, Kx=Kx_n, Kr=Kr_n, Theta=Th_n, Kd=Kd_n)
+    reg = np.empty((3, 7))
+    reg[:, 0] = x1
+    reg[:, 1] = x2
+    reg[:, 2] = qsp
+    reg[:, 3:6] = Phi
+    reg[:, 6] = 1.0
+    theta_n = euler_project(th, c.G * reg * sigma[:, None], c.box, dt)
+    new = PositionState(consts=c, origin=s.origin, xr=xr_n, theta=theta_n)
+    e_p = np.empty((3, 2))
+    e_p[:, 0] = e1
+    e_p[:, 1] = e2
     x_ref = xr.copy()
     x_ref[:, 0] += s.origin
-    out = PositionOutputs(a_cmd=a_cmd, x_ref=x_ref, e_p=np.stack([e1, e2], axis=1), V_p=V, K_x=s.Kx,
-                          K_r=s.Kr, Theta=s.Theta, K_d=s.Kd, Phi=Phi)
+    out = PositionOutputs(a_cmd=a_cmd, x_ref=x_ref, e_p=e_p, V_p=V, K_x=th[:, 0:2], K_r=th[:, 2],
+                          Theta=th[:, 3:6], K_d=th[:, 6], Phi=Phi)
     return new, out

@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-__all__ = ["BadInputError", "check_finite", "proj", "euler_project"]
+__all__ = ["BadInputError", "check_finite", "ProjBox", "proj", "euler_project"]
 
 
 class BadInputError(ValueError):
@@ -32,27 +32,45 @@ class BadInputError(ValueError):
 
 
 def check_finite(block: str, **arrays) -> None:
-    """Raise :class:`BadInputError` if any named input holds a NaN or Inf (one reduction each)."""
+    """Raise :class:`BadInputError` if any named input holds a NaN or Inf.
+
+    One reduction over all inputs on the hot path; the slow path names the offending input.
+    """
+    total = 0.0
+    for value in arrays.values():
+        total += value.sum() if type(value) is np.ndarray else np.sum(value)
+    if math.isfinite(total):
+        return
     for name, value in arrays.items():
-        s = float(np.sum(value))
-        if not math.isfinite(s):
-            arr = np.asarray(value, dtype=float)
-            if np.all(np.isfinite(arr)):      # finite but overflowing sum
-                continue
+        arr = np.asarray(value, dtype=float)
+        if not np.all(np.isfinite(arr)):
             raise BadInputError(f"{block}: input {name!r} is not finite: {arr.tolist()}")
+    return
 
 
-def proj(theta: np.ndarray, y: np.ndarray, lo: np.ndarray, hi: np.ndarray, eps: float) -> np.ndarray:
-    """Element-wise Lavretsky-Wise projection Proj(theta, y) for the box [lo, hi] (see module doc)."""
-    c = 0.5 * (lo + hi)
-    h = 0.5 * (hi - lo)
-    z = (theta - c) / h
-    f = ((1.0 + eps) * z * z - 1.0) / eps
+class ProjBox:
+    """Element-wise box [lo, hi] of an adapted parameter array, with the projection constants."""
+
+    __slots__ = ("lo", "hi", "c", "inv_h", "eps")
+
+    def __init__(self, lo, hi, eps: float):
+        self.lo = np.asarray(lo, dtype=float)
+        self.hi = np.asarray(hi, dtype=float)
+        if not np.all(self.lo < self.hi):
+            raise ValueError(f"projection box needs lo < hi: {self.lo} {self.hi}")
+        self.c = 0.5 * (self.lo + self.hi)
+        self.inv_h = 2.0 / (self.hi - self.lo)
+        self.eps = float(eps)
+
+
+def proj(theta: np.ndarray, y: np.ndarray, box: ProjBox) -> np.ndarray:
+    """Element-wise Lavretsky-Wise projection Proj(theta, y) for the box (see module doc)."""
+    z = (theta - box.c) * box.inv_h
+    f = ((1.0 + box.eps) * z * z - 1.0) * (1.0 / box.eps)
     outward = (f > 0.0) & (y * z > 0.0)
-    return np.where(outward, y * (1.0 - np.minimum(f, 1.0)), y)
+    return y * (1.0 - outward * np.minimum(f, 1.0))
 
 
-def euler_project(theta: np.ndarray, rate: np.ndarray, lo: np.ndarray, hi: np.ndarray, eps: float,
-                  dt: float) -> np.ndarray:
-    """One forward-Euler step theta + dt Proj(theta, rate), then clamped to [lo, hi]."""
-    return np.clip(theta + dt * proj(theta, rate, lo, hi, eps), lo, hi)
+def euler_project(theta: np.ndarray, rate: np.ndarray, box: ProjBox, dt: float) -> np.ndarray:
+    """One forward-Euler step theta + dt Proj(theta, rate), then clamped to the box."""
+    return (theta + dt * proj(theta, rate, box)).clip(box.lo, box.hi)
