@@ -41,8 +41,10 @@ Integration (one call of :func:`step` = ``substeps`` equal sub-steps h = dt / su
 * rigid body: explicit midpoint (second order) for omega_b and the drag, quaternion update with the
   mean body rate, force rotated with the mean of the start and end attitude, trapezoidal position.
 
-Cost: written in plain floats (numpy only for the 6x8 rotor matvec and the output arrays), about
-20 us per 1 ms step on the project machine (``scripts/bench_plant.py``).
+Cost: plain Python floats in the hot path (numpy on 3- and 8-vectors costs ~1 us per operation here),
+the rotor matvec unrolled once per parameter set, one array allocation per returned state. Measured
+with ``scripts/bench_plant.py`` on the 2-core project machine: about 25 us per 1 ms step in free
+flight and 31 us in contact; ``outputs()`` about 18 us.
 
 Bad input: a non-finite or mis-shaped ``w_cmd``, a non-finite state or a bad ``dt`` raises
 :class:`PlantInputError` (a ValueError) at entry; nothing non-finite is propagated.
@@ -444,17 +446,18 @@ def step(state: PlantState, w_cmd, params: PlantParams, dt: float) -> PlantState
             else:
                 F0 = 0.0
             s1, sd1 = arm_offset(t_end, arm)
+            a2x, a2y, a2z = anx * anx, any_ * any_, anz * anz
             # vehicle acceleration along a_n without the contact force (a_n . R x = a_b . x)
             acc = g * anz + (abx * (fbx - ctx * vx) + aby * (fby - cty * vy) + abz * (fbz - ctz * vz)) * im
             # end-of-sub-step penetration P0 + D1 F1 and rate R0 + E1 F1: the beam sees the force ramp
             # F0 -> F1 (first-order hold), the vehicle its mean (F0 + F1) / 2
             P0 = (dpa + s1 + h * (abx * vx + aby * vy + abz * vz) + hh2 * acc - hh4m * F0
                   - (anx * xf0 + any_ * xf1 + anz * xf2)
-                  - F0 * (anx * anx * Q00 + any_ * any_ * Q10 + anz * anz * Q20))
+                  - F0 * (a2x * Q00 + a2y * Q10 + a2z * Q20))
             R0 = (va + sd1 + h * acc - h2m * F0 - (anx * uf0 + any_ * uf1 + anz * uf2)
-                  - F0 * (anx * anx * Q01 + any_ * any_ * Q11 + anz * anz * Q21))
-            D1 = -(anx * anx * H00 + any_ * any_ * H10 + anz * anz * H20) - hh4m
-            E1 = -(anx * anx * H01 + any_ * any_ * H11 + anz * anz * H21) - h2m
+                  - F0 * (a2x * Q01 + a2y * Q11 + a2z * Q21))
+            D1 = -(a2x * H00 + a2y * H10 + a2z * H20) - hh4m
+            E1 = -(a2x * H01 + a2y * H11 + a2z * H21) - h2m
             F1 = _solve_end_force(P0, D1, R0, E1, cp)
             Fm = 0.5 * (F0 + F1)
             # --- beam tip: exact step with f_T,n = a_n (F0 -> F1) over the sub-step
@@ -528,19 +531,34 @@ def outputs(state: PlantState, params: PlantParams) -> PlantOutputs:
     """Observable quantities of ``state`` (see :class:`PlantOutputs`); contact force by eq. (9)."""
     d: _Derived = params._derived
     t = float(state.t)
-    px, py, pz = _vec(state.p_n, 3, "p_n")
-    vx, vy, vz = _vec(state.v_b, 3, "v_b")
-    qw, qx, qy, qz = _vec(state.q, 4, "q")
-    ox, oy, oz = _vec(state.omega_b, 3, "omega_b")
-    w = np.asarray(state.w, dtype=float)
-    x0, x1, x2 = _vec(state.xi, 3, "xi")
-    u0, u1, u2 = _vec(state.xi_dot, 3, "xi_dot")
-    xx, yy, zz = qx * qx, qy * qy, qz * qz
-    xy, xz, yz = qx * qy, qx * qz, qy * qz
-    wx_, wy_, wz_ = qw * qx, qw * qy, qw * qz
-    r00, r01, r02 = 1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz_), 2.0 * (xz + wy_)
-    r10, r11, r12 = 2.0 * (xy + wz_), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx_)
-    r20, r21, r22 = 2.0 * (xz - wy_), 2.0 * (yz + wx_), 1.0 - 2.0 * (xx + yy)
+    try:
+        px, py, pz = state.p_n.tolist()
+        vx, vy, vz = state.v_b.tolist()
+        qw, qx, qy, qz = state.q.tolist()
+        ox, oy, oz = state.omega_b.tolist()
+        w = state.w.tolist()
+        x0, x1, x2 = state.xi.tolist()
+        u0, u1, u2 = state.xi_dot.tolist()
+        if len(w) != 8:
+            raise ValueError
+    except (AttributeError, ValueError, TypeError):
+        px, py, pz = _vec(state.p_n, 3, "p_n")
+        vx, vy, vz = _vec(state.v_b, 3, "v_b")
+        qw, qx, qy, qz = _vec(state.q, 4, "q")
+        ox, oy, oz = _vec(state.omega_b, 3, "omega_b")
+        w = _vec(state.w, 8, "w")
+        x0, x1, x2 = _vec(state.xi, 3, "xi")
+        u0, u1, u2 = _vec(state.xi_dot, 3, "xi_dot")
+    last = d.last_R
+    if last is not None and last[0] == (qw, qx, qy, qz):
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = last[1]
+    else:
+        xx, yy, zz = qx * qx, qy * qy, qz * qz
+        xy, xz, yz = qx * qy, qx * qz, qy * qz
+        wx_, wy_, wz_ = qw * qx, qw * qy, qw * qz
+        r00, r01, r02 = 1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz_), 2.0 * (xz + wy_)
+        r10, r11, r12 = 2.0 * (xy + wz_), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx_)
+        r20, r21, r22 = 2.0 * (xz - wy_), 2.0 * (yz + wx_), 1.0 - 2.0 * (xx + yy)
     theta = -math.asin(max(-1.0, min(1.0, r20)))
     phi = math.atan2(r21, r22)
     psi = math.atan2(r10, r00)
@@ -570,9 +588,9 @@ def outputs(state: PlantState, params: PlantParams) -> PlantOutputs:
         ox, oy, oz,
         F * anx, F * any_, F * anz,
         -F * abx, -F * aby, -F * abz, -F * sx, -F * sy, -F * sz,
-        anx, any_, anz, pcx, pcy, pcz, x0, x1, x2, u0, u1, u2])
-    return PlantOutputs(
-        t=t, p_n=buf[0:3], v_n=buf[3:6], v_b=buf[6:9], eta=buf[9:12], R_nb=buf[12:21].reshape(3, 3),
-        omega_b=buf[21:24], w=w.copy(), w_b=d.Gk @ (w * w), f_T_n=buf[24:27], w_e_b=buf[27:33],
-        delta=delta, delta_dot=delta_dot, s=s, s_dot=sd, a_n=buf[33:36], p_c_n=buf[36:39],
-        xi=buf[39:42], xi_dot=buf[42:45])
+        anx, any_, anz, pcx, pcy, pcz, x0, x1, x2, u0, u1, u2, *w, *d.rotors(w, w, 0.0, 0.0, 0.0)[1]])
+    # positional, in field order: t p_n v_n v_b eta R_nb omega_b w w_b f_T_n w_e_b delta delta_dot s s_dot
+    # a_n p_c_n xi xi_dot (w_b by the same unrolled eq. (4) as step(), with w held: mean of w^2 = w^2)
+    return PlantOutputs(t, buf[0:3], buf[3:6], buf[6:9], buf[9:12], buf[12:21].reshape(3, 3), buf[21:24],
+                        buf[45:53], buf[53:59], buf[24:27], buf[27:33], delta, delta_dot, s, sd,
+                        buf[33:36], buf[36:39], buf[39:42], buf[42:45])
