@@ -1,0 +1,239 @@
+#!/usr/bin/env python3
+"""Start the ftx8 node graph for one Section 4 scenario, show progress, print the metrics beside the paper's.
+
+    scripts/launch.py --scenario {yb,zb} --controller {fa,aa} --alpha A [--single-process] [--json PATH]
+                      [--mode {lockstep,free}] [--t-end S] [--domain-id N] [--record BAG_DIR]
+
+One process per node by default (ftx8_sim, observer, admittance, position, attitude), or all five in
+one process (--single-process). Every run gets its own ROS_DOMAIN_ID (unless --domain-id or
+ROS_DOMAIN_ID is given) and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST. The run ends when the simulator
+finishes the scenario. Ctrl-C or SIGTERM stops every node cleanly (SIGINT, then SIGTERM, then
+SIGKILL after a grace period); a node that dies is named with its exit code, the rest are stopped
+and the launcher exits non-zero. Children also get SIGTERM if the launcher itself is killed
+(PR_SET_PDEATHSIG), so no process is left behind. --json writes the same record as
+scripts/simulate.py.
+
+Exit codes: 0 done; 1 a node failed (named); 2 bad arguments; 130/143 interrupted.
+"""
+from __future__ import annotations
+
+import argparse
+import ctypes
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RECORD_KEYS = ("case", "controller", "alpha", "MAE_a", "F_max", "F_MA", "xi_max", "t_c", "wall_s", "sim_s")
+NODES = (
+    ("ftx8_sim", ["-m", "ftx8_sim.nodes.sim_node"]),
+    ("observer", ["-m", "ftx8_control.nodes.stages", "observer"]),
+    ("admittance", ["-m", "ftx8_control.nodes.stages", "admittance"]),
+    ("position", ["-m", "ftx8_control.nodes.stages", "position"]),
+    ("attitude", ["-m", "ftx8_control.nodes.stages", "attitude"]),
+)
+SINGLE = ("graph", ["-m", "ftx8_control.nodes.graph"])
+
+
+def _pdeathsig():
+    """In the child: die with SIGTERM when the launcher dies (Linux prctl PR_SET_PDEATHSIG = 1)."""
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)
+    except OSError:
+        pass
+
+
+def default_domain_id() -> int:
+    """A per-run domain id in 161..230 (tests use 20..99, the bag tools 100..160)."""
+    return 161 + os.getpid() % 70
+
+
+def write_run_params(path: Path, args, metrics_json: Path) -> None:
+    import yaml
+    common = dict(scenario=args.scenario, controller=args.controller, alpha=float(args.alpha),
+                  t_end=float(args.t_end or 0.0), config_dir=str(args.config_dir or ""), mode=args.mode,
+                  use_sim_time=args.mode == "lockstep")
+    sim = dict(metrics_json=str(metrics_json), step_timeout_s=float(args.step_timeout))
+    doc = {"/**": {"ros__parameters": common}, "ftx8_sim": {"ros__parameters": sim}}
+    if args.bridge:
+        doc["ftx8_bridge"] = {"ros__parameters": sim}
+    path.write_text(yaml.safe_dump(doc))
+
+
+class Child:
+    def __init__(self, name, argv, env, out):
+        self.name = name
+        self.proc = subprocess.Popen([sys.executable, *argv], env=env, stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT, text=True, bufsize=1,
+                                     start_new_session=True, preexec_fn=_pdeathsig, cwd=str(ROOT))
+        self.tail: list[str] = []
+        self.thread = threading.Thread(target=self._pump, args=(out,), daemon=True)
+        self.thread.start()
+
+    def _pump(self, out):
+        for line in self.proc.stdout:
+            line = line.rstrip("\n")
+            self.tail = (self.tail + [line])[-20:]
+            out(self.name, line)
+
+    def signal(self, sig):
+        if self.proc.poll() is None:
+            try:
+                os.killpg(self.proc.pid, sig)
+            except ProcessLookupError:
+                pass
+
+
+def stop_all(children, grace=5.0):
+    """SIGINT every live child, then SIGTERM, then SIGKILL; wait for each (no zombies, no orphans)."""
+    for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
+        live = [c for c in children if c.proc.poll() is None]
+        if not live:
+            break
+        for c in live:
+            c.signal(sig)
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < wait and any(c.proc.poll() is None for c in live):
+            time.sleep(0.02)
+    for c in children:
+        try:
+            c.proc.wait(timeout=1.0)
+        except subprocess.TimeoutExpired:
+            pass
+        c.thread.join(timeout=1.0)
+
+
+def parse(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--scenario", choices=("yb", "zb"), default="yb", help="contact case (default yb)")
+    ap.add_argument("--controller", choices=("fa", "aa"), default="aa", help="admittance (default aa)")
+    ap.add_argument("--alpha", type=float, default=1.0, help="beam scaling alpha (default 1.0)")
+    ap.add_argument("--single-process", action="store_true", help="all nodes in one process")
+    ap.add_argument("--json", type=Path, help="write the metrics record here (as scripts/simulate.py)")
+    ap.add_argument("--mode", choices=("lockstep", "free"), default="lockstep",
+                    help="lockstep: sim time, deterministic (default); free: wall clock")
+    ap.add_argument("--t-end", type=float, help="override the scenario duration (s)")
+    ap.add_argument("--config-dir", type=Path, help="config directory (default: the repo's config/)")
+    ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or per run)")
+    ap.add_argument("--step-timeout", type=float, default=5.0,
+                    help="lock-step: wall seconds before a silent topic stops the run (default 5)")
+    ap.add_argument("--record", type=Path, metavar="BAG_DIR", help="also record every topic (scripts/record.py)")
+    ap.add_argument("--bridge", action="store_true",
+                    help="replace the simulator by the stand-in hardware bridge (latency + noise)")
+    ap.add_argument("--quiet", action="store_true", help="no node output except errors and the result")
+    args = ap.parse_args(argv)
+    if not 0 < args.alpha <= 10:
+        ap.error(f"--alpha {args.alpha}: must be in (0, 10]")
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        ap.error("--domain-id must be in 0..232")
+    return args
+
+
+def main(argv=None) -> int:
+    args = parse(argv)
+    domain = args.domain_id if args.domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID",
+                                                                                   default_domain_id()))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               PYTHONUNBUFFERED="1")
+    tty = sys.stderr.isatty()
+    state = {"progress": ""}
+    lock = threading.Lock()
+
+    def out(name, line):
+        with lock:
+            if line.startswith("PROGRESS "):
+                kv = dict(p.split("=") for p in line.split()[1:])
+                msg = f"t = {float(kv['t']):7.2f} / {float(kv['t_end']):.2f} s   real-time factor {float(kv['rtf']):.3f}"
+                if tty:
+                    sys.stderr.write("\r" + msg)
+                elif not args.quiet:
+                    sys.stderr.write(msg + "\n")
+                state["progress"] = msg
+                return
+            if args.quiet and not any(w in line for w in ("ERROR", "FATAL", "invalid", "Traceback")):
+                return
+            sys.stderr.write(("\n" if tty and state["progress"] else "") + f"[{name}] {line}\n")
+
+    stop_sig = []
+
+    def on_signal(sig, _frame):
+        stop_sig.append(sig)
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    with tempfile.TemporaryDirectory(prefix="ftx8_launch_") as tmp:
+        tmp = Path(tmp)
+        metrics = tmp / "metrics.json"
+        params = tmp / "run.yaml"
+        write_run_params(params, args, metrics)
+        ros = ["--ros-args", "--params-file", str(params)]
+        graph = ROOT / "config" / "graph.yaml"
+        if graph.exists():
+            ros = ["--ros-args", "--params-file", str(graph), "--params-file", str(params)]
+        specs = [SINGLE] if args.single_process else list(NODES)
+        if args.bridge:
+            bridge = ("ftx8_bridge", ["-m", "ftx8_sim.nodes.bridge_node"])
+            specs = [bridge] + [s for s in NODES if s[0] != "ftx8_sim"] if not args.single_process else [
+                ("graph", ["-m", "ftx8_control.nodes.graph", "--bridge"])]
+        sys.stderr.write(f"ftx8 launch: {args.scenario} {args.controller} alpha={args.alpha:g} mode={args.mode} "
+                         f"{'1 process' if args.single_process else f'{len(specs)} processes'} "
+                         f"ROS_DOMAIN_ID={domain}\n")
+        children = []
+        rc = 0
+        try:
+            if args.record:
+                children.append(Child("record", [str(ROOT / "scripts" / "record.py"), "--all", "-o",
+                                                 str(args.record)], env, out))
+            for name, argv_ in specs:
+                children.append(Child(name, argv_ + ros, env, out))
+            main_name = specs[0][0]
+            while True:
+                if stop_sig:
+                    sys.stderr.write(f"\nftx8 launch: {signal.Signals(stop_sig[0]).name}, stopping all nodes\n")
+                    rc = 128 + stop_sig[0]
+                    break
+                dead = [c for c in children if c.proc.poll() is not None]
+                main_child = next(c for c in children if c.name == main_name)
+                if main_child in dead and main_child.proc.returncode == 0:
+                    break  # the scenario is over
+                failed = [c for c in dead if c is not main_child or c.proc.returncode != 0]
+                if failed:
+                    c = failed[0]
+                    code = c.proc.returncode
+                    how = f"signal {signal.Signals(-code).name}" if code < 0 else f"exit code {code}"
+                    sys.stderr.write(f"\nftx8 launch: node '{c.name}' died ({how}); stopping the others\n")
+                    rc = 1
+                    break
+                time.sleep(0.05)
+        finally:
+            stop_all(children)
+        if tty and state["progress"]:
+            sys.stderr.write("\n")
+        if rc != 0:
+            return rc
+        if not metrics.exists():
+            sys.stderr.write("ftx8 launch: the simulator wrote no metrics\n")
+            return 1
+        rec_all = json.loads(metrics.read_text())
+    from ftx8_sim.metrics import format_comparison
+    record = {k: rec_all[k] for k in RECORD_KEYS}
+    print(format_comparison(record))
+    lat = rec_all.get("latency", {})
+    print(f"real-time factor {rec_all.get('rtf', float('nan')):.3f}; step latency median "
+          f"{lat.get('median_us', float('nan')):.0f} us, p99 {lat.get('p99_us', float('nan')):.0f} us")
+    if args.json is not None:
+        tmpj = args.json.with_suffix(args.json.suffix + ".tmp")
+        tmpj.write_text(json.dumps(record, indent=2) + "\n")
+        tmpj.replace(args.json)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

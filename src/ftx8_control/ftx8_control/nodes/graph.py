@@ -1,0 +1,17 @@
+"""All five nodes in one process (``launch.py --single-process``), on one EventsExecutor."""
+from __future__ import annotations
+
+import sys
+
+from ftx8_sim.nodes.common import run_nodes
+from ftx8_sim.nodes.sim_node import SimNode
+
+from .stages import NODE_CLASSES
+
+
+def main(args=None) -> None:
+    sys.exit(run_nodes([SimNode, *NODE_CLASSES.values()], args=args))
+
+
+if __name__ == "__main__":
+    main()

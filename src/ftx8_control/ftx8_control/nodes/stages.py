@@ -1,0 +1,313 @@
+"""The four controller nodes, each a thin shell over one block step function of ftx8_control.
+
+Each node: messages in -> ``InputGuard`` checks -> the SAME block call as ``chain.chain_step``
+(same inputs, same order) -> messages out. In lock-step mode a node steps once per stamp, when
+every required input of that stamp has arrived (``StampSync``); a repeated stamp republishes the
+cached outputs without stepping again. In free-running mode a timer at ``rate_hz`` steps with the
+latest inputs.
+
+Failsafes (after an input has been invalid or missing for more than ``hold_s``; documented in
+docs/topics.md):
+
+=============  ==================  =====================================================
+node           input in failsafe   reaction
+=============  ==================  =====================================================
+observer       odom / rotor_speed  publishes a zero wrench estimate (block not stepped)
+admittance     wrench_estimate     steps with w_hat = 0 (setpoint relaxes to the reference)
+position       odom                a_cmd = 0 (attitude stage then holds level hover thrust)
+position       setpoint            keeps the last good setpoint
+attitude       accel_cmd           a_cmd = 0 (hover)
+attitude       odom / setpoint     hover rotor speeds of the nominal model (block not stepped)
+=============  ==================  =====================================================
+"""
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from ftx8_interfaces_py import conversions as cv
+from ftx8_interfaces_py import qos, timing, topics
+from ftx8_sim.nodes.common import declare_readonly, declare_run_params, flatten, guarded, run_nodes
+
+from .. import admittance as adm_mod
+from .. import attitude as att_mod
+from .. import observer as obs_mod
+from .. import position as pos_mod
+from ..reference import reference_arrays
+
+__all__ = ["ObserverNode", "AdmittanceNode", "PositionNode", "AttitudeNode", "NODE_CLASSES", "main"]
+
+P_MAX, V_MAX, W_MAX_B = 1e3, 100.0, 100.0
+ODOM_LO = np.r_[[-P_MAX] * 3, [-1.01] * 4, [-V_MAX] * 3, [-W_MAX_B] * 3]
+ODOM_HI = -ODOM_LO
+
+
+def _read_odom(msg):
+    t, p, q, v, w = cv.odom_arrays(msg)
+    return t, np.concatenate([p, q, v, w])
+
+
+def _read_rotor(msg):
+    return cv.rotor_arrays(msg)
+
+
+def _read_wrench4(msg):
+    t, f, tau = cv.wrench_arrays(msg)
+    return t, np.r_[f, tau[2]]
+
+
+class StageNode(Node):
+    """Common shell: inputs with guards, per-stamp sync, cached republish, free-running timer."""
+
+    INPUTS: dict = {}          # topic -> (msg type, reader, size, lo, hi)
+    NAME = ""
+
+    def __init__(self, name=None, **kw):
+        super().__init__(name or self.NAME, **kw)
+        from ftx8_control.batch import setup
+        self.stop_code = None
+        self.rp = rp = declare_run_params(self)
+        over = {"t_end": rp["t_end"]} if rp["t_end"] > 0 else {}
+        self.sc, self.pp, self.cp = setup(rp["scenario"], rp["controller"], rp["alpha"] or None,
+                                          rp["config_dir"] or None, **over)
+        self.dt = self.sc.dt
+        self.lockstep = rp["mode"] == "lockstep"
+        log = self.get_logger()
+        self.in_guards = {}
+        for tp, (mt, reader, size, lo, hi) in self.INPUTS.items():
+            self.in_guards[tp] = timing.InputGuard(tp, size, lo=lo, hi=hi, hold_s=rp["hold_s"],
+                                                max_age_s=0.0 if self.lockstep else rp["max_age_s"],
+                                                log=lambda m: log.warn(m, throttle_duration_sec=1.0))
+            self.create_subscription(mt, tp, guarded(self, self._on_input(tp, reader)), qos.CONTROL)
+        self.sync = timing.StampSync(tuple(self.INPUTS))
+        self.state = None
+        self.t_last = None
+        self.cached = []
+        self.t0_ns = None
+        self.failsafe_count = 0
+        if not self.lockstep:
+            self.create_timer(1.0 / rp["rate_hz"], guarded(self, self._on_timer))
+
+    def _on_input(self, topic, reader):
+        def cb(msg):
+            t_ns, vals = reader(msg)
+            if self.t0_ns is None:
+                self.t0_ns = t_ns
+            if self.lockstep and t_ns == self.t_last:
+                self._republish()  # a resend of a step already computed
+                return
+            self.in_guards[topic].offer(t_ns, vals)
+            if self.lockstep:
+                self.sync.put(topic, t_ns, True)
+                ready = self.sync.pop_ready()
+                if ready is not None:
+                    self._run(ready[0])
+        return cb
+
+    def _on_timer(self):
+        if self.t0_ns is None:
+            return
+        self._run(self.get_clock().now().nanoseconds)
+
+    def _run(self, t_ns):
+        vals, status = {}, {}
+        for tp, g in self.in_guards.items():
+            vals[tp], status[tp] = g.get(t_ns)
+        if any(s == timing.FAILSAFE for s in status.values()):
+            self.failsafe_count += 1
+            self.get_logger().error(f"failsafe: {[tp for tp, s in status.items() if s == timing.FAILSAFE]}",
+                                    throttle_duration_sec=1.0)
+        if self.lockstep:
+            k = timing.step_index(t_ns, self.dt)
+            t = k * self.dt
+        else:
+            t = (t_ns - self.t0_ns) * 1e-9
+        self.cached = []
+        self.step(t_ns, t, vals, status)
+        self.t_last = t_ns
+
+    def publish(self, pub, msg):
+        pub.publish(msg)
+        self.cached.append((pub, msg))
+
+    def _republish(self):
+        for pub, msg in self.cached:
+            pub.publish(msg)
+
+    def state_msg(self, pub_attr, t, out, extra=()):
+        labels, values = flatten(out)
+        labels = ("t", "failsafe") + tuple(n for n, _ in extra) + labels
+        values = np.r_[t, float(self.failsafe_count), [v for _, v in extra], values]
+        return cv.labelled_msg(labels, values)
+
+    def step(self, t_ns, t, vals, status):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+
+def _meas(v):
+    """(p_n, q, v_b, omega_b) of the 13-vector read from odometry."""
+    return v[0:3], v[3:7], v[7:10], v[10:13]
+
+
+class ObserverNode(StageNode):
+    """Momentum wrench observer [16] (``observer.observer_step``): odom + rotor speeds -> w_hat."""
+
+    NAME = topics.NODE_OBSERVER
+
+    def __init__(self, **kw):
+        self.INPUTS = {topics.ODOM: (Odometry, _read_odom, 13, ODOM_LO, ODOM_HI),
+                       topics.ROTOR_SPEED: (JointState, _read_rotor, 8, 0.0, 1e4)}
+        super().__init__(**kw)
+        declare_readonly(self, "observer", self.cp.observer)
+        self.pub = self.create_publisher(WrenchStamped, topics.WRENCH_ESTIMATE, qos.CONTROL)
+        self.pub_state = self.create_publisher(Float64MultiArray, topics.OBSERVER_STATE, qos.TELEMETRY)
+
+    def step(self, t_ns, t, vals, status):
+        if status[topics.ODOM] == timing.FAILSAFE or status[topics.ROTOR_SPEED] == timing.FAILSAFE:
+            self.publish(self.pub, cv.wrench_msg(t_ns, topics.FRAME_NED, np.zeros(3), np.zeros(3)))
+            return
+        p, q, v, w_b = _meas(vals[topics.ODOM])
+        inp = obs_mod.ObserverInputs(t, v, w_b, q, vals[topics.ROTOR_SPEED])
+        if self.state is None:
+            self.state = obs_mod.observer_init(self.cp.observer, self.cp.vehicle, inp)
+        self.state, o = obs_mod.observer_step(self.state, inp, self.cp.observer, self.dt)
+        self.publish(self.pub, cv.wrench_msg(t_ns, topics.FRAME_NED, o.w_hat[:3], (0.0, 0.0, o.w_hat[3])))
+        self.publish(self.pub_state, self.state_msg("pub_state", t, o))
+
+
+class AdmittanceNode(StageNode):
+    """Reference r_q(t) and the admittance, FA (eq. 5) or AA (Sec. 3.2) by parameter ``controller``."""
+
+    NAME = topics.NODE_ADMITTANCE
+
+    def __init__(self, **kw):
+        self.INPUTS = {topics.WRENCH_ESTIMATE: (WrenchStamped, _read_wrench4, 4, -1e3, 1e3)}
+        super().__init__(**kw)
+        self.aa = self.rp["controller"] == "aa"
+        declare_readonly(self, "admittance", self.cp.aa if self.aa else self.cp.fa)
+        mk = self.create_publisher
+        self.pubs = dict(rp=mk(PoseStamped, topics.REFERENCE_POSE, qos.TELEMETRY),
+                         rt=mk(TwistStamped, topics.REFERENCE_TWIST, qos.TELEMETRY),
+                         ra=mk(AccelStamped, topics.REFERENCE_ACCEL, qos.TELEMETRY),
+                         sp=mk(PoseStamped, topics.SETPOINT_POSE, qos.CONTROL),
+                         st=mk(TwistStamped, topics.SETPOINT_TWIST, qos.CONTROL),
+                         sa=mk(AccelStamped, topics.SETPOINT_ACCEL, qos.CONTROL),
+                         state=mk(Float64MultiArray, topics.ADMITTANCE_STATE, qos.TELEMETRY))
+
+    def step(self, t_ns, t, vals, status):
+        w_hat = vals[topics.WRENCH_ESTIMATE]
+        if status[topics.WRENCH_ESTIMATE] == timing.FAILSAFE or w_hat is None:
+            w_hat = np.zeros(4)
+        r, r_dot, r_ddot = reference_arrays(t, self.sc)
+        if self.state is None:
+            r0, rd0, _ = reference_arrays(0.0, self.sc)
+            self.state = (adm_mod.aa_init(self.cp.aa, self.cp.fa, r0, rd0, self.dt) if self.aa
+                          else adm_mod.fa_init(self.cp.fa, self.dt))
+        inp = adm_mod.AdmittanceInputs(r, r_dot, r_ddot, w_hat)
+        if self.aa:
+            self.state, a = adm_mod.aa_step(self.state, inp, self.cp.aa, self.dt)
+        else:
+            self.state, a = adm_mod.fa_step(self.state, inp, self.cp.fa, self.dt)
+        P = self.pubs
+        self.publish(P["sp"], cv.pose4_msg(t_ns, a.q_sp))
+        self.publish(P["st"], cv.twist4_msg(t_ns, a.q_sp_dot))
+        self.publish(P["sa"], cv.accel4_msg(t_ns, a.q_sp_ddot))
+        self.publish(P["rp"], cv.pose4_msg(t_ns, r))
+        self.publish(P["rt"], cv.twist4_msg(t_ns, r_dot))
+        self.publish(P["ra"], cv.accel4_msg(t_ns, r_ddot))
+        self.publish(P["state"], self.state_msg("state", t, a))
+
+
+class PositionNode(StageNode):
+    """MRAC position control (Sec. 3.3, ``position.position_step``): setpoint + odom -> a_cmd."""
+
+    NAME = topics.NODE_POSITION
+
+    def __init__(self, **kw):
+        self.INPUTS = {topics.SETPOINT_POSE: (PoseStamped, cv.pose4_arrays, 4, -P_MAX, P_MAX),
+                       topics.ODOM: (Odometry, _read_odom, 13, ODOM_LO, ODOM_HI),
+                       topics.ROTOR_SPEED: (JointState, _read_rotor, 8, 0.0, 1e4)}
+        super().__init__(**kw)
+        declare_readonly(self, "position", self.cp.position)
+        self.pub = self.create_publisher(AccelStamped, topics.ACCEL_CMD, qos.CONTROL)
+        self.pub_state = self.create_publisher(Float64MultiArray, topics.POSITION_STATE, qos.TELEMETRY)
+
+    def step(self, t_ns, t, vals, status):
+        if status[topics.ODOM] == timing.FAILSAFE or vals[topics.SETPOINT_POSE] is None:
+            self.publish(self.pub, cv.accel3_msg(t_ns, np.zeros(3)))
+            return
+        p, q, v, _w = _meas(vals[topics.ODOM])
+        if self.state is None:
+            self.state = pos_mod.position_init(self.cp.position, self.cp.vehicle, p, v, q, self.dt)
+        inp = pos_mod.PositionInputs(vals[topics.SETPOINT_POSE][:3], p, v, q, vals[topics.ROTOR_SPEED])
+        self.state, o = pos_mod.position_step(self.state, inp, self.cp.position, self.dt)
+        self.publish(self.pub, cv.accel3_msg(t_ns, o.a_cmd))
+        self.publish(self.pub_state, self.state_msg("state", t, o))
+
+
+class AttitudeNode(StageNode):
+    """Attitude/rate control and allocation (``attitude.attitude_step``): a_cmd -> w_cmd (8)."""
+
+    NAME = topics.NODE_ATTITUDE
+
+    def __init__(self, **kw):
+        self.INPUTS = {topics.ACCEL_CMD: (AccelStamped, cv.accel3_arrays, 3, -1e3, 1e3),
+                       topics.SETPOINT_POSE: (PoseStamped, cv.pose4_arrays, 4, -P_MAX, P_MAX),
+                       topics.ODOM: (Odometry, _read_odom, 13, ODOM_LO, ODOM_HI)}
+        super().__init__(**kw)
+        from ftx8_sim.vehicle import hover_rotor_speeds, nominal_lambda
+        declare_readonly(self, "attitude", self.cp.attitude)
+        self.w_hover = hover_rotor_speeds(self.cp.vehicle, nominal_lambda(self.cp.vehicle))
+        self.pub = self.create_publisher(JointState, topics.ROTOR_CMD, qos.CONTROL)
+        self.pub_state = self.create_publisher(Float64MultiArray, topics.ATTITUDE_STATE, qos.TELEMETRY)
+
+    def step(self, t_ns, t, vals, status):
+        if (status[topics.ODOM] == timing.FAILSAFE or status[topics.SETPOINT_POSE] == timing.FAILSAFE
+                or vals[topics.ODOM] is None):
+            self.publish(self.pub, cv.rotor_msg(t_ns, self.w_hover))
+            return
+        a_cmd = vals[topics.ACCEL_CMD]
+        if status[topics.ACCEL_CMD] == timing.FAILSAFE or a_cmd is None:
+            a_cmd = np.zeros(3)
+        p, q, v, om = _meas(vals[topics.ODOM])
+        if self.state is None:
+            self.state = att_mod.attitude_init(self.cp.attitude, self.cp.vehicle, om)
+        inp = att_mod.AttitudeInputs(a_cmd, float(vals[topics.SETPOINT_POSE][3]), q, om)
+        self.state, o = att_mod.attitude_step(self.state, inp, self.cp.attitude, self.dt)
+        self.publish(self.pub, cv.rotor_msg(t_ns, o.alloc.w_cmd))
+        self.publish(self.pub_state, self.state_msg("state", t, o))
+
+
+NODE_CLASSES = {topics.NODE_OBSERVER: ObserverNode, topics.NODE_ADMITTANCE: AdmittanceNode,
+                topics.NODE_POSITION: PositionNode, topics.NODE_ATTITUDE: AttitudeNode}
+
+
+def main(which: str | None = None, args=None) -> None:
+    which = which or sys.argv[1]
+    sys.exit(run_nodes([NODE_CLASSES[which]], args=args))
+
+
+def main_observer():
+    main(topics.NODE_OBSERVER)
+
+
+def main_admittance():
+    main(topics.NODE_ADMITTANCE)
+
+
+def main_position():
+    main(topics.NODE_POSITION)
+
+
+def main_attitude():
+    main(topics.NODE_ATTITUDE)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1])

@@ -1,0 +1,230 @@
+"""Plumbing shared by every ftx8 node: run-level parameters, model loading, state flattening, main loop.
+
+Parameters
+----------
+Every node declares the run-level parameters below with descriptions and ranges (``--ros-args
+--params-file config/graph.yaml`` and the launcher's run file). The model parameters (vehicle,
+plant, controllers, scenario) are loaded strictly from the ROS-2-layout files in ``config_dir`` by
+the same loader as the batch runner (``ftx8_control.batch.setup``); the loaded values are then
+declared read-only on the node, with unit, meaning and bounds in the descriptor, so
+``ros2 param describe`` shows what the node runs with. An invalid value of either kind stops the
+node at start-up with a message naming file, key, value and bound (exit code 2).
+
+Main loop
+---------
+``run_nodes`` spins with ``spin_once`` (the EventsExecutor's ``spin`` ignores shutdown and SIGTERM in
+rclpy 7.1.6), never lets a callback exception escape (EventsExecutor would busy-loop), and returns
+the process exit code: 0 done or stopped by SIGINT/SIGTERM, 2 bad parameters, 3 lock-step timeout,
+4 failsafe stop, 1 any other error.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import traceback
+
+import numpy as np
+
+from ftx8_sim.config import ConfigError, describe, to_dict
+
+__all__ = ["RUN_PARAMS", "declare_run_params", "declare_readonly", "flatten", "run_nodes", "GraphStop",
+           "EXIT_OK", "EXIT_ERROR", "EXIT_CONFIG", "EXIT_TIMEOUT", "EXIT_FAILSAFE"]
+
+EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT, EXIT_FAILSAFE = 0, 1, 2, 3, 4
+
+#: run-level parameters of every node: name -> (default, description, (lo, hi) or choices)
+RUN_PARAMS = {
+    "scenario": ("yb", "Section 4 case: yb or zb (config/scenarios/<case>.yaml)", ("yb", "zb")),
+    "controller": ("aa", "admittance: fa (eq. 5) or aa (Sec. 3.2)", ("fa", "aa")),
+    "alpha": (0.0, "beam scaling alpha (Tables 3, 4); 0 = the scenario file's value", (0.0, 10.0)),
+    "t_end": (0.0, "s, simulated duration; 0 = the scenario file's value", (0.0, 3600.0)),
+    "config_dir": ("", "directory of vehicle/sim/control/scenario files; empty = the repository's", None),
+    "mode": ("lockstep", "lockstep (sim owns time, deterministic) or free (wall clock)",
+             ("lockstep", "free")),
+    "hold_s": (0.1, "s, how long a rejected/missing input is replaced by its last good value", (0.0, 10.0)),
+    "max_age_s": (0.02, "s, free-running: age beyond which an input counts as missing", (0.0, 10.0)),
+    "rate_hz": (1000.0, "Hz, free-running: controller/simulator rate", (1.0, 10000.0)),
+}
+
+
+def _descriptor(name, description, read_only=False, rng=None, ptype=None):
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+    d = ParameterDescriptor(name=name, description=description, read_only=read_only)
+    if ptype is not None:
+        d.type = ptype
+    if rng is not None and isinstance(rng, tuple) and len(rng) == 2 and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in rng):
+        lo, hi = rng
+        if isinstance(lo, float) or isinstance(hi, float):
+            d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+        else:
+            d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=0)]
+    return d
+
+
+def declare_run_params(node, extra: dict | None = None) -> dict:
+    """Declare RUN_PARAMS (+ ``extra``) with descriptors and ranges; return validated values.
+
+    Raises ConfigError naming the node, parameter, value and bound. Later changes are refused by a
+    set-parameters callback (these parameters fix a run).
+    """
+    from rclpy.exceptions import ParameterException
+    from rcl_interfaces.msg import SetParametersResult
+    spec = dict(RUN_PARAMS)
+    spec.update(extra or {})
+    values = {}
+    for name, (default, desc, rng) in spec.items():
+        choices = rng if isinstance(rng, tuple) and rng and isinstance(rng[0], str) else None
+        text = desc + (f" (one of {list(choices)})" if choices else "")
+        try:
+            p = node.declare_parameter(name, default, _descriptor(name, text, rng=None if choices else rng))
+        except ParameterException as exc:  # out of range or wrong type in a params file
+            raise ConfigError(f"node {node.get_name()}: parameter {name}: {exc}") from None
+        v = p.value
+        if isinstance(default, float) and isinstance(v, int) and not isinstance(v, bool):
+            v = float(v)
+        if type(v) is not type(default):
+            raise ConfigError(f"node {node.get_name()}: parameter {name} = {v!r}: expected "
+                              f"{type(default).__name__}")
+        if choices and v not in choices:
+            raise ConfigError(f"node {node.get_name()}: parameter {name} = {v!r}: must be one of "
+                              f"{list(choices)}")
+        if isinstance(v, float) and not math.isfinite(v):
+            raise ConfigError(f"node {node.get_name()}: parameter {name} = {v!r}: must be finite")
+        values[name] = v
+
+    def _refuse(params):
+        names = [p.name for p in params if p.name in spec]
+        if names:
+            return SetParametersResult(successful=False,
+                                       reason=f"{names} fix the run; restart the graph to change them")
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(_refuse)
+    return values
+
+
+def declare_readonly(node, prefix: str, obj) -> None:
+    """Declare a loaded parameter dataclass read-only (values as loaded; unit/doc/bounds in text)."""
+    rows = {r["name"]: r for r in describe(type(obj))}
+    flat = {}
+
+    def walk(d, pre):
+        for k, v in d.items():
+            if isinstance(v, dict):
+                walk(v, f"{pre}{k}.")
+            else:
+                flat[f"{pre}{k}"] = v
+    walk(to_dict(obj), "")
+    for name, v in flat.items():
+        if isinstance(v, list):
+            v = [float(x) for x in v] if v and not isinstance(v[0], str) else v
+            if not v:
+                continue
+        r = rows.get(name, {})
+        bounds = ", ".join(f"{k} {r[k]}" for k in ("gt", "ge", "lt", "le") if r.get(k) is not None)
+        text = f"{r.get('doc', '')} [{r.get('unit', '?')}]" + (f"; bounds: {bounds}" if bounds else "")
+        try:
+            node.declare_parameter(f"{prefix}.{name}", v, _descriptor(f"{prefix}.{name}", text,
+                                                                      read_only=True))
+        except Exception:  # noqa: BLE001 - introspection only; the strict loader has checked the value
+            pass
+
+
+def flatten(obj, skip=()) -> tuple[tuple[str, ...], np.ndarray]:
+    """(labels, values) of every numeric field of a (nested) outputs dataclass, row-major indices."""
+    labels, values = [], []
+
+    def walk(o, pre):
+        for f in dataclasses.fields(o):
+            if f.name in skip:
+                continue
+            v = getattr(o, f.name)
+            name = pre + f.name
+            if dataclasses.is_dataclass(v):
+                walk(v, name + ".")
+            elif isinstance(v, (bool, np.bool_)):
+                labels.append(name)
+                values.append(float(v))
+            elif isinstance(v, (int, float, np.floating, np.integer)):
+                labels.append(name)
+                values.append(float(v))
+            elif isinstance(v, np.ndarray) and v.dtype.kind in "fiub":
+                for idx in np.ndindex(v.shape):
+                    labels.append(name + "".join(f"[{i}]" for i in idx))
+                    values.append(float(v[idx]))
+    walk(obj, "")
+    return tuple(labels), np.array(values, dtype=float)
+
+
+class GraphStop(Exception):
+    """Raised inside the node to end the process with ``code`` (caught by the callback wrapper)."""
+
+    def __init__(self, code: int, message: str = ""):
+        super().__init__(message)
+        self.code = code
+
+
+def run_nodes(factories, args=None, executor: str = "events") -> int:
+    """Create the nodes (``factories``: callables returning a Node), spin until one stops, clean up.
+
+    Each node may set ``node.stop_code`` (int) to end the process; a ConfigError during construction
+    gives exit code 2 with the message on stderr.
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    rclpy.init(args=args)
+    nodes, code = [], EXIT_OK
+    try:
+        try:
+            for make in factories:
+                nodes.append(make())
+        except ConfigError as exc:
+            print(f"[ftx8] invalid parameter, stopping: {exc}", file=sys.stderr, flush=True)
+            return EXIT_CONFIG
+        if executor == "events":
+            from rclpy.experimental import EventsExecutor
+            ex = EventsExecutor()
+        else:
+            ex = SingleThreadedExecutor()
+        for n in nodes:
+            ex.add_node(n)
+        try:
+            while rclpy.ok():
+                ex.spin_once(timeout_sec=0.05)
+                stops = [n.stop_code for n in nodes if getattr(n, "stop_code", None) is not None]
+                if stops:
+                    code = max(stops)
+                    break
+        except (KeyboardInterrupt, ExternalShutdownException):
+            code = EXIT_OK
+        return code
+    except Exception:  # noqa: BLE001
+        traceback.print_exc()
+        return EXIT_ERROR
+    finally:
+        for n in nodes:
+            try:
+                n.destroy_node()
+            except Exception:  # noqa: BLE001
+                pass
+        rclpy.try_shutdown()
+
+
+def guarded(node, fn):
+    """Wrap a callback: exceptions set ``node.stop_code`` instead of escaping into the executor."""
+    def cb(*a):
+        if getattr(node, "stop_code", None) is not None:
+            return
+        try:
+            fn(*a)
+        except GraphStop as s:
+            if s.args and s.args[0]:
+                node.get_logger().error(str(s.args[0]))
+            node.stop_code = s.code
+        except Exception:  # noqa: BLE001
+            node.get_logger().error(f"callback failed:\n{traceback.format_exc()}")
+            node.stop_code = EXIT_ERROR
+    return cb

@@ -1,0 +1,310 @@
+"""Simulator node ``ftx8_sim``: the FT-X8 plant with arm, contact and beam (paper Secs. 2 and 4).
+
+Publishes per step k, stamped t_k: /clock (lock-step), /ftx8/odom and /ftx8/rotor_speed (the
+measurement the controllers use), then the ground truth (contact force and wrench, contact state,
+beam tip) and /ftx8/sim/status. Consumes /ftx8/rotor_cmd.
+
+Lock-step (default): step k+1 is computed only when the rotor command stamped t_k has arrived
+(and the setpoint of step k, which the metrics need). If the step does not complete within
+``step_timeout_s`` wall seconds, the node names the first topic of the chain
+(``topics.LOCKSTEP_CHAIN``) without a message for t_k and exits with code 3. Free-running: a wall
+timer steps the plant every dt with the latest good command (zero-order hold).
+
+Input checks: a rotor command with NaN/Inf, the wrong length or outside [0, 2 w_max] is rejected
+(throttled log) and the last good command is held for ``hold_s``; beyond that the run stops with
+exit code 4 (failsafe: a plant cannot invent motor commands).
+
+At the end the metrics (``ftx8_sim.metrics.compute_metrics``, same samples as the batch runner) are
+written to ``metrics_json`` if set.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import struct
+import sys
+import time
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from ftx8_interfaces_py import conversions as cv
+from ftx8_interfaces_py import qos, timing, topics
+from ftx8_sim.nodes.common import (EXIT_FAILSAFE, EXIT_OK, EXIT_TIMEOUT, GraphStop, declare_readonly,
+                                   declare_run_params, guarded, run_nodes)
+
+__all__ = ["SimNode", "main"]
+
+_STAMP = struct.Struct("<iI")
+CONTACT_STATE_LABELS = ("t", "s", "s_dot", "delta", "delta_dot", "a_n[0]", "a_n[1]", "a_n[2]")
+STATUS_LABELS = ("t", "k", "rtf", "done")
+SIM_EXTRA = {
+    "step_timeout_s": (5.0, "s (wall), lock-step: stop and name the silent topic after this wait",
+                       (0.01, 600.0)),
+    "startup_timeout_s": (30.0, "s (wall), wait for the controller nodes to appear", (0.1, 600.0)),
+    "metrics_json": ("", "file to write the run's metrics to at the end; empty = none", None),
+    "progress_s": (1.0, "s (sim), period of the progress log line", (0.01, 3600.0)),
+}
+
+
+def _raw_stamp(data: bytes) -> int:
+    """Header stamp (ns) of a CDR message whose first field is std_msgs/Header (4-byte encapsulation)."""
+    sec, nsec = _STAMP.unpack_from(data, 4)
+    return sec * cv.NS + nsec
+
+
+class SimNode(Node):
+    def __init__(self, name: str = topics.NODE_SIM, **kw):
+        super().__init__(name, **kw)
+        from ftx8_control.batch import setup  # same loader as the batch runner
+        from ftx8_sim import plant
+        self.plant = plant
+        self.stop_code = None
+        rp = declare_run_params(self, SIM_EXTRA)
+        self.rp = rp
+        over = {"t_end": rp["t_end"]} if rp["t_end"] > 0 else {}
+        self.sc, self.pp, _cp = setup(rp["scenario"], rp["controller"], rp["alpha"] or None,
+                                      rp["config_dir"] or None, **over)
+        declare_readonly(self, "scenario_params", self.sc)
+        self.dt = self.sc.dt
+        self.n = int(round(self.sc.t_end / self.dt)) + 1
+        self.lockstep = rp["mode"] == "lockstep"
+        self.x = plant.initial_state(self.pp, p_n0=self.sc.p_start, psi0=self.sc.psi0)
+        self.k = 0
+        vp = self.pp.vehicle if hasattr(self.pp, "vehicle") else None
+        w_max = vp.w_max if vp is not None else 1e4
+        log = self.get_logger()
+        self.guard = timing.InputGuard(topics.ROTOR_CMD, 8, lo=0.0, hi=2.0 * w_max, hold_s=rp["hold_s"],
+                                       initial=np.array(self.x.w, dtype=float),
+                                       max_age_s=rp["max_age_s"] if not self.lockstep else 0.0,
+                                       log=lambda m: log.warn(m, throttle_duration_sec=1.0))
+        # publishers: measurement first (the chain starts on it), truth afterwards
+        self.pub_clock = self.create_publisher(type(cv.clock_msg(0)), topics.CLOCK, qos.CLOCK)
+        self.pub_odom = self.create_publisher(type(cv.odom_msg(0, [0] * 3, [1, 0, 0, 0], [0] * 3, [0] * 3)),
+                                              topics.ODOM, qos.CONTROL)
+        self.pub_w = self.create_publisher(JointState, topics.ROTOR_SPEED, qos.CONTROL)
+        self.pub_f = self.create_publisher(WrenchStamped, topics.CONTACT_FORCE, qos.TELEMETRY)
+        self.pub_web = self.create_publisher(WrenchStamped, topics.CONTACT_WRENCH_BODY, qos.TELEMETRY)
+        from std_msgs.msg import Float64MultiArray
+        from nav_msgs.msg import Odometry
+        self.pub_cs = self.create_publisher(Float64MultiArray, topics.CONTACT_STATE, qos.TELEMETRY)
+        self.pub_tip = self.create_publisher(Odometry, topics.BEAM_TIP, qos.TELEMETRY)
+        self.pub_status = self.create_publisher(Float64MultiArray, topics.SIM_STATUS, qos.TELEMETRY)
+        self.m_clock = cv.clock_msg(0)
+        self.m_odom = self.m_w = self.m_f = self.m_web = self.m_cs = self.m_tip = self.m_st = None
+        self.create_subscription(JointState, topics.ROTOR_CMD, guarded(self, self._on_cmd), qos.CONTROL)
+        self.create_subscription(PoseStamped, topics.SETPOINT_POSE, guarded(self, self._on_sp), qos.CONTROL)
+        # raw monitors of the chain, only to name a silent topic on a lock-step timeout
+        self.last = {tp: -1 for tp, _ in topics.LOCKSTEP_CHAIN}
+        for tp, _node in topics.LOCKSTEP_CHAIN[:-2]:
+            mt = WrenchStamped if tp == topics.WRENCH_ESTIMATE else PoseStamped
+            self.create_subscription(mt, tp, guarded(self, self._monitor(tp)), qos.CONTROL, raw=True)
+        from geometry_msgs.msg import AccelStamped
+        self.create_subscription(AccelStamped, topics.ACCEL_CMD, guarded(self, self._monitor(topics.ACCEL_CMD)),
+                                 qos.CONTROL, raw=True)
+        self.q_sp = {}          # t_ns -> q_sp (4)
+        self.q_sp_last = np.full(4, np.nan)
+        self.cmd_at = None      # stamp of the command received for the current step
+        self.log_rows = {k: [] for k in ("t", "p_n", "q_sp", "f_T_n", "xi", "a_n")}
+        self.latency = timing.RateMeter()
+        self.started = False
+        self.t_wall0 = None
+        self.t_pub = None
+        self.resends = 0
+        self.t_boot = time.monotonic()
+        self.next_progress = 0.0
+        self.create_timer(0.02, guarded(self, self._watchdog), clock=_wall_clock())
+        if not self.lockstep:
+            self.create_timer(self.dt, guarded(self, self._free_tick), clock=_wall_clock())
+        log.info(f"{self.sc.name} {rp['controller']} alpha={self.sc.alpha} t_end={self.sc.t_end} s "
+                 f"dt={self.dt} s mode={rp['mode']}")
+
+    # -- publishing ------------------------------------------------------------------------------
+    def _publish_step(self):
+        x = self.x
+        t = self.k * self.dt
+        if x.t != t:  # the plant's clock is the run's clock (as in the batch runner)
+            self.x = x = dataclasses.replace(x, t=t)
+        t_ns = timing.t_ns_of(self.k, self.dt) if self.lockstep else self.get_clock().now().nanoseconds
+        self.t_ns = t_ns
+        if self.lockstep:
+            self.pub_clock.publish(cv.clock_msg(t_ns, self.m_clock))
+        self.m_odom = cv.odom_msg(t_ns, x.p_n, x.q, x.v_b, x.omega_b, self.m_odom)
+        self.pub_odom.publish(self.m_odom)
+        self.m_w = cv.rotor_msg(t_ns, x.w, self.m_w)
+        self.pub_w.publish(self.m_w)
+        self.t_pub = time.monotonic()
+        o = self.plant.outputs(x, self.pp)
+        self.out = o
+        self.m_f = cv.wrench_msg(t_ns, topics.FRAME_NED, o.f_T_n, (0.0, 0.0, 0.0), self.m_f)
+        self.pub_f.publish(self.m_f)
+        self.m_web = cv.wrench_msg(t_ns, topics.FRAME_BODY, o.w_e_b[:3], o.w_e_b[3:], self.m_web)
+        self.pub_web.publish(self.m_web)
+        self.m_cs = cv.labelled_msg(CONTACT_STATE_LABELS, [t, o.s, o.s_dot, o.delta, o.delta_dot, *o.a_n],
+                                    self.m_cs)
+        self.pub_cs.publish(self.m_cs)
+        self.m_tip = cv.tip_msg(t_ns, o.xi, o.xi_dot, self.m_tip)
+        self.pub_tip.publish(self.m_tip)
+
+    def _record(self, q_sp):
+        o = self.out
+        R = self.log_rows
+        R["t"].append(self.k * self.dt)
+        R["p_n"].append(o.p_n)
+        R["q_sp"].append(q_sp)
+        R["f_T_n"].append(o.f_T_n)
+        R["xi"].append(o.xi)
+        R["a_n"].append(o.a_n)
+
+    def _advance(self, w_cmd):
+        """Record step k, step the plant with w_cmd, publish step k+1 (or finish)."""
+        now = time.monotonic()
+        if self.t_pub is not None:
+            self.latency.add(now - self.t_pub)
+        self._record(self.q_sp.pop(self.t_ns, self.q_sp_last))
+        for old in [s for s in self.q_sp if s < self.t_ns]:
+            del self.q_sp[old]
+        if self.k >= self.n - 1:
+            self._finish()
+            return
+        self.x = self.plant.step(self.x, w_cmd, self.pp, self.dt)
+        self.k += 1
+        t = self.k * self.dt
+        if t >= self.next_progress:
+            self._progress(t, done=False)
+            self.next_progress += self.rp["progress_s"]
+        self._publish_step()
+
+    def _progress(self, t, done):
+        wall = time.monotonic() - (self.t_wall0 or time.monotonic())
+        rtf = t / wall if wall > 0 else float("nan")
+        self.m_st = cv.labelled_msg(STATUS_LABELS, [t, self.k, rtf, float(done)], self.m_st)
+        self.pub_status.publish(self.m_st)
+        print(f"PROGRESS t={t:.3f} t_end={self.sc.t_end:.3f} rtf={rtf:.3f}", flush=True)
+
+    def _finish(self):
+        from ftx8_sim.metrics import compute_metrics
+        wall = time.monotonic() - self.t_wall0
+        A = {k: np.array(v, dtype=float) for k, v in self.log_rows.items()}
+        m = compute_metrics(A["t"], A["a_n"], A["p_n"], A["q_sp"], A["f_T_n"], A["xi"], self.pp.arm)
+        rec = dict(case=self.sc.name, controller=self.rp["controller"], alpha=float(self.sc.alpha), **m,
+                   wall_s=float(wall), sim_s=float(self.sc.t_end))
+        for key in ("MAE_a", "F_max", "F_MA", "xi_max"):
+            if not math.isfinite(rec[key]):
+                rec[key] = float("nan")
+        rec["latency"] = self.latency.summary()
+        rec["rtf"] = self.sc.t_end / wall if wall > 0 else float("nan")
+        rec["mode"] = self.rp["mode"]
+        if self.rp["metrics_json"]:
+            with open(self.rp["metrics_json"], "w") as fh:
+                json.dump(rec, fh, indent=1)
+        self._progress(self.k * self.dt, done=True)
+        self.get_logger().info(f"done: {self.k + 1} steps in {wall:.2f} s wall (rtf {rec['rtf']:.3f}); "
+                               f"step latency median {rec['latency']['median_us']:.0f} us, "
+                               f"p99 {rec['latency']['p99_us']:.0f} us")
+        self.stop_code = EXIT_OK
+
+    # -- callbacks ---------------------------------------------------------------------------------
+    def _monitor(self, topic):
+        def cb(data):
+            self.last[topic] = _raw_stamp(data)
+        return cb
+
+    def _on_sp(self, msg):
+        t_ns, q4 = cv.pose4_arrays(msg)
+        self.last[topics.SETPOINT_POSE] = t_ns
+        if np.all(np.isfinite(q4)):
+            self.q_sp[t_ns] = q4
+            self.q_sp_last = q4
+        if self.lockstep and self.started:
+            self._try_advance()
+
+    def _on_cmd(self, msg):
+        t_ns, w = cv.rotor_arrays(msg)
+        self.last[topics.ROTOR_CMD] = t_ns
+        if self.lockstep:
+            if not self.started or t_ns != self.t_ns:
+                return  # a duplicate or an old step: the guard never sees it twice
+            self.guard.offer(t_ns, w)
+            self.cmd_at = t_ns
+            self._try_advance()
+        else:
+            self.guard.offer(t_ns, w)
+
+    def _try_advance(self):
+        if self.cmd_at != self.t_ns or self.t_ns not in self.q_sp and self.last[topics.SETPOINT_POSE] != self.t_ns:
+            return
+        w_cmd, st = self.guard.get(self.t_ns)
+        if st == timing.FAILSAFE:
+            raise GraphStop(EXIT_FAILSAFE, f"failsafe: {topics.ROTOR_CMD} invalid for more than "
+                                           f"{self.rp['hold_s']} s (last: {self.guard.last_reason}); "
+                                           f"stopping the simulation at t = {self.k * self.dt:.3f} s")
+        self.cmd_at = None
+        self._advance(w_cmd)
+
+    def _graph_ready(self) -> str:
+        """'' when every controller topic has its publisher and subscribers, else what is missing."""
+        need = [(topics.ODOM, 3, 0), (topics.ROTOR_SPEED, 2, 0), (topics.WRENCH_ESTIMATE, 2, 1),
+                (topics.SETPOINT_POSE, 3, 1), (topics.ACCEL_CMD, 2, 1), (topics.ROTOR_CMD, 1, 1)]
+        for tp, subs, pubs in need:
+            if self.count_subscribers(tp) < subs:
+                return f"{tp} has {self.count_subscribers(tp)} of {subs} subscribers"
+            if self.count_publishers(tp) < pubs:
+                return f"{tp} has no publisher"
+        return ""
+
+    def _watchdog(self):
+        now = time.monotonic()
+        if not self.started:
+            missing = self._graph_ready()
+            if missing:
+                if now - self.t_boot > self.rp["startup_timeout_s"]:
+                    raise GraphStop(EXIT_TIMEOUT, f"start-up timeout after {self.rp['startup_timeout_s']} s: "
+                                                  f"{missing}")
+                return
+            self.started = True
+            self.t_wall0 = time.monotonic()
+            self.get_logger().info("controller graph connected; starting")
+            self._publish_step()
+            return
+        if not self.lockstep:
+            return
+        waited = now - self.t_pub
+        if self.k == 0 and waited > 0.5 * (self.resends + 1) and self.resends < 10:
+            # discovery between two controller nodes may lag the simulator's view: resend step 0
+            self.resends += 1
+            self._publish_step()
+            return
+        if waited > self.rp["step_timeout_s"]:
+            silent = [(tp, node) for tp, node in topics.LOCKSTEP_CHAIN if self.last[tp] != self.t_ns]
+            tp, node = silent[0] if silent else (topics.ROTOR_CMD, topics.NODE_ATTITUDE)
+            raise GraphStop(EXIT_TIMEOUT,
+                            f"lock-step timeout at t = {self.k * self.dt:.3f} s (step {self.k}): no message "
+                            f"on {tp} (from node '{node}') for {waited:.1f} s; publishers on it: "
+                            f"{self.count_publishers(tp)}; stopping")
+
+    def _free_tick(self):
+        if not self.started:
+            return
+        w_cmd, st = self.guard.get(self.get_clock().now().nanoseconds)
+        if st == timing.FAILSAFE and self.k > int(round(self.rp["hold_s"] / self.dt)) + 1:
+            raise GraphStop(EXIT_FAILSAFE, f"failsafe: no valid {topics.ROTOR_CMD} for more than "
+                                           f"{self.rp['hold_s']} s (last: {self.guard.last_reason or 'none'})")
+        self.t_pub = time.monotonic()
+        self._advance(w_cmd)
+
+
+def _wall_clock():
+    from rclpy.clock import Clock, ClockType
+    return Clock(clock_type=ClockType.STEADY_TIME)
+
+
+def main(args=None) -> None:
+    sys.exit(run_nodes([SimNode], args=args))
+
+
+if __name__ == "__main__":
+    main()
