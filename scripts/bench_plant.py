@@ -36,11 +36,16 @@ def bench(case: str = "yb", steps: int = 3000, repeats: int = 7, dt: float = 1e-
     pp = load_plant_params(ROOT / "config" / "vehicle.yaml", ROOT / "config" / "sim.yaml",
                            a_b=AXES[case], alpha=1.0, p_T0=(1.0, 1.0, -1.0))
     vp = pp.vehicle
-    push = 1.0 * np.array(AXES[case])
-    w_contact = _speeds_for(pp, [push[0], push[1], push[2] - vp.mass * vp.g, 0, 0, 0])
+    F = 1.0  # N pushed along a_b into the beam: near the static equilibrium of the contact
+    a = np.array(AXES[case])
+    w_contact = _speeds_for(pp, [F * a[0], F * a[1], F * a[2] - vp.mass * vp.g, 0, 0, 0])
     t_hold = pp.arm.T1 + pp.arm.T_ramp
-    x_contact = dataclasses.replace(initial_state(pp, p_n0=pp.p_T0), t=round(t_hold / dt) * dt)
+    K = pp.alpha * np.array(pp.beam.K_B)
+    xi = F * a / K  # beam statically deflected by F, arm tip penetrating by F / k_c
+    p0 = np.array(pp.p_T0) + xi + (F / pp.contact.k_c - pp.arm.s_star) * a
+    x_contact = dataclasses.replace(initial_state(pp, p_n0=p0), t=round(t_hold / dt) * dt, xi=xi)
     x_free = initial_state(pp, p_n0=(0.0, 0.0, -1.0))
+    step(x_free, x_free.w, pp, dt)  # warm-up: builds the per-dt constants (matrix exponentials)
     res: dict = {}
     for label, x0, w in (("contact", x_contact, w_contact), ("free", x_free, x_free.w)):
         t_step, t_out, t_both, in_contact = [], [], [], 0
@@ -59,7 +64,7 @@ def bench(case: str = "yb", steps: int = 3000, repeats: int = 7, dt: float = 1e-
             n_c = 0
             for _ in range(steps):
                 o = outputs(x, pp)
-                n_c += o.delta > 0.0
+                n_c += o.f_T_n.any()
                 x = step(x, w, pp, dt)
             t_both.append((time.perf_counter() - t0) / steps * 1e6)
             in_contact = n_c / steps

@@ -225,3 +225,13 @@ def test_bad_inputs_are_rejected(pp):
     a = step(x, x.w, pp, DT)
     b = step(dataclasses.replace(x, p_n=list(x.p_n)), list(x.w), pp, DT)
     assert np.array_equal(a.p_n, b.p_n) and np.array_equal(a.w, b.w)
+
+
+def test_params_pickle_and_copy_round_trip(pp):
+    """The batch may run cases in worker processes: params must pickle and give the same bits."""
+    import copy
+    import pickle
+    q = pickle.loads(pickle.dumps(pp))
+    assert q == pp and copy.deepcopy(pp) == pp
+    x = initial_state(pp)
+    assert np.array_equal(step(x, x.w + 30, pp, DT).p_n, step(x, x.w + 30, q, DT).p_n)

@@ -111,6 +111,10 @@ class PlantParams:
         self.validate()
         object.__setattr__(self, "_derived", _Derived(self))
 
+    def __reduce__(self):
+        # pickle/copy by the fields only: the derived constants (incl. generated code) are rebuilt
+        return (self.__class__, tuple(getattr(self, f.name) for f in dataclasses.fields(self)))
+
     def validate(self) -> None:
         """Cross-field and scenario checks (also run on direct construction)."""
         for name in ("a_b", "p_T0"):
