@@ -190,7 +190,8 @@ class _StepCoeffs:
         # everything step() needs, unpacked in one statement (attribute loads cost ~40 ns each)
         ramp = [(g0 - g1, v0 - v1) for (g0, v0), (g1, v1) in zip(z.gam, z.gam1)]  # share of F at start
         self.consts = (self.E, self.c1x2, self.c2, *z.phi[0], *z.phi[1], *z.phi[2], *ramp[0], *ramp[1],
-                       *ramp[2], *z.gam1[0], *z.gam1[1], *z.gam1[2], d.m, d.g, 1.0 / d.m, *d.J, *(1.0 / j for j in d.J), *d.Ct, *d.Cr,
+                       *ramp[2], *z.gam1[0], *z.gam1[1], *z.gam1[2], d.m, d.g, 1.0 / d.m, *d.J,
+                       *(1.0 / j for j in d.J), *d.Ct, *d.Cr,
                        *d.a_b, *d.rxa, d.abr, *d.p_T0, d.T1, p.arm, p.contact, d.rotors, 0.5 * h,
                        0.5 * h * h, 0.5 * self.hh2m, 0.5 * self.hm)
 
@@ -407,8 +408,8 @@ def step(state: PlantState, w_cmd, params: PlantParams, dt: float) -> PlantState
     h = dt / n
     c = d.coeffs(params, h)
     (E, c1x2, c2, P00, P01, P02, P03, P10, P11, P12, P13, P20, P21, P22, P23, Q00, Q01, Q10, Q11, Q20,
-     Q21, H00, H01, H10, H11, H20, H21, m, g, im, Jx, Jy, Jz, iJx, iJy, iJz, ctx, cty, ctz, crx, cry, crz, abx, aby, abz, sx, sy, sz,
-     abr, pTx, pTy, pTz, T1, arm, cp, rotors, h2, hh2, hh4m, h2m) = c.consts
+     Q21, H00, H01, H10, H11, H20, H21, m, g, im, Jx, Jy, Jz, iJx, iJy, iJz, ctx, cty, ctz, crx, cry, crz,
+     abx, aby, abz, sx, sy, sz, abr, pTx, pTy, pTz, T1, arm, cp, rotors, h2, hh2, hh4m, h2m) = c.consts
     qkey = (qw, qx, qy, qz)
 
     last = d.last_R  # R of the quaternion the previous call returned (same floats: reuse is exact)
@@ -429,7 +430,7 @@ def step(state: PlantState, w_cmd, params: PlantParams, dt: float) -> PlantState
         # --- motors (exact first-order lag) and the mean rotor wrench over the sub-step, eq. (4)
         w, (fbx, fby, fbz, mbx, mby, mbz) = rotors(w, wc, E, c1x2, c2)
 
-        # --- contact along a_n = R a_b, eq. (9), trapezoidal mean force Fm over the sub-step
+        # --- contact along a_n = R a_b, eq. (9): force F0 at the start, F1 (implicit) at the end
         anx = r00 * abx + r01 * aby + r02 * abz
         any_ = r10 * abx + r11 * aby + r12 * abz
         anz = r20 * abx + r21 * aby + r22 * abz
