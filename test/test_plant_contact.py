@@ -185,3 +185,24 @@ def test_dissipative_push_release_cycle_loses_energy_monotonically(a_b, alpha):
     assert F.max() > 0.5
     assert E[-1] < 0.95 * E0
     assert np.all(np.diff(np.concatenate([[E0], E])) <= 1e-6 * E0)
+
+
+@pytest.mark.parametrize("a_b,alpha,expect_mm", [((0.0, 1.0, 0.0), 0.25, 19.9), ((0.0, 1.0, 0.0), 1.0, 19.65),
+                                                 ((0.0, 0.0, 1.0), 1.25, 19.56),
+                                                 ((1.0, 0.0, 0.0), 1.25, 0.0037)])
+def test_held_vehicle_and_arm_at_s_star_deflect_beam_by_series_springs(a_b, alpha, expect_mm):
+    """Vehicle held (huge mass, same hover thrust), arm at s*: contact and beam springs in series,
+    xi = s* k_c / (k_c + alpha K_B) (paper-notes item 1: 19.9 / 19.65 / 19.56 mm for alpha
+    0.25 / 1 / 1.25, close to Table 3's 20.1 / 19.6 / 19.5 mm)."""
+    pp = _pp(a_b=a_b, alpha=alpha)
+    vp = with_overrides(pp.vehicle, mass=1e7, g=pp.vehicle.mass * pp.vehicle.g / 1e7, J=[1e6] * 3)
+    arm = dataclasses.replace(pp.arm, T1=0.0, T_ramp=0.5, T_hold=5.0)
+    pp = dataclasses.replace(pp, vehicle=vp, arm=arm)
+    x = initial_state(pp, p_n0=pp.p_T0)
+    for _ in range(1500):
+        x = step(x, x.w, pp, DT)
+    i = int(np.argmax(np.abs(a_b)))
+    k, K, s = pp.contact.k_c, alpha * pp.beam.K_B[i], pp.arm.s_star
+    assert x.xi[i] == pytest.approx(s * k / (k + K), rel=1e-4)
+    assert 1e3 * x.xi[i] == pytest.approx(expect_mm, abs=0.015)  # the notes round to 0.05 mm
+    assert outputs(x, pp).f_T_n[i] == pytest.approx(K * x.xi[i], rel=1e-4)  # force balance on the tip
