@@ -59,7 +59,8 @@ def write_run_params(path: Path, args, metrics_json: Path) -> None:
     common = dict(scenario=args.scenario, controller=args.controller, alpha=float(args.alpha),
                   t_end=float(args.t_end or 0.0), config_dir=str(args.config_dir or ""), mode=args.mode,
                   use_sim_time=args.mode == "lockstep")
-    sim = dict(metrics_json=str(metrics_json), step_timeout_s=float(args.step_timeout))
+    sim = dict(metrics_json=str(metrics_json), step_timeout_s=float(args.step_timeout),
+               log_npz=str(args.log.resolve()) if args.log else "")
     doc = {"/**": {"ros__parameters": common}, "ftx8_sim": {"ros__parameters": sim}}
     if args.bridge:
         doc["ftx8_bridge"] = {"ros__parameters": sim}
@@ -127,6 +128,7 @@ def parse(argv=None):
     ap.add_argument("--record", type=Path, metavar="BAG_DIR", help="also record every topic (scripts/record.py)")
     ap.add_argument("--bridge", action="store_true",
                     help="replace the simulator by the stand-in hardware bridge (latency + noise)")
+    ap.add_argument("--log", type=Path, help="write the metric time series (t, p_n, q_sp, f_T_n, xi, a_n) .npz")
     ap.add_argument("--quiet", action="store_true", help="no node output except errors and the result")
     args = ap.parse_args(argv)
     if not 0 < args.alpha <= 10:

@@ -33,7 +33,7 @@ from std_msgs.msg import Float64MultiArray
 
 from ftx8_interfaces_py import conversions as cv
 from ftx8_interfaces_py import qos, timing, topics
-from ftx8_sim.nodes.common import declare_readonly, declare_run_params, flatten, guarded, run_nodes
+from ftx8_sim.nodes.common import Flattener, declare_readonly, declare_run_params, guarded, run_nodes
 
 from .. import admittance as adm_mod
 from .. import attitude as att_mod
@@ -91,6 +91,7 @@ class StageNode(Node):
         self.cached = []
         self.t0_ns = None
         self.failsafe_count = 0
+        self._flat, self._msgs = {}, {}
         if not self.lockstep:
             self.create_timer(1.0 / rp["rate_hz"], guarded(self, self._on_timer))
 
@@ -140,11 +141,21 @@ class StageNode(Node):
         for pub, msg in self.cached:
             pub.publish(msg)
 
-    def state_msg(self, pub_attr, t, out, extra=()):
-        labels, values = flatten(out)
-        labels = ("t", "failsafe") + tuple(n for n, _ in extra) + labels
-        values = np.r_[t, float(self.failsafe_count), [v for _, v in extra], values]
-        return cv.labelled_msg(labels, values)
+    def state_msg(self, key, t, out):
+        """Labelled state message: t, failsafe count, then every numeric field of ``out``."""
+        fl = self._flat.get(key)
+        if fl is None:
+            fl = self._flat[key] = Flattener()
+        values = fl(out)
+        labels = ("t", "failsafe") + fl.labels
+        self._msgs[key] = cv.labelled_msg(labels, np.r_[t, float(self.failsafe_count), values],
+                                          self._msgs.get(key))
+        return self._msgs[key]
+
+    def msg(self, key, writer, *args):
+        """Refill this node's preallocated message ``key`` with ``writer(*args, msg)``."""
+        self._msgs[key] = writer(*args, self._msgs.get(key))
+        return self._msgs[key]
 
     def step(self, t_ns, t, vals, status):  # pragma: no cover - abstract
         raise NotImplementedError
@@ -177,8 +188,8 @@ class ObserverNode(StageNode):
         if self.state is None:
             self.state = obs_mod.observer_init(self.cp.observer, self.cp.vehicle, inp)
         self.state, o = obs_mod.observer_step(self.state, inp, self.cp.observer, self.dt)
-        self.publish(self.pub, cv.wrench_msg(t_ns, topics.FRAME_NED, o.w_hat[:3], (0.0, 0.0, o.w_hat[3])))
-        self.publish(self.pub_state, self.state_msg("pub_state", t, o))
+        self.publish(self.pub, self.msg("w", cv.wrench_msg, t_ns, topics.FRAME_NED, o.w_hat[:3], (0.0, 0.0, o.w_hat[3])))
+        self.publish(self.pub_state, self.state_msg("state", t, o))
 
 
 class AdmittanceNode(StageNode):
@@ -215,12 +226,12 @@ class AdmittanceNode(StageNode):
         else:
             self.state, a = adm_mod.fa_step(self.state, inp, self.cp.fa, self.dt)
         P = self.pubs
-        self.publish(P["sp"], cv.pose4_msg(t_ns, a.q_sp))
-        self.publish(P["st"], cv.twist4_msg(t_ns, a.q_sp_dot))
-        self.publish(P["sa"], cv.accel4_msg(t_ns, a.q_sp_ddot))
-        self.publish(P["rp"], cv.pose4_msg(t_ns, r))
-        self.publish(P["rt"], cv.twist4_msg(t_ns, r_dot))
-        self.publish(P["ra"], cv.accel4_msg(t_ns, r_ddot))
+        self.publish(P["sp"], self.msg("sp", cv.pose4_msg, t_ns, a.q_sp))
+        self.publish(P["st"], self.msg("st", cv.twist4_msg, t_ns, a.q_sp_dot))
+        self.publish(P["sa"], self.msg("sa", cv.accel4_msg, t_ns, a.q_sp_ddot))
+        self.publish(P["rp"], self.msg("rp", cv.pose4_msg, t_ns, r))
+        self.publish(P["rt"], self.msg("rt", cv.twist4_msg, t_ns, r_dot))
+        self.publish(P["ra"], self.msg("ra", cv.accel4_msg, t_ns, r_ddot))
         self.publish(P["state"], self.state_msg("state", t, a))
 
 
@@ -239,7 +250,8 @@ class PositionNode(StageNode):
         self.pub_state = self.create_publisher(Float64MultiArray, topics.POSITION_STATE, qos.TELEMETRY)
 
     def step(self, t_ns, t, vals, status):
-        if status[topics.ODOM] == timing.FAILSAFE or vals[topics.SETPOINT_POSE] is None:
+        if (status[topics.ODOM] == timing.FAILSAFE or vals[topics.SETPOINT_POSE] is None
+                or vals[topics.ROTOR_SPEED] is None):
             self.publish(self.pub, cv.accel3_msg(t_ns, np.zeros(3)))
             return
         p, q, v, _w = _meas(vals[topics.ODOM])
@@ -247,7 +259,7 @@ class PositionNode(StageNode):
             self.state = pos_mod.position_init(self.cp.position, self.cp.vehicle, p, v, q, self.dt)
         inp = pos_mod.PositionInputs(vals[topics.SETPOINT_POSE][:3], p, v, q, vals[topics.ROTOR_SPEED])
         self.state, o = pos_mod.position_step(self.state, inp, self.cp.position, self.dt)
-        self.publish(self.pub, cv.accel3_msg(t_ns, o.a_cmd))
+        self.publish(self.pub, self.msg("a", cv.accel3_msg, t_ns, o.a_cmd))
         self.publish(self.pub_state, self.state_msg("state", t, o))
 
 
@@ -280,7 +292,7 @@ class AttitudeNode(StageNode):
             self.state = att_mod.attitude_init(self.cp.attitude, self.cp.vehicle, om)
         inp = att_mod.AttitudeInputs(a_cmd, float(vals[topics.SETPOINT_POSE][3]), q, om)
         self.state, o = att_mod.attitude_step(self.state, inp, self.cp.attitude, self.dt)
-        self.publish(self.pub, cv.rotor_msg(t_ns, o.alloc.w_cmd))
+        self.publish(self.pub, self.msg("w", cv.rotor_msg, t_ns, o.alloc.w_cmd))
         self.publish(self.pub_state, self.state_msg("state", t, o))
 
 

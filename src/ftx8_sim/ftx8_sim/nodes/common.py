@@ -28,7 +28,7 @@ import numpy as np
 
 from ftx8_sim.config import ConfigError, describe, to_dict
 
-__all__ = ["RUN_PARAMS", "declare_run_params", "declare_readonly", "flatten", "run_nodes", "GraphStop",
+__all__ = ["RUN_PARAMS", "declare_run_params", "declare_readonly", "flatten", "run_nodes", "GraphStop", "Flattener",
            "EXIT_OK", "EXIT_ERROR", "EXIT_CONFIG", "EXIT_TIMEOUT", "EXIT_FAILSAFE"]
 
 EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT, EXIT_FAILSAFE = 0, 1, 2, 3, 4
@@ -156,6 +156,39 @@ def flatten(obj, skip=()) -> tuple[tuple[str, ...], np.ndarray]:
                     values.append(float(v[idx]))
     walk(obj, "")
     return tuple(labels), np.array(values, dtype=float)
+
+
+class Flattener:
+    """:func:`flatten` with the labels and field layout computed once (per-step cost: one concatenate)."""
+
+    def __init__(self, skip=()):
+        self.skip = skip
+        self.labels = None
+        self._get = None
+
+    def __call__(self, obj):
+        if self.labels is None:
+            self.labels, _ = flatten(obj, self.skip)
+            getters = []
+
+            def walk(o, path):
+                for f in dataclasses.fields(o):
+                    if f.name in self.skip:
+                        continue
+                    v = getattr(o, f.name)
+                    if dataclasses.is_dataclass(v):
+                        walk(v, path + (f.name,))
+                    elif isinstance(v, (bool, np.bool_, int, float, np.floating, np.integer)) or (
+                            isinstance(v, np.ndarray) and v.dtype.kind in "fiub"):
+                        getters.append(path + (f.name,))
+            walk(obj, ())
+            self._get = getters
+
+        def get(o, path):
+            for name in path:
+                o = getattr(o, name)
+            return o
+        return np.concatenate([np.ravel(np.asarray(get(obj, p), dtype=float)) for p in self._get])
 
 
 class GraphStop(Exception):

@@ -46,6 +46,8 @@ SIM_EXTRA = {
                        (0.01, 600.0)),
     "startup_timeout_s": (30.0, "s (wall), wait for the controller nodes to appear", (0.1, 600.0)),
     "metrics_json": ("", "file to write the run's metrics to at the end; empty = none", None),
+    "log_npz": ("", "file to write the metric time series to (t, p_n, q_sp, f_T_n, xi, a_n); empty = none",
+                None),
     "progress_s": (1.0, "s (sim), period of the progress log line", (0.01, 3600.0)),
 }
 
@@ -198,6 +200,8 @@ class SimNode(Node):
         rec["latency"] = self.latency.summary()
         rec["rtf"] = self.sc.t_end / wall if wall > 0 else float("nan")
         rec["mode"] = self.rp["mode"]
+        if self.rp["log_npz"]:
+            np.savez(self.rp["log_npz"], **A)
         if self.rp["metrics_json"]:
             with open(self.rp["metrics_json"], "w") as fh:
                 json.dump(rec, fh, indent=1)
