@@ -206,3 +206,18 @@ def test_held_vehicle_and_arm_at_s_star_deflect_beam_by_series_springs(a_b, alph
     assert x.xi[i] == pytest.approx(s * k / (k + K), rel=1e-4)
     assert 1e3 * x.xi[i] == pytest.approx(expect_mm, abs=0.015)  # the notes round to 0.05 mm
     assert outputs(x, pp).f_T_n[i] == pytest.approx(K * x.xi[i], rel=1e-4)  # force balance on the tip
+
+
+def test_contact_truth_equals_outputs():
+    from ftx8_sim.plant import contact_truth
+    pp = _pp()
+    t = pp.arm.T1 + 1.0  # on the ramp: s' > 0 enters through b_c
+    for eta, pen in (((0.2, -0.1, 0.5), 0.004), ((0.0, 0.0, 0.0), -0.01), ((0.1, 0.0, 0.0), 0.03)):
+        x, _ = _state_at(pp, t, eta, pen, v_b=(0.01, -0.02, 0.03))
+        x = dataclasses.replace(x, xi=np.array([1e-6, 2e-3, -1e-3]), xi_dot=np.array([0.0, 0.01, 0.0]))
+        f, a = contact_truth(x, pp)
+        o = outputs(x, pp)
+        np.testing.assert_allclose(f, o.f_T_n, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(a, o.a_n, rtol=1e-12, atol=1e-15)
+    x, _ = _state_at(pp, pp.arm.T1 - 1.0, (0.0, 0.0, 0.0), 0.01)
+    assert np.all(contact_truth(x, pp)[0] == 0.0)

@@ -61,12 +61,12 @@ from .arm import ArmParams, arm_offset
 from .beam import BeamParams, BeamZOH, beam_zoh
 from .config import ConfigError, load_section, param
 from .contact import ContactParams, contact_magnitude
-from .rotation import quat_from_euler
+from .rotation import R_from_quat, quat_from_euler
 from .vehicle import VehicleParams, geometry_effectiveness, hover_rotor_speeds
 
 __all__ = ["BeamParams", "ContactParams", "ArmParams", "PlantSection", "PlantParams", "PlantState",
            "PlantOutputs", "PlantInputError", "load_plant_params", "initial_state", "step", "outputs",
-           "arm_offset", "contact_magnitude"]
+           "contact_truth", "arm_offset", "contact_magnitude"]
 
 
 class PlantInputError(ValueError):
@@ -599,3 +599,39 @@ def outputs(state: PlantState, params: PlantParams) -> PlantOutputs:
     return PlantOutputs(t, buf[0:3], buf[3:6], buf[6:9], buf[9:12], buf[12:21].reshape(3, 3), buf[21:24],
                         buf[45:53], buf[53:59], buf[24:27], buf[27:33], delta, delta_dot, s, sd,
                         buf[33:36], buf[36:39], buf[39:42], buf[42:45])
+
+
+def contact_truth(state: PlantState, params: PlantParams) -> tuple[np.ndarray, np.ndarray]:
+    """``(f_T_n, a_n)`` of :func:`outputs` alone, for loops that need only the contact truth per step.
+
+    Same numbers as ``outputs(state, params).f_T_n`` and ``.a_n`` at a fraction of the cost (the batch
+    metrics need p_n and xi, which are state fields, plus these two).
+    """
+    d: _Derived = params._derived
+    t = float(state.t)
+    px, py, pz = _vec(state.p_n, 3, "p_n")
+    vx, vy, vz = _vec(state.v_b, 3, "v_b")
+    qw, qx, qy, qz = _vec(state.q, 4, "q")
+    ox, oy, oz = _vec(state.omega_b, 3, "omega_b")
+    last = d.last_R
+    if last is not None and last[0] == (qw, qx, qy, qz):
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = last[1]
+    else:
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = R_from_quat((qw, qx, qy, qz)).ravel().tolist()
+    abx, aby, abz = d.a_b
+    anx = r00 * abx + r01 * aby + r02 * abz
+    any_ = r10 * abx + r11 * aby + r12 * abz
+    anz = r20 * abx + r21 * aby + r22 * abz
+    F = 0.0
+    if t >= d.T1:
+        x0, x1, x2 = _vec(state.xi, 3, "xi")
+        u0, u1, u2 = _vec(state.xi_dot, 3, "xi_dot")
+        sx, sy, sz = d.rxa
+        pTx, pTy, pTz = d.p_T0
+        s, sd = arm_offset(t, params.arm)
+        pen = anx * (px - pTx - x0) + any_ * (py - pTy - x1) + anz * (pz - pTz - x2) + d.abr + s
+        rate = (abx * vx + aby * vy + abz * vz + ox * sx + oy * sy + oz * sz + sd
+                - (anx * u0 + any_ * u1 + anz * u2))
+        F = contact_magnitude(pen, rate, params.contact)
+    buf = np.array([F * anx, F * any_, F * anz, anx, any_, anz])
+    return buf[0:3], buf[3:6]
