@@ -63,7 +63,7 @@ def write_run_params(path: Path, args, metrics_json: Path) -> None:
                log_npz=str(args.log.resolve()) if args.log else "")
     doc = {"/**": {"ros__parameters": common}, "ftx8_sim": {"ros__parameters": sim}}
     if args.bridge:
-        doc["ftx8_bridge"] = {"ros__parameters": sim}
+        doc["ftx8_bridge"] = {"ros__parameters": dict(sim)}
     path.write_text(yaml.safe_dump(doc))
 
 
@@ -182,8 +182,10 @@ def main(argv=None) -> int:
         specs = [SINGLE] if args.single_process else list(NODES)
         if args.bridge:
             bridge = ("ftx8_bridge", ["-m", "ftx8_sim.nodes.bridge_node"])
-            specs = [bridge] + [s for s in NODES if s[0] != "ftx8_sim"] if not args.single_process else [
-                ("graph", ["-m", "ftx8_control.nodes.graph", "--bridge"])]
+            if args.single_process:
+                specs = [("graph", ["-m", "ftx8_control.nodes.graph", "--bridge"])]
+            else:
+                specs = [bridge] + [s for s in NODES if s[0] != "ftx8_sim"]
         sys.stderr.write(f"ftx8 launch: {args.scenario} {args.controller} alpha={args.alpha:g} mode={args.mode} "
                          f"{'1 process' if args.single_process else f'{len(specs)} processes'} "
                          f"ROS_DOMAIN_ID={domain}\n")

@@ -10,7 +10,12 @@ from .stages import NODE_CLASSES
 
 
 def main(args=None) -> None:
-    sys.exit(run_nodes([SimNode, *NODE_CLASSES.values()], args=args))
+    """All nodes in one process; ``--bridge`` puts the stand-in hardware bridge in place of the sim."""
+    plant = SimNode
+    if "--bridge" in sys.argv:
+        from ftx8_sim.nodes.bridge_node import BridgeNode
+        plant = BridgeNode
+    sys.exit(run_nodes([plant, *NODE_CLASSES.values()], args=args))
 
 
 if __name__ == "__main__":

@@ -1,0 +1,70 @@
+"""Helpers for the node-graph integration tests: run scripts/launch.py in its own session, always reaped."""
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+LAUNCH = ROOT / "scripts" / "launch.py"
+
+
+def env_for(domain: int) -> dict:
+    return dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+                PYTHONUNBUFFERED="1")
+
+
+def start_launch(domain: int, *args) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, str(LAUNCH), "--domain-id", str(domain), *args],
+                            env=env_for(domain), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True, cwd=str(ROOT))
+
+
+def reap(p: subprocess.Popen, timeout: float):
+    """Wait for the launcher; on timeout kill its whole session. Returns (rc, stdout, stderr)."""
+    try:
+        out, err = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        out, err = p.communicate()
+        raise AssertionError(f"launcher did not finish in {timeout} s:\n{err[-3000:]}")
+    return p.returncode, out, err
+
+
+def run_launch(domain: int, *args, timeout: float = 120.0):
+    return reap(start_launch(domain, *args), timeout)
+
+
+def children_of(pid: int) -> list[int]:
+    out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(pid)], capture_output=True, text=True).stdout
+    return [int(x) for x in out.split()]
+
+
+def cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+    except OSError:
+        return ""
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    st = Path(f"/proc/{pid}/stat")
+    try:
+        return st.read_text().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+def wait_children(p: subprocess.Popen, n: int, timeout: float = 30.0) -> list[int]:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        kids = children_of(p.pid)
+        if len(kids) >= n:
+            return kids
+        time.sleep(0.1)
+    raise AssertionError(f"expected {n} node processes, found {children_of(p.pid)}")
