@@ -107,9 +107,9 @@ def test_replay_values_order_timing(bag, rate, domain):
 @pytest.mark.timeout(120)
 def test_recorded_qos_and_clock(bag):
     from rosgraph_msgs.msg import Clock
-    from std_msgs.msg import Float64MultiArray
+    from std_msgs.msg import Float64MultiArray, String
     domain = 112
-    lis = _Listener(domain, {"/clock": Clock, "/a": Float64MultiArray})
+    lis = _Listener(domain, {"/clock": Clock, "/a": Float64MultiArray, "/s": String})
     qos_seen = {}
     proc = subprocess.Popen([PY, str(ROOT / "scripts/play.py"), str(bag), "--clock", "100", "--delay", "1.0",
                              "--wait-subscribers", "10"], env=_env(domain), stderr=subprocess.PIPE)
@@ -146,7 +146,7 @@ def test_echo_live_once_and_field():
     domain = 113
     env = _env(domain)
     pub = subprocess.Popen([PY, str(ROOT / "scripts/bench_bag.py"), "publish", "--rate", "50", "--topics", "1",
-                            "--count", "500", "--wait", "0"], env=env)
+                            "--count", "1000", "--wait", "0"], env=env)
     try:
         r = subprocess.run([PY, str(ROOT / "scripts/echo.py"), "/bench/t0", "--once"], env=env,
                            capture_output=True, text=True, timeout=30)
@@ -156,7 +156,7 @@ def test_echo_live_once_and_field():
         r = subprocess.run([PY, str(ROOT / "scripts/echo.py"), "/bench/t0", "--once", "--field", "layout.dim"],
                            env=env, capture_output=True, text=True, timeout=30)
         assert r.returncode == 0 and yaml.safe_load(r.stdout.split("---")[0]) == []
-        r = subprocess.run([PY, str(ROOT / "scripts/echo.py"), "/nope", "--timeout", "3"], env=env,
+        r = subprocess.run([PY, str(ROOT / "scripts/echo.py"), "/nope", "--timeout", "4"], env=env,
                            capture_output=True, text=True, timeout=30)
         assert r.returncode == 2 and "/bench/t0" in r.stderr and "Traceback" not in r.stderr
     finally:

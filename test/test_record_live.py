@@ -109,7 +109,7 @@ def test_named_topic_sigterm_closes_bag(tmp_path):
     domain, bag = 102, tmp_path / "rec"
     rec = _start_recorder(bag, domain, "/bench/t1", "--source-timestamps")
     try:
-        _publish(domain, 200, 2, 300, wait=True)
+        _publish(domain, 200, 2, 300, "--wait", "1.5", wait=True)  # nobody subscribes to /bench/t0
         assert _stop(rec, signal.SIGTERM) == 0
     finally:
         if rec.poll() is None:
@@ -129,9 +129,10 @@ def test_named_topic_sigterm_closes_bag(tmp_path):
 def test_sigkill_loses_at_most_about_a_second(tmp_path):
     domain, bag = 103, tmp_path / "rec"
     rec = _start_recorder(bag, domain, "/bench/t0")
-    pub = _publish(domain, 500, 1, 3000)  # 6 s
+    pub = _publish(domain, 500, 1, 10000)  # 20 s, killed long before
     try:
-        time.sleep(3.0)
+        assert wait_for_line(rec, "recording /bench/t0", 30)
+        time.sleep(2.5)
         rec.kill()
         rec.wait()
         t_kill = time.time()
