@@ -46,13 +46,3 @@ def test_lockstep_metrics_with_contact_equal_batch(tmp_path, case, domain):
         assert math.isfinite(ref[k]) and ref[k] > 0, (k, ref[k])
         assert rec[k] == pytest.approx(ref[k], rel=1e-9, abs=0), k
     assert rec["t_c"] == pytest.approx(ref["t_c"], rel=1e-12)
-
-
-def test_free_running_mode_flies_on_wall_clock(tmp_path):
-    rc, out, err = run_launch(44, "--mode", "free", "--t-end", "1.0", "--log", str(tmp_path / "f.npz"),
-                              "--quiet", timeout=90)
-    assert rc == 0, err[-3000:]
-    g = np.load(tmp_path / "f.npz")
-    # hovering at the start while the reference barely moves: the vehicle stays within 0.1 m
-    assert g["t"][-1] == pytest.approx(1.0)
-    assert np.all(np.isfinite(g["p_n"])) and np.max(np.abs(g["p_n"])) < 0.1

@@ -293,8 +293,13 @@ class SimNode(Node):
     def _free_tick(self):
         if not self.started:
             return
-        w_cmd, st = self.guard.get(self.get_clock().now().nanoseconds)
-        if st == timing.FAILSAFE and self.k > int(round(self.rp["hold_s"] / self.dt)) + 1:
+        if self.guard.t_good_ns is None:  # controllers still starting: hold the initial speeds
+            w_cmd, st = self.guard.value, timing.HELD
+            if time.monotonic() - self.t_wall0 > self.rp["startup_timeout_s"]:
+                st = timing.FAILSAFE
+        else:
+            w_cmd, st = self.guard.get(self.get_clock().now().nanoseconds)
+        if st == timing.FAILSAFE:
             raise GraphStop(EXIT_FAILSAFE, f"failsafe: no valid {topics.ROTOR_CMD} for more than "
                                            f"{self.rp['hold_s']} s (last: {self.guard.last_reason or 'none'})")
         self.t_pub = time.monotonic()

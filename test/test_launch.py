@@ -1,0 +1,67 @@
+"""Launcher process management with the real graph: --help, SIGTERM stops everything, a dying node is
+named with its exit code, a silent topic is named by the simulator, a bad parameter stops a node."""
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from graph_helpers import LAUNCH, ROOT, alive, cmdline, env_for, reap, start_launch, wait_children
+
+
+def test_help():
+    r = subprocess.run([sys.executable, str(LAUNCH), "--help"], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0 and "--single-process" in r.stdout and "--json" in r.stdout
+
+
+def test_sigterm_stops_every_node_and_leaves_none():
+    p = start_launch(50, "--t-end", "60")
+    kids = wait_children(p, 5)
+    time.sleep(2.0)
+    p.send_signal(signal.SIGTERM)
+    rc, out, err = reap(p, 40)
+    assert rc == 128 + signal.SIGTERM, err[-2000:]
+    assert "SIGTERM, stopping all nodes" in err
+    assert not [k for k in kids if alive(k)], [cmdline(k) for k in kids if alive(k)]
+
+
+def test_dying_node_is_named_with_exit_code_and_the_rest_stopped():
+    p = start_launch(51, "--t-end", "60")
+    kids = wait_children(p, 5)
+    victim = next(k for k in kids if "stages position" in cmdline(k))
+    time.sleep(2.0)
+    os.kill(victim, signal.SIGKILL)
+    rc, out, err = reap(p, 40)
+    assert rc == 1
+    assert "node 'position' died (signal SIGKILL)" in err, err[-2000:]
+    assert not [k for k in kids if alive(k)]
+
+
+def test_silent_topic_is_named_and_the_simulator_stops():
+    p = start_launch(52, "--t-end", "60", "--step-timeout", "1.0")
+    kids = wait_children(p, 5)
+    victim = next(k for k in kids if "stages position" in cmdline(k))
+    seen = []
+    for line in p.stderr:  # wait until the lock-step run is going (progress at t = 1 s)
+        seen.append(line)
+        if line.startswith("t = ") and float(line.split()[2]) >= 1.0:
+            break
+    os.kill(victim, signal.SIGSTOP)  # alive but silent
+    try:
+        rc, out, err = reap(p, 40)
+        err = "".join(seen) + err
+    finally:
+        if alive(victim):
+            os.kill(victim, signal.SIGCONT)
+    assert rc == 1
+    assert "no message on /ftx8/accel_cmd (from node 'position')" in err, err[-2000:]
+    assert "node 'ftx8_sim' died (exit code 3)" in err
+    assert not [k for k in kids if alive(k)]
+
+
+def test_invalid_parameter_stops_node_at_startup_with_clear_message():
+    r = subprocess.run([sys.executable, "-m", "ftx8_control.nodes.stages", "observer", "--ros-args", "-p",
+                        "hold_s:=-1.0"], capture_output=True, text=True, timeout=60, env=env_for(53),
+                       cwd=str(ROOT))
+    assert r.returncode == 2, r.stderr[-2000:]
+    assert "hold_s" in r.stderr and "invalid parameter" in r.stderr
