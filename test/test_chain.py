@@ -1,0 +1,146 @@
+"""The controller chain closed around the plant (no contact: t < T1) and around a pushed rigid body."""
+import math
+
+import numpy as np
+import pytest
+
+from ftx8_control.chain import (ChainParams, Measurement, Reference, chain_init, chain_step,
+                                load_chain_params)
+from ftx8_control.projection import BadInputError
+from ftx8_sim import plant
+from ftx8_sim.config import with_overrides
+from ftx8_sim.rotation import R_from_quat, quat_integrate
+from ftx8_sim.vehicle import geometry_effectiveness, hover_rotor_speeds
+
+DT = 1e-3
+Z4 = np.zeros(4)
+
+
+def _params(ctrl) -> ChainParams:
+    return load_chain_params("config/vehicle.yaml", "config/control.yaml", ctrl)
+
+
+def _meas(x):
+    return Measurement(x.t, x.p_n, x.v_b, x.omega_b, x.q, x.w)
+
+
+def _closed_loop(ctrl, r, T):
+    P = _params(ctrl)
+    pp = plant.load_plant_params("config/vehicle.yaml", "config/sim.yaml", a_b=(0.0, 1.0, 0.0),
+                                 alpha=1.0, p_T0=(1.0, 1.0, -1.0))
+    x = plant.initial_state(pp)
+    ref = Reference(np.asarray(r, float), Z4, Z4)
+    st = chain_init(P, _meas(x), Reference(Z4, Z4, Z4), DT)
+    P_, E, T_ = [], [], []
+    for k in range(int(T / DT)):
+        st, o = chain_step(st, _meas(x), ref, P, DT)
+        x = plant.step(x, o.w_cmd, pp, DT)
+        P_.append(x.p_n.copy())
+        E.append(np.abs(R_from_quat(x.q)[2, :2]).max())      # tilt (sin of roll/pitch)
+        T_.append(x.t)
+    return np.array(T_), np.array(P_), np.array(E), o, st
+
+
+def test_hover_holds_position():
+    t, p, tilt, o, st = _closed_loop("aa", Z4, 3.0)
+    assert np.abs(p).max() < 0.05          # lift mismatch of the real rotors absorbed by the MRAC
+    assert np.abs(p[-500:]).max() < 0.01
+    assert tilt.max() < 0.01
+    assert np.all(np.isfinite(o.w_cmd))
+
+
+def _designed_step(t, w_ref, w_pos):
+    """Unit-step response of the designed cascade: AA reference model (critically damped, w_ref)
+    then the position reference model (critically damped, w_pos), state-space, exact."""
+    from scipy.signal import lti, step
+    a, b = w_ref, w_pos
+    num = [a * a * b * b]
+    den = np.polymul([1.0, 2 * a, a * a], [1.0, 2 * b, b * b])
+    return step(lti(num, den), T=t)[1]
+
+
+def test_aa_one_metre_step_in_each_axis_follows_designed_response():
+    """AA: q_sp follows the 3 s reference model (zeta = 1, w' = 4/3), the vehicle its 1 s position
+    model (w_p = 4): the designed response has no overshoot and is in the 2 % band after ~4.7 s."""
+    r = np.array([1.0, 1.0, 1.0, 0.0])
+    t, p, tilt, o, st = _closed_loop("aa", r, 6.0)
+    y_d = _designed_step(t, 4.0 / 3.0, 4.0)
+    t_set = t[np.nonzero(np.abs(y_d - 1.0) > 0.02)[0][-1] + 1]
+    assert 4.0 < t_set < 5.5
+    for axis in range(3):
+        y = p[:, axis]
+        assert y.max() < 1.03                               # a few percent overshoot at most
+        assert np.abs(y - y_d).max() < 0.05                 # tracks the designed response (5 %)
+        assert np.abs(y[t >= t_set + 0.5] - 1.0).max() < 0.02
+    assert tilt.max() < 0.1        # measured 0.077: the real rotor heights' moment coupling
+
+
+class _RigidBody:
+    """Minimal 6-DoF body with first-order motors and a constant external push (test plant)."""
+
+    def __init__(self, vp, f_push_n):
+        self.vp, self.G = vp, geometry_effectiveness(vp, ideal=True)
+        self.p, self.v, self.om = np.zeros(3), np.zeros(3), np.zeros(3)
+        self.q = np.array([1.0, 0, 0, 0])
+        self.w = hover_rotor_speeds(vp, self.G)
+        self.f = np.asarray(f_push_n, float)
+        self.t = 0.0
+
+    def step(self, w_cmd, dt, push_on):
+        vp = self.vp
+        self.w = self.w + (1.0 - math.exp(-dt / vp.tau_motor)) * (w_cmd - self.w)
+        wb = self.G @ (vp.k_f * self.w ** 2)
+        R = R_from_quat(self.q)
+        fe = R.T @ self.f if push_on else np.zeros(3)
+        vd = (vp.mass * vp.g * R[2] - np.array(vp.C_t) * self.v + wb[:3] + fe) / vp.mass \
+            - np.cross(self.om, self.v)
+        J = np.array(vp.J)
+        omd = (-np.cross(self.om, J * self.om) - np.array(vp.C_r) * self.om + wb[3:]) / J
+        self.v = self.v + dt * vd
+        self.om = self.om + dt * omd
+        self.p = self.p + dt * (R @ self.v)
+        self.q = quat_integrate(self.q, self.om, dt)
+        self.t += dt
+
+
+@pytest.mark.parametrize("ctrl", ["fa", "aa"])
+def test_constant_push(ctrl):
+    """0.5 N along y_n from t = 0.5 s. Observer: f_hat -> 0.5 N. FA: q_sp yields by f/K = 0.125 m
+    and the vehicle follows it; AA (force cancelled, paper-notes item 1): q_sp stays on r and the
+    position MRAC holds the vehicle there against the push."""
+    P = _params(ctrl)
+    P = ChainParams(vehicle=P.vehicle, observer=with_overrides(P.observer, bias_freeze_time=0.0),
+                    fa=P.fa, aa=P.aa, position=P.position, attitude=P.attitude, controller=ctrl)
+    push = np.array([0.0, 0.5, 0.0])
+    body = _RigidBody(P.vehicle, push)
+    m = lambda: Measurement(body.t, body.p.copy(), body.v.copy(), body.om.copy(), body.q.copy(),
+                            body.w.copy())
+    st = chain_init(P, m(), Reference(Z4, Z4, Z4), DT)
+    for k in range(8000):
+        st, o = chain_step(st, m(), Reference(Z4, Z4, Z4), P, DT)
+        body.step(o.w_cmd, DT, push_on=body.t >= 0.5)
+    assert abs(o.w_hat[1] - 0.5) < 0.01 and np.abs(o.w_hat[[0, 2, 3]]).max() < 0.01
+    if ctrl == "fa":
+        assert abs(o.q_sp[1] - 0.5 / 4.0) < 0.005
+        assert abs(body.p[1] - o.q_sp[1]) < 0.005
+    else:
+        assert np.abs(o.q_sp[:3]).max() < 1e-6
+        assert abs(body.p[1]) < 0.005
+        # K_d took up the push: x'' = u + d with u = ... - K_d, so K_d -> d = 0.5 N / m
+        assert abs(o.K_d[1] - 0.5 / P.vehicle.mass) < 0.05
+
+
+def test_bad_measurement_is_reported_not_propagated():
+    P = _params("aa")
+    pp = plant.load_plant_params("config/vehicle.yaml", "config/sim.yaml", a_b=(0.0, 1.0, 0.0),
+                                 alpha=1.0, p_T0=(1.0, 1.0, -1.0))
+    x = plant.initial_state(pp)
+    st = chain_init(P, _meas(x), Reference(Z4, Z4, Z4), DT)
+    bad = _meas(x)
+    bad.omega_b = np.array([0.0, np.nan, 0.0])
+    theta = st.admittance.theta.copy()
+    with pytest.raises(BadInputError, match="omega_b"):
+        chain_step(st, bad, Reference(Z4, Z4, Z4), P, DT)
+    with pytest.raises(BadInputError, match="r_ddot"):
+        chain_step(st, _meas(x), Reference(Z4, Z4, np.array([0, 0, np.inf, 0])), P, DT)
+    assert np.array_equal(st.admittance.theta, theta)
