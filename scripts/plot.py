@@ -55,18 +55,26 @@ def plot_fields(bag_path, specs, out, x="auto", title=None) -> Path:
     return out
 
 
-def plot_paper(bag_path, out_dir, case=None, controller=None, alpha=1.0) -> list:
+def plot_paper(bag_path, out_dir, case=None, controller=None, alpha=None) -> tuple:
+    """Figures of the run in ``bag_path``; case/controller/alpha default to the recorded node
+    parameters (``/parameter_events``), then to the arm axis a_n (case), ``aa`` and 1."""
     from ftx8_control.figures import paper_figures
     from ftx8_interfaces_py.bag import open_bag
-    from ftx8_interfaces_py.bag.series import detect_case, run_log
+    from ftx8_interfaces_py.bag.series import detect_case, run_log, run_params
     import numpy as np
     bag = open_bag(bag_path)
     log = run_log(bag)
-    case = case or detect_case(np.mean(log["a_n"], axis=0))
-    if controller is None:
-        controller = (bag.metadata or {}).get("custom_data") or {}
-        controller = controller.get("controller") if isinstance(controller, dict) else None
-        controller = controller or "aa"
+    rp = run_params(bag)
+    case = case or rp.get("scenario") or detect_case(np.mean(log["a_n"], axis=0))
+    controller = controller or rp.get("controller") or "aa"
+    if alpha is None:
+        alpha = rp.get("alpha") or 0.0
+        if alpha == 0.0:  # 0 = the scenario file's value
+            try:
+                from ftx8_sim.scenario import load_scenario
+                alpha = float(load_scenario(case).alpha)
+            except Exception:  # no config at hand: the paper's figures are for alpha = 1
+                alpha = 1.0
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=".plot_", dir=out_dir))
@@ -78,7 +86,7 @@ def plot_paper(bag_path, out_dir, case=None, controller=None, alpha=1.0) -> list
             final.append(out_dir / p.name)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    return case, controller, final
+    return case, controller, alpha, final
 
 
 def main(argv=None) -> int:
@@ -90,18 +98,20 @@ def main(argv=None) -> int:
     ap.add_argument("--paper", action="store_true", help="draw the paper's Figures 4-11 this run supports")
     ap.add_argument("--x", choices=("auto", "stamp", "log"), default="auto",
                     help="time axis: header stamp, log (receive) time, or stamp where available")
-    ap.add_argument("--case", choices=("yb", "zb"), help="--paper: the run's case (default: from a_n)")
+    ap.add_argument("--case", choices=("yb", "zb"),
+                    help="--paper: the run's case (default: recorded node parameters, else from a_n)")
     ap.add_argument("--controller", choices=("fa", "aa"),
-                    help="--paper: the run's admittance (default: bag custom_data, else aa)")
-    ap.add_argument("--alpha", type=float, default=1.0, help="--paper: the run's alpha (default 1)")
+                    help="--paper: the run's admittance (default: recorded node parameters, else aa)")
+    ap.add_argument("--alpha", type=float,
+                    help="--paper: the run's alpha (default: recorded node parameters, else 1)")
     args = ap.parse_args(argv)
     if args.paper == bool(args.series):
         ap.error("give either TOPIC:field.path series or --paper")
     from ftx8_interfaces_py.bag import BagError, FieldError, MsgDefError
     try:
         if args.paper:
-            case, ctrl, paths = plot_paper(args.bag, args.output, args.case, args.controller, args.alpha)
-            print(f"run ({case}, {ctrl}, alpha={args.alpha:g}): drew {len(paths)} figure(s):")
+            case, ctrl, alpha, paths = plot_paper(args.bag, args.output, args.case, args.controller, args.alpha)
+            print(f"run ({case}, {ctrl}, alpha={alpha:g}): drew {len(paths)} figure(s):")
             for p in paths:
                 print(f"  {p}")
             if not paths:

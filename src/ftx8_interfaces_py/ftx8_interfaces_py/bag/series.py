@@ -14,7 +14,7 @@ import numpy as np
 from .fmt import FieldError, flatten_numeric, get_field, to_plain
 from .reader import BagError, BagReader
 
-__all__ = ["parse_spec", "has_header", "field_series", "run_log", "detect_case"]
+__all__ = ["parse_spec", "has_header", "field_series", "run_log", "run_params", "detect_case"]
 
 
 def parse_spec(spec: str) -> tuple[str, str]:
@@ -80,6 +80,23 @@ def _rclpy_series(bag: BagReader, topic: str, convert):
     from . import msgdefs
     cls = msgdefs.message_class(bag.topics[topic].type)
     return [convert(deserialize_message(data, cls)) for _t, _tl, _pt, data in bag.messages([topic])]
+
+
+def run_params(bag: BagReader) -> dict:
+    """``scenario``, ``controller``, ``alpha`` of the run, from the nodes' parameter declarations
+    recorded on ``/parameter_events`` (every ftx8 node declares them); missing ones are absent."""
+    found = {}
+    if "/parameter_events" not in bag.topics or bag.topics["/parameter_events"].decode_problem():
+        return found
+    for _t, _ts, ev in bag.decoded(["/parameter_events"]):
+        for p in list(ev.new_parameters) + list(ev.changed_parameters):
+            if p.name in ("scenario", "controller") and p.value.type == 4:  # PARAMETER_STRING
+                found.setdefault(p.name, p.value.string_value)
+            elif p.name == "alpha" and p.value.type == 3:  # PARAMETER_DOUBLE
+                found.setdefault("alpha", p.value.double_value)
+        if len(found) == 3:
+            break
+    return found
 
 
 def detect_case(a_n_mean) -> str:
