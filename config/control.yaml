@@ -68,11 +68,12 @@ ftx8_attitude:
       # slow for the unmodelled force-to-moment coupling of the real rotor heights (0.037 / 0.056
       # N m per N of lateral force: ~10 rad/s^2 per N on J = 4e-3): with it a 1 m y step tilts
       # the vehicle 0.38 rad. Chosen by a grid on the closed chain (real geometry, 0.15 s motors,
-      # 1 m y step): max tilt 0.007 rad, peak tracking error 23 mm .
+      # 1 m y step: max tilt 0.011 rad, peak tracking error 27 mm) and on a tilted start
+      # (0.1, -0.1, 0.2) rad (error < 1 mrad after 2 s); rate_I >= 300 destabilises yaw.
       att_P: [8.0, 8.0, 8.0]        # 1/s
       rate_P: [80.0, 80.0, 80.0]    # 1/s (times J)
-      rate_I: [400.0, 400.0, 400.0] # 1/s^2 (times J)
-      rate_D: [1.0, 1.0, 1.0]       # - (times J)
+      rate_I: [150.0, 150.0, 150.0] # 1/s^2 (times J)
+      rate_D: [1.5, 1.5, 1.5]       # - (times J)
       rate_int_limit: [200.0, 200.0, 200.0]   # rad/s^2, anti-windup: 0.8 N m on J = 4e-3
       rate_max: [6.0, 6.0, 4.0]     # rad/s
       d_filter_tau: 0.01            # s, D-term low-pass (rate noise)
