@@ -44,7 +44,7 @@ class Recorder:
         self.skipped: dict[str, str] = {}
         self.log = log or (lambda text: print(text, file=sys.stderr, flush=True))
         self.dirty = False
-        node.create_timer(0.25, self.discover)
+        node.create_timer(0.1, self.discover)
         node.create_timer(1.0, self.flush)
 
     def _want(self, topic: str) -> bool:

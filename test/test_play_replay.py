@@ -1,0 +1,127 @@
+"""Replay test (issue 6): record a lock-step run of the graph with ``launch.py --record``, replay only
+the simulator's topics into fresh observer and admittance nodes, and check they reproduce the
+recorded wrench estimate and setpoint, stamp by stamp. Also draws --paper from that real bag."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from ftx8_interfaces_py import topics as tp
+from ftx8_interfaces_py.bag import open_bag
+
+ROOT = Path(__file__).resolve().parents[1]
+PY = sys.executable
+sys.path.insert(0, str(ROOT / "scripts"))
+from bench_bag import wait_for_line  # noqa: E402
+
+pytestmark = pytest.mark.skipif(not (ROOT / "scripts/launch.py").exists(), reason="scripts/launch.py not there")
+T_END = 0.3
+
+
+def _env(domain):
+    return dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+                PYTHONUNBUFFERED="1")
+
+
+def _series(bag, topic, pick):
+    from rclpy.serialization import deserialize_message
+    from ftx8_interfaces_py.bag import message_class
+    cls = message_class(bag.topics[topic].type)
+    out = {}
+    for _t, _tl, _pt, data in bag.messages([topic]):
+        m = deserialize_message(data, cls)
+        out[m.header.stamp.sec * 10**9 + m.header.stamp.nanosec] = pick(m)
+    return out
+
+
+def _wrench(m):
+    return np.array([m.wrench.force.x, m.wrench.force.y, m.wrench.force.z, m.wrench.torque.z])
+
+
+def _pose(m):
+    p, q = m.pose.position, m.pose.orientation
+    return np.array([p.x, p.y, p.z, q.x, q.y, q.z, q.w])
+
+
+@pytest.fixture(scope="module")
+def recorded_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("replay")
+    bag = tmp / "run"
+    r = subprocess.run([PY, str(ROOT / "scripts/launch.py"), "--t-end", str(T_END), "--record", str(bag),
+                        "--domain-id", "130", "--quiet"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return tmp, bag
+
+
+@pytest.mark.timeout(400)
+def test_replay_sim_topics_reproduces_estimate_and_setpoint(recorded_run):
+    tmp, bag_path = recorded_run
+    bag = open_bag(bag_path)
+    n_steps = int(round(T_END / 1e-3)) + 1
+    # the simulator's topics must be complete from step 0 (the replayed nodes start from them);
+    # the launcher starts the recorder beside the nodes, so it may join the controllers' topics a
+    # few steps late: those are compared where recorded
+    for t in (tp.ODOM, tp.ROTOR_SPEED, tp.CLOCK):
+        assert bag.topics[t].count >= n_steps - 1, f"{t}: {bag.topics[t].count} messages"
+    for t in (tp.WRENCH_ESTIMATE, tp.SETPOINT_POSE):
+        assert bag.topics[t].count >= 0.5 * n_steps, f"{t}: {bag.topics[t].count} messages"
+    params = tmp / "run.yaml"
+    params.write_text(yaml.safe_dump({"/**": {"ros__parameters": dict(
+        scenario="yb", controller="aa", alpha=1.0, t_end=T_END, config_dir="", mode="lockstep",
+        use_sim_time=True)}}))
+    ros = ["--ros-args", "--params-file", str(params)]
+    env = _env(131)
+    out_bag = tmp / "replayed"
+    procs = []
+    try:
+        rec = subprocess.Popen([PY, str(ROOT / "scripts/record.py"), tp.WRENCH_ESTIMATE, tp.SETPOINT_POSE,
+                                "-o", str(out_bag)], env=env, stderr=subprocess.PIPE)
+        procs.append(rec)
+        assert wait_for_line(rec, "[record] writing", 30)
+        for stage in ("observer", "admittance"):
+            procs.append(subprocess.Popen([PY, "-m", "ftx8_control.nodes.stages", stage, *ros], env=env,
+                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        play = subprocess.run([PY, str(ROOT / "scripts/play.py"), str(bag_path), "--topics", tp.ODOM,
+                               tp.ROTOR_SPEED, tp.CLOCK, "--wait-subscribers", "30", "--delay", "2"],
+                              env=env, capture_output=True, text=True, timeout=300)
+        assert play.returncode == 0, play.stderr
+        import time
+        time.sleep(1.0)
+    finally:
+        for p in reversed(procs):
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        for p in reversed(procs):
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+    replayed = open_bag(out_bag)
+    for topic, pick in ((tp.WRENCH_ESTIMATE, _wrench), (tp.SETPOINT_POSE, _pose)):
+        want = _series(bag, topic, pick)
+        got = _series(replayed, topic, pick)
+        common = sorted(set(want) & set(got))
+        assert len(common) >= 0.95 * len(want), f"{topic}: only {len(common)} of {len(want)} stamps replayed"
+        assert len(got) >= n_steps - 1, f"{topic}: the replayed nodes skipped steps ({len(got)})"
+        err = max(np.max(np.abs(want[k] - got[k])) for k in common)
+        scale = max(np.max(np.abs(want[k])) for k in common)
+        assert err <= 1e-12 * max(1.0, scale), f"{topic}: replay differs by {err}"
+
+
+@pytest.mark.timeout(120)
+def test_paper_figures_from_the_recorded_run(recorded_run):
+    tmp, bag_path = recorded_run
+    r = subprocess.run([PY, str(ROOT / "scripts/plot.py"), str(bag_path), "--paper", "-o", str(tmp / "figs")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "run (yb, aa, alpha=1)" in r.stdout
+    assert sorted(p.name for p in (tmp / "figs").iterdir()) == [
+        "fig4_yb_positions.png", "fig5_yb_axis_position.png", "fig6_yb_deformation.png", "fig7_yb_force.png"]
