@@ -21,5 +21,10 @@ setup(
     license="Apache-2.0",
     entry_points={"console_scripts": [
         # NODE_ENTRY_POINTS (node executables, e.g. "name = ftx8_control.nodes.module:main")
+        "observer_node = ftx8_control.nodes.stages:main_observer",
+        "admittance_node = ftx8_control.nodes.stages:main_admittance",
+        "position_node = ftx8_control.nodes.stages:main_position",
+        "attitude_node = ftx8_control.nodes.stages:main_attitude",
+        "graph = ftx8_control.nodes.graph:main",
     ]},
 )

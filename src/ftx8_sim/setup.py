@@ -21,5 +21,7 @@ setup(
     license="Apache-2.0",
     entry_points={"console_scripts": [
         # NODE_ENTRY_POINTS (node executables, e.g. "name = ftx8_sim.nodes.module:main")
+        "ftx8_sim_node = ftx8_sim.nodes.sim_node:main",
+        "ftx8_bridge_node = ftx8_sim.nodes.bridge_node:main",
     ]},
 )
