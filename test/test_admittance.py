@@ -146,3 +146,19 @@ def test_aa_bounds_must_contain_ideal(aa, fa):
     M, C, K, _ = fa_gains(fa)
     K1, K2, Kr, Kd = aa_ideal_gains(M, C, K, 4.0 / 3.0, 1.0)
     assert np.allclose(Kr, 16.0 / 9.0) and np.allclose(K1, 4.0 - 16.0 / 9.0)
+
+
+def test_fast_aa_step_equals_numpy_reference(aa, fa):
+    """The plain-float hot path and the vectorised reference implement the same arithmetic."""
+    from ftx8_control.admittance import aa_step_numpy
+    s1 = aa_init(aa, fa, np.array([1.0, 1.0, -1.0, 0.2]), np.zeros(4), DT)
+    s2 = aa_init(aa, fa, np.array([1.0, 1.0, -1.0, 0.2]), np.zeros(4), DT)
+    rng = np.random.default_rng(3)
+    for k in range(3000):
+        r, rd, rdd = _ref(k * DT)
+        inp = _inp(r + np.array([1.0, 1.0, -1.0, 0.2]), rd, rdd, f=rng.normal(0.0, 20.0, 4))
+        s1, o1 = aa_step(s1, inp, aa, DT)
+        s2, o2 = aa_step_numpy(s2, inp, aa, DT)
+    assert np.allclose(s1.theta, s2.theta, rtol=1e-9, atol=1e-12)
+    for name in ("q_sp", "q_sp_dot", "q_sp_ddot", "M_hat", "e_m", "V_m", "V_c"):
+        assert np.allclose(getattr(o1, name), getattr(o2, name), rtol=1e-9, atol=1e-12), name

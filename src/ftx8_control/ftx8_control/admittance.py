@@ -45,7 +45,7 @@ from ftx8_sim.config import ConfigError, param
 from .projection import ProjBox, check_finite, euler_project
 
 __all__ = ["FAParams", "AAParams", "AdmittanceInputs", "AdmittanceOutputs", "FAState", "AAState",
-           "fa_init", "fa_step", "aa_init", "aa_step", "fa_gains", "second_order_zoh"]
+           "fa_init", "fa_step", "aa_init", "aa_step", "aa_step_numpy", "fa_gains", "second_order_zoh"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -238,6 +238,7 @@ class _AAConsts:
     b_star: np.ndarray
     box: ProjBox           # (7, 4) rows K1, K2, Kr, Kd, a1, a0, b
     G: np.ndarray          # (7, 1) signed adaptation gains of those rows
+    fast: tuple = ()       # per-channel float tuples for the plain-Python step
 
 
 @dataclasses.dataclass
@@ -262,6 +263,14 @@ class AAState:
 
 
 AA_ROWS = ("K1", "K2", "Kr", "Kd", "a1", "a0", "b")
+
+
+class _FastAA(list):
+    """Per-channel constants as floats (list of 4 tuples) plus ``box[j][i]`` projection tuples."""
+
+    def __init__(self, rows, box):
+        super().__init__(tuple(float(v) for v in r) for r in rows)
+        self.box = [[tuple(float(v) for v in b) for b in row] for row in box]
 
 
 def aa_ideal_gains(M_hat, C_hat, K_hat, w, zeta):
@@ -297,7 +306,13 @@ def aa_init(params: AAParams, fa: FAParams, r0, r_dot0, dt: float) -> AAState:
     c = _AAConsts(w=w, zeta=zeta, Phi_r=Phi_r, Gam_r=Gam_u * (w * w)[:, None], Gam_u=Gam_u,
                   P01=P[:, 0, 1].copy(), P11=P[:, 1, 1].copy(), P=P, Phi_c=Phi_c,
                   Gam_c=Gam_c * bs[:, None], Pc=Pc, a1_star=2.0 * cz * cw, a0_star=cw * cw,
-                  b_star=bs, box=box, G=G)
+                  b_star=bs, box=box, G=G, fast=_FastAA(
+                      [(w[i], zeta[i], P[i, 0, 0], P[i, 0, 1], P[i, 1, 1], Pc[i, 0, 0], Pc[i, 0, 1],
+                        Pc[i, 1, 1], *Phi_r[i].ravel(), *(Gam_u[i] * w[i] ** 2), *Gam_u[i],
+                        *Phi_c[i].ravel(), *(Gam_c[i] * bs[i]), 2.0 * cz[i] * cw[i], cw[i] ** 2, bs[i])
+                       for i in range(4)],
+                      [[(box.lo[j, i], box.hi[j, i], box.c[j, i], box.inv_h[j, i], box.eps)
+                        for i in range(4)] for j in range(7)]))
     M, C, K, _ = fa_gains(fa)
     a1, a0, b = C / M, K / M, 1.0 / M
     for name, val in (("a1", a1), ("a0", a0), ("b", b)):
@@ -314,7 +329,116 @@ def aa_init(params: AAParams, fa: FAParams, r0, r_dot0, dt: float) -> AAState:
 
 
 def aa_step(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: float):
-    """One AA sample (module doc). Outputs at t_k, state advanced to t_{k+1}."""
+    """One AA sample (module doc). Outputs at t_k, state advanced to t_{k+1}.
+
+    Plain Python floats per channel (numpy costs ~1 us per operation on 4-vectors); the same
+    arithmetic as :func:`aa_step_numpy`, which the tests compare it with.
+    """
+    _check_inputs("aa_admittance", inputs)
+    c = state.consts
+    s = state
+    k = c.fast
+    rr_l = (inputs.r - s.origin).tolist()
+    rd_l, rdd_l, f_l = inputs.r_dot.tolist(), inputs.r_ddot.tolist(), inputs.w_hat.tolist()
+    th = s.theta.tolist()
+    x1_l, x2_l, xr1_l, xr2_l = s.x1.tolist(), s.x2.tolist(), s.xr1.tolist(), s.xr2.tolist()
+    xm1_l, xm2_l = s.xm1.tolist(), s.xm2.tolist()
+    G1, G2, Gr_, Gd, Ga1, Ga0, Gb = params.Gamma_1, params.Gamma_2, params.Gamma_r, params.Gamma_d, \
+        params.Gamma_a1, params.Gamma_a0, params.Gamma_b
+    iG1, iG2, iGr, iGd = 1.0 / G1, 1.0 / G2, 1.0 / Gr_, 1.0 / Gd
+    n = 4
+    out_q = [0.0] * n
+    out_qdd = [0.0] * n
+    Mh = [0.0] * n
+    Ch = [0.0] * n
+    Kh = [0.0] * n
+    em = [[0.0, 0.0] for _ in range(n)]
+    Vm = [0.0] * n
+    Vc = [0.0] * n
+    nx1 = [0.0] * n
+    nx2 = [0.0] * n
+    nxr1 = [0.0] * n
+    nxr2 = [0.0] * n
+    nxm1 = [0.0] * n
+    nxm2 = [0.0] * n
+    nth = [[0.0] * n for _ in range(7)]
+    rates = [0.0] * 7
+    for i in range(n):
+        (w, zeta, P00, P01, P11, Pc00, Pc01, Pc11, F00, F01, F10, F11, R0, R1, U0, U1, C00, C01,
+         C10, C11, M0, M1, a1s, a0s, bs) = k[i]
+        K1, K2, Kr, Kd, a1, a0, b = th[0][i], th[1][i], th[2][i], th[3][i], th[4][i], th[5][i], th[6][i]
+        rr, rd, rdd, f = rr_l[i], rd_l[i], rdd_l[i], f_l[i]
+        q, qd = x1_l[i], x2_l[i]
+        M_hat = 1.0 / b
+        C_hat = a1 * M_hat
+        K_hat = a0 * M_hat
+        ec, ecd = q - rr, qd - rd
+        nu = f + M_hat * rdd + C_hat * rd + K_hat * rr
+        u = K1 * q + K2 * qd + Kr * rr - nu - Kd
+        qdd = (u + nu - C_hat * qd - K_hat * q) * b
+        w2 = w * w
+        delta = qdd - (-w2 * q - 2.0 * zeta * w * qd + w2 * rr)
+        e1, e2 = q - xr1_l[i], qd - xr2_l[i]
+        sigma = (P01 * e1 + P11 * e2) * b
+        c1, c2 = ec - xm1_l[i], ecd - xm2_l[i]
+        sigma_c = Pc01 * c1 + Pc11 * c2
+        d1 = K1 - (K_hat - M_hat * w2)
+        d2 = K2 - (C_hat - 2.0 * zeta * w * M_hat)
+        d3 = Kr - M_hat * w2
+        Vm[i] = (P00 * e1 * e1 + 2.0 * P01 * e1 * e2 + P11 * e2 * e2 + d1 * d1 * iG1 + d2 * d2 * iG2
+                 + d3 * d3 * iGr + Kd * Kd * iGd)
+        vc = Pc00 * c1 * c1 + 2.0 * Pc01 * c1 * c2 + Pc11 * c2 * c2
+        if Ga1 > 0.0:
+            vc += (a1 - a1s) ** 2 / Ga1
+        if Ga0 > 0.0:
+            vc += (a0 - a0s) ** 2 / Ga0
+        if Gb > 0.0:
+            vc += (b - bs) ** 2 / Gb
+        Vc[i] = vc
+        nx1[i] = F00 * q + F01 * qd + R0 * rr + U0 * delta
+        nx2[i] = F10 * q + F11 * qd + R1 * rr + U1 * delta
+        xr1, xr2 = xr1_l[i], xr2_l[i]
+        nxr1[i] = F00 * xr1 + F01 * xr2 + R0 * rr
+        nxr2[i] = F10 * xr1 + F11 * xr2 + R1 * rr
+        xm1, xm2 = xm1_l[i], xm2_l[i]
+        nxm1[i] = C00 * xm1 + C01 * xm2 + M0 * f
+        nxm2[i] = C10 * xm1 + C11 * xm2 + M1 * f
+        rates[0] = -G1 * q * sigma
+        rates[1] = -G2 * qd * sigma
+        rates[2] = -Gr_ * rr * sigma
+        rates[3] = Gd * sigma
+        rates[4] = Ga1 * ecd * sigma_c
+        rates[5] = Ga0 * ec * sigma_c
+        rates[6] = -Gb * f * sigma_c
+        for j in range(7):
+            nth[j][i] = _proj_step(th[j][i], rates[j], k.box[j][i], dt)
+        out_q[i] = q
+        out_qdd[i] = qdd
+        Mh[i], Ch[i], Kh[i] = M_hat, C_hat, K_hat
+        em[i][0], em[i][1] = e1, e2
+    new = AAState(consts=c, origin=s.origin, x1=np.array(nx1), x2=np.array(nx2), xr1=np.array(nxr1),
+                  xr2=np.array(nxr2), xm1=np.array(nxm1), xm2=np.array(nxm2), theta=np.array(nth))
+    T = s.theta
+    out = AdmittanceOutputs(q_sp=np.array(out_q) + s.origin, q_sp_dot=s.x2, q_sp_ddot=np.array(out_qdd),
+                            K_q1=T[0], K_q2=T[1], K_qr=T[2], K_qd=T[3], a1=T[4], a0=T[5], b=T[6],
+                            M_hat=np.array(Mh), C_hat=np.array(Ch), K_hat=np.array(Kh),
+                            e_m=np.array(em), V_m=np.array(Vm), V_c=np.array(Vc))
+    return new, out
+
+
+def _proj_step(theta: float, y: float, box, dt: float) -> float:
+    """Scalar :func:`.projection.euler_project` (same formula): Euler step through Proj, then clamp."""
+    lo, hi, cen, inv_h, eps = box
+    z = (theta - cen) * inv_h
+    fz = ((1.0 + eps) * z * z - 1.0) / eps
+    if fz > 0.0 and y * z > 0.0:
+        y *= 1.0 - (fz if fz < 1.0 else 1.0)
+    v = theta + dt * y
+    return lo if v < lo else (hi if v > hi else v)
+
+
+def aa_step_numpy(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: float):
+    """Vectorised numpy reference of :func:`aa_step` (identical arithmetic; slower on 4 channels)."""
     _check_inputs("aa_admittance", inputs)
     c = state.consts
     s = state
