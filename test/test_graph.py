@@ -33,9 +33,9 @@ def test_short_lockstep_run_equals_batch_sample_for_sample(tmp_path, case, contr
     assert "real-time factor" in out
 
 
-@pytest.mark.parametrize("case,domain", [("yb", 42), ("zb", 43)])
-def test_lockstep_metrics_with_contact_equal_batch(tmp_path, case, domain):
-    t_end = 10.3  # contact starts at T1 = 10 s; s(t) ramps, so T_c is non-empty
+@pytest.mark.parametrize("case,t_end,domain", [("yb", 11.0, 42), ("zb", 10.3, 43)])
+def test_lockstep_metrics_with_contact_equal_batch(tmp_path, case, t_end, domain):
+    # contact starts after T1 = 10 s as s(t) ramps; these ends make T_c non-empty
     rc, out, err = run_launch(domain, "--scenario", case, "--controller", "aa", "--t-end", str(t_end),
                               "--json", str(tmp_path / "r.json"), "--single-process", "--quiet", timeout=170)
     assert rc == 0, err[-3000:]

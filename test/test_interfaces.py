@@ -46,11 +46,19 @@ def test_stamp_split_and_step_index():
 def test_yaw_channel_round_trip(psi):
     q4 = np.array([1.0, -2.0, 0.5, psi])
     _, back = cv.pose4_arrays(cv.pose4_msg(5, q4))
-    assert np.allclose(back, q4, atol=1e-15, rtol=0)
+    assert np.array_equal(back, q4)  # bit-exact: lock-step must equal the batch run
     _, d = cv.twist4_arrays(cv.twist4_msg(5, q4))
     assert np.array_equal(d, q4)
     _, dd = cv.accel4_arrays(cv.accel4_msg(5, q4))
     assert np.array_equal(dd, q4)
+
+
+def test_yaw_round_trip_bit_exact_for_many_small_angles():
+    rng = np.random.default_rng(0)
+    for psi in np.r_[rng.normal(0, 1e-3, 3000), rng.uniform(-3.1, 3.1, 1000)]:
+        x, y, z, w = cv.yaw_quat_xyzw(psi)
+        assert cv.yaw_from_xyzw(x, y, z, w) == psi
+        assert abs(z * z + w * w - 1.0) < 1e-14
 
 
 def test_rotor_wrench_tip_and_reuse_in_place():
