@@ -156,7 +156,7 @@ def test_echo_live_once_and_field():
         r = subprocess.run([PY, str(ROOT / "scripts/echo.py"), "/bench/t0", "--once", "--field", "layout.dim"],
                            env=env, capture_output=True, text=True, timeout=30)
         assert r.returncode == 0 and yaml.safe_load(r.stdout.split("---")[0]) == []
-        r = subprocess.run([PY, str(ROOT / "scripts/echo.py"), "/nope", "--timeout", "4"], env=env,
+        r = subprocess.run([PY, str(ROOT / "scripts/echo.py"), "/nope", "--timeout", "3"], env=env,
                            capture_output=True, text=True, timeout=30)
         assert r.returncode == 2 and "/bench/t0" in r.stderr and "Traceback" not in r.stderr
     finally:

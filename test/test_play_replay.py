@@ -89,7 +89,7 @@ def test_replay_sim_topics_reproduces_estimate_and_setpoint(recorded_run):
             procs.append(subprocess.Popen([PY, "-m", "ftx8_control.nodes.stages", stage, *ros], env=env,
                                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         play = subprocess.run([PY, str(ROOT / "scripts/play.py"), str(bag_path), "--topics", tp.ODOM,
-                               tp.ROTOR_SPEED, tp.CLOCK, "--wait-subscribers", "30", "--delay", "2"],
+                               tp.ROTOR_SPEED, tp.CLOCK, "--wait-subscribers", "30", "--delay", "1"],
                               env=env, capture_output=True, text=True, timeout=300)
         assert play.returncode == 0, play.stderr
         import time

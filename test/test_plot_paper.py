@@ -14,6 +14,8 @@ from ftx8_interfaces_py.bag import BagError, BagWriter, open_bag
 from ftx8_interfaces_py.bag.series import run_log
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "scripts"))
+from plot import plot_paper  # noqa: E402
 QOS = {"history": "keep_last", "depth": 50, "reliability": "reliable", "durability": "volatile"}
 
 
@@ -81,17 +83,15 @@ def test_plot_paper_draws_the_figures_the_run_supports(yb_bag, tmp_path):
     assert names == ["fig4_yb_positions.png", "fig5_yb_axis_position.png", "fig6_yb_deformation.png",
                      "fig7_yb_force.png"]
     assert "(yb, aa, alpha=1)" in r.stdout and "fig5_yb_axis_position.png" in r.stdout
-    r = subprocess.run([sys.executable, str(ROOT / "scripts/plot.py"), str(path), "--paper", "--controller",
-                        "fa", "-o", str(tmp_path / "fa")], capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0 and "fig4" not in r.stdout  # Fig. 4 is the AA run only
+    _case, ctrl, _alpha, paths = plot_paper(path, tmp_path / "fa", controller="fa")
+    assert ctrl == "fa" and paths and not any("fig4" in p.name for p in paths)  # Fig. 4: AA run only
 
 
 def test_zb_case_detected_from_the_arm_axis(tmp_path):
     path = tmp_path / "zb_run"
     _write_run(path, _signals("zb", n=201))
-    r = subprocess.run([sys.executable, str(ROOT / "scripts/plot.py"), str(path), "--paper", "-o",
-                        str(tmp_path / "f")], capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0, r.stderr
+    case, _ctrl, _alpha, _paths = plot_paper(path, tmp_path / "f")
+    assert case == "zb"
     assert sorted(p.name for p in (tmp_path / "f").iterdir()) == [
         "fig10_zb_deformation.png", "fig11_zb_force.png", "fig8_zb_setup.png", "fig9_zb_axis_position.png"]
 
