@@ -108,3 +108,22 @@ def test_nan_rejected_and_bounds_checked(env):
     assert np.array_equal(st.theta, before)
     with pytest.raises(ConfigError, match="Kr_bounds"):
         with_overrides(pp, Kr_bounds=[20.0, 40.0])            # K_r* = 16 outside
+
+
+def test_fast_position_step_equals_numpy_reference(env):
+    from ftx8_control.position import position_step_numpy
+    from ftx8_sim.rotation import quat_from_euler
+    vp, pp, _ = env
+    rng = np.random.default_rng(5)
+    s1 = position_init(pp, vp, np.array([0.1, 0.2, -0.3]), np.zeros(3), Q0, DT)
+    s2 = position_init(pp, vp, np.array([0.1, 0.2, -0.3]), np.zeros(3), Q0, DT)
+    w = hover_rotor_speeds(vp, nominal_lambda(vp))
+    for k in range(2000):
+        q = quat_from_euler(*rng.normal(0.0, 0.1, 3))
+        inp = PositionInputs(rng.normal(0.0, 1.0, 3), rng.normal(0.0, 1.0, 3), rng.normal(0.0, 1.0, 3),
+                             q, w * rng.uniform(0.8, 1.2, 8))
+        s1, o1 = position_step(s1, inp, pp, DT)
+        s2, o2 = position_step_numpy(s2, inp, pp, DT)
+    assert np.allclose(s1.theta, s2.theta, rtol=1e-9, atol=1e-12)
+    for name in ("a_cmd", "e_p", "V_p", "Phi", "x_ref"):
+        assert np.allclose(getattr(o1, name), getattr(o2, name), rtol=1e-9, atol=1e-12), name

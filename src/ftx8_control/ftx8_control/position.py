@@ -26,11 +26,11 @@ from ftx8_sim.config import ConfigError, param
 from ftx8_sim.rotation import R_from_quat
 from ftx8_sim.vehicle import VehicleParams, nominal_lambda
 
-from .admittance import _lyap, second_order_zoh
+from .admittance import _proj_step, _lyap, second_order_zoh
 from .projection import ProjBox, check_finite, euler_project
 
 __all__ = ["PositionParams", "PositionInputs", "PositionState", "PositionOutputs", "position_init",
-           "position_step", "position_ideal_gains"]
+           "position_step", "position_step_numpy", "position_ideal_gains"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -92,6 +92,7 @@ class _PosConsts:
     Kr_star: float
     box: ProjBox           # (3, 7): per axis [K_x1, K_x2, K_r, Theta_1..3, K_d]
     G: np.ndarray          # (7,) signed adaptation gains of those columns
+    fast: object = None    # float constants for the plain-Python step
 
 
 @dataclasses.dataclass
@@ -120,6 +121,14 @@ class PositionOutputs:
     Phi: np.ndarray        # (3, 3)
 
 
+@dataclasses.dataclass(frozen=True)
+class _FastPos:
+    G: tuple
+    Kx_star: tuple
+    ax: tuple      # P00, P01, P11, Phi_r (4), Gamma_r (2): identical for the three axes
+    box: list
+
+
 def position_init(params: PositionParams, vehicle: VehicleParams, p_n0, v_b0, q0, dt: float) -> PositionState:
     """MRAC at the ideal gains (Theta = K_d = 0), reference model at the initial state."""
     check_finite("position_init", p_n0=p_n0, v_b0=v_b0, q0=q0)
@@ -137,7 +146,12 @@ def position_init(params: PositionParams, vehicle: VehicleParams, p_n0, v_b0, q0
     c = _PosConsts(Phi_r=Phi_r, Gam_r=Gam * (w * w)[:, None], P=P, P00=P[:, 0, 0].copy(),
                    P01=P[:, 0, 1].copy(), P11=P[:, 1, 1].copy(),
                    Lam_f=nominal_lambda(vehicle)[:3] * (vehicle.k_f / (vehicle.mass * vehicle.g)),
-                   Kx_star=Kx_s, Kr_star=Kr_s, box=box, G=G)
+                   Kx_star=Kx_s, Kr_star=Kr_s, box=box, G=G, fast=_FastPos(
+                       G=tuple(float(g) for g in G), Kx_star=(float(Kx_s[0]), float(Kx_s[1]), float(Kr_s)),
+                       ax=tuple(float(v) for v in (P[0, 0, 0], P[0, 0, 1], P[0, 1, 1], *Phi_r[0].ravel(),
+                                                   *(Gam[0] * w[0] ** 2))),
+                       box=[[(float(box.lo[i, j]), float(box.hi[i, j]), float(box.c[i, j]),
+                              float(box.inv_h[i, j]), box.eps) for j in range(7)] for i in range(3)]))
     p0 = np.asarray(p_n0, float)
     v_n0 = R_from_quat(q0) @ np.asarray(v_b0, float)
     xr = np.stack([np.zeros(3), v_n0], axis=1)
@@ -148,7 +162,75 @@ def position_init(params: PositionParams, vehicle: VehicleParams, p_n0, v_b0, q0
 
 
 def position_step(state: PositionState, inputs: PositionInputs, params: PositionParams, dt: float):
-    """One MRAC sample (module doc). a_cmd at t_k; reference model and gains advanced to t_{k+1}."""
+    """One MRAC sample (module doc). a_cmd at t_k; reference model and gains advanced to t_{k+1}.
+
+    Plain Python floats per axis (numpy costs ~1 us per operation on 3-vectors); same arithmetic
+    as :func:`position_step_numpy`, which the tests compare it with.
+    """
+    check_finite("position", q_sp=inputs.q_sp, p_n=inputs.p_n, v_b=inputs.v_b, q=inputs.q, w=inputs.w)
+    c, s = state.consts, state
+    k = c.fast
+    w_, x_, y_, z_ = inputs.q.tolist()
+    R = ((1 - 2 * (y_ * y_ + z_ * z_), 2 * (x_ * y_ - w_ * z_), 2 * (x_ * z_ + w_ * y_)),
+         (2 * (x_ * y_ + w_ * z_), 1 - 2 * (x_ * x_ + z_ * z_), 2 * (y_ * z_ - w_ * x_)),
+         (2 * (x_ * z_ - w_ * y_), 2 * (y_ * z_ + w_ * x_), 1 - 2 * (x_ * x_ + y_ * y_)))
+    fb = (c.Lam_f @ (inputs.w * inputs.w)).tolist()
+    vb = inputs.v_b.tolist()
+    o_l = s.origin.tolist()
+    p_l = inputs.p_n.tolist()
+    qs_l = inputs.q_sp.tolist()
+    xr = s.xr.tolist()
+    th = s.theta.tolist()
+    G = k.G
+    gx0, gx1, gr = params.Gamma_x[0], params.Gamma_x[1], params.Gamma_r
+    kx0, kx1, krs = k.Kx_star
+    a_cmd = [0.0] * 3
+    e_p = [[0.0, 0.0] for _ in range(3)]
+    V_l = [0.0] * 3
+    Phi = [[0.0] * 3 for _ in range(3)]
+    xr_n = [[0.0, 0.0] for _ in range(3)]
+    th_n = [[0.0] * 7 for _ in range(3)]
+    reg = [0.0] * 7
+    P00, P01, P11, F00, F01, F10, F11, R0, R1 = k.ax
+    for i in range(3):
+        Ri = R[i]
+        x1 = p_l[i] - o_l[i]
+        x2 = Ri[0] * vb[0] + Ri[1] * vb[1] + Ri[2] * vb[2]
+        qsp = qs_l[i] - o_l[i]
+        ph0, ph1, ph2 = Ri[0] * fb[0], Ri[1] * fb[1], Ri[2] * fb[2]
+        Phi[i][0], Phi[i][1], Phi[i][2] = ph0, ph1, ph2
+        t = th[i]
+        a_cmd[i] = t[0] * x1 + t[1] * x2 + t[2] * qsp - (t[3] * ph0 + t[4] * ph1 + t[5] * ph2) - t[6]
+        r1, r2 = xr[i]
+        e1, e2 = x1 - r1, x2 - r2
+        e_p[i][0], e_p[i][1] = e1, e2
+        sigma = P01 * e1 + P11 * e2
+        V = P00 * e1 * e1 + 2.0 * P01 * e1 * e2 + P11 * e2 * e2
+        if gx0 > 0:
+            V += (t[0] - kx0) ** 2 / gx0
+        if gx1 > 0:
+            V += (t[1] - kx1) ** 2 / gx1
+        if gr > 0:
+            V += (t[2] - krs) ** 2 / gr
+        V_l[i] = V
+        xr_n[i][0] = F00 * r1 + F01 * r2 + R0 * qsp
+        xr_n[i][1] = F10 * r1 + F11 * r2 + R1 * qsp
+        reg[0], reg[1], reg[2], reg[3], reg[4], reg[5], reg[6] = x1, x2, qsp, ph0, ph1, ph2, 1.0
+        bx = k.box[i]
+        tn = th_n[i]
+        for j in range(7):
+            tn[j] = _proj_step(t[j], G[j] * reg[j] * sigma, bx[j], dt)
+    new = PositionState(consts=c, origin=s.origin, xr=np.array(xr_n), theta=np.array(th_n))
+    T = s.theta
+    x_ref = s.xr.copy()
+    x_ref[:, 0] += s.origin
+    out = PositionOutputs(a_cmd=np.array(a_cmd), x_ref=x_ref, e_p=np.array(e_p), V_p=np.array(V_l),
+                          K_x=T[:, 0:2], K_r=T[:, 2], Theta=T[:, 3:6], K_d=T[:, 6], Phi=np.array(Phi))
+    return new, out
+
+
+def position_step_numpy(state: PositionState, inputs: PositionInputs, params: PositionParams, dt: float):
+    """Vectorised numpy reference of :func:`position_step` (identical arithmetic)."""
     check_finite("position", q_sp=inputs.q_sp, p_n=inputs.p_n, v_b=inputs.v_b, q=inputs.q, w=inputs.w)
     c, s = state.consts, state
     R = R_from_quat(inputs.q)
