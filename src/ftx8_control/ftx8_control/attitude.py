@@ -28,7 +28,6 @@ from ftx8_sim.config import param
 from ftx8_sim.vehicle import VehicleParams
 
 from .allocation import AllocationOutputs, AllocationParams, AllocationState, allocation_init, allocation_step
-from .observer import _cross
 from .projection import check_finite
 
 __all__ = ["AttitudeParams", "AttitudeInputs", "AttitudeState", "AttitudeOutputs", "attitude_init",
@@ -62,8 +61,10 @@ class AttitudeInputs:
 @dataclasses.dataclass(frozen=True)
 class _AttConsts:
     mass: float
-    gz: np.ndarray
+    g: float
     J: np.ndarray
+    Jl: tuple
+    gains: tuple     # per axis (att_P, rate_P, rate_I, rate_D, rate_int_limit, rate_max)
 
 
 @dataclasses.dataclass
@@ -84,7 +85,9 @@ class AttitudeOutputs:
 
 def attitude_init(params: AttitudeParams, vehicle: VehicleParams, omega_b0) -> AttitudeState:
     check_finite("attitude_init", omega_b0=omega_b0)
-    c = _AttConsts(mass=vehicle.mass, gz=np.array([0.0, 0.0, vehicle.g]), J=np.array(vehicle.J))
+    c = _AttConsts(mass=vehicle.mass, g=vehicle.g, J=np.array(vehicle.J), Jl=tuple(vehicle.J),
+                   gains=tuple(zip(params.att_P, params.rate_P, params.rate_I, params.rate_D,
+                                   params.rate_int_limit, params.rate_max)))
     return AttitudeState(consts=c, alloc=allocation_init(params.allocation, vehicle),
                          integ=np.zeros(3), omega_prev=np.array(omega_b0, float),
                          omega_dot_f=np.zeros(3))
@@ -95,33 +98,43 @@ def attitude_step(state: AttitudeState, inputs: AttitudeInputs, params: Attitude
     check_finite("attitude", a_cmd=inputs.a_cmd, psi_sp=inputs.psi_sp, q=inputs.q,
                  omega_b=inputs.omega_b)
     c, s = state.consts, state
-    q = inputs.q
-    om = inputs.omega_b
-    w, x, y, z = q
+    w, x, y, z = inputs.q.tolist()
+    om = inputs.omega_b.tolist()
+    ax, ay, az = inputs.a_cmd.tolist()
     # level frame with the current heading: R_level = Rz(psi), psi from q (ZYX)
     psi = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     cp, sp = math.cos(psi), math.sin(psi)
-    a = inputs.a_cmd
-    ax, ay, az = a[0], a[1], a[2] - c.gz[2]
-    f_b = c.mass * np.array([cp * ax + sp * ay, -sp * ax + cp * ay, az])
-    # q_e = conj(q) (x) q_sp with q_sp = (cos(psi/2), 0, 0, sin(psi/2))
+    m = c.mass
+    az = az - c.g
+    # q_e = conj(q) (x) q_sp with q_sp = (cos(psi_sp/2), 0, 0, sin(psi_sp/2))
     ch, sh = math.cos(0.5 * inputs.psi_sp), math.sin(0.5 * inputs.psi_sp)
     ew = w * ch + z * sh
-    ex = -x * ch - y * sh        # vec(conj(q) (x) q_sp)
-    ey = x * sh - y * ch
-    ez = w * sh - z * ch
-    sgn = 1.0 if ew >= 0.0 else -1.0
-    omega_sp = 2.0 * sgn * np.array(params.att_P) * np.array([ex, ey, ez])
-    rmax = np.array(params.rate_max)
-    omega_sp = np.clip(omega_sp, -rmax, rmax)
-    e_w = omega_sp - om
-    lim = np.array(params.rate_int_limit)
-    integ = np.clip(s.integ + dt * np.array(params.rate_I) * e_w, -lim, lim)
+    sgn = 2.0 if ew >= 0.0 else -2.0
+    ev = (-x * ch - y * sh, x * sh - y * ch, w * sh - z * ch)
+    g = c.gains
+    integ = s.integ.tolist()
+    om_prev = s.omega_prev.tolist()
+    wdf = s.omega_dot_f.tolist()
     kf = dt / (params.d_filter_tau + dt)
-    wdf = s.omega_dot_f + kf * ((om - s.omega_prev) / dt - s.omega_dot_f)
-    m_b = c.J * (np.array(params.rate_P) * e_w + integ - np.array(params.rate_D) * wdf) \
-        + _cross(om, c.J * om)
-    u = np.concatenate([f_b, m_b])
+    J = c.Jl
+    omega_sp = [0.0] * 3
+    m_b = [0.0] * 3
+    for i in range(3):
+        kp_att, kp, ki, kd, lim, rmax = g[i]
+        wsp = sgn * kp_att * ev[i]
+        wsp = -rmax if wsp < -rmax else (rmax if wsp > rmax else wsp)
+        omega_sp[i] = wsp
+        e = wsp - om[i]
+        v = integ[i] + dt * ki * e
+        integ[i] = -lim if v < -lim else (lim if v > lim else v)
+        wdf[i] += kf * ((om[i] - om_prev[i]) / dt - wdf[i])
+        m_b[i] = J[i] * (kp * e + integ[i] - kd * wdf[i])
+    Jw = (J[0] * om[0], J[1] * om[1], J[2] * om[2])
+    m_b[0] += om[1] * Jw[2] - om[2] * Jw[1]
+    m_b[1] += om[2] * Jw[0] - om[0] * Jw[2]
+    m_b[2] += om[0] * Jw[1] - om[1] * Jw[0]
+    u = np.array([m * (cp * ax + sp * ay), m * (-sp * ax + cp * ay), m * az, m_b[0], m_b[1], m_b[2]])
     alloc_state, aout = allocation_step(s.alloc, u, params.allocation, dt)
-    new = AttitudeState(consts=c, alloc=alloc_state, integ=integ, omega_prev=om.copy(), omega_dot_f=wdf)
-    return new, AttitudeOutputs(u_b_cmd=u, omega_sp=omega_sp, alloc=aout)
+    new = AttitudeState(consts=c, alloc=alloc_state, integ=np.array(integ),
+                        omega_prev=inputs.omega_b.copy(), omega_dot_f=np.array(wdf))
+    return new, AttitudeOutputs(u_b_cmd=u, omega_sp=np.array(omega_sp), alloc=aout)
