@@ -26,10 +26,14 @@ def echo_bag(args) -> int:
     bag = open_bag(args.bag)
     bag.check_topics([args.topic])
     decode = bag.decoder(args.topic)
+    n = 0
     for _t, _ts, _pt, data in bag.messages([args.topic]):
         _emit(decode(data), args.field, args.flow_style)
+        n += 1
         if args.once:
             break
+    if n == 0:
+        print(f"echo.py: {args.topic} has no messages in {bag.path}", file=sys.stderr)
     return 0
 
 
