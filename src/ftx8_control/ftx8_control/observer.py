@@ -77,10 +77,16 @@ class _ObserverConsts:
     J: np.ndarray
     C_r: np.ndarray
     Lam_kf: np.ndarray    # nominal Lambda * k_f (6, 8): w_b = Lam_kf @ w^2
+    mgz_l: tuple = ()
+    Ctl: tuple = ()
+    Jl: tuple = ()
+    Crl: tuple = ()
 
 
 @dataclasses.dataclass
 class ObserverState:
+    """Observer integrals and estimates (3-float lists: the hot path is plain Python)."""
+
     consts: _ObserverConsts
     h0: np.ndarray          # m R_0 v_b,0 (3)
     L0: np.ndarray          # J omega_0 (3)
@@ -125,36 +131,63 @@ def observer_init(params: ObserverParams, vehicle: VehicleParams, inputs: Observ
     c = _ObserverConsts(
         mass=vehicle.mass, mgz=np.array([0.0, 0.0, vehicle.mass * vehicle.g]),
         C_t=np.array(vehicle.C_t), J=np.array(vehicle.J), C_r=np.array(vehicle.C_r),
-        Lam_kf=nominal_lambda(vehicle) * vehicle.k_f)
+        Lam_kf=nominal_lambda(vehicle) * vehicle.k_f, mgz_l=(0.0, 0.0, vehicle.mass * vehicle.g),
+        Ctl=tuple(vehicle.C_t), Jl=tuple(vehicle.J), Crl=tuple(vehicle.C_r))
     R = R_from_quat(inputs.q)
     v_b = np.asarray(inputs.v_b, float)
     om = np.asarray(inputs.omega_b, float)
     wb = rotor_wrench(c.Lam_kf, np.asarray(inputs.w, float))
     kf, kt = _known(c, R, v_b, om, wb)
-    return ObserverState(consts=c, h0=c.mass * (R @ v_b), L0=c.J * om, I_f=np.zeros(3),
-                         I_t=np.zeros(3), f_hat=np.zeros(3), tau_hat=np.zeros(3), known_f=kf,
-                         known_t=kt, bias=np.zeros(4))
+    return ObserverState(consts=c, h0=(c.mass * (R @ v_b)).tolist(), L0=(c.J * om).tolist(),
+                         I_f=[0.0] * 3, I_t=[0.0] * 3, f_hat=[0.0] * 3, tau_hat=[0.0] * 3,
+                         known_f=kf.tolist(), known_t=kt.tolist(), bias=[0.0] * 4)
 
 
 def observer_step(state: ObserverState, inputs: ObserverInputs, params: ObserverParams, dt: float):
-    """One observer sample (module doc equations). Returns (state, ObserverOutputs)."""
+    """One observer sample (module doc equations). Returns (state, ObserverOutputs).
+
+    Plain floats on the hot path (numpy costs ~1 us per operation on 3-vectors here).
+    """
     check_finite("observer", t=inputs.t, v_b=inputs.v_b, omega_b=inputs.omega_b, q=inputs.q,
                  w=inputs.w)
     c = state.consts
-    R = R_from_quat(inputs.q)
-    v_b, om = inputs.v_b, inputs.omega_b
-    I_f = state.I_f + dt * (state.known_f + state.f_hat)
-    I_t = state.I_t + dt * (state.known_t + state.tau_hat)
-    f_hat = params.K_F * (c.mass * (R @ v_b) - state.h0 - I_f)
-    tau_hat = params.K_tau * (c.J * om - state.L0 - I_t)
-    wb = rotor_wrench(c.Lam_kf, inputs.w)
-    known_f, known_t = _known(c, R, v_b, om, wb)
-    raw = np.empty(4)
-    raw[:3] = f_hat
-    raw[3] = R[2] @ tau_hat
+    qw, qx, qy, qz = inputs.q.tolist()
+    R = ((1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy)),
+         (2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx)),
+         (2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)))
+    v = inputs.v_b.tolist()
+    om = inputs.omega_b.tolist()
+    wb_arr = c.Lam_kf @ (inputs.w * inputs.w)
+    wb = wb_arr.tolist()
+    m = c.mass
+    Ct, J, Cr = c.Ctl, c.Jl, c.Crl
+    KF, Kt = params.K_F, params.K_tau
+    I_f = [0.0] * 3
+    I_t = [0.0] * 3
+    f_hat = [0.0] * 3
+    tau_hat = [0.0] * 3
+    kf_prev, kt_prev, fh_prev, th_prev = state.known_f, state.known_t, state.f_hat, state.tau_hat
+    h0, L0 = state.h0, state.L0
+    Jw = (J[0] * om[0], J[1] * om[1], J[2] * om[2])
+    gyro = (om[1] * Jw[2] - om[2] * Jw[1], om[2] * Jw[0] - om[0] * Jw[2], om[0] * Jw[1] - om[1] * Jw[0])
+    fd = (wb[0] - Ct[0] * v[0], wb[1] - Ct[1] * v[1], wb[2] - Ct[2] * v[2])
+    known_f = [0.0] * 3
+    known_t = [0.0] * 3
+    for i in range(3):
+        Ri = R[i]
+        I_f[i] = state.I_f[i] + dt * (kf_prev[i] + fh_prev[i])
+        I_t[i] = state.I_t[i] + dt * (kt_prev[i] + th_prev[i])
+        f_hat[i] = KF * (m * (Ri[0] * v[0] + Ri[1] * v[1] + Ri[2] * v[2]) - h0[i] - I_f[i])
+        tau_hat[i] = Kt * (Jw[i] - L0[i] - I_t[i])
+        known_f[i] = c.mgz_l[i] + Ri[0] * fd[0] + Ri[1] * fd[1] + Ri[2] * fd[2]
+        known_t[i] = wb[3 + i] - Cr[i] * om[i] - gyro[i]
+    R2 = R[2]
+    raw = (f_hat[0], f_hat[1], f_hat[2], R2[0] * tau_hat[0] + R2[1] * tau_hat[1] + R2[2] * tau_hat[2])
     bias = state.bias
     if inputs.t < params.bias_freeze_time:
-        bias = bias + (dt / (params.bias_tau + dt)) * (raw - bias)
-    new = ObserverState(consts=c, h0=state.h0, L0=state.L0, I_f=I_f, I_t=I_t, f_hat=f_hat,
-                        tau_hat=tau_hat, known_f=known_f, known_t=known_t, bias=bias)
-    return new, ObserverOutputs(w_hat=raw - bias, w_hat_raw=raw, tau_hat_b=tau_hat, wrench_b=wb)
+        a = dt / (params.bias_tau + dt)
+        bias = [bias[i] + a * (raw[i] - bias[i]) for i in range(4)]
+    new = ObserverState(consts=c, h0=h0, L0=L0, I_f=I_f, I_t=I_t, f_hat=f_hat, tau_hat=tau_hat,
+                        known_f=known_f, known_t=known_t, bias=bias)
+    return new, ObserverOutputs(w_hat=np.array([raw[i] - bias[i] for i in range(4)]),
+                                w_hat_raw=np.array(raw), tau_hat_b=np.array(tau_hat), wrench_b=wb_arr)
