@@ -100,17 +100,22 @@ def run(case: str = "yb", controller: str = "aa", alpha: float | None = None, *,
     every = max(1, int(round(1.0 / dt)))
     for k in range(n):
         t = k * dt
-        if x.t != t:  # the plant's clock is the run's clock; keep them in step
-            x = dataclasses.replace(x, t=t)
-        o = plant_mod.outputs(x, pp)
+        if x.t != t:  # plant.step keeps t on the k*dt grid; anything else is a bug, not drift
+            raise RuntimeError(f"plant clock {x.t!r} left the step grid at k = {k} (t = {t!r})")
         ref = reference(t, sc)
         cs, co = chain_mod.chain_step(cs, measure(x), ref, cp, dt)
         T["t"].append(t)
-        T["p_n"].append(o.p_n)
+        T["p_n"].append(x.p_n)
         T["q_sp"].append(co.q_sp)
-        T["f_T_n"].append(o.f_T_n)
-        T["xi"].append(o.xi)
-        T["a_n"].append(o.a_n)
+        T["xi"].append(x.xi)
+        if log:
+            o = plant_mod.outputs(x, pp)
+            T["f_T_n"].append(o.f_T_n)
+            T["a_n"].append(o.a_n)
+        else:  # the metrics need only these two of the truth: about half the cost of outputs()
+            f_T_n, a_n = plant_mod.contact_truth(x, pp)
+            T["f_T_n"].append(f_T_n)
+            T["a_n"].append(a_n)
         if log:
             T["v_n"].append(o.v_n)
             T["eta"].append(o.eta)

@@ -25,8 +25,23 @@ from typing import Any, Mapping
 
 import yaml
 
-# libyaml's C loader when PyYAML has it (about 10x faster); same safe semantics
-_Loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+import re
+
+
+class _Loader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
+    """Safe loader (libyaml's C parser when PyYAML has it, about 10x faster) that also reads floats
+    written without a dot or exponent sign, like ``2.6e6`` or ``1e-3``, as numbers: YAML 1.1 (PyYAML)
+    would make them strings, while ROS 2's parameter parser and YAML 1.2 read them as floats."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                 |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                 |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                 |[-+]?\.(?:inf|Inf|INF)
+                 |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."))
 
 __all__ = [
     "ConfigError",
