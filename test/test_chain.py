@@ -41,10 +41,15 @@ def _closed_loop(ctrl, r, T):
     return np.array(T_), np.array(P_), np.array(E), o, st
 
 
-def test_hover_holds_position():
-    t, p, tilt, o, st = _closed_loop("aa", Z4, 3.0)
-    assert np.abs(p).max() < 0.05          # lift mismatch of the real rotors absorbed by the MRAC
+@pytest.mark.parametrize("ctrl", ["fa", "aa"])
+def test_hover_holds_position(ctrl):
+    """The nominal Lambda overstates the real rotors' lift by ~10 %: the vehicle sags (measured
+    5 cm) until the position MRAC has absorbed it; the observer's tare removes the 1.0 N bias
+    (under FA the tare's lag displaces q_sp for a few seconds, so FA recovers later: 4 mm at 6 s)."""
+    t, p, tilt, o, st = _closed_loop(ctrl, Z4, 6.0)
+    assert np.abs(p).max() < 0.08
     assert np.abs(p[-500:]).max() < 0.01
+    assert abs(o.w_hat_raw[2] - 1.0) < 0.1 and np.abs(o.w_hat).max() < 0.02
     assert tilt.max() < 0.01
     assert np.all(np.isfinite(o.w_cmd))
 
@@ -144,3 +149,15 @@ def test_bad_measurement_is_reported_not_propagated():
     with pytest.raises(BadInputError, match="r_ddot"):
         chain_step(st, _meas(x), Reference(Z4, Z4, np.array([0, 0, np.inf, 0])), P, DT)
     assert np.array_equal(st.admittance.theta, theta)
+
+
+def test_bench_script_help_and_main(capsys):
+    import runpy
+    import sys
+    mod = runpy.run_path("scripts/bench_control.py", run_name="bench")
+    with pytest.raises(SystemExit) as exc:
+        mod["main"](["--help"])
+    assert exc.value.code == 0
+    assert mod["main"](["--steps", "20", "--controller", "fa"]) == 0
+    out = capsys.readouterr().out
+    assert "chain" in out and "us/step" in out
