@@ -161,3 +161,17 @@ def test_bench_script_help_and_main(capsys):
     assert mod["main"](["--steps", "20", "--controller", "fa"]) == 0
     out = capsys.readouterr().out
     assert "chain" in out and "us/step" in out
+
+
+def test_control_yaml_loaded_strictly(tmp_path):
+    from ftx8_sim.config import ConfigError
+    text = open("config/control.yaml").read()
+    bad = tmp_path / "control.yaml"
+    bad.write_text(text.replace("Gamma_d: 10.0", "Gamma_dd: 10.0"))
+    with pytest.raises(ConfigError, match="Gamma_dd"):
+        load_chain_params("config/vehicle.yaml", bad, "aa")
+    bad.write_text(text.replace("b_bounds: [0.5, 2.0]", "b_bounds: [2.0, 0.5]"))
+    with pytest.raises(ConfigError, match="b_bounds"):
+        load_chain_params("config/vehicle.yaml", bad, "aa")
+    with pytest.raises(ConfigError, match="controller"):
+        load_chain_params("config/vehicle.yaml", "config/control.yaml", "pid")
