@@ -72,8 +72,10 @@ def _env(domain: int) -> dict:
     return env
 
 
-def wait_for_line(proc, text: str, timeout: float) -> bool:
-    """Read ``proc.stderr`` lines until one contains ``text`` (True) or ``timeout`` s pass."""
+def wait_for_line(proc, text, timeout: float) -> bool:
+    """Read ``proc.stderr`` until it has contained ``text`` (or every text of a list): True, or
+    False after ``timeout`` s or at end of stream."""
+    texts = [text] if isinstance(text, str) else list(text)
     import selectors
     sel = selectors.DefaultSelector()
     sel.register(proc.stderr, selectors.EVENT_READ)
@@ -86,7 +88,7 @@ def wait_for_line(proc, text: str, timeout: float) -> bool:
         if not chunk:
             return False
         buf += chunk
-        if text.encode() in buf:
+        if all(t.encode() in buf for t in texts):
             return True
     return False
 

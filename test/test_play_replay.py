@@ -88,6 +88,8 @@ def test_replay_sim_topics_reproduces_estimate_and_setpoint(recorded_run):
         for stage in ("observer", "admittance"):
             procs.append(subprocess.Popen([PY, "-m", "ftx8_control.nodes.stages", stage, *ros], env=env,
                                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        # the nodes publish nothing before the replay; start it once the recorder has their topics
+        assert wait_for_line(rec, [f"recording {tp.WRENCH_ESTIMATE}", f"recording {tp.SETPOINT_POSE}"], 60)
         play = subprocess.run([PY, str(ROOT / "scripts/play.py"), str(bag_path), "--topics", tp.ODOM,
                                tp.ROTOR_SPEED, tp.CLOCK, "--wait-subscribers", "30", "--delay", "1"],
                               env=env, capture_output=True, text=True, timeout=300)
