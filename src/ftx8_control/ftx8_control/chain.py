@@ -5,6 +5,10 @@
 ``chain_step`` is nothing but the block step functions called with the inputs the ROS nodes get
 from their messages (measurement, reference, wrench estimate, setpoint, acceleration command), so
 the batch simulator, the nodes and the tests run the same code. Numpy/scipy only; no rclpy.
+
+Each ``<block>_init`` precomputes from its parameters (exact discretisations for ``dt``, Lyapunov
+solutions, projection boxes, the attitude gains): after a parameter change, call the block's init
+again (a node's set-parameters callback should do so) rather than passing new params to ``step``.
 """
 from __future__ import annotations
 
