@@ -16,10 +16,12 @@ def test_paper_cases():
 def test_bad_values_are_named(tmp_path):
     src = (load_scenario("yb").path("vehicle_file").parent / "scenarios" / "yb.yaml").read_text()
     bad = tmp_path / "bad.yaml"
+    for needle in ("a_b: [0.0, 1.0, 0.0]", "T_approach: 3.0", "controller: aa", "dt: 0.001"):
+        assert needle in src, needle  # the edits below must hit the file
     bad.write_text(src.replace("a_b: [0.0, 1.0, 0.0]", "a_b: [0.0, 2.0, 0.0]"))
     with pytest.raises(ConfigError, match=r"bad.yaml.*a_b"):
         load_scenario(str(bad))
-    bad.write_text(src.replace("T_approach: 6.0", "T_approach: 12.0"))
+    bad.write_text(src.replace("T_approach: 3.0", "T_approach: 12.0"))
     with pytest.raises(ConfigError, match="T_approach = 12.0 must be < T_arr"):
         load_scenario(str(bad))
     bad.write_text(src.replace("controller: aa", "controller: pid"))
