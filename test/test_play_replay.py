@@ -1,4 +1,4 @@
-"""Replay test (issue 6): record a lock-step run of the graph with ``launch.py --record``, replay only
+"""Replay test (issue 6): record a lock-step run of the graph (``launch.py``), replay only
 the simulator's topics into fresh observer and admittance nodes, and check they reproduce the
 recorded wrench estimate and setpoint, stamp by stamp. Also draws --paper from that real bag."""
 from __future__ import annotations
@@ -50,14 +50,40 @@ def _pose(m):
     return np.array([p.x, p.y, p.z, q.x, q.y, q.z, q.w])
 
 
+def _record_run(bag: Path, domain: int) -> None:
+    rec = subprocess.Popen([PY, str(ROOT / "scripts/record.py"), "--all", "-o", str(bag)], env=_env(domain),
+                           stderr=subprocess.PIPE)
+    try:
+        assert wait_for_line(rec, "[record] writing", 60)  # subscribed to the ftx8 topic map
+        r = subprocess.run([PY, str(ROOT / "scripts/launch.py"), "--t-end", str(T_END), "--domain-id",
+                            str(domain), "--quiet"], capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr[-2000:]
+    finally:
+        if rec.poll() is None:
+            rec.send_signal(signal.SIGINT)
+        assert rec.wait(timeout=30) == 0
+
+
 @pytest.fixture(scope="module")
 def recorded_run(tmp_path_factory):
+    """A bag of a whole lock-step run, every step from 0.
+
+    The simulator starts stepping once its controllers are matched; it does not wait for a
+    recorder, whose reader DDS may match a few steps later (reported to the node-graph engineer:
+    the fix is for the simulator to count the recorder among the subscribers it waits for). So the
+    run is recorded with a ready recorder, and repeated (at most 3 times) if that race still cut
+    off its first steps; the replay itself is then checked without any allowance.
+    """
     tmp = tmp_path_factory.mktemp("replay")
-    bag = tmp / "run"
-    r = subprocess.run([PY, str(ROOT / "scripts/launch.py"), "--t-end", str(T_END), "--record", str(bag),
-                        "--domain-id", "130", "--quiet"], capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr[-2000:]
-    return tmp, bag
+    n_steps = int(round(T_END / 1e-3)) + 1
+    for attempt in range(3):
+        bag = tmp / f"run{attempt}"
+        _record_run(bag, 130)
+        b = open_bag(bag)
+        if all(b.topics[t].count >= n_steps for t in (tp.ODOM, tp.ROTOR_SPEED, tp.CLOCK, tp.WRENCH_ESTIMATE,
+                                                       tp.SETPOINT_POSE)):
+            return tmp, bag
+    pytest.fail(f"3 recorded runs all missed their first steps: {[(t, i.count) for t, i in b.topics.items()]}")
 
 
 @pytest.mark.timeout(400)
@@ -65,13 +91,8 @@ def test_replay_sim_topics_reproduces_estimate_and_setpoint(recorded_run):
     tmp, bag_path = recorded_run
     bag = open_bag(bag_path)
     n_steps = int(round(T_END / 1e-3)) + 1
-    # the simulator's topics must be complete from step 0 (the replayed nodes start from them);
-    # the launcher starts the recorder beside the nodes, so it may join the controllers' topics a
-    # few steps late: those are compared where recorded
-    for t in (tp.ODOM, tp.ROTOR_SPEED, tp.CLOCK):
-        assert bag.topics[t].count >= n_steps - 1, f"{t}: {bag.topics[t].count} messages"
-    for t in (tp.WRENCH_ESTIMATE, tp.SETPOINT_POSE):
-        assert bag.topics[t].count >= 0.5 * n_steps, f"{t}: {bag.topics[t].count} messages"
+    for t in (tp.ODOM, tp.ROTOR_SPEED, tp.CLOCK, tp.WRENCH_ESTIMATE, tp.SETPOINT_POSE):
+        assert bag.topics[t].count >= n_steps, f"{t}: {bag.topics[t].count} messages"
     params = tmp / "run.yaml"
     params.write_text(yaml.safe_dump({"/**": {"ros__parameters": dict(
         scenario="yb", controller="aa", alpha=1.0, t_end=T_END, config_dir="", mode="lockstep",
@@ -84,12 +105,10 @@ def test_replay_sim_topics_reproduces_estimate_and_setpoint(recorded_run):
         rec = subprocess.Popen([PY, str(ROOT / "scripts/record.py"), tp.WRENCH_ESTIMATE, tp.SETPOINT_POSE,
                                 "-o", str(out_bag)], env=env, stderr=subprocess.PIPE)
         procs.append(rec)
-        assert wait_for_line(rec, "[record] writing", 30)
+        assert wait_for_line(rec, "[record] writing", 30)  # subscribed to both (ftx8 topic map)
         for stage in ("observer", "admittance"):
             procs.append(subprocess.Popen([PY, "-m", "ftx8_control.nodes.stages", stage, *ros], env=env,
                                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-        # the nodes publish nothing before the replay; start it once the recorder has their topics
-        assert wait_for_line(rec, [f"recording {tp.WRENCH_ESTIMATE}", f"recording {tp.SETPOINT_POSE}"], 60)
         play = subprocess.run([PY, str(ROOT / "scripts/play.py"), str(bag_path), "--topics", tp.ODOM,
                                tp.ROTOR_SPEED, tp.CLOCK, "--wait-subscribers", "30", "--delay", "1"],
                               env=env, capture_output=True, text=True, timeout=300)
@@ -111,8 +130,7 @@ def test_replay_sim_topics_reproduces_estimate_and_setpoint(recorded_run):
         want = _series(bag, topic, pick)
         got = _series(replayed, topic, pick)
         common = sorted(set(want) & set(got))
-        assert len(common) >= 0.95 * len(want), f"{topic}: only {len(common)} of {len(want)} stamps replayed"
-        assert len(got) >= n_steps - 1, f"{topic}: the replayed nodes skipped steps ({len(got)})"
+        assert len(common) == len(want) >= n_steps, f"{topic}: {len(common)} of {len(want)} stamps replayed"
         err = max(np.max(np.abs(want[k] - got[k])) for k in common)
         scale = max(np.max(np.abs(want[k])) for k in common)
         assert err <= 1e-12 * max(1.0, scale), f"{topic}: replay differs by {err}"

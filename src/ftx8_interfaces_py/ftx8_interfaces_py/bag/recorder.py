@@ -31,19 +31,28 @@ def _hidden(topic: str) -> bool:
 
 
 class Recorder:
-    """Subscribe to ``topics`` (or every topic with ``all_topics``) and write them to ``writer``."""
+    """Subscribe to ``topics`` (or every topic with ``all_topics``) and write them to ``writer``.
+
+    ``expected`` (topic -> type) are subscribed at once, before any publisher exists, so the first
+    messages of a graph started after the recorder are not lost (e.g. the ftx8 topic map, which
+    ``launch.py --record`` relies on); their channel is written when the first message arrives,
+    with the offered QoS known by then. A publisher that turns out best-effort, or of another type,
+    gets a matching subscription instead.
+    """
 
     def __init__(self, node, writer: BagWriter, topics=(), all_topics=False, exclude=None,
-                 events=True, depth=1000, log=None):
+                 events=True, depth=1000, log=None, expected=None):
         self.node, self.writer = node, writer
         self.wanted = set(topics)
         self.all_topics = all_topics
         self.exclude = re.compile(exclude) if exclude else None
         self.events, self.depth = events, depth
-        self.subs: dict[str, object] = {}
+        self.subs: dict[str, tuple] = {}       # topic -> (subscription, type, reliability asked)
         self.skipped: dict[str, str] = {}
         self.log = log or (lambda text: print(text, file=sys.stderr, flush=True))
-        self.dirty = False
+        for topic, msg_type in (expected or {}).items():
+            if self._want(topic):
+                self._subscribe(topic, msg_type, None)
         node.create_timer(0.1, self.discover)
         node.create_timer(1.0, self.flush)
 
@@ -54,35 +63,61 @@ class Recorder:
             return False
         return not (self.exclude and self.exclude.search(topic))
 
+    def _offered(self, topic):
+        return [qosmod.from_rclpy(i.qos_profile) for i in self.node.get_publishers_info_by_topic(topic)]
+
+    def _subscribe(self, topic, msg_type, offered) -> None:
+        try:
+            cls = msgdefs.message_class(msg_type)
+            msgdefs.schema_text(msg_type)
+        except msgdefs.MsgDefError as exc:
+            self.skipped[topic] = str(exc)
+            self.log(f"[record] not recording {topic}: {exc}")
+            return
+        profile = qosmod.recording_profile(offered, self.depth) if offered else qosmod.normalize_profile(
+            {"history": "keep_last", "depth": self.depth, "reliability": "reliable", "durability": "volatile"})
+        writer, channels = self.writer, self.writer._channels
+
+        def register():
+            writer.add_topic(topic, msg_type, self._offered(topic) if offered is None else offered)
+
+        if offered is not None:
+            register()
+        if self.events:
+            def callback(data):
+                if topic not in channels:
+                    register()
+                now = time.time_ns()
+                writer.write(topic, data, now, now)
+        else:
+            def callback(data, info):
+                if topic not in channels:
+                    register()
+                writer.write(topic, data, info["received_timestamp"], info["source_timestamp"])
+        sub = self.node.create_subscription(cls, topic, callback, qosmod.to_rclpy(profile), raw=True)
+        self.subs[topic] = (sub, msgdefs.normalize_type(msg_type), profile["reliability"])
+        self.log(f"[record] recording {topic} ({msg_type})")
+
     def discover(self) -> None:
-        """Subscribe to every wanted topic that has a publisher and is not yet recorded."""
+        """Subscribe to every wanted topic that has a publisher and is not yet recorded; fix a
+        pre-made subscription whose publisher is best-effort or of another type (nothing recorded yet)."""
         for topic, types in self.node.get_topic_names_and_types():
-            if topic in self.subs or topic in self.skipped or not self._want(topic):
+            if topic in self.skipped or not self._want(topic):
                 continue
-            infos = self.node.get_publishers_info_by_topic(topic)
-            if not infos:
+            have = self.subs.get(topic)
+            if have is not None and topic in self.writer._channels:
+                continue
+            offered = self._offered(topic)
+            if not offered:
                 continue  # only subscribers so far: wait for a publisher to learn its QoS
-            msg_type = types[0]
-            try:
-                cls = msgdefs.message_class(msg_type)
-                msgdefs.schema_text(msg_type)
-            except msgdefs.MsgDefError as exc:
-                self.skipped[topic] = str(exc)
-                self.log(f"[record] not recording {topic}: {exc}")
-                continue
-            offered = [qosmod.from_rclpy(i.qos_profile) for i in infos]
-            sub_qos = qosmod.to_rclpy(qosmod.recording_profile(offered, self.depth))
-            self.writer.add_topic(topic, msg_type, offered)
-            write = self.writer.write
-            if self.events:
-                def callback(data, _t=topic):
-                    now = time.time_ns()
-                    write(_t, data, now, now)
-            else:
-                def callback(data, info, _t=topic):
-                    write(_t, data, info["received_timestamp"], info["source_timestamp"])
-            self.subs[topic] = self.node.create_subscription(cls, topic, callback, sub_qos, raw=True)
-            self.log(f"[record] recording {topic} ({msg_type})")
+            if have is not None:
+                _sub, typ, rel = have
+                if typ == msgdefs.normalize_type(types[0]) and not (
+                        rel == "reliable" and any(p["reliability"] == "best_effort" for p in offered)):
+                    continue
+                self.node.destroy_subscription(_sub)
+                del self.subs[topic]
+            self._subscribe(topic, types[0], offered)
 
     def flush(self) -> None:
         self.writer.flush()
@@ -107,7 +142,10 @@ def run_recorder(bag_dir, topics=(), all_topics=False, exclude=None, events=True
             from rclpy.executors import SingleThreadedExecutor
             executor = SingleThreadedExecutor()
         executor.add_node(node)
-        rec = Recorder(node, writer, topics, all_topics, exclude, events)
+        from .. import topics as ftx8_topics
+        rec = Recorder(node, writer, topics, all_topics, exclude, events,
+                       expected={t: ty for t, ty in ftx8_topics.TOPIC_TYPES.items()
+                                 if all_topics or t in set(topics)})
         rec.discover()
         print(f"[record] writing {writer.path}", file=sys.stderr, flush=True)
         t_end = None if max_duration is None else time.monotonic() + max_duration
