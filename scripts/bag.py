@@ -32,6 +32,9 @@ def main(argv=None) -> int:
     except (BagError, BagWriteError) as exc:
         print(f"bag.py {args.cmd}: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # e.g. piped into head
+        sys.stderr.close()
+        return 0
     return 0
 
 
