@@ -36,6 +36,7 @@ Numpy/scipy only; no rclpy.
 from __future__ import annotations
 
 import dataclasses
+from math import isfinite as _isfinite
 
 import numpy as np
 from scipy.linalg import expm, solve_continuous_lyapunov
@@ -266,11 +267,29 @@ AA_ROWS = ("K1", "K2", "Kr", "Kd", "a1", "a0", "b")
 
 
 class _FastAA(list):
-    """Per-channel constants as floats (list of 4 tuples) plus ``box[j][i]`` projection tuples."""
+    """Per-channel constants as floats (list of 4 tuples) plus the projection boxes.
+
+    ``box[j][i]`` is the (lo, hi, c, inv_h, eps) tuple of parameter row j, channel i; ``flat_box``
+    holds the same for the row-major flat index 4 j + i, as (in_lo, in_hi, lo, hi, c, inv_h, eps)
+    where (in_lo, in_hi) is a band strictly inside {f <= 0}: there Proj(theta, y) = y exactly and
+    the step skips the projection formula (same result, see :func:`_proj_step`).
+    """
 
     def __init__(self, rows, box):
         super().__init__(tuple(float(v) for v in r) for r in rows)
         self.box = [[tuple(float(v) for v in b) for b in row] for row in box]
+        self.flat_box = tuple(_inner_band(b) for row in self.box for b in row)
+
+
+def _inner_band(box):
+    """(in_lo, in_hi, lo, hi, c, inv_h, eps): in_lo < theta < in_hi implies f(theta) < 0 in floats."""
+    lo, hi, cen, inv_h, eps = box
+    half = 0.99 / (inv_h * (1.0 + eps) ** 0.5)      # 1 % inside the f = 0 level: margin >> round-off
+    in_lo, in_hi = cen - half, cen + half
+    for t in (in_lo, in_hi):
+        z = (t - cen) * inv_h
+        assert ((1.0 + eps) * z * z - 1.0) / eps < 0.0
+    return (in_lo, in_hi, lo, hi, cen, inv_h, eps)
 
 
 def aa_ideal_gains(M_hat, C_hat, K_hat, w, zeta):
@@ -332,42 +351,35 @@ def aa_step(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: floa
     """One AA sample (module doc). Outputs at t_k, state advanced to t_{k+1}.
 
     Plain Python floats per channel (numpy costs ~1 us per operation on 4-vectors); the same
-    arithmetic as :func:`aa_step_numpy`, which the tests compare it with.
+    arithmetic as :func:`aa_step_numpy`, which the tests compare it with. The entry check is one
+    ``math.isfinite`` over the sum of every input; the outputs and the new state are each views of
+    one fresh array per step (never shared with another step).
     """
-    _check_inputs("aa_admittance", inputs)
+    r_l = inputs.r.tolist()
+    rd_l, rdd_l, f_l = inputs.r_dot.tolist(), inputs.r_ddot.tolist(), inputs.w_hat.tolist()
+    if not _isfinite(sum(r_l) + sum(rd_l) + sum(rdd_l) + sum(f_l)):
+        _check_inputs("aa_admittance", inputs)
     c = state.consts
     s = state
     k = c.fast
-    rr_l = (inputs.r - s.origin).tolist()
-    rd_l, rdd_l, f_l = inputs.r_dot.tolist(), inputs.r_ddot.tolist(), inputs.w_hat.tolist()
-    th = s.theta.tolist()
+    o_l = s.origin.tolist()
+    th = s.theta.ravel().tolist()           # row-major (7, 4): index 4 j + i
     x1_l, x2_l, xr1_l, xr2_l = s.x1.tolist(), s.x2.tolist(), s.xr1.tolist(), s.xr2.tolist()
     xm1_l, xm2_l = s.xm1.tolist(), s.xm2.tolist()
     G1, G2, Gr_, Gd, Ga1, Ga0, Gb = params.Gamma_1, params.Gamma_2, params.Gamma_r, params.Gamma_d, \
         params.Gamma_a1, params.Gamma_a0, params.Gamma_b
     iG1, iG2, iGr, iGd = 1.0 / G1, 1.0 / G2, 1.0 / Gr_, 1.0 / Gd
-    n = 4
-    out_q = [0.0] * n
-    out_qdd = [0.0] * n
-    Mh = [0.0] * n
-    Ch = [0.0] * n
-    Kh = [0.0] * n
-    em = [[0.0, 0.0] for _ in range(n)]
-    Vm = [0.0] * n
-    Vc = [0.0] * n
-    nx1 = [0.0] * n
-    nx2 = [0.0] * n
-    nxr1 = [0.0] * n
-    nxr2 = [0.0] * n
-    nxm1 = [0.0] * n
-    nxm2 = [0.0] * n
-    nth = [[0.0] * n for _ in range(7)]
-    rates = [0.0] * 7
-    for i in range(n):
+    # out: q_sp, q_sp_ddot, M_hat, C_hat, K_hat, V_m, V_c (4 each), e_m (4 x 2)
+    out = [0.0] * 36
+    # new state: x1, x2, xr1, xr2, xm1, xm2 (4 each), theta (7 x 4)
+    ns = [0.0] * 24
+    rates = [0.0] * 28
+    for i in range(4):
         (w, zeta, P00, P01, P11, Pc00, Pc01, Pc11, F00, F01, F10, F11, R0, R1, U0, U1, C00, C01,
          C10, C11, M0, M1, a1s, a0s, bs) = k[i]
-        K1, K2, Kr, Kd, a1, a0, b = th[0][i], th[1][i], th[2][i], th[3][i], th[4][i], th[5][i], th[6][i]
-        rr, rd, rdd, f = rr_l[i], rd_l[i], rdd_l[i], f_l[i]
+        K1, K2, Kr, Kd, a1, a0, b = th[i], th[4 + i], th[8 + i], th[12 + i], th[16 + i], th[20 + i], \
+            th[24 + i]
+        rr, rd, rdd, f = r_l[i] - o_l[i], rd_l[i], rdd_l[i], f_l[i]
         q, qd = x1_l[i], x2_l[i]
         M_hat = 1.0 / b
         C_hat = a1 * M_hat
@@ -378,15 +390,17 @@ def aa_step(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: floa
         qdd = (u + nu - C_hat * qd - K_hat * q) * b
         w2 = w * w
         delta = qdd - (-w2 * q - 2.0 * zeta * w * qd + w2 * rr)
-        e1, e2 = q - xr1_l[i], qd - xr2_l[i]
+        xr1, xr2 = xr1_l[i], xr2_l[i]
+        e1, e2 = q - xr1, qd - xr2
         sigma = (P01 * e1 + P11 * e2) * b
-        c1, c2 = ec - xm1_l[i], ecd - xm2_l[i]
+        xm1, xm2 = xm1_l[i], xm2_l[i]
+        c1, c2 = ec - xm1, ecd - xm2
         sigma_c = Pc01 * c1 + Pc11 * c2
         d1 = K1 - (K_hat - M_hat * w2)
         d2 = K2 - (C_hat - 2.0 * zeta * w * M_hat)
         d3 = Kr - M_hat * w2
-        Vm[i] = (P00 * e1 * e1 + 2.0 * P01 * e1 * e2 + P11 * e2 * e2 + d1 * d1 * iG1 + d2 * d2 * iG2
-                 + d3 * d3 * iGr + Kd * Kd * iGd)
+        out[20 + i] = (P00 * e1 * e1 + 2.0 * P01 * e1 * e2 + P11 * e2 * e2 + d1 * d1 * iG1
+                       + d2 * d2 * iG2 + d3 * d3 * iGr + Kd * Kd * iGd)
         vc = Pc00 * c1 * c1 + 2.0 * Pc01 * c1 * c2 + Pc11 * c2 * c2
         if Ga1 > 0.0:
             vc += (a1 - a1s) ** 2 / Ga1
@@ -394,36 +408,44 @@ def aa_step(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: floa
             vc += (a0 - a0s) ** 2 / Ga0
         if Gb > 0.0:
             vc += (b - bs) ** 2 / Gb
-        Vc[i] = vc
-        nx1[i] = F00 * q + F01 * qd + R0 * rr + U0 * delta
-        nx2[i] = F10 * q + F11 * qd + R1 * rr + U1 * delta
-        xr1, xr2 = xr1_l[i], xr2_l[i]
-        nxr1[i] = F00 * xr1 + F01 * xr2 + R0 * rr
-        nxr2[i] = F10 * xr1 + F11 * xr2 + R1 * rr
-        xm1, xm2 = xm1_l[i], xm2_l[i]
-        nxm1[i] = C00 * xm1 + C01 * xm2 + M0 * f
-        nxm2[i] = C10 * xm1 + C11 * xm2 + M1 * f
-        rates[0] = -G1 * q * sigma
-        rates[1] = -G2 * qd * sigma
-        rates[2] = -Gr_ * rr * sigma
-        rates[3] = Gd * sigma
-        rates[4] = Ga1 * ecd * sigma_c
-        rates[5] = Ga0 * ec * sigma_c
-        rates[6] = -Gb * f * sigma_c
-        for j in range(7):
-            nth[j][i] = _proj_step(th[j][i], rates[j], k.box[j][i], dt)
-        out_q[i] = q
-        out_qdd[i] = qdd
-        Mh[i], Ch[i], Kh[i] = M_hat, C_hat, K_hat
-        em[i][0], em[i][1] = e1, e2
-    new = AAState(consts=c, origin=s.origin, x1=np.array(nx1), x2=np.array(nx2), xr1=np.array(nxr1),
-                  xr2=np.array(nxr2), xm1=np.array(nxm1), xm2=np.array(nxm2), theta=np.array(nth))
+        out[24 + i] = vc
+        ns[i] = F00 * q + F01 * qd + R0 * rr + U0 * delta
+        ns[4 + i] = F10 * q + F11 * qd + R1 * rr + U1 * delta
+        ns[8 + i] = F00 * xr1 + F01 * xr2 + R0 * rr
+        ns[12 + i] = F10 * xr1 + F11 * xr2 + R1 * rr
+        ns[16 + i] = C00 * xm1 + C01 * xm2 + M0 * f
+        ns[20 + i] = C10 * xm1 + C11 * xm2 + M1 * f
+        rates[i] = -G1 * q * sigma
+        rates[4 + i] = -G2 * qd * sigma
+        rates[8 + i] = -Gr_ * rr * sigma
+        rates[12 + i] = Gd * sigma
+        rates[16 + i] = Ga1 * ecd * sigma_c
+        rates[20 + i] = Ga0 * ec * sigma_c
+        rates[24 + i] = -Gb * f * sigma_c
+        out[i] = q + o_l[i]
+        out[4 + i] = qdd
+        out[8 + i], out[12 + i], out[16 + i] = M_hat, C_hat, K_hat
+        out[28 + 2 * i], out[29 + 2 * i] = e1, e2
+    # adaptive laws: forward Euler through Proj, then the clamp (inline _proj_step)
+    for t, y, bx in zip(th, rates, k.flat_box):
+        if not bx[0] < t < bx[1]:
+            _, _, lo, hi, cen, inv_h, eps = bx
+            z = (t - cen) * inv_h
+            fz = ((1.0 + eps) * z * z - 1.0) / eps
+            if fz > 0.0 and y * z > 0.0:
+                y *= 1.0 - (fz if fz < 1.0 else 1.0)
+        v = t + dt * y
+        ns.append(bx[2] if v < bx[2] else (bx[3] if v > bx[3] else v))
+    nb = np.array(ns)
+    new = AAState(consts=c, origin=s.origin, x1=nb[0:4], x2=nb[4:8], xr1=nb[8:12], xr2=nb[12:16],
+                  xm1=nb[16:20], xm2=nb[20:24], theta=nb[24:52].reshape(7, 4))
     T = s.theta
-    out = AdmittanceOutputs(q_sp=np.array(out_q) + s.origin, q_sp_dot=s.x2, q_sp_ddot=np.array(out_qdd),
-                            K_q1=T[0], K_q2=T[1], K_qr=T[2], K_qd=T[3], a1=T[4], a0=T[5], b=T[6],
-                            M_hat=np.array(Mh), C_hat=np.array(Ch), K_hat=np.array(Kh),
-                            e_m=np.array(em), V_m=np.array(Vm), V_c=np.array(Vc))
-    return new, out
+    ob = np.array(out)
+    res = AdmittanceOutputs(q_sp=ob[0:4], q_sp_dot=s.x2, q_sp_ddot=ob[4:8], K_q1=T[0], K_q2=T[1],
+                            K_qr=T[2], K_qd=T[3], a1=T[4], a0=T[5], b=T[6], M_hat=ob[8:12],
+                            C_hat=ob[12:16], K_hat=ob[16:20], e_m=ob[28:36].reshape(4, 2),
+                            V_m=ob[20:24], V_c=ob[24:28])
+    return new, res
 
 
 def _proj_step(theta: float, y: float, box, dt: float) -> float:

@@ -18,6 +18,7 @@ Numpy/scipy only; no rclpy.
 from __future__ import annotations
 
 import dataclasses
+from math import isfinite as _isfinite, sqrt as _sqrt
 
 import numpy as np
 from scipy.optimize import lsq_linear
@@ -68,16 +69,30 @@ def allocation_init(params: AllocationParams, vehicle: VehicleParams) -> Allocat
 
 
 def allocation_step(state: AllocationState, u_b_cmd: np.ndarray, params: AllocationParams, dt: float = 0.0):
-    """Allocate u_b_cmd (6: f_b N, m_b N m, F_b). The allocator is static: state is returned unchanged."""
-    check_finite("allocation", u_b_cmd=u_b_cmd)
+    """Allocate u_b_cmd (6: f_b N, m_b N m, F_b). The allocator is static: state is returned unchanged.
+
+    Hot path: one ``math.isfinite`` over the sum of u as the entry check, the box test and the
+    square roots on Python floats (same IEEE operations as numpy's, so the same bits).
+    """
+    u_b_cmd = np.asarray(u_b_cmd, dtype=float)
+    if not _isfinite(sum(u_b_cmd.tolist())):
+        check_finite("allocation", u_b_cmd=u_b_cmd)
     s = state
     f = s.Lam_pinv @ u_b_cmd
+    fl = f.tolist()
+    lo, hi = s.f_min, s.f_max
+    f_lo, f_hi = min(fl), max(fl)
     saturated = False
-    if f.min() < s.f_min - params.tol or f.max() > s.f_max + params.tol:
+    if f_lo < lo - params.tol or f_hi > hi + params.tol:
         saturated = True
-        res = lsq_linear(s.WLam, s.W * u_b_cmd, bounds=(s.f_min, s.f_max), method="bvls",
-                         tol=1e-12)
-        f = res.x
-    f = np.clip(f, s.f_min, s.f_max)
-    return state, AllocationOutputs(f_r_cmd=f, w_cmd=np.sqrt(f / s.k_f), u_b_alloc=s.Lam @ f,
+        res = lsq_linear(s.WLam, s.W * u_b_cmd, bounds=(lo, hi), method="bvls", tol=1e-12)
+        fl = res.x.tolist()
+        f_lo, f_hi = lo, hi             # force the clamp below
+    if f_lo < lo or f_hi > hi:          # np.clip(f, f_min, f_max) on floats
+        fl = [lo if v < lo else (hi if v > hi else v) for v in fl]
+    kf = s.k_f
+    n = len(fl)
+    buf = np.array(fl + [_sqrt(v / kf) for v in fl])    # one fresh array: [f_r_cmd, w_cmd]
+    f = buf[0:n]
+    return state, AllocationOutputs(f_r_cmd=f, w_cmd=buf[n:], u_b_alloc=s.Lam @ f,
                                     saturated=saturated)

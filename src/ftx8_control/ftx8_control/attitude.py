@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from math import atan2 as _atan2, cos as _cos, isfinite as _isfinite, sin as _sin
 
 import numpy as np
 
@@ -94,20 +95,27 @@ def attitude_init(params: AttitudeParams, vehicle: VehicleParams, omega_b0) -> A
 
 
 def attitude_step(state: AttitudeState, inputs: AttitudeInputs, params: AttitudeParams, dt: float):
-    """Body wrench from (a_cmd, psi_sp), then allocation (module doc). Returns (state, outputs)."""
-    check_finite("attitude", a_cmd=inputs.a_cmd, psi_sp=inputs.psi_sp, q=inputs.q,
-                 omega_b=inputs.omega_b)
-    c, s = state.consts, state
-    w, x, y, z = inputs.q.tolist()
+    """Body wrench from (a_cmd, psi_sp), then allocation (module doc). Returns (state, outputs).
+
+    Plain floats; the entry check is one ``math.isfinite`` over the sum of every input.
+    """
+    q_l = inputs.q.tolist()
     om = inputs.omega_b.tolist()
-    ax, ay, az = inputs.a_cmd.tolist()
+    a_l = inputs.a_cmd.tolist()
+    psi_sp = inputs.psi_sp
+    if not _isfinite(psi_sp + sum(q_l) + sum(om) + sum(a_l)):
+        check_finite("attitude", a_cmd=inputs.a_cmd, psi_sp=psi_sp, q=inputs.q,
+                     omega_b=inputs.omega_b)
+    c, s = state.consts, state
+    w, x, y, z = q_l
+    ax, ay, az = a_l
     # level frame with the current heading: R_level = Rz(psi), psi from q (ZYX)
-    psi = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    cp, sp = math.cos(psi), math.sin(psi)
+    psi = _atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    cp, sp = _cos(psi), _sin(psi)
     m = c.mass
     az = az - c.g
     # q_e = conj(q) (x) q_sp with q_sp = (cos(psi_sp/2), 0, 0, sin(psi_sp/2))
-    ch, sh = math.cos(0.5 * inputs.psi_sp), math.sin(0.5 * inputs.psi_sp)
+    ch, sh = _cos(0.5 * psi_sp), _sin(0.5 * psi_sp)
     ew = w * ch + z * sh
     sgn = 2.0 if ew >= 0.0 else -2.0
     ev = (-x * ch - y * sh, x * sh - y * ch, w * sh - z * ch)
@@ -133,8 +141,11 @@ def attitude_step(state: AttitudeState, inputs: AttitudeInputs, params: Attitude
     m_b[0] += om[1] * Jw[2] - om[2] * Jw[1]
     m_b[1] += om[2] * Jw[0] - om[0] * Jw[2]
     m_b[2] += om[0] * Jw[1] - om[1] * Jw[0]
-    u = np.array([m * (cp * ax + sp * ay), m * (-sp * ax + cp * ay), m * az, m_b[0], m_b[1], m_b[2]])
+    # one fresh array per step: u_b_cmd (6), omega_sp, integ, omega_prev, omega_dot_f (3 each)
+    buf = np.array([m * (cp * ax + sp * ay), m * (-sp * ax + cp * ay), m * az, m_b[0], m_b[1], m_b[2],
+                    *omega_sp, *integ, *om, *wdf])
+    u = buf[0:6]
     alloc_state, aout = allocation_step(s.alloc, u, params.allocation, dt)
-    new = AttitudeState(consts=c, alloc=alloc_state, integ=np.array(integ),
-                        omega_prev=inputs.omega_b.copy(), omega_dot_f=np.array(wdf))
-    return new, AttitudeOutputs(u_b_cmd=u, omega_sp=np.array(omega_sp), alloc=aout)
+    new = AttitudeState(consts=c, alloc=alloc_state, integ=buf[9:12], omega_prev=buf[12:15],
+                        omega_dot_f=buf[15:18])
+    return new, AttitudeOutputs(u_b_cmd=u, omega_sp=buf[6:9], alloc=aout)

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from math import isfinite as _isfinite
 
 import numpy as np
 
@@ -146,48 +147,64 @@ def observer_init(params: ObserverParams, vehicle: VehicleParams, inputs: Observ
 def observer_step(state: ObserverState, inputs: ObserverInputs, params: ObserverParams, dt: float):
     """One observer sample (module doc equations). Returns (state, ObserverOutputs).
 
-    Plain floats on the hot path (numpy costs ~1 us per operation on 3-vectors here).
+    Plain floats on the hot path (numpy costs ~1 us per operation on 3-vectors here); the entry
+    check is one ``math.isfinite`` over the sum of every input (a NaN or Inf anywhere makes it
+    non-finite), the per-input message only when it fails.
     """
-    check_finite("observer", t=inputs.t, v_b=inputs.v_b, omega_b=inputs.omega_b, q=inputs.q,
-                 w=inputs.w)
-    c = state.consts
-    qw, qx, qy, qz = inputs.q.tolist()
-    R = ((1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy)),
-         (2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx)),
-         (2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)))
+    q_l = inputs.q.tolist()
     v = inputs.v_b.tolist()
     om = inputs.omega_b.tolist()
-    wb_arr = c.Lam_kf @ (inputs.w * inputs.w)
-    wb = wb_arr.tolist()
+    t = inputs.t
+    if not _isfinite(t + sum(q_l) + sum(v) + sum(om) + sum(inputs.w.tolist())):
+        check_finite("observer", t=t, v_b=inputs.v_b, omega_b=inputs.omega_b, q=inputs.q,
+                     w=inputs.w)
+    c = state.consts
+    qw, qx, qy, qz = q_l
+    R0 = (1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy))
+    R1 = (2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx))
+    R2 = (2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy))
+    w = inputs.w
+    wb_arr = c.Lam_kf @ (w * w)
+    wb0, wb1, wb2, wb3, wb4, wb5 = wb_arr.tolist()
     m = c.mass
-    Ct, J, Cr = c.Ctl, c.Jl, c.Crl
+    Ct0, Ct1, Ct2 = c.Ctl
+    J0, J1, J2 = c.Jl
+    Cr0, Cr1, Cr2 = c.Crl
+    g0, g1, g2 = c.mgz_l
     KF, Kt = params.K_F, params.K_tau
-    I_f = [0.0] * 3
-    I_t = [0.0] * 3
-    f_hat = [0.0] * 3
-    tau_hat = [0.0] * 3
-    kf_prev, kt_prev, fh_prev, th_prev = state.known_f, state.known_t, state.f_hat, state.tau_hat
-    h0, L0 = state.h0, state.L0
-    Jw = (J[0] * om[0], J[1] * om[1], J[2] * om[2])
-    gyro = (om[1] * Jw[2] - om[2] * Jw[1], om[2] * Jw[0] - om[0] * Jw[2], om[0] * Jw[1] - om[1] * Jw[0])
-    fd = (wb[0] - Ct[0] * v[0], wb[1] - Ct[1] * v[1], wb[2] - Ct[2] * v[2])
-    known_f = [0.0] * 3
-    known_t = [0.0] * 3
-    for i in range(3):
-        Ri = R[i]
-        I_f[i] = state.I_f[i] + dt * (kf_prev[i] + fh_prev[i])
-        I_t[i] = state.I_t[i] + dt * (kt_prev[i] + th_prev[i])
-        f_hat[i] = KF * (m * (Ri[0] * v[0] + Ri[1] * v[1] + Ri[2] * v[2]) - h0[i] - I_f[i])
-        tau_hat[i] = Kt * (Jw[i] - L0[i] - I_t[i])
-        known_f[i] = c.mgz_l[i] + Ri[0] * fd[0] + Ri[1] * fd[1] + Ri[2] * fd[2]
-        known_t[i] = wb[3 + i] - Cr[i] * om[i] - gyro[i]
-    R2 = R[2]
-    raw = (f_hat[0], f_hat[1], f_hat[2], R2[0] * tau_hat[0] + R2[1] * tau_hat[1] + R2[2] * tau_hat[2])
+    kf0, kf1, kf2 = state.known_f
+    kt0, kt1, kt2 = state.known_t
+    fh0, fh1, fh2 = state.f_hat
+    th0, th1, th2 = state.tau_hat
+    h0, h1, h2 = state.h0
+    L0, L1, L2 = state.L0
+    If0, If1, If2 = state.I_f
+    It0, It1, It2 = state.I_t
+    v0, v1, v2 = v
+    o0, o1, o2 = om
+    Jw0, Jw1, Jw2 = J0 * o0, J1 * o1, J2 * o2
+    fd0, fd1, fd2 = wb0 - Ct0 * v0, wb1 - Ct1 * v1, wb2 - Ct2 * v2
+    I_f = [If0 + dt * (kf0 + fh0), If1 + dt * (kf1 + fh1), If2 + dt * (kf2 + fh2)]
+    I_t = [It0 + dt * (kt0 + th0), It1 + dt * (kt1 + th1), It2 + dt * (kt2 + th2)]
+    f_hat = [KF * (m * (R0[0] * v0 + R0[1] * v1 + R0[2] * v2) - h0 - I_f[0]),
+             KF * (m * (R1[0] * v0 + R1[1] * v1 + R1[2] * v2) - h1 - I_f[1]),
+             KF * (m * (R2[0] * v0 + R2[1] * v1 + R2[2] * v2) - h2 - I_f[2])]
+    tau_hat = [Kt * (Jw0 - L0 - I_t[0]), Kt * (Jw1 - L1 - I_t[1]), Kt * (Jw2 - L2 - I_t[2])]
+    known_f = [g0 + R0[0] * fd0 + R0[1] * fd1 + R0[2] * fd2,
+               g1 + R1[0] * fd0 + R1[1] * fd1 + R1[2] * fd2,
+               g2 + R2[0] * fd0 + R2[1] * fd1 + R2[2] * fd2]
+    known_t = [wb3 - Cr0 * o0 - (o1 * Jw2 - o2 * Jw1), wb4 - Cr1 * o1 - (o2 * Jw0 - o0 * Jw2),
+               wb5 - Cr2 * o2 - (o0 * Jw1 - o1 * Jw0)]
+    raw = [f_hat[0], f_hat[1], f_hat[2], R2[0] * tau_hat[0] + R2[1] * tau_hat[1] + R2[2] * tau_hat[2]]
     bias = state.bias
-    if inputs.t < params.bias_freeze_time:
+    if t < params.bias_freeze_time:
         a = dt / (params.bias_tau + dt)
-        bias = [bias[i] + a * (raw[i] - bias[i]) for i in range(4)]
-    new = ObserverState(consts=c, h0=h0, L0=L0, I_f=I_f, I_t=I_t, f_hat=f_hat, tau_hat=tau_hat,
-                        known_f=known_f, known_t=known_t, bias=bias)
-    return new, ObserverOutputs(w_hat=np.array([raw[i] - bias[i] for i in range(4)]),
-                                w_hat_raw=np.array(raw), tau_hat_b=np.array(tau_hat), wrench_b=wb_arr)
+        bias = [bias[0] + a * (raw[0] - bias[0]), bias[1] + a * (raw[1] - bias[1]),
+                bias[2] + a * (raw[2] - bias[2]), bias[3] + a * (raw[3] - bias[3])]
+    new = ObserverState(consts=c, h0=state.h0, L0=state.L0, I_f=I_f, I_t=I_t, f_hat=f_hat,
+                        tau_hat=tau_hat, known_f=known_f, known_t=known_t, bias=bias)
+    # one fresh array per step, the outputs are views of it (never shared with another step)
+    b0, b1, b2, b3 = bias
+    buf = np.array([raw[0] - b0, raw[1] - b1, raw[2] - b2, raw[3] - b3, *raw, *tau_hat])
+    return new, ObserverOutputs(w_hat=buf[0:4], w_hat_raw=buf[4:8], tau_hat_b=buf[8:11],
+                                wrench_b=wb_arr)

@@ -19,6 +19,7 @@ The reference model is discretised exactly (ZOH on q_sp). Numpy/scipy only; no r
 from __future__ import annotations
 
 import dataclasses
+from math import isfinite as _isfinite
 
 import numpy as np
 
@@ -26,7 +27,7 @@ from ftx8_sim.config import ConfigError, param
 from ftx8_sim.rotation import R_from_quat
 from ftx8_sim.vehicle import VehicleParams, nominal_lambda
 
-from .admittance import _proj_step, _lyap, second_order_zoh
+from .admittance import _inner_band, _lyap, _proj_step, second_order_zoh
 from .projection import ProjBox, check_finite, euler_project
 
 __all__ = ["PositionParams", "PositionInputs", "PositionState", "PositionOutputs", "position_init",
@@ -127,6 +128,7 @@ class _FastPos:
     Kx_star: tuple
     ax: tuple      # P00, P01, P11, Phi_r (4), Gamma_r (2): identical for the three axes
     box: list
+    flat_box: tuple = ()   # row-major (3, 7) of admittance._inner_band tuples
 
 
 def position_init(params: PositionParams, vehicle: VehicleParams, p_n0, v_b0, q0, dt: float) -> PositionState:
@@ -151,7 +153,10 @@ def position_init(params: PositionParams, vehicle: VehicleParams, p_n0, v_b0, q0
                        ax=tuple(float(v) for v in (P[0, 0, 0], P[0, 0, 1], P[0, 1, 1], *Phi_r[0].ravel(),
                                                    *(Gam[0] * w[0] ** 2))),
                        box=[[(float(box.lo[i, j]), float(box.hi[i, j]), float(box.c[i, j]),
-                              float(box.inv_h[i, j]), box.eps) for j in range(7)] for i in range(3)]))
+                              float(box.inv_h[i, j]), box.eps) for j in range(7)] for i in range(3)],
+                       flat_box=tuple(_inner_band((float(box.lo[i, j]), float(box.hi[i, j]),
+                                                   float(box.c[i, j]), float(box.inv_h[i, j]), box.eps))
+                                      for i in range(3) for j in range(7))))
     p0 = np.asarray(p_n0, float)
     v_n0 = R_from_quat(q0) @ np.asarray(v_b0, float)
     xr = np.stack([np.zeros(3), v_n0], axis=1)
@@ -165,68 +170,89 @@ def position_step(state: PositionState, inputs: PositionInputs, params: Position
     """One MRAC sample (module doc). a_cmd at t_k; reference model and gains advanced to t_{k+1}.
 
     Plain Python floats per axis (numpy costs ~1 us per operation on 3-vectors); same arithmetic
-    as :func:`position_step_numpy`, which the tests compare it with.
+    as :func:`position_step_numpy`, which the tests compare it with. The entry check is one
+    ``math.isfinite`` over the sum of every input; outputs and new state are views of one fresh
+    array per step.
     """
-    check_finite("position", q_sp=inputs.q_sp, p_n=inputs.p_n, v_b=inputs.v_b, q=inputs.q, w=inputs.w)
+    q_l = inputs.q.tolist()
+    vb = inputs.v_b.tolist()
+    p_l = inputs.p_n.tolist()
+    qs_l = inputs.q_sp.tolist()
+    if not _isfinite(sum(q_l) + sum(vb) + sum(p_l) + sum(qs_l) + sum(inputs.w.tolist())):
+        check_finite("position", q_sp=inputs.q_sp, p_n=inputs.p_n, v_b=inputs.v_b, q=inputs.q,
+                     w=inputs.w)
     c, s = state.consts, state
     k = c.fast
-    w_, x_, y_, z_ = inputs.q.tolist()
+    w_, x_, y_, z_ = q_l
     R = ((1 - 2 * (y_ * y_ + z_ * z_), 2 * (x_ * y_ - w_ * z_), 2 * (x_ * z_ + w_ * y_)),
          (2 * (x_ * y_ + w_ * z_), 1 - 2 * (x_ * x_ + z_ * z_), 2 * (y_ * z_ - w_ * x_)),
          (2 * (x_ * z_ - w_ * y_), 2 * (y_ * z_ + w_ * x_), 1 - 2 * (x_ * x_ + y_ * y_)))
-    fb = (c.Lam_f @ (inputs.w * inputs.w)).tolist()
-    vb = inputs.v_b.tolist()
+    w = inputs.w
+    fb0, fb1, fb2 = (c.Lam_f @ (w * w)).tolist()
+    vb0, vb1, vb2 = vb
     o_l = s.origin.tolist()
-    p_l = inputs.p_n.tolist()
-    qs_l = inputs.q_sp.tolist()
-    xr = s.xr.tolist()
-    th = s.theta.tolist()
+    xr = s.xr.ravel().tolist()
+    th = s.theta.ravel().tolist()       # row-major (3, 7)
     G = k.G
     gx0, gx1, gr = params.Gamma_x[0], params.Gamma_x[1], params.Gamma_r
     kx0, kx1, krs = k.Kx_star
-    a_cmd = [0.0] * 3
-    e_p = [[0.0, 0.0] for _ in range(3)]
-    V_l = [0.0] * 3
-    Phi = [[0.0] * 3 for _ in range(3)]
-    xr_n = [[0.0, 0.0] for _ in range(3)]
-    th_n = [[0.0] * 7 for _ in range(3)]
-    reg = [0.0] * 7
+    # out: a_cmd (3), e_p (3 x 2), V_p (3), Phi (3 x 3), x_ref (3 x 2)
+    out = [0.0] * 27
+    ns = [0.0] * 6                      # new x_ref (3 x 2), then theta (3 x 7)
+    rates = [0.0] * 21
     P00, P01, P11, F00, F01, F10, F11, R0, R1 = k.ax
     for i in range(3):
         Ri = R[i]
-        x1 = p_l[i] - o_l[i]
-        x2 = Ri[0] * vb[0] + Ri[1] * vb[1] + Ri[2] * vb[2]
-        qsp = qs_l[i] - o_l[i]
-        ph0, ph1, ph2 = Ri[0] * fb[0], Ri[1] * fb[1], Ri[2] * fb[2]
-        Phi[i][0], Phi[i][1], Phi[i][2] = ph0, ph1, ph2
-        t = th[i]
-        a_cmd[i] = t[0] * x1 + t[1] * x2 + t[2] * qsp - (t[3] * ph0 + t[4] * ph1 + t[5] * ph2) - t[6]
-        r1, r2 = xr[i]
+        oi = o_l[i]
+        x1 = p_l[i] - oi
+        x2 = Ri[0] * vb0 + Ri[1] * vb1 + Ri[2] * vb2
+        qsp = qs_l[i] - oi
+        ph0, ph1, ph2 = Ri[0] * fb0, Ri[1] * fb1, Ri[2] * fb2
+        j = 7 * i
+        t0, t1, t2, t3, t4, t5, t6 = th[j:j + 7]
+        out[i] = t0 * x1 + t1 * x2 + t2 * qsp - (t3 * ph0 + t4 * ph1 + t5 * ph2) - t6
+        r1, r2 = xr[2 * i], xr[2 * i + 1]
         e1, e2 = x1 - r1, x2 - r2
-        e_p[i][0], e_p[i][1] = e1, e2
+        out[3 + 2 * i], out[4 + 2 * i] = e1, e2
         sigma = P01 * e1 + P11 * e2
         V = P00 * e1 * e1 + 2.0 * P01 * e1 * e2 + P11 * e2 * e2
         if gx0 > 0:
-            V += (t[0] - kx0) ** 2 / gx0
+            V += (t0 - kx0) ** 2 / gx0
         if gx1 > 0:
-            V += (t[1] - kx1) ** 2 / gx1
+            V += (t1 - kx1) ** 2 / gx1
         if gr > 0:
-            V += (t[2] - krs) ** 2 / gr
-        V_l[i] = V
-        xr_n[i][0] = F00 * r1 + F01 * r2 + R0 * qsp
-        xr_n[i][1] = F10 * r1 + F11 * r2 + R1 * qsp
-        reg[0], reg[1], reg[2], reg[3], reg[4], reg[5], reg[6] = x1, x2, qsp, ph0, ph1, ph2, 1.0
-        bx = k.box[i]
-        tn = th_n[i]
-        for j in range(7):
-            tn[j] = _proj_step(t[j], G[j] * reg[j] * sigma, bx[j], dt)
-    new = PositionState(consts=c, origin=s.origin, xr=np.array(xr_n), theta=np.array(th_n))
+            V += (t2 - krs) ** 2 / gr
+        out[9 + i] = V
+        out[12 + 3 * i], out[13 + 3 * i], out[14 + 3 * i] = ph0, ph1, ph2
+        out[21 + 2 * i], out[22 + 2 * i] = r1 + oi, r2
+        ns[2 * i] = F00 * r1 + F01 * r2 + R0 * qsp
+        ns[2 * i + 1] = F10 * r1 + F11 * r2 + R1 * qsp
+        rates[j] = G[0] * x1 * sigma
+        rates[j + 1] = G[1] * x2 * sigma
+        rates[j + 2] = G[2] * qsp * sigma
+        rates[j + 3] = G[3] * ph0 * sigma
+        rates[j + 4] = G[4] * ph1 * sigma
+        rates[j + 5] = G[5] * ph2 * sigma
+        rates[j + 6] = G[6] * 1.0 * sigma
+    # adaptive laws: forward Euler through Proj, then the clamp (inline admittance._proj_step)
+    for t, y, bx in zip(th, rates, k.flat_box):
+        if not bx[0] < t < bx[1]:
+            _, _, lo, hi, cen, inv_h, eps = bx
+            z = (t - cen) * inv_h
+            fz = ((1.0 + eps) * z * z - 1.0) / eps
+            if fz > 0.0 and y * z > 0.0:
+                y *= 1.0 - (fz if fz < 1.0 else 1.0)
+        v = t + dt * y
+        ns.append(bx[2] if v < bx[2] else (bx[3] if v > bx[3] else v))
+    nb = np.array(ns)
+    new = PositionState(consts=c, origin=s.origin, xr=nb[0:6].reshape(3, 2),
+                        theta=nb[6:27].reshape(3, 7))
     T = s.theta
-    x_ref = s.xr.copy()
-    x_ref[:, 0] += s.origin
-    out = PositionOutputs(a_cmd=np.array(a_cmd), x_ref=x_ref, e_p=np.array(e_p), V_p=np.array(V_l),
-                          K_x=T[:, 0:2], K_r=T[:, 2], Theta=T[:, 3:6], K_d=T[:, 6], Phi=np.array(Phi))
-    return new, out
+    ob = np.array(out)
+    res = PositionOutputs(a_cmd=ob[0:3], x_ref=ob[21:27].reshape(3, 2), e_p=ob[3:9].reshape(3, 2),
+                          V_p=ob[9:12], K_x=T[:, 0:2], K_r=T[:, 2], Theta=T[:, 3:6], K_d=T[:, 6],
+                          Phi=ob[12:21].reshape(3, 3))
+    return new, res
 
 
 def position_step_numpy(state: PositionState, inputs: PositionInputs, params: PositionParams, dt: float):
