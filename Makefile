@@ -18,9 +18,14 @@ $(STAMP): requirements.txt $(PKG_FILES)
 
 setup: $(STAMP)
 
-# Default scenario: y_b contact, adaptive admittance, alpha = 1.
+# Default scenario (y_b contact, adaptive admittance, alpha = 1) through the ROS 2 node graph,
+# recorded into a fresh bag folder; prints the metrics beside the paper's.
+RUN_BAG := bags/run-$(shell date +%Y%m%d-%H%M%S)
 run: $(STAMP)
-	$(PY) scripts/simulate.py --scenario yb --controller aa --alpha 1.0
+	@mkdir -p bags
+	@echo "recording this run into $(RUN_BAG)"
+	$(PY) scripts/launch.py --scenario yb --controller aa --alpha 1.0 --record $(RUN_BAG)
+	@echo "bag: $(RUN_BAG)  (scripts/bag.py info $(RUN_BAG); scripts/plot.py $(RUN_BAG) --paper -o $(RUN_BAG)-figs)"
 
 test: $(STAMP)
 	$(PY) -m pytest -q test
