@@ -424,9 +424,15 @@ def _f64_seq(b: bytes, off: int):
     return _struct.unpack_from(f"<{n}d", b, 4 + off), off + 8 * n
 
 
+_ROTOR_VEL = 12 + len(_ROTOR_MID)   # byte offset of velocity[0] in :func:`rotor_cdr`'s layout
+
+
 @_decoder
 def _rotor_from_cdr(b: bytes):
     """(t_ns, velocity tuple) of a raw sensor_msgs/JointState (any names, any lengths)."""
+    if b.startswith(_ROTOR_MID, 12) and len(b) >= _ROTOR_VEL + 68:  # our own layout: names rotor_1..8
+        sec, nsec = _S_STAMP.unpack_from(b, 4)
+        return sec * NS + nsec, _S8.unpack_from(b, _ROTOR_VEL)
     t_ns, off = _after_header(b)
     off += _pad(off, 4)
     (n,) = _S_U32.unpack_from(b, 4 + off)

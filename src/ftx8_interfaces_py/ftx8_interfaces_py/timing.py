@@ -65,11 +65,25 @@ class InputGuard:
     def __post_init__(self):
         self._lo = np.broadcast_to(np.asarray(self.lo, dtype=float), (self.size,))
         self._hi = np.broadcast_to(np.asarray(self.hi, dtype=float), (self.size,))
+        self._lo_t, self._hi_t = tuple(self._lo.tolist()), tuple(self._hi.tolist())
+        self._fin_t = tuple(bool(np.isfinite(a) and np.isfinite(b)) for a, b in zip(self._lo_t, self._hi_t))
         if self.initial is not None:
             self.value = np.array(self.initial, dtype=float)
 
     def check(self, values) -> str:
-        """'' if ``values`` is acceptable, else the reason (non-finite, length, range)."""
+        """'' if ``values`` is acceptable, else the reason (non-finite, length, range).
+
+        Fast path for a sequence of floats (the nodes' decoded messages): one comparison chain per
+        element, which is False for NaN; +-Inf is caught by ``math.isfinite`` only when a bound is
+        infinite. The numpy path below only runs to word the reason of a rejection.
+        """
+        try:
+            if len(values) == self.size and all(
+                    a <= x <= b and (fin or math.isfinite(x))
+                    for x, a, b, fin in zip(values, self._lo_t, self._hi_t, self._fin_t)):
+                return ""
+        except TypeError:
+            pass
         v = np.asarray(values, dtype=float)
         if v.shape != (self.size,):
             return f"expected {self.size} values, got shape {v.shape}"
@@ -88,13 +102,17 @@ class InputGuard:
             reason = (f"stale stamp {t_ns * 1e-9:.6f} s older than the last good sample "
                       f"{self.t_good_ns * 1e-9:.6f} s")
         if reason:
-            self.rejected += 1
-            self.last_reason = reason
-            self.log(f"{self.name}: rejected ({reason}); holding the last good value")
+            self.reject(reason)
             return False
         self.value = np.array(values, dtype=float)
         self.t_good_ns = int(t_ns)
         return True
+
+    def reject(self, reason: str) -> None:
+        """Count and log a rejected sample (also for messages that could not even be decoded)."""
+        self.rejected += 1
+        self.last_reason = reason
+        self.log(f"{self.name}: rejected ({reason}); holding the last good value")
 
     def status(self, now_ns: int) -> str:
         """``fresh`` (good sample at most max_age_s old), ``held`` (up to hold_s beyond that) or
@@ -130,21 +148,27 @@ class StampSync:
         self._by_stamp: dict[int, dict] = {}
 
     def put(self, topic: str, t_ns: int, item) -> None:
-        slot = self._by_stamp.setdefault(int(t_ns), {})
+        by = self._by_stamp
+        slot = by.get(t_ns)
+        if slot is None:
+            slot = by[t_ns] = {}
+            if len(by) > self.keep:
+                for old in sorted(by)[:-self.keep]:
+                    del by[old]
         slot[topic] = item
-        if len(self._by_stamp) > self.keep:
-            for old in sorted(self._by_stamp)[:-self.keep]:
-                del self._by_stamp[old]
 
     def pop_ready(self):
         """(t_ns, {topic: item}) of the oldest complete stamp, or None."""
-        for t_ns in sorted(self._by_stamp):
-            slot = self._by_stamp[t_ns]
-            if all(tp in slot for tp in self.required):
-                for old in [s for s in self._by_stamp if s <= t_ns]:
-                    del self._by_stamp[old]
-                return t_ns, slot
-        return None
+        best = None
+        for t_ns, slot in self._by_stamp.items():
+            if (best is None or t_ns < best) and all(tp in slot for tp in self.required):
+                best = t_ns
+        if best is None:
+            return None
+        slot = self._by_stamp[best]
+        for old in [s for s in self._by_stamp if s <= best]:
+            del self._by_stamp[old]
+        return best, slot
 
     def missing(self, t_ns: int) -> list:
         slot = self._by_stamp.get(int(t_ns), {})

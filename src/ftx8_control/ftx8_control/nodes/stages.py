@@ -1,6 +1,6 @@
 """The four controller nodes, each a thin shell over one block step function of ftx8_control.
 
-Each node: messages in -> ``InputGuard`` checks -> the SAME block call as ``chain.chain_step``
+Each node: raw CDR messages in (decoded by ``conversions.*_from_cdr``) -> ``InputGuard`` checks -> the SAME block call as ``chain.chain_step``
 (same inputs, same order) -> messages out. In lock-step mode a node steps once per stamp, when
 every required input of that stamp has arrived (``StampSync``); a repeated stamp republishes the
 cached outputs without stepping again. In free-running mode a timer at ``rate_hz`` steps with the
@@ -48,24 +48,15 @@ ODOM_LO = np.r_[[-P_MAX] * 3, [-1.01] * 4, [-V_MAX] * 3, [-W_MAX_B] * 3]
 ODOM_HI = -ODOM_LO
 
 
-def _read_odom(msg):
-    t, p, q, v, w = cv.odom_arrays(msg)
-    return t, np.concatenate([p, q, v, w])
-
-
-def _read_rotor(msg):
-    return cv.rotor_arrays(msg)
-
-
-def _read_wrench4(msg):
-    t, f, tau = cv.wrench_arrays(msg)
-    return t, np.r_[f, tau[2]]
-
-
 class StageNode(Node):
-    """Common shell: inputs with guards, per-stamp sync, cached republish, free-running timer."""
+    """Common shell: raw-CDR inputs with guards, per-stamp sync, cached republish, free-running timer.
 
-    INPUTS: dict = {}          # topic -> (msg type, reader, size, lo, hi)
+    Per-step topics are subscribed raw and decoded by ``conversions.*_from_cdr`` (no Python message
+    objects), outputs are published as CDR bytes; telemetry (internal state, reference, setpoint
+    twist/accel) goes out every ``telemetry_every`` steps.
+    """
+
+    INPUTS: dict = {}          # topic -> (msg type, raw decoder, size, lo, hi)
     NAME = ""
 
     def __init__(self, name=None, **kw):
@@ -78,32 +69,45 @@ class StageNode(Node):
                                           rp["config_dir"] or None, **over)
         self.dt = self.sc.dt
         self.lockstep = rp["mode"] == "lockstep"
+        self.tele_every = rp["telemetry_every"]
         log = self.get_logger()
         self.in_guards = {}
-        for tp, (mt, reader, size, lo, hi) in self.INPUTS.items():
+        for tp, (mt, decode, size, lo, hi) in self.INPUTS.items():
             self.in_guards[tp] = timing.InputGuard(tp, size, lo=lo, hi=hi, hold_s=rp["hold_s"],
-                                                max_age_s=0.0 if self.lockstep else rp["max_age_s"],
-                                                log=lambda m: log.warn(m, throttle_duration_sec=1.0))
-            self.create_subscription(mt, tp, guarded(self, self._on_input(tp, reader)), qos.CONTROL)
+                                                   max_age_s=0.0 if self.lockstep else rp["max_age_s"],
+                                                   log=lambda m: log.warn(m, throttle_duration_sec=1.0))
+            self.create_subscription(mt, tp, guarded(self, self._on_input(tp, decode)), qos.CONTROL,
+                                     raw=True)
         self.sync = timing.StampSync(tuple(self.INPUTS))
         self.state = None
         self.t_last = None
         self.cached = []
         self.t0_ns = None
         self.failsafe_count = 0
-        self._flat, self._msgs = {}, {}
+        self.n_steps = 0
+        self._flat, self._cdr = {}, {}
         if not self.lockstep:
             self.create_timer(1.0 / rp["rate_hz"], guarded(self, self._on_timer))
 
-    def _on_input(self, topic, reader):
-        def cb(msg):
-            t_ns, vals = reader(msg)
+    def _on_input(self, topic, decode):
+        guard = self.in_guards[topic]
+
+        def cb(data):
+            try:
+                t_ns, vals = decode(data)
+            except cv.CdrError as exc:
+                guard.reject(str(exc))
+                try:
+                    t_ns, vals = cv.stamp_from_cdr(data), None
+                except cv.CdrError:
+                    return  # not even a stamp: nothing to synchronise on
             if self.t0_ns is None:
                 self.t0_ns = t_ns
             if self.lockstep and t_ns == self.t_last:
                 self._republish()  # a resend of a step already computed
                 return
-            self.in_guards[topic].offer(t_ns, vals)
+            if vals is not None:
+                guard.offer(t_ns, vals)
             if self.lockstep:
                 self.sync.put(topic, t_ns, True)
                 ready = self.sync.pop_ready()
@@ -118,44 +122,43 @@ class StageNode(Node):
 
     def _run(self, t_ns):
         vals, status = {}, {}
+        failed = []
         for tp, g in self.in_guards.items():
             vals[tp], status[tp] = g.get(t_ns)
-        if any(s == timing.FAILSAFE for s in status.values()):
+            if status[tp] == timing.FAILSAFE:
+                failed.append(tp)
+        if failed:
             self.failsafe_count += 1
-            self.get_logger().error(f"failsafe: {[tp for tp, s in status.items() if s == timing.FAILSAFE]}",
-                                    throttle_duration_sec=1.0)
+            self.get_logger().error(f"failsafe: {failed}", throttle_duration_sec=1.0)
         if self.lockstep:
             k = timing.step_index(t_ns, self.dt)
             t = k * self.dt
         else:
             t = (t_ns - self.t0_ns) * 1e-9
         self.cached = []
+        self.telemetry = self.n_steps % self.tele_every == 0
+        self.n_steps += 1
         self.step(t_ns, t, vals, status)
         self.t_last = t_ns
 
-    def publish(self, pub, msg):
-        pub.publish(msg)
-        self.cached.append((pub, msg))
+    def publish(self, pub, data: bytes):
+        pub.publish(data)
+        self.cached.append((pub, data))
 
     def _republish(self):
-        for pub, msg in self.cached:
-            pub.publish(msg)
+        for pub, data in self.cached:
+            pub.publish(data)
 
-    def state_msg(self, key, t, out):
-        """Labelled state message: t, failsafe count, then every numeric field of ``out``."""
-        fl = self._flat.get(key)
+    def publish_state(self, pub, t, out):
+        """Labelled state message (telemetry steps only): t, failsafe count, every numeric field of ``out``."""
+        fl = self._flat.get(pub)
         if fl is None:
-            fl = self._flat[key] = Flattener()
-        values = fl(out)
-        labels = ("t", "failsafe") + fl.labels
-        self._msgs[key] = cv.labelled_msg(labels, np.r_[t, float(self.failsafe_count), values],
-                                          self._msgs.get(key))
-        return self._msgs[key]
-
-    def msg(self, key, writer, *args):
-        """Refill this node's preallocated message ``key`` with ``writer(*args, msg)``."""
-        self._msgs[key] = writer(*args, self._msgs.get(key))
-        return self._msgs[key]
+            fl = self._flat[pub] = Flattener()
+            values = fl(out)
+            self._cdr[pub] = cv.LabelledCdr(("t", "failsafe") + fl.labels)
+        else:
+            values = fl(out)
+        self.publish(pub, self._cdr[pub]((t, float(self.failsafe_count), *values.tolist())))
 
     def step(self, t_ns, t, vals, status):  # pragma: no cover - abstract
         raise NotImplementedError
@@ -172,8 +175,8 @@ class ObserverNode(StageNode):
     NAME = topics.NODE_OBSERVER
 
     def __init__(self, **kw):
-        self.INPUTS = {topics.ODOM: (Odometry, _read_odom, 13, ODOM_LO, ODOM_HI),
-                       topics.ROTOR_SPEED: (JointState, _read_rotor, 8, 0.0, 1e4)}
+        self.INPUTS = {topics.ODOM: (Odometry, cv.odom_from_cdr, 13, ODOM_LO, ODOM_HI),
+                       topics.ROTOR_SPEED: (JointState, cv.rotor_from_cdr, 8, 0.0, 1e4)}
         super().__init__(**kw)
         declare_readonly(self, "observer", self.cp.observer)
         self.pub = self.create_publisher(WrenchStamped, topics.WRENCH_ESTIMATE, qos.CONTROL)
@@ -181,15 +184,17 @@ class ObserverNode(StageNode):
 
     def step(self, t_ns, t, vals, status):
         if status[topics.ODOM] == timing.FAILSAFE or status[topics.ROTOR_SPEED] == timing.FAILSAFE:
-            self.publish(self.pub, cv.wrench_msg(t_ns, topics.FRAME_NED, np.zeros(3), np.zeros(3)))
+            self.publish(self.pub, cv.wrench_cdr(t_ns, topics.FRAME_NED, (0.0,) * 3, (0.0,) * 3))
             return
         p, q, v, w_b = _meas(vals[topics.ODOM])
         inp = obs_mod.ObserverInputs(t, v, w_b, q, vals[topics.ROTOR_SPEED])
         if self.state is None:
             self.state = obs_mod.observer_init(self.cp.observer, self.cp.vehicle, inp)
         self.state, o = obs_mod.observer_step(self.state, inp, self.cp.observer, self.dt)
-        self.publish(self.pub, self.msg("w", cv.wrench_msg, t_ns, topics.FRAME_NED, o.w_hat[:3], (0.0, 0.0, o.w_hat[3])))
-        self.publish(self.pub_state, self.state_msg("state", t, o))
+        w = o.w_hat.tolist()
+        self.publish(self.pub, cv.wrench_cdr(t_ns, topics.FRAME_NED, w, (0.0, 0.0, w[3])))
+        if self.telemetry:
+            self.publish_state(self.pub_state, t, o)
 
 
 class AdmittanceNode(StageNode):
@@ -198,7 +203,7 @@ class AdmittanceNode(StageNode):
     NAME = topics.NODE_ADMITTANCE
 
     def __init__(self, **kw):
-        self.INPUTS = {topics.WRENCH_ESTIMATE: (WrenchStamped, _read_wrench4, 4, -1e3, 1e3)}
+        self.INPUTS = {topics.WRENCH_ESTIMATE: (WrenchStamped, cv.wrench4_from_cdr, 4, -1e3, 1e3)}
         super().__init__(**kw)
         self.aa = self.rp["controller"] == "aa"
         declare_readonly(self, "admittance", self.cp.aa if self.aa else self.cp.fa)
@@ -210,6 +215,12 @@ class AdmittanceNode(StageNode):
                          st=mk(TwistStamped, topics.SETPOINT_TWIST, qos.CONTROL),
                          sa=mk(AccelStamped, topics.SETPOINT_ACCEL, qos.CONTROL),
                          state=mk(Float64MultiArray, topics.ADMITTANCE_STATE, qos.TELEMETRY))
+        self._m = {}
+
+    def _obj(self, key, writer, *args):
+        """Telemetry as message objects (refilled in place); published every telemetry_every steps."""
+        self._m[key] = writer(*args, self._m.get(key))
+        self.publish(self.pubs[key], self._m[key])
 
     def step(self, t_ns, t, vals, status):
         w_hat = vals[topics.WRENCH_ESTIMATE]
@@ -225,14 +236,14 @@ class AdmittanceNode(StageNode):
             self.state, a = adm_mod.aa_step(self.state, inp, self.cp.aa, self.dt)
         else:
             self.state, a = adm_mod.fa_step(self.state, inp, self.cp.fa, self.dt)
-        P = self.pubs
-        self.publish(P["sp"], self.msg("sp", cv.pose4_msg, t_ns, a.q_sp))
-        self.publish(P["st"], self.msg("st", cv.twist4_msg, t_ns, a.q_sp_dot))
-        self.publish(P["sa"], self.msg("sa", cv.accel4_msg, t_ns, a.q_sp_ddot))
-        self.publish(P["rp"], self.msg("rp", cv.pose4_msg, t_ns, r))
-        self.publish(P["rt"], self.msg("rt", cv.twist4_msg, t_ns, r_dot))
-        self.publish(P["ra"], self.msg("ra", cv.accel4_msg, t_ns, r_ddot))
-        self.publish(P["state"], self.state_msg("state", t, a))
+        self.publish(self.pubs["sp"], cv.pose4_cdr(t_ns, a.q_sp.tolist()))
+        if self.telemetry:
+            self._obj("st", cv.twist4_msg, t_ns, a.q_sp_dot)
+            self._obj("sa", cv.accel4_msg, t_ns, a.q_sp_ddot)
+            self._obj("rp", cv.pose4_msg, t_ns, r)
+            self._obj("rt", cv.twist4_msg, t_ns, r_dot)
+            self._obj("ra", cv.accel4_msg, t_ns, r_ddot)
+            self.publish_state(self.pubs["state"], t, a)
 
 
 class PositionNode(StageNode):
@@ -241,9 +252,9 @@ class PositionNode(StageNode):
     NAME = topics.NODE_POSITION
 
     def __init__(self, **kw):
-        self.INPUTS = {topics.SETPOINT_POSE: (PoseStamped, cv.pose4_arrays, 4, -P_MAX, P_MAX),
-                       topics.ODOM: (Odometry, _read_odom, 13, ODOM_LO, ODOM_HI),
-                       topics.ROTOR_SPEED: (JointState, _read_rotor, 8, 0.0, 1e4)}
+        self.INPUTS = {topics.SETPOINT_POSE: (PoseStamped, cv.pose4_from_cdr, 4, -P_MAX, P_MAX),
+                       topics.ODOM: (Odometry, cv.odom_from_cdr, 13, ODOM_LO, ODOM_HI),
+                       topics.ROTOR_SPEED: (JointState, cv.rotor_from_cdr, 8, 0.0, 1e4)}
         super().__init__(**kw)
         declare_readonly(self, "position", self.cp.position)
         self.pub = self.create_publisher(AccelStamped, topics.ACCEL_CMD, qos.CONTROL)
@@ -252,15 +263,16 @@ class PositionNode(StageNode):
     def step(self, t_ns, t, vals, status):
         if (status[topics.ODOM] == timing.FAILSAFE or vals[topics.SETPOINT_POSE] is None
                 or vals[topics.ROTOR_SPEED] is None):
-            self.publish(self.pub, cv.accel3_msg(t_ns, np.zeros(3)))
+            self.publish(self.pub, cv.accel3_cdr(t_ns, (0.0, 0.0, 0.0)))
             return
         p, q, v, _w = _meas(vals[topics.ODOM])
         if self.state is None:
             self.state = pos_mod.position_init(self.cp.position, self.cp.vehicle, p, v, q, self.dt)
         inp = pos_mod.PositionInputs(vals[topics.SETPOINT_POSE][:3], p, v, q, vals[topics.ROTOR_SPEED])
         self.state, o = pos_mod.position_step(self.state, inp, self.cp.position, self.dt)
-        self.publish(self.pub, self.msg("a", cv.accel3_msg, t_ns, o.a_cmd))
-        self.publish(self.pub_state, self.state_msg("state", t, o))
+        self.publish(self.pub, cv.accel3_cdr(t_ns, o.a_cmd.tolist()))
+        if self.telemetry:
+            self.publish_state(self.pub_state, t, o)
 
 
 class AttitudeNode(StageNode):
@@ -269,9 +281,9 @@ class AttitudeNode(StageNode):
     NAME = topics.NODE_ATTITUDE
 
     def __init__(self, **kw):
-        self.INPUTS = {topics.ACCEL_CMD: (AccelStamped, cv.accel3_arrays, 3, -1e3, 1e3),
-                       topics.SETPOINT_POSE: (PoseStamped, cv.pose4_arrays, 4, -P_MAX, P_MAX),
-                       topics.ODOM: (Odometry, _read_odom, 13, ODOM_LO, ODOM_HI)}
+        self.INPUTS = {topics.ACCEL_CMD: (AccelStamped, cv.accel3_from_cdr, 3, -1e3, 1e3),
+                       topics.SETPOINT_POSE: (PoseStamped, cv.pose4_from_cdr, 4, -P_MAX, P_MAX),
+                       topics.ODOM: (Odometry, cv.odom_from_cdr, 13, ODOM_LO, ODOM_HI)}
         super().__init__(**kw)
         from ftx8_sim.vehicle import hover_rotor_speeds, nominal_lambda
         declare_readonly(self, "attitude", self.cp.attitude)
@@ -282,7 +294,7 @@ class AttitudeNode(StageNode):
     def step(self, t_ns, t, vals, status):
         if (status[topics.ODOM] == timing.FAILSAFE or status[topics.SETPOINT_POSE] == timing.FAILSAFE
                 or vals[topics.ODOM] is None):
-            self.publish(self.pub, cv.rotor_msg(t_ns, self.w_hover))
+            self.publish(self.pub, cv.rotor_cdr(t_ns, self.w_hover.tolist()))
             return
         a_cmd = vals[topics.ACCEL_CMD]
         if status[topics.ACCEL_CMD] == timing.FAILSAFE or a_cmd is None:
@@ -292,8 +304,9 @@ class AttitudeNode(StageNode):
             self.state = att_mod.attitude_init(self.cp.attitude, self.cp.vehicle, om)
         inp = att_mod.AttitudeInputs(a_cmd, float(vals[topics.SETPOINT_POSE][3]), q, om)
         self.state, o = att_mod.attitude_step(self.state, inp, self.cp.attitude, self.dt)
-        self.publish(self.pub, self.msg("w", cv.rotor_msg, t_ns, o.alloc.w_cmd))
-        self.publish(self.pub_state, self.state_msg("state", t, o))
+        self.publish(self.pub, cv.rotor_cdr(t_ns, o.alloc.w_cmd.tolist()))
+        if self.telemetry:
+            self.publish_state(self.pub_state, t, o)
 
 
 NODE_CLASSES = {topics.NODE_OBSERVER: ObserverNode, topics.NODE_ADMITTANCE: AdmittanceNode,

@@ -50,23 +50,17 @@ class BridgeNode(sim_node.SimNode):
         if x.t != t:
             self.x = x = dataclasses.replace(x, t=t)
         self.hist.append(x)
+        super()._publish_step()
+
+    def odom_bytes(self, t_ns, x) -> bytes:
+        old, rp, rng = self.hist[0], self.rp, self.rng
+        return cv.odom_cdr(t_ns, (old.p_n + rng.normal(0, rp["noise_p"], 3)).tolist(), old.q.tolist(),
+                           (old.v_b + rng.normal(0, rp["noise_v"], 3)).tolist(),
+                           (old.omega_b + rng.normal(0, rp["noise_omega"], 3)).tolist())
+
+    def rotor_bytes(self, t_ns, x) -> bytes:
         old = self.hist[0]
-        real_odom, real_rotor = cv.odom_msg, cv.rotor_msg
-        rp, rng = self.rp, self.rng
-        q = np.asarray(old.q, float)
-
-        def odom(t_ns, p_n, _q, v_b, omega_b, msg=None):
-            return real_odom(t_ns, np.asarray(old.p_n) + rng.normal(0, rp["noise_p"], 3), q,
-                             np.asarray(old.v_b) + rng.normal(0, rp["noise_v"], 3),
-                             np.asarray(old.omega_b) + rng.normal(0, rp["noise_omega"], 3), msg)
-
-        def rotor(t_ns, w, msg=None):
-            return real_rotor(t_ns, np.clip(np.asarray(old.w) + rng.normal(0, rp["noise_w"], 8), 0, None), msg)
-        cv.odom_msg, cv.rotor_msg = odom, rotor
-        try:
-            super()._publish_step()
-        finally:
-            cv.odom_msg, cv.rotor_msg = real_odom, real_rotor
+        return cv.rotor_cdr(t_ns, np.clip(old.w + self.rng.normal(0, self.rp["noise_w"], 8), 0, None).tolist())
 
 
 def main(args=None) -> None:

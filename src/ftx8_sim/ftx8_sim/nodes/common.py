@@ -45,6 +45,9 @@ RUN_PARAMS = {
     "hold_s": (0.1, "s, how long a rejected/missing input is replaced by its last good value", (0.0, 10.0)),
     "max_age_s": (0.02, "s, free-running: age beyond which an input counts as missing", (0.0, 10.0)),
     "rate_hz": (1000.0, "Hz, free-running: controller/simulator rate", (1.0, 10000.0)),
+    "telemetry_every": (10, "steps between two messages on the telemetry topics (ground truth, "
+                            "reference, setpoint twist/accel, internal states); 1 = every step "
+                            "(launch.py --record sets 1)", (1, 100000)),
 }
 
 
@@ -207,6 +210,7 @@ def run_nodes(factories, args=None, executor: str = "events") -> int:
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.task import Future
 
     rclpy.init(args=args)
     nodes, code = [], EXIT_OK
@@ -224,9 +228,17 @@ def run_nodes(factories, args=None, executor: str = "events") -> int:
             ex = SingleThreadedExecutor()
         for n in nodes:
             ex.add_node(n)
+        done = Future()
+        for n in nodes:
+            n.stop_future = done  # guarded() completes it when a node sets its stop_code
         try:
             while rclpy.ok():
-                ex.spin_once(timeout_sec=0.05)
+                # events for up to 0.1 s per call (one spin_once per event cost ~10 us of Python);
+                # the loop then looks at shutdown (SIGINT/SIGTERM) and the nodes' stop codes
+                if executor == "events":
+                    ex.spin_until_future_complete(done, timeout_sec=0.1)
+                else:
+                    ex.spin_once(timeout_sec=0.05)
                 stops = [n.stop_code for n in nodes if getattr(n, "stop_code", None) is not None]
                 if stops:
                     code = max(stops)
@@ -260,4 +272,8 @@ def guarded(node, fn):
         except Exception:  # noqa: BLE001
             node.get_logger().error(f"callback failed:\n{traceback.format_exc()}")
             node.stop_code = EXIT_ERROR
+        if getattr(node, "stop_code", None) is not None:
+            fut = getattr(node, "stop_future", None)
+            if fut is not None and not fut.done():
+                fut.set_result(node.stop_code)
     return cb

@@ -49,6 +49,12 @@ SIM_EXTRA = {
     "log_npz": ("", "file to write the metric time series to (t, p_n, q_sp, f_T_n, xi, a_n); empty = none",
                 None),
     "progress_s": (1.0, "s (sim), period of the progress log line", (0.01, 3600.0)),
+    "clock_every": (10, "lock-step: steps between two /clock messages (1 = every step). The nodes "
+                        "compute with the message stamps; /clock only drives their ROS time (log "
+                        "throttling), and each /clock message costs every node a Python callback",
+                    (1, 1000)),
+    "probe_s": (1.0, "s (wall), after a lock-step timeout: how long the measurement is resent to find "
+                     "the first silent topic of the chain", (0.1, 60.0)),
 }
 
 
@@ -84,29 +90,30 @@ class SimNode(Node):
                                        max_age_s=rp["max_age_s"] if not self.lockstep else 0.0,
                                        log=lambda m: log.warn(m, throttle_duration_sec=1.0))
         # publishers: measurement first (the chain starts on it), truth afterwards
-        self.pub_clock = self.create_publisher(type(cv.clock_msg(0)), topics.CLOCK, qos.CLOCK)
-        self.pub_odom = self.create_publisher(type(cv.odom_msg(0, [0] * 3, [1, 0, 0, 0], [0] * 3, [0] * 3)),
-                                              topics.ODOM, qos.CONTROL)
+        from rosgraph_msgs.msg import Clock
+        self.pub_clock = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
+        from nav_msgs.msg import Odometry
+        self.pub_odom = self.create_publisher(Odometry, topics.ODOM, qos.CONTROL)
         self.pub_w = self.create_publisher(JointState, topics.ROTOR_SPEED, qos.CONTROL)
         self.pub_f = self.create_publisher(WrenchStamped, topics.CONTACT_FORCE, qos.TELEMETRY)
         self.pub_web = self.create_publisher(WrenchStamped, topics.CONTACT_WRENCH_BODY, qos.TELEMETRY)
         from std_msgs.msg import Float64MultiArray
-        from nav_msgs.msg import Odometry
         self.pub_cs = self.create_publisher(Float64MultiArray, topics.CONTACT_STATE, qos.TELEMETRY)
         self.pub_tip = self.create_publisher(Odometry, topics.BEAM_TIP, qos.TELEMETRY)
         self.pub_status = self.create_publisher(Float64MultiArray, topics.SIM_STATUS, qos.TELEMETRY)
-        self.m_clock = cv.clock_msg(0)
-        self.m_odom = self.m_w = self.m_f = self.m_web = self.m_cs = self.m_tip = self.m_st = None
-        self.create_subscription(JointState, topics.ROTOR_CMD, guarded(self, self._on_cmd), qos.CONTROL)
-        self.create_subscription(PoseStamped, topics.SETPOINT_POSE, guarded(self, self._on_sp), qos.CONTROL)
-        # raw monitors of the chain, only to name a silent topic on a lock-step timeout
+        self.m_tip = self.m_st = None
+        self.cdr_cs = cv.LabelledCdr(CONTACT_STATE_LABELS)
+        self.n_pub = 0
+        self.create_subscription(JointState, topics.ROTOR_CMD, guarded(self, self._on_cmd), qos.CONTROL,
+                                 raw=True)
+        self.create_subscription(PoseStamped, topics.SETPOINT_POSE, guarded(self, self._on_sp), qos.CONTROL,
+                                 raw=True)
+        # last stamp seen per chain topic; the intermediate ones (wrench estimate, accel_cmd) are only
+        # monitored after a lock-step timeout, by a probe (see _watchdog): no per-step cost
         self.last = {tp: -1 for tp, _ in topics.LOCKSTEP_CHAIN}
-        for tp, _node in topics.LOCKSTEP_CHAIN[:-2]:
-            mt = WrenchStamped if tp == topics.WRENCH_ESTIMATE else PoseStamped
-            self.create_subscription(mt, tp, guarded(self, self._monitor(tp)), qos.CONTROL, raw=True)
-        from geometry_msgs.msg import AccelStamped
-        self.create_subscription(AccelStamped, topics.ACCEL_CMD, guarded(self, self._monitor(topics.ACCEL_CMD)),
-                                 qos.CONTROL, raw=True)
+        self.monitors = None
+        self.probe_t0 = None
+        self.meas_bytes = ()
         self.q_sp = {}          # t_ns -> q_sp (4)
         self.q_sp_last = np.full(4, np.nan)
         self.cmd_at = None      # stamp of the command received for the current step
@@ -126,40 +133,52 @@ class SimNode(Node):
 
     # -- publishing ------------------------------------------------------------------------------
     def _publish_step(self):
+        """Measurement (raw CDR) every step; ground truth every ``telemetry_every`` steps."""
         x = self.x
         t = self.k * self.dt
         if x.t != t:  # the plant's clock is the run's clock (as in the batch runner)
             self.x = x = dataclasses.replace(x, t=t)
         t_ns = timing.t_ns_of(self.k, self.dt) if self.lockstep else self.get_clock().now().nanoseconds
         self.t_ns = t_ns
-        if self.lockstep:
-            self.pub_clock.publish(cv.clock_msg(t_ns, self.m_clock))
-        self.m_odom = cv.odom_msg(t_ns, x.p_n, x.q, x.v_b, x.omega_b, self.m_odom)
-        self.pub_odom.publish(self.m_odom)
-        self.m_w = cv.rotor_msg(t_ns, x.w, self.m_w)
-        self.pub_w.publish(self.m_w)
+        if self.lockstep and self.k % self.rp["clock_every"] == 0:
+            self.pub_clock.publish(cv.clock_cdr(t_ns))
+        self.meas_bytes = (self.odom_bytes(t_ns, x), self.rotor_bytes(t_ns, x))
+        self.pub_odom.publish(self.meas_bytes[0])
+        self.pub_w.publish(self.meas_bytes[1])
         self.t_pub = time.monotonic()
+        self._truth(x, t, t_ns)
+
+    def odom_bytes(self, t_ns, x) -> bytes:
+        """The odometry this node publishes of state ``x`` (a bridge overrides it)."""
+        return cv.odom_cdr(t_ns, x.p_n.tolist(), x.q.tolist(), x.v_b.tolist(), x.omega_b.tolist())
+
+    def rotor_bytes(self, t_ns, x) -> bytes:
+        return cv.rotor_cdr(t_ns, x.w.tolist())
+
+    def _truth(self, x, t, t_ns):
+        """Metric samples of step k (f_T_n, a_n as the batch runner reads them) and the truth topics."""
+        if self.n_pub % self.rp["telemetry_every"]:
+            self.n_pub += 1
+            self.truth = (x.p_n, x.xi, *self.plant.contact_truth(x, self.pp))
+            return
+        self.n_pub += 1
         o = self.plant.outputs(x, self.pp)
-        self.out = o
-        self.m_f = cv.wrench_msg(t_ns, topics.FRAME_NED, o.f_T_n, (0.0, 0.0, 0.0), self.m_f)
-        self.pub_f.publish(self.m_f)
-        self.m_web = cv.wrench_msg(t_ns, topics.FRAME_BODY, o.w_e_b[:3], o.w_e_b[3:], self.m_web)
-        self.pub_web.publish(self.m_web)
-        self.m_cs = cv.labelled_msg(CONTACT_STATE_LABELS, [t, o.s, o.s_dot, o.delta, o.delta_dot, *o.a_n],
-                                    self.m_cs)
-        self.pub_cs.publish(self.m_cs)
+        self.truth = (x.p_n, x.xi, o.f_T_n, o.a_n)
+        self.pub_f.publish(cv.wrench_cdr(t_ns, topics.FRAME_NED, o.f_T_n.tolist(), (0.0, 0.0, 0.0)))
+        self.pub_web.publish(cv.wrench_cdr(t_ns, topics.FRAME_BODY, o.w_e_b[:3].tolist(), o.w_e_b[3:].tolist()))
+        self.pub_cs.publish(self.cdr_cs((t, o.s, o.s_dot, o.delta, o.delta_dot, *o.a_n.tolist())))
         self.m_tip = cv.tip_msg(t_ns, o.xi, o.xi_dot, self.m_tip)
         self.pub_tip.publish(self.m_tip)
 
     def _record(self, q_sp):
-        o = self.out
+        p_n, xi, f_T_n, a_n = self.truth
         R = self.log_rows
         R["t"].append(self.k * self.dt)
-        R["p_n"].append(o.p_n)
+        R["p_n"].append(p_n)
         R["q_sp"].append(q_sp)
-        R["f_T_n"].append(o.f_T_n)
-        R["xi"].append(o.xi)
-        R["a_n"].append(o.a_n)
+        R["f_T_n"].append(f_T_n)
+        R["xi"].append(xi)
+        R["a_n"].append(a_n)
 
     def _advance(self, w_cmd):
         """Record step k, step the plant with w_cmd, publish step k+1 (or finish)."""
@@ -174,6 +193,7 @@ class SimNode(Node):
             return
         self.x = self.plant.step(self.x, w_cmd, self.pp, self.dt)
         self.k += 1
+        self.probe_t0 = None
         t = self.k * self.dt
         if t >= self.next_progress:
             self._progress(t, done=False)
@@ -217,17 +237,40 @@ class SimNode(Node):
             self.last[topic] = _raw_stamp(data)
         return cb
 
-    def _on_sp(self, msg):
-        t_ns, q4 = cv.pose4_arrays(msg)
+    def _start_monitors(self):
+        if self.monitors is not None:
+            return
+        from geometry_msgs.msg import AccelStamped
+        self.monitors = [
+            self.create_subscription(WrenchStamped, topics.WRENCH_ESTIMATE,
+                                     guarded(self, self._monitor(topics.WRENCH_ESTIMATE)), qos.CONTROL, raw=True),
+            self.create_subscription(AccelStamped, topics.ACCEL_CMD, guarded(self, self._monitor(topics.ACCEL_CMD)),
+                                     qos.CONTROL, raw=True)]
+
+    def _resend(self):
+        """Republish step k's measurement (same stamp): nodes that computed it republish their outputs."""
+        if self.meas_bytes:
+            self.pub_odom.publish(self.meas_bytes[0])
+            self.pub_w.publish(self.meas_bytes[1])
+
+    def _on_sp(self, data):
+        try:
+            t_ns, q4 = cv.pose4_from_cdr(data)
+        except cv.CdrError:
+            return  # the position and attitude nodes reject and log it; the metrics keep the last
         self.last[topics.SETPOINT_POSE] = t_ns
-        if np.all(np.isfinite(q4)):
+        if all(map(math.isfinite, q4)):
             self.q_sp[t_ns] = q4
             self.q_sp_last = q4
         if self.lockstep and self.started:
             self._try_advance()
 
-    def _on_cmd(self, msg):
-        t_ns, w = cv.rotor_arrays(msg)
+    def _on_cmd(self, data):
+        try:
+            t_ns, w = cv.rotor_from_cdr(data)
+        except cv.CdrError as exc:
+            self.guard.reject(str(exc))
+            return
         self.last[topics.ROTOR_CMD] = t_ns
         if self.lockstep:
             if not self.started or t_ns != self.t_ns:
@@ -251,8 +294,8 @@ class SimNode(Node):
 
     def _graph_ready(self) -> str:
         """'' when every controller topic has its publisher and subscribers, else what is missing."""
-        need = [(topics.ODOM, 3, 0), (topics.ROTOR_SPEED, 2, 0), (topics.WRENCH_ESTIMATE, 2, 1),
-                (topics.SETPOINT_POSE, 3, 1), (topics.ACCEL_CMD, 2, 1), (topics.ROTOR_CMD, 1, 1)]
+        need = [(topics.ODOM, 3, 0), (topics.ROTOR_SPEED, 2, 0), (topics.WRENCH_ESTIMATE, 1, 1),
+                (topics.SETPOINT_POSE, 3, 1), (topics.ACCEL_CMD, 1, 1), (topics.ROTOR_CMD, 1, 1)]
         for tp, subs, pubs in need:
             if self.count_subscribers(tp) < subs:
                 return f"{tp} has {self.count_subscribers(tp)} of {subs} subscribers"
@@ -283,6 +326,18 @@ class SimNode(Node):
             self._publish_step()
             return
         if waited > self.rp["step_timeout_s"]:
+            # probe: monitor the chain and resend step k's measurement (a node republishes its cached
+            # outputs on a repeated stamp) for probe_s; then the first topic without t_k is silent
+            if self.probe_t0 is None:
+                self.probe_t0 = self.probe_sent = now
+                self._start_monitors()
+                self._resend()
+                return
+            if now - self.probe_t0 < self.rp["probe_s"]:
+                if now - self.probe_sent > 0.2:
+                    self.probe_sent = now
+                    self._resend()
+                return
             silent = [(tp, node) for tp, node in topics.LOCKSTEP_CHAIN if self.last[tp] != self.t_ns]
             tp, node = silent[0] if silent else (topics.ROTOR_CMD, topics.NODE_ATTITUDE)
             raise GraphStop(EXIT_TIMEOUT,
