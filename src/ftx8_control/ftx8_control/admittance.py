@@ -195,29 +195,63 @@ class FAState:
     M: np.ndarray
     C: np.ndarray
     K: np.ndarray
+    # per-channel floats derived from the fields above by fa_init (None: derived on the next step);
+    # like every init-time precomputation, re-run fa_init after changing Phi, Gam, M, C or K
+    fast: object = dataclasses.field(default=None, repr=False, compare=False)
 
 
 def fa_init(params: FAParams, dt: float) -> FAState:
     """FA filter at rest (q_sp = r), with its exact ZOH discretisation for step dt."""
     M, C, K, w = fa_gains(params)
     Phi, Gam = second_order_zoh(w, np.array(params.zeta, float), dt)
-    return FAState(e=np.zeros(4), e_dot=np.zeros(4), Phi=Phi, Gam=Gam / M[:, None], M=M, C=C, K=K)
+    st = FAState(e=np.zeros(4), e_dot=np.zeros(4), Phi=Phi, Gam=Gam / M[:, None], M=M, C=C, K=K)
+    st.fast = _fa_fast(st)
+    return st
 
 
 def fa_step(state: FAState, inputs: AdmittanceInputs, params: FAParams, dt: float):
-    """Eq. (5): outputs the setpoint at t_k, advances the filter to t_{k+1} (exact ZOH on f_hat)."""
-    _check_inputs("fa_admittance", inputs)
-    e, ed, f = state.e, state.e_dot, inputs.w_hat
-    edd = (f - state.C * ed - state.K * e) / state.M
+    """Eq. (5): outputs the setpoint at t_k, advances the filter to t_{k+1} (exact ZOH on f_hat).
+
+    Plain floats per channel (the same IEEE operations as the numpy form
+    ``e_n = Phi00 e + Phi01 e' + Gam0 f`` ...); the entry check is one ``math.isfinite`` over the
+    sum of every input.
+    """
+    r_l = inputs.r.tolist()
+    rd_l, rdd_l, f_l = inputs.r_dot.tolist(), inputs.r_ddot.tolist(), inputs.w_hat.tolist()
+    if not _isfinite(sum(r_l) + sum(rd_l) + sum(rdd_l) + sum(f_l)):
+        _check_inputs("fa_admittance", inputs)
+    k = state.fast
+    if k is None:
+        k = _fa_fast(state)
+    rows, a1, a0, b = k
+    e_l, ed_l = state.e.tolist(), state.e_dot.tolist()
+    out = [0.0] * 20    # q_sp, q_sp_dot, q_sp_ddot, new e, new e_dot
+    for i in range(4):
+        P00, P01, P10, P11, G0, G1, M, C, K = rows[i]
+        e, ed, f = e_l[i], ed_l[i], f_l[i]
+        out[i] = r_l[i] + e
+        out[4 + i] = rd_l[i] + ed
+        out[8 + i] = rdd_l[i] + (f - C * ed - K * e) / M
+        out[12 + i] = P00 * e + P01 * ed + G0 * f
+        out[16 + i] = P10 * e + P11 * ed + G1 * f
+    ob = np.array(out)
+    # positional construction in field order (half the cost of keywords):
+    # FAState(e, e_dot, Phi, Gam, M, C, K, fast)
+    new = FAState(ob[12:16], ob[16:20], state.Phi, state.Gam, state.M, state.C, state.K, k)
+    # AdmittanceOutputs(q_sp, q_sp_dot, q_sp_ddot, K_q1, K_q2, K_qr, K_qd, a1, a0, b, M_hat, C_hat,
+    # K_hat, e_m, V_m, V_c); a1, a0, b are constant arrays shared between steps, as M_hat, C_hat,
+    # K_hat always were
+    res = AdmittanceOutputs(ob[0:4], ob[4:8], ob[8:12], _NAN4, _NAN4, _NAN4, _NAN4, a1, a0, b, state.M,
+                            state.C, state.K, _NAN42, _NAN4, _NAN4)
+    return new, res
+
+
+def _fa_fast(state: FAState):
+    """(per-channel float tuples, a1 = C/M, a0 = K/M, b = 1/M): the constants of :func:`fa_step`."""
     P, G = state.Phi, state.Gam
-    e_n = P[:, 0, 0] * e + P[:, 0, 1] * ed + G[:, 0] * f
-    ed_n = P[:, 1, 0] * e + P[:, 1, 1] * ed + G[:, 1] * f
-    new = dataclasses.replace(state, e=e_n, e_dot=ed_n)
-    out = AdmittanceOutputs(q_sp=inputs.r + e, q_sp_dot=inputs.r_dot + ed, q_sp_ddot=inputs.r_ddot + edd,
-                            K_q1=_NAN4, K_q2=_NAN4, K_qr=_NAN4, K_qd=_NAN4, a1=state.C / state.M,
-                            a0=state.K / state.M, b=1.0 / state.M, M_hat=state.M, C_hat=state.C,
-                            K_hat=state.K, e_m=_NAN42, V_m=_NAN4, V_c=_NAN4)
-    return new, out
+    rows = [tuple(float(v) for v in (P[i, 0, 0], P[i, 0, 1], P[i, 1, 0], P[i, 1, 1], G[i, 0], G[i, 1],
+                                     state.M[i], state.C[i], state.K[i])) for i in range(len(state.M))]
+    return rows, state.C / state.M, state.K / state.M, 1.0 / state.M
 
 
 # ------------------------------------------------------------------------------------------- AA
@@ -437,14 +471,16 @@ def aa_step(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: floa
         v = t + dt * y
         ns.append(bx[2] if v < bx[2] else (bx[3] if v > bx[3] else v))
     nb = np.array(ns)
-    new = AAState(consts=c, origin=s.origin, x1=nb[0:4], x2=nb[4:8], xr1=nb[8:12], xr2=nb[12:16],
-                  xm1=nb[16:20], xm2=nb[20:24], theta=nb[24:52].reshape(7, 4))
-    T = s.theta
+    # positional construction in field order (half the cost of keywords):
+    # AAState(consts, origin, x1, x2, xr1, xr2, xm1, xm2, theta)
+    new = AAState(c, s.origin, nb[0:4], nb[4:8], nb[8:12], nb[12:16], nb[16:20], nb[20:24],
+                  nb[24:52].reshape(7, 4))
+    K_q1, K_q2, K_qr, K_qd, a1, a0, b = s.theta
     ob = np.array(out)
-    res = AdmittanceOutputs(q_sp=ob[0:4], q_sp_dot=s.x2, q_sp_ddot=ob[4:8], K_q1=T[0], K_q2=T[1],
-                            K_qr=T[2], K_qd=T[3], a1=T[4], a0=T[5], b=T[6], M_hat=ob[8:12],
-                            C_hat=ob[12:16], K_hat=ob[16:20], e_m=ob[28:36].reshape(4, 2),
-                            V_m=ob[20:24], V_c=ob[24:28])
+    # AdmittanceOutputs(q_sp, q_sp_dot, q_sp_ddot, K_q1, K_q2, K_qr, K_qd, a1, a0, b, M_hat, C_hat,
+    # K_hat, e_m, V_m, V_c)
+    res = AdmittanceOutputs(ob[0:4], s.x2, ob[4:8], K_q1, K_q2, K_qr, K_qd, a1, a0, b, ob[8:12],
+                            ob[12:16], ob[16:20], ob[28:36].reshape(4, 2), ob[20:24], ob[24:28])
     return new, res
 
 

@@ -94,5 +94,5 @@ def allocation_step(state: AllocationState, u_b_cmd: np.ndarray, params: Allocat
     n = len(fl)
     buf = np.array(fl + [_sqrt(v / kf) for v in fl])    # one fresh array: [f_r_cmd, w_cmd]
     f = buf[0:n]
-    return state, AllocationOutputs(f_r_cmd=f, w_cmd=buf[n:], u_b_alloc=s.Lam @ f,
-                                    saturated=saturated)
+    # AllocationOutputs(f_r_cmd, w_cmd, u_b_alloc, saturated), positional (cheaper than keywords)
+    return state, AllocationOutputs(f, buf[n:], s.Lam @ f, saturated)

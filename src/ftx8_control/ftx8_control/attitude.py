@@ -146,6 +146,7 @@ def attitude_step(state: AttitudeState, inputs: AttitudeInputs, params: Attitude
                     *omega_sp, *integ, *om, *wdf])
     u = buf[0:6]
     alloc_state, aout = allocation_step(s.alloc, u, params.allocation, dt)
-    new = AttitudeState(consts=c, alloc=alloc_state, integ=buf[9:12], omega_prev=buf[12:15],
-                        omega_dot_f=buf[15:18])
-    return new, AttitudeOutputs(u_b_cmd=u, omega_sp=buf[6:9], alloc=aout)
+    # positional construction in field order (half the cost of keywords):
+    # AttitudeState(consts, alloc, integ, omega_prev, omega_dot_f), AttitudeOutputs(u_b_cmd, omega_sp, alloc)
+    new = AttitudeState(c, alloc_state, buf[9:12], buf[12:15], buf[15:18])
+    return new, AttitudeOutputs(u, buf[6:9], aout)

@@ -146,28 +146,32 @@ def chain_init(params: ChainParams, meas0: Measurement, ref0: Reference, dt: flo
 
 
 def chain_step(state: ChainState, meas: Measurement, ref: Reference, params: ChainParams, dt: float):
-    """observer -> admittance -> position -> attitude/allocation, one 1 ms sample."""
+    """observer -> admittance -> position -> attitude/allocation, one 1 ms sample.
+
+    Every dataclass is built positionally, in field order (half the cost of keywords).
+    """
     if dt != state.dt:
         raise ValueError(f"chain_step: dt = {dt} differs from the dt = {state.dt} of chain_init")
-    obs, o = observer_step(state.observer,
-                           ObserverInputs(meas.t, meas.v_b, meas.omega_b, meas.q, meas.w),
+    q, omega_b = meas.q, meas.omega_b
+    obs, o = observer_step(state.observer, ObserverInputs(meas.t, meas.v_b, omega_b, q, meas.w),
                            params.observer, dt)
     adm_in = AdmittanceInputs(ref.r, ref.r_dot, ref.r_ddot, o.w_hat)
     if params.controller == "fa":
         adm, a = fa_step(state.admittance, adm_in, params.fa, dt)
     else:
         adm, a = aa_step(state.admittance, adm_in, params.aa, dt)
-    pos, p = position_step(state.position,
-                           PositionInputs(a.q_sp[:3], meas.p_n, meas.v_b, meas.q, meas.w),
+    q_sp = a.q_sp
+    psi_sp = float(q_sp[3])
+    pos, p = position_step(state.position, PositionInputs(q_sp[:3], meas.p_n, meas.v_b, q, meas.w),
                            params.position, dt)
-    att, t = attitude_step(state.attitude, AttitudeInputs(p.a_cmd, float(a.q_sp[3]), meas.q,
-                                                          meas.omega_b), params.attitude, dt)
-    new = ChainState(dt=dt, observer=obs, admittance=adm, position=pos, attitude=att)
-    out = ChainOutputs(
-        w_hat=o.w_hat, q_sp=a.q_sp, q_sp_dot=a.q_sp_dot, q_sp_ddot=a.q_sp_ddot, a_cmd=p.a_cmd,
-        psi_sp=float(a.q_sp[3]), u_b_cmd=t.u_b_cmd, f_r_cmd=t.alloc.f_r_cmd, w_cmd=t.alloc.w_cmd,
-        saturated=t.alloc.saturated, K_q1=a.K_q1, K_q2=a.K_q2, K_qr=a.K_qr, K_qd=a.K_qd, a1=a.a1,
-        a0=a.a0, b=a.b, M_hat=a.M_hat, C_hat=a.C_hat, K_hat=a.K_hat, e_m=a.e_m, V_m=a.V_m, V_c=a.V_c,
-        K_x=p.K_x, K_r=p.K_r, Theta=p.Theta, K_d=p.K_d, e_p=p.e_p, V_p=p.V_p, x_ref_p=p.x_ref,
-        w_hat_raw=o.w_hat_raw)
+    att, t = attitude_step(state.attitude, AttitudeInputs(p.a_cmd, psi_sp, q, omega_b),
+                           params.attitude, dt)
+    al = t.alloc
+    # ChainState(dt, observer, admittance, position, attitude)
+    new = ChainState(dt, obs, adm, pos, att)
+    # ChainOutputs in field order: w_hat .. saturated, the admittance internals, the position ones
+    out = ChainOutputs(o.w_hat, q_sp, a.q_sp_dot, a.q_sp_ddot, p.a_cmd, psi_sp, t.u_b_cmd, al.f_r_cmd,
+                       al.w_cmd, al.saturated, a.K_q1, a.K_q2, a.K_qr, a.K_qd, a.a1, a.a0, a.b,
+                       a.M_hat, a.C_hat, a.K_hat, a.e_m, a.V_m, a.V_c, p.K_x, p.K_r, p.Theta, p.K_d,
+                       p.e_p, p.V_p, p.x_ref, o.w_hat_raw)
     return new, out

@@ -201,10 +201,9 @@ def observer_step(state: ObserverState, inputs: ObserverInputs, params: Observer
         a = dt / (params.bias_tau + dt)
         bias = [bias[0] + a * (raw[0] - bias[0]), bias[1] + a * (raw[1] - bias[1]),
                 bias[2] + a * (raw[2] - bias[2]), bias[3] + a * (raw[3] - bias[3])]
-    new = ObserverState(consts=c, h0=state.h0, L0=state.L0, I_f=I_f, I_t=I_t, f_hat=f_hat,
-                        tau_hat=tau_hat, known_f=known_f, known_t=known_t, bias=bias)
+    # positional construction, in field order (half the cost of keywords)
+    new = ObserverState(c, state.h0, state.L0, I_f, I_t, f_hat, tau_hat, known_f, known_t, bias)
     # one fresh array per step, the outputs are views of it (never shared with another step)
     b0, b1, b2, b3 = bias
     buf = np.array([raw[0] - b0, raw[1] - b1, raw[2] - b2, raw[3] - b3, *raw, *tau_hat])
-    return new, ObserverOutputs(w_hat=buf[0:4], w_hat_raw=buf[4:8], tau_hat_b=buf[8:11],
-                                wrench_b=wb_arr)
+    return new, ObserverOutputs(buf[0:4], buf[4:8], buf[8:11], wb_arr)

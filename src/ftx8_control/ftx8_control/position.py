@@ -245,13 +245,14 @@ def position_step(state: PositionState, inputs: PositionInputs, params: Position
         v = t + dt * y
         ns.append(bx[2] if v < bx[2] else (bx[3] if v > bx[3] else v))
     nb = np.array(ns)
-    new = PositionState(consts=c, origin=s.origin, xr=nb[0:6].reshape(3, 2),
-                        theta=nb[6:27].reshape(3, 7))
+    # positional construction in field order (half the cost of keywords):
+    # PositionState(consts, origin, xr, theta)
+    new = PositionState(c, s.origin, nb[0:6].reshape(3, 2), nb[6:27].reshape(3, 7))
     T = s.theta
     ob = np.array(out)
-    res = PositionOutputs(a_cmd=ob[0:3], x_ref=ob[21:27].reshape(3, 2), e_p=ob[3:9].reshape(3, 2),
-                          V_p=ob[9:12], K_x=T[:, 0:2], K_r=T[:, 2], Theta=T[:, 3:6], K_d=T[:, 6],
-                          Phi=ob[12:21].reshape(3, 3))
+    # PositionOutputs(a_cmd, x_ref, e_p, V_p, K_x, K_r, Theta, K_d, Phi)
+    res = PositionOutputs(ob[0:3], ob[21:27].reshape(3, 2), ob[3:9].reshape(3, 2), ob[9:12], T[:, 0:2],
+                          T[:, 2], T[:, 3:6], T[:, 6], ob[12:21].reshape(3, 3))
     return new, res
 
 
