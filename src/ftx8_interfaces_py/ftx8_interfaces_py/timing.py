@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from typing import Callable, Optional
 
 import numpy as np
+from operator import le as _le
 
 __all__ = ["NS", "t_ns_of", "step_index", "FRESH", "HELD", "FAILSAFE", "InputGuard", "StampSync",
            "RateMeter"]
@@ -66,7 +67,7 @@ class InputGuard:
         self._lo = np.broadcast_to(np.asarray(self.lo, dtype=float), (self.size,))
         self._hi = np.broadcast_to(np.asarray(self.hi, dtype=float), (self.size,))
         self._lo_t, self._hi_t = tuple(self._lo.tolist()), tuple(self._hi.tolist())
-        self._fin_t = tuple(bool(np.isfinite(a) and np.isfinite(b)) for a, b in zip(self._lo_t, self._hi_t))
+        self._bounded = bool(np.all(np.isfinite(self._lo)) and np.all(np.isfinite(self._hi)))
         if self.initial is not None:
             self.value = np.array(self.initial, dtype=float)
 
@@ -78,9 +79,9 @@ class InputGuard:
         infinite. The numpy path below only runs to word the reason of a rejection.
         """
         try:
-            if len(values) == self.size and all(
-                    a <= x <= b and (fin or math.isfinite(x))
-                    for x, a, b, fin in zip(values, self._lo_t, self._hi_t, self._fin_t)):
+            if (len(values) == self.size and all(map(_le, self._lo_t, values))
+                    and all(map(_le, values, self._hi_t))
+                    and (self._bounded or all(map(math.isfinite, values)))):
                 return ""
         except TypeError:
             pass
@@ -95,17 +96,24 @@ class InputGuard:
             return f"element {i} = {v[i]:.6g} outside [{self._lo[i]:.6g}, {self._hi[i]:.6g}]"
         return ""
 
-    def offer(self, t_ns: int, values) -> bool:
-        """Accept ``values`` stamped ``t_ns`` (True) or reject it with a logged reason (False)."""
+    def offer(self, t_ns: int, values, now_ns: Optional[int] = None) -> bool:
+        """Accept ``values`` stamped ``t_ns`` (True) or reject it with a logged reason (False).
+
+        With ``now_ns`` (free-running), a stamp more than ``max_age_s`` ahead of the node's clock
+        is rejected too: accepted, it would make every later genuine sample look stale.
+        """
         reason = self.check(values)
         if not reason and self.t_good_ns is not None and t_ns < self.t_good_ns:
             reason = (f"stale stamp {t_ns * 1e-9:.6f} s older than the last good sample "
                       f"{self.t_good_ns * 1e-9:.6f} s")
+        if not reason and now_ns is not None and (t_ns - now_ns) * 1e-9 > self.max_age_s:
+            reason = f"stamp {(t_ns - now_ns) * 1e-9:.3f} s in the future"
         if reason:
             self.reject(reason)
             return False
-        self.value = np.array(values, dtype=float)
-        self.t_good_ns = int(t_ns)
+        v = np.array(values)  # (dtype=float is ~3x slower for a tuple of floats)
+        self.value = v if v.dtype == np.float64 else v.astype(float)
+        self.t_good_ns = t_ns
         return True
 
     def reject(self, reason: str) -> None:

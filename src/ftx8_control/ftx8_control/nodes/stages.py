@@ -85,11 +85,17 @@ class StageNode(Node):
         self.t0_ns = None
         self.failsafe_count = 0
         self.n_steps = 0
+        self.running = False
         self._flat, self._cdr = {}, {}
         if not self.lockstep:
             self.create_timer(1.0 / rp["rate_hz"], guarded(self, self._on_timer))
 
     def _on_input(self, topic, decode):
+        """Raw callback of one input. Lock-step: a stamp older than the last computed step is
+        rejected as stale; the stamp of the last computed step is a resend (republish the cached
+        outputs; invalid content is rejected and logged); a newer stamp is collected and offered to
+        the guard when the step runs. Free-running: offered at once, stamps more than max_age_s
+        in the future rejected."""
         guard = self.in_guards[topic]
 
         def cb(data):
@@ -103,21 +109,41 @@ class StageNode(Node):
                     return  # not even a stamp: nothing to synchronise on
             if self.t0_ns is None:
                 self.t0_ns = t_ns
-            if self.lockstep and t_ns == self.t_last:
-                self._republish()  # a resend of a step already computed
+            if not self.lockstep:
+                if vals is not None:
+                    guard.offer(t_ns, vals, now_ns=self.get_clock().now().nanoseconds)
                 return
-            if vals is not None:
-                guard.offer(t_ns, vals)
-            if self.lockstep:
-                self.sync.put(topic, t_ns, True)
-                ready = self.sync.pop_ready()
-                if ready is not None:
-                    self._run(ready[0])
+            t_last = self.t_last
+            if t_last is not None and t_ns <= t_last:
+                if t_ns < t_last:
+                    guard.reject(f"stale stamp {t_ns * 1e-9:.6f} s older than the step computed last "
+                                 f"({t_last * 1e-9:.6f} s)")
+                elif vals is not None:
+                    reason = guard.check(vals)
+                    if reason:
+                        guard.reject(reason)
+                    else:
+                        self._republish()  # a resend of a step already computed
+                return
+            self.sync.put(topic, t_ns, vals)
+            ready = self.sync.pop_ready()
+            if ready is not None:
+                t_run, slot = ready
+                for tp, v in slot.items():
+                    if v is not None:
+                        self.in_guards[tp].offer(t_run, v)
+                self._run(t_run)
         return cb
 
     def _on_timer(self):
+        """Free-running tick: step with the latest inputs. A node starts once every input has
+        delivered a good sample (until then the simulator holds its initial rotor speeds)."""
         if self.t0_ns is None:
             return
+        if not self.running:
+            if any(g.t_good_ns is None for g in self.in_guards.values()):
+                return
+            self.running = True
         self._run(self.get_clock().now().nanoseconds)
 
     def _run(self, t_ns):

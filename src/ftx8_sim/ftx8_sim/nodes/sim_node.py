@@ -8,7 +8,8 @@ Lock-step (default): step k+1 is computed only when the rotor command stamped t_
 (and the setpoint of step k, which the metrics need). If the step does not complete within
 ``step_timeout_s`` wall seconds, the node names the first topic of the chain
 (``topics.LOCKSTEP_CHAIN``) without a message for t_k and exits with code 3. Free-running: a wall
-timer steps the plant every dt with the latest good command (zero-order hold).
+timer advances the plant to the wall clock with the latest good command (zero-order hold; see
+``_free_tick``).
 
 Input checks: a rotor command with NaN/Inf, the wrong length or outside [0, 2 w_max] is rejected
 (throttled log) and the last good command is held for ``hold_s``; beyond that the run stops with
@@ -39,6 +40,8 @@ from ftx8_sim.nodes.common import (EXIT_FAILSAFE, EXIT_OK, EXIT_TIMEOUT, GraphSt
 __all__ = ["SimNode", "main"]
 
 _STAMP = struct.Struct("<iI")
+#: free-running: most plant steps one timer tick may take to catch up with the wall clock
+MAX_CATCHUP = 50
 CONTACT_STATE_LABELS = ("t", "s", "s_dot", "delta", "delta_dot", "a_n[0]", "a_n[1]", "a_n[2]")
 STATUS_LABELS = ("t", "k", "rtf", "done")
 SIM_EXTRA = {
@@ -123,6 +126,7 @@ class SimNode(Node):
         self.t_wall0 = None
         self.t_pub = None
         self.resends = 0
+        self.slips = 0
         self.t_boot = time.monotonic()
         self.next_progress = 0.0
         self.create_timer(0.02, guarded(self, self._watchdog), clock=_wall_clock())
@@ -220,6 +224,7 @@ class SimNode(Node):
         rec["latency"] = self.latency.summary()
         rec["rtf"] = self.sc.t_end / wall if wall > 0 else float("nan")
         rec["mode"] = self.rp["mode"]
+        rec["slips"] = self.slips
         if self.rp["log_npz"]:
             np.savez(self.rp["log_npz"], **A)
         if self.rp["metrics_json"]:
@@ -260,7 +265,8 @@ class SimNode(Node):
             return  # the position and attitude nodes reject and log it; the metrics keep the last
         self.last[topics.SETPOINT_POSE] = t_ns
         if all(map(math.isfinite, q4)):
-            self.q_sp[t_ns] = q4
+            if self.lockstep:
+                self.q_sp[t_ns] = q4
             self.q_sp_last = q4
         if self.lockstep and self.started:
             self._try_advance()
@@ -346,8 +352,24 @@ class SimNode(Node):
                             f"{self.count_publishers(tp)}; stopping")
 
     def _free_tick(self):
+        """Free-running: advance the plant to the wall clock (zero-order hold of the latest good
+        command), then publish the measurement of the newest state once.
+
+        A late tick is caught up with several plant steps (at most ``MAX_CATCHUP``); beyond that the
+        simulator drops the backlog (real time is lost, counted in ``slips`` and logged): a plant
+        does not wait for its controllers, and one that stalls must not then race ahead."""
         if not self.started:
             return
+        due = int((time.monotonic() - self.t_wall0) / self.dt) - self.k
+        if due <= 0:
+            return
+        if due > MAX_CATCHUP:
+            self.t_wall0 += (due - MAX_CATCHUP) * self.dt
+            self.slips += 1
+            self.get_logger().warn(f"free-running: simulator {due * self.dt * 1e3:.0f} ms behind the wall "
+                                   f"clock; dropping {(due - MAX_CATCHUP) * self.dt * 1e3:.0f} ms",
+                                   throttle_duration_sec=1.0)
+            due = MAX_CATCHUP
         if self.guard.t_good_ns is None:  # controllers still starting: hold the initial speeds
             w_cmd, st = self.guard.value, timing.HELD
             if time.monotonic() - self.t_wall0 > self.rp["startup_timeout_s"]:
@@ -357,8 +379,20 @@ class SimNode(Node):
         if st == timing.FAILSAFE:
             raise GraphStop(EXIT_FAILSAFE, f"failsafe: no valid {topics.ROTOR_CMD} for more than "
                                            f"{self.rp['hold_s']} s (last: {self.guard.last_reason or 'none'})")
-        self.t_pub = time.monotonic()
-        self._advance(w_cmd)
+        for i in range(due):
+            self._record(self.q_sp_last)
+            if self.k >= self.n - 1:
+                self._finish()
+                return
+            self.x = self.plant.step(self.x, w_cmd, self.pp, self.dt)
+            self.k += 1
+            if i < due - 1:  # metric samples of the intermediate steps; the last one is published
+                self._truth(self.x, self.k * self.dt, self.get_clock().now().nanoseconds)
+        t = self.k * self.dt
+        if t >= self.next_progress:
+            self._progress(t, done=False)
+            self.next_progress += self.rp["progress_s"]
+        self._publish_step()
 
 
 def _wall_clock():
