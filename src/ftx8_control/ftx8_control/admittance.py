@@ -313,6 +313,14 @@ class _FastAA(list):
         super().__init__(tuple(float(v) for v in r) for r in rows)
         self.box = [[tuple(float(v) for v in b) for b in row] for row in box]
         self.flat_box = tuple(_inner_band(b) for row in self.box for b in row)
+        n = len(self)
+        # per channel: (w^2, -w^2, 2 zeta w, 2 P01, 2 Pc01), each computed exactly as the step's
+        # expressions evaluate them left to right, so hoisting them changes no bit
+        self.derived = tuple((r[0] * r[0], -(r[0] * r[0]), 2.0 * r[1] * r[0], 2.0 * r[3], 2.0 * r[6])
+                             for r in self)
+        # per channel: the 7 inner-band boxes and the flat index 24 + 4 j + i of theta_j in the new state
+        self.ch_box = tuple(tuple(self.flat_box[n * j + i] for j in range(7)) for i in range(n))
+        self.ch_idx = tuple(tuple(6 * n + n * j + i for j in range(7)) for i in range(n))
 
 
 def _inner_band(box):
@@ -397,23 +405,24 @@ def aa_step(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: floa
     s = state
     k = c.fast
     o_l = s.origin.tolist()
-    th = s.theta.ravel().tolist()           # row-major (7, 4): index 4 j + i
+    th = s.theta.T.tolist()                 # per channel [K1, K2, Kr, Kd, a1, a0, b]
     x1_l, x2_l, xr1_l, xr2_l = s.x1.tolist(), s.x2.tolist(), s.xr1.tolist(), s.xr2.tolist()
     xm1_l, xm2_l = s.xm1.tolist(), s.xm2.tolist()
     G1, G2, Gr_, Gd, Ga1, Ga0, Gb = params.Gamma_1, params.Gamma_2, params.Gamma_r, params.Gamma_d, \
         params.Gamma_a1, params.Gamma_a0, params.Gamma_b
     iG1, iG2, iGr, iGd = 1.0 / G1, 1.0 / G2, 1.0 / Gr_, 1.0 / Gd
+    nG1, nG2, nGr, nGb = -G1, -G2, -Gr_, -Gb
     # out: q_sp, q_sp_ddot, M_hat, C_hat, K_hat, V_m, V_c (4 each), e_m (4 x 2)
     out = [0.0] * 36
-    # new state: x1, x2, xr1, xr2, xm1, xm2 (4 each), theta (7 x 4)
-    ns = [0.0] * 24
-    rates = [0.0] * 28
-    for i in range(4):
+    # new state: x1, x2, xr1, xr2, xm1, xm2 (4 each), theta (7 x 4, row-major)
+    ns = [0.0] * 52
+    for i, cst, dv, thi, bxi, ixi in zip(range(4), k, k.derived, th, k.ch_box, k.ch_idx):
         (w, zeta, P00, P01, P11, Pc00, Pc01, Pc11, F00, F01, F10, F11, R0, R1, U0, U1, C00, C01,
-         C10, C11, M0, M1, a1s, a0s, bs) = k[i]
-        K1, K2, Kr, Kd, a1, a0, b = th[i], th[4 + i], th[8 + i], th[12 + i], th[16 + i], th[20 + i], \
-            th[24 + i]
-        rr, rd, rdd, f = r_l[i] - o_l[i], rd_l[i], rdd_l[i], f_l[i]
+         C10, C11, M0, M1, a1s, a0s, bs) = cst
+        w2, nw2, tzw, tP01, tPc01 = dv
+        K1, K2, Kr, Kd, a1, a0, b = thi
+        oi = o_l[i]
+        rr, rd, rdd, f = r_l[i] - oi, rd_l[i], rdd_l[i], f_l[i]
         q, qd = x1_l[i], x2_l[i]
         M_hat = 1.0 / b
         C_hat = a1 * M_hat
@@ -422,8 +431,7 @@ def aa_step(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: floa
         nu = f + M_hat * rdd + C_hat * rd + K_hat * rr
         u = K1 * q + K2 * qd + Kr * rr - nu - Kd
         qdd = (u + nu - C_hat * qd - K_hat * q) * b
-        w2 = w * w
-        delta = qdd - (-w2 * q - 2.0 * zeta * w * qd + w2 * rr)
+        delta = qdd - (nw2 * q - tzw * qd + w2 * rr)
         xr1, xr2 = xr1_l[i], xr2_l[i]
         e1, e2 = q - xr1, qd - xr2
         sigma = (P01 * e1 + P11 * e2) * b
@@ -431,11 +439,11 @@ def aa_step(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: floa
         c1, c2 = ec - xm1, ecd - xm2
         sigma_c = Pc01 * c1 + Pc11 * c2
         d1 = K1 - (K_hat - M_hat * w2)
-        d2 = K2 - (C_hat - 2.0 * zeta * w * M_hat)
+        d2 = K2 - (C_hat - tzw * M_hat)
         d3 = Kr - M_hat * w2
-        out[20 + i] = (P00 * e1 * e1 + 2.0 * P01 * e1 * e2 + P11 * e2 * e2 + d1 * d1 * iG1
+        out[20 + i] = (P00 * e1 * e1 + tP01 * e1 * e2 + P11 * e2 * e2 + d1 * d1 * iG1
                        + d2 * d2 * iG2 + d3 * d3 * iGr + Kd * Kd * iGd)
-        vc = Pc00 * c1 * c1 + 2.0 * Pc01 * c1 * c2 + Pc11 * c2 * c2
+        vc = Pc00 * c1 * c1 + tPc01 * c1 * c2 + Pc11 * c2 * c2
         if Ga1 > 0.0:
             vc += (a1 - a1s) ** 2 / Ga1
         if Ga0 > 0.0:
@@ -449,27 +457,22 @@ def aa_step(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: floa
         ns[12 + i] = F10 * xr1 + F11 * xr2 + R1 * rr
         ns[16 + i] = C00 * xm1 + C01 * xm2 + M0 * f
         ns[20 + i] = C10 * xm1 + C11 * xm2 + M1 * f
-        rates[i] = -G1 * q * sigma
-        rates[4 + i] = -G2 * qd * sigma
-        rates[8 + i] = -Gr_ * rr * sigma
-        rates[12 + i] = Gd * sigma
-        rates[16 + i] = Ga1 * ecd * sigma_c
-        rates[20 + i] = Ga0 * ec * sigma_c
-        rates[24 + i] = -Gb * f * sigma_c
-        out[i] = q + o_l[i]
+        out[i] = q + oi
         out[4 + i] = qdd
         out[8 + i], out[12 + i], out[16 + i] = M_hat, C_hat, K_hat
         out[28 + 2 * i], out[29 + 2 * i] = e1, e2
-    # adaptive laws: forward Euler through Proj, then the clamp (inline _proj_step)
-    for t, y, bx in zip(th, rates, k.flat_box):
-        if not bx[0] < t < bx[1]:
-            _, _, lo, hi, cen, inv_h, eps = bx
-            z = (t - cen) * inv_h
-            fz = ((1.0 + eps) * z * z - 1.0) / eps
-            if fz > 0.0 and y * z > 0.0:
-                y *= 1.0 - (fz if fz < 1.0 else 1.0)
-        v = t + dt * y
-        ns.append(bx[2] if v < bx[2] else (bx[3] if v > bx[3] else v))
+        # adaptive laws: forward Euler through Proj, then the clamp (inline _proj_step)
+        for t, y, bx, ix in zip(thi, (nG1 * q * sigma, nG2 * qd * sigma, nGr * rr * sigma, Gd * sigma,
+                                      Ga1 * ecd * sigma_c, Ga0 * ec * sigma_c, nGb * f * sigma_c),
+                                bxi, ixi):
+            if not bx[0] < t < bx[1]:
+                _, _, lo, hi, cen, inv_h, eps = bx
+                z = (t - cen) * inv_h
+                fz = ((1.0 + eps) * z * z - 1.0) / eps
+                if fz > 0.0 and y * z > 0.0:
+                    y *= 1.0 - (fz if fz < 1.0 else 1.0)
+            v = t + dt * y
+            ns[ix] = bx[2] if v < bx[2] else (bx[3] if v > bx[3] else v)
     nb = np.array(ns)
     # positional construction in field order (half the cost of keywords):
     # AAState(consts, origin, x1, x2, xr1, xr2, xm1, xm2, theta)
