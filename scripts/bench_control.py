@@ -1,14 +1,17 @@
 #!/usr/bin/env python3
 """Cost of the controller chain per 1 ms step (us), per block and in total; plus chain + plant.
 
-Runs the chain closed around the plant (``ftx8_sim.plant`` when it exists, else open loop on a
-hover measurement) and reports the median cost per step of each block over ``--steps`` steps.
+Runs each block on a hover measurement, the chain on it, and the chain closed around the plant
+(``ftx8_sim.plant`` when it exists), and reports the median cost per step over ``--steps`` steps.
+The machine is shared, so timings are noisy: ``--repeat N`` runs everything N times and keeps the
+lowest median of each line (the least disturbed run); the load average is printed beside it.
 
-    .venv/bin/python scripts/bench_control.py [--steps 3000] [--controller aa]
+    .venv/bin/python scripts/bench_control.py [--steps 3000] [--controller aa] [--repeat 3]
 """
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -93,10 +96,16 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=3000, help="steps per measurement (default 3000)")
     ap.add_argument("--controller", choices=("fa", "aa"), default="aa")
     ap.add_argument("--config", type=Path, default=ROOT / "config", help="config directory")
+    ap.add_argument("--repeat", type=int, default=1, help="runs; the lowest median is kept (default 1)")
     a = ap.parse_args(argv)
-    timers = run(a.steps, a.controller, a.config)
+    load0 = os.getloadavg()[0]
+    timers = {}
+    for _ in range(max(1, a.repeat)):
+        for name, us in run(a.steps, a.controller, a.config).items():
+            timers[name] = min(us, timers.get(name, float("inf")))
+    print(f"load average {load0:.2f} -> {os.getloadavg()[0]:.2f} (1 min), {os.cpu_count()} cpus")
     for name, us in timers.items():
-        print(f"{name:24s} {us:8.1f} us/step (median of {a.steps})")
+        print(f"{name:24s} {us:8.1f} us/step (median of {a.steps}, best of {max(1, a.repeat)})")
     if "chain+plant" in timers:
         print(f"real-time factor at 1 ms: {1000.0 / timers['chain+plant']:.1f}x")
     return 0

@@ -234,7 +234,7 @@ def fa_step(state: FAState, inputs: AdmittanceInputs, params: FAParams, dt: floa
         out[8 + i] = rdd_l[i] + (f - C * ed - K * e) / M
         out[12 + i] = P00 * e + P01 * ed + G0 * f
         out[16 + i] = P10 * e + P11 * ed + G1 * f
-    ob = np.array(out)
+    ob = np.array(out, float)
     # positional construction in field order (half the cost of keywords):
     # FAState(e, e_dot, Phi, Gam, M, C, K, fast)
     new = FAState(ob[12:16], ob[16:20], state.Phi, state.Gam, state.M, state.C, state.K, k)
@@ -473,16 +473,16 @@ def aa_step(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: floa
                     y *= 1.0 - (fz if fz < 1.0 else 1.0)
             v = t + dt * y
             ns[ix] = bx[2] if v < bx[2] else (bx[3] if v > bx[3] else v)
-    nb = np.array(ns)
+    nb = np.array(ns, float)
     # positional construction in field order (half the cost of keywords):
     # AAState(consts, origin, x1, x2, xr1, xr2, xm1, xm2, theta)
     new = AAState(c, s.origin, nb[0:4], nb[4:8], nb[8:12], nb[12:16], nb[16:20], nb[20:24],
                   nb[24:52].reshape(7, 4))
-    K_q1, K_q2, K_qr, K_qd, a1, a0, b = s.theta
-    ob = np.array(out)
+    T = s.theta                             # outputs: the gains used at t_k (row views)
+    ob = np.array(out, float)
     # AdmittanceOutputs(q_sp, q_sp_dot, q_sp_ddot, K_q1, K_q2, K_qr, K_qd, a1, a0, b, M_hat, C_hat,
     # K_hat, e_m, V_m, V_c)
-    res = AdmittanceOutputs(ob[0:4], s.x2, ob[4:8], K_q1, K_q2, K_qr, K_qd, a1, a0, b, ob[8:12],
+    res = AdmittanceOutputs(ob[0:4], s.x2, ob[4:8], T[0], T[1], T[2], T[3], T[4], T[5], T[6], ob[8:12],
                             ob[12:16], ob[16:20], ob[28:36].reshape(4, 2), ob[20:24], ob[24:28])
     return new, res
 

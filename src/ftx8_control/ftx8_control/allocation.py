@@ -78,7 +78,7 @@ def allocation_step(state: AllocationState, u_b_cmd: np.ndarray, params: Allocat
     if not _isfinite(sum(u_b_cmd.tolist())):
         check_finite("allocation", u_b_cmd=u_b_cmd)
     s = state
-    f = s.Lam_pinv @ u_b_cmd
+    f = s.Lam_pinv.dot(u_b_cmd)     # ndarray.dot: the same BLAS call as @, half the overhead
     fl = f.tolist()
     lo, hi = s.f_min, s.f_max
     f_lo, f_hi = min(fl), max(fl)
@@ -92,7 +92,7 @@ def allocation_step(state: AllocationState, u_b_cmd: np.ndarray, params: Allocat
         fl = [lo if v < lo else (hi if v > hi else v) for v in fl]
     kf = s.k_f
     n = len(fl)
-    buf = np.array(fl + [_sqrt(v / kf) for v in fl])    # one fresh array: [f_r_cmd, w_cmd]
+    buf = np.array(fl + [_sqrt(v / kf) for v in fl], float)    # one fresh array: [f_r_cmd, w_cmd]
     f = buf[0:n]
     # AllocationOutputs(f_r_cmd, w_cmd, u_b_alloc, saturated), positional (cheaper than keywords)
-    return state, AllocationOutputs(f, buf[n:], s.Lam @ f, saturated)
+    return state, AllocationOutputs(f, buf[n:], s.Lam.dot(f), saturated)

@@ -143,7 +143,7 @@ def attitude_step(state: AttitudeState, inputs: AttitudeInputs, params: Attitude
     m_b[2] += om[0] * Jw[1] - om[1] * Jw[0]
     # one fresh array per step: u_b_cmd (6), omega_sp, integ, omega_prev, omega_dot_f (3 each)
     buf = np.array([m * (cp * ax + sp * ay), m * (-sp * ax + cp * ay), m * az, m_b[0], m_b[1], m_b[2],
-                    *omega_sp, *integ, *om, *wdf])
+                    *omega_sp, *integ, *om, *wdf], float)
     u = buf[0:6]
     alloc_state, aout = allocation_step(s.alloc, u, params.allocation, dt)
     # positional construction in field order (half the cost of keywords):

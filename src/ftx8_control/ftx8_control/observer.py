@@ -164,7 +164,7 @@ def observer_step(state: ObserverState, inputs: ObserverInputs, params: Observer
     R1 = (2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx))
     R2 = (2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy))
     w = inputs.w
-    wb_arr = c.Lam_kf @ (w * w)
+    wb_arr = c.Lam_kf.dot(w * w)     # ndarray.dot: the same BLAS call as @, half the overhead
     wb0, wb1, wb2, wb3, wb4, wb5 = wb_arr.tolist()
     m = c.mass
     Ct0, Ct1, Ct2 = c.Ctl
@@ -205,5 +205,5 @@ def observer_step(state: ObserverState, inputs: ObserverInputs, params: Observer
     new = ObserverState(c, state.h0, state.L0, I_f, I_t, f_hat, tau_hat, known_f, known_t, bias)
     # one fresh array per step, the outputs are views of it (never shared with another step)
     b0, b1, b2, b3 = bias
-    buf = np.array([raw[0] - b0, raw[1] - b1, raw[2] - b2, raw[3] - b3, *raw, *tau_hat])
+    buf = np.array([raw[0] - b0, raw[1] - b1, raw[2] - b2, raw[3] - b3, *raw, *tau_hat], float)
     return new, ObserverOutputs(buf[0:4], buf[4:8], buf[8:11], wb_arr)

@@ -188,7 +188,7 @@ def position_step(state: PositionState, inputs: PositionInputs, params: Position
          (2 * (x_ * y_ + w_ * z_), 1 - 2 * (x_ * x_ + z_ * z_), 2 * (y_ * z_ - w_ * x_)),
          (2 * (x_ * z_ - w_ * y_), 2 * (y_ * z_ + w_ * x_), 1 - 2 * (x_ * x_ + y_ * y_)))
     w = inputs.w
-    fb0, fb1, fb2 = (c.Lam_f @ (w * w)).tolist()
+    fb0, fb1, fb2 = c.Lam_f.dot(w * w).tolist()     # ndarray.dot: same BLAS call as @, cheaper
     vb0, vb1, vb2 = vb
     o_l = s.origin.tolist()
     xr = s.xr.ravel().tolist()
@@ -244,12 +244,12 @@ def position_step(state: PositionState, inputs: PositionInputs, params: Position
                 y *= 1.0 - (fz if fz < 1.0 else 1.0)
         v = t + dt * y
         ns.append(bx[2] if v < bx[2] else (bx[3] if v > bx[3] else v))
-    nb = np.array(ns)
+    nb = np.array(ns, float)
     # positional construction in field order (half the cost of keywords):
     # PositionState(consts, origin, xr, theta)
     new = PositionState(c, s.origin, nb[0:6].reshape(3, 2), nb[6:27].reshape(3, 7))
     T = s.theta
-    ob = np.array(out)
+    ob = np.array(out, float)
     # PositionOutputs(a_cmd, x_ref, e_p, V_p, K_x, K_r, Theta, K_d, Phi)
     res = PositionOutputs(ob[0:3], ob[21:27].reshape(3, 2), ob[3:9].reshape(3, 2), ob[9:12], T[:, 0:2],
                           T[:, 2], T[:, 3:6], T[:, 6], ob[12:21].reshape(3, 3))
