@@ -20,7 +20,6 @@ Numpy only; no rclpy.
 from __future__ import annotations
 
 import dataclasses
-import math
 from math import atan2 as _atan2, cos as _cos, isfinite as _isfinite, sin as _sin
 
 import numpy as np

@@ -27,7 +27,6 @@ Numpy only; no rclpy.
 from __future__ import annotations
 
 import dataclasses
-import math
 from math import isfinite as _isfinite
 
 import numpy as np

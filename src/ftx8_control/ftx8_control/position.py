@@ -27,7 +27,7 @@ from ftx8_sim.config import ConfigError, param
 from ftx8_sim.rotation import R_from_quat
 from ftx8_sim.vehicle import VehicleParams, nominal_lambda
 
-from .admittance import _inner_band, _lyap, _proj_step, second_order_zoh
+from .admittance import _inner_band, _lyap, second_order_zoh
 from .projection import ProjBox, check_finite, euler_project
 
 __all__ = ["PositionParams", "PositionInputs", "PositionState", "PositionOutputs", "position_init",

@@ -20,8 +20,6 @@ Numpy only.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 __all__ = ["BadInputError", "check_finite", "ProjBox", "proj", "euler_project"]
@@ -34,13 +32,11 @@ class BadInputError(ValueError):
 def check_finite(block: str, **arrays) -> None:
     """Raise :class:`BadInputError` if any named input holds a NaN or Inf.
 
-    One reduction over all inputs on the hot path; the slow path names the offending input.
+    The blocks' hot paths do the cheap part themselves (one ``math.isfinite`` over the sum of
+    their inputs as Python floats: any NaN or Inf makes the sum non-finite) and call this only
+    when it fails, to name the offending input; a sum that merely overflowed passes here. The
+    init functions call it directly.
     """
-    total = 0.0
-    for value in arrays.values():
-        total += value.sum() if type(value) is np.ndarray else np.sum(value)
-    if math.isfinite(total):
-        return
     for name, value in arrays.items():
         arr = np.asarray(value, dtype=float)
         if not np.all(np.isfinite(arr)):

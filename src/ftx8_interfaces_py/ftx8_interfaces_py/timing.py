@@ -17,6 +17,7 @@ No rclpy import here: the logic is tested without middleware.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from typing import Callable, Optional
 
@@ -46,8 +47,8 @@ class InputGuard:
 
     ``lo``/``hi``: element-wise bounds (scalars or arrays of ``size``). ``initial``: the value used
     before the first good sample (status ``held`` from t = 0, so a silent input reaches failsafe
-    after ``hold_s`` like any other). ``log(reason)`` is called on every rejection; the node passes a
-    throttled logger.
+    after ``hold_s`` like any other). ``log(line)`` is called for rejections, throttled per kind
+    of reason (:meth:`reject`).
     """
 
     name: str
@@ -58,10 +59,13 @@ class InputGuard:
     max_age_s: float = 0.0
     initial: Optional[np.ndarray] = None
     log: Callable[[str], None] = print
+    log_period_s: float = 1.0
     value: Optional[np.ndarray] = field(default=None, init=False)
     t_good_ns: Optional[int] = field(default=None, init=False)
     rejected: int = field(default=0, init=False)
     last_reason: str = field(default="", init=False)
+    _logged: dict = field(default_factory=dict, init=False, repr=False)
+    _quiet: dict = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self):
         self._lo = np.broadcast_to(np.asarray(self.lo, dtype=float), (self.size,))
@@ -117,10 +121,23 @@ class InputGuard:
         return True
 
     def reject(self, reason: str) -> None:
-        """Count and log a rejected sample (also for messages that could not even be decoded)."""
+        """Count and log a rejected sample (also for messages that could not even be decoded).
+
+        The log is throttled per kind of reason (its first word: non-finite, element, stale,
+        stamp, expected, cannot): at most one line per ``log_period_s`` each, with the count of
+        the similar rejections not logged since, so one flood cannot hide another kind.
+        """
         self.rejected += 1
         self.last_reason = reason
-        self.log(f"{self.name}: rejected ({reason}); holding the last good value")
+        kind = reason.split(" ", 1)[0]
+        now = time.monotonic()
+        if now - self._logged.get(kind, -math.inf) < self.log_period_s:
+            self._quiet[kind] = self._quiet.get(kind, 0) + 1
+            return
+        self._logged[kind] = now
+        more = self._quiet.pop(kind, 0)
+        self.log(f"{self.name}: rejected ({reason}); holding the last good value"
+                 + (f" [{more} similar rejections since the last line]" if more else ""))
 
     def status(self, now_ns: int) -> str:
         """``fresh`` (good sample at most max_age_s old), ``held`` (up to hold_s beyond that) or

@@ -75,7 +75,7 @@ class StageNode(Node):
         for tp, (mt, decode, size, lo, hi) in self.INPUTS.items():
             self.in_guards[tp] = timing.InputGuard(tp, size, lo=lo, hi=hi, hold_s=rp["hold_s"],
                                                    max_age_s=0.0 if self.lockstep else rp["max_age_s"],
-                                                   log=lambda m: log.warn(m, throttle_duration_sec=1.0))
+                                                   log=log.warn)
             self.create_subscription(mt, tp, guarded(self, self._on_input(tp, decode)), qos.CONTROL,
                                      raw=True)
         self.sync = timing.StampSync(tuple(self.INPUTS))

@@ -91,7 +91,7 @@ class SimNode(Node):
         self.guard = timing.InputGuard(topics.ROTOR_CMD, 8, lo=0.0, hi=2.0 * w_max, hold_s=rp["hold_s"],
                                        initial=np.array(self.x.w, dtype=float),
                                        max_age_s=rp["max_age_s"] if not self.lockstep else 0.0,
-                                       log=lambda m: log.warn(m, throttle_duration_sec=1.0))
+                                       log=log.warn)
         # publishers: measurement first (the chain starts on it), truth afterwards
         from rosgraph_msgs.msg import Clock
         self.pub_clock = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
