@@ -162,3 +162,61 @@ def test_fast_aa_step_equals_numpy_reference(aa, fa):
     assert np.allclose(s1.theta, s2.theta, rtol=1e-9, atol=1e-12)
     for name in ("q_sp", "q_sp_dot", "q_sp_ddot", "M_hat", "e_m", "V_m", "V_c"):
         assert np.allclose(getattr(o1, name), getattr(o2, name), rtol=1e-9, atol=1e-12), name
+
+
+def _outer_band_fraction(theta, box):
+    """Share of the parameters where the projection formula acts (f(theta) > 0)."""
+    z = (theta - box.c) * box.inv_h
+    return float(np.mean((1.0 + box.eps) * z * z - 1.0 > 0.0))
+
+
+def test_fast_aa_step_equals_numpy_reference_with_projection_active(aa, fa):
+    """Every gain started in the outer band of its box (f > 0), one channel's just outside its box
+    (the clamp puts it on the face), all driven by a large force: the inline projection of the hot
+    path (inner-band shortcut, formula, clamp) equals the vectorised euler_project of the reference."""
+    from ftx8_control.admittance import aa_step_numpy
+    s1 = aa_init(aa, fa, np.zeros(4), np.zeros(4), DT)
+    s2 = aa_init(aa, fa, np.zeros(4), np.zeros(4), DT)
+    box = s1.consts.box
+    start = np.where(np.arange(7)[:, None] % 2 == 0, box.lo + 0.02 * (box.hi - box.lo),
+                     box.hi - 0.02 * (box.hi - box.lo)) * np.ones((1, 4))
+    start[:, 3] = np.where(np.arange(7) % 2 == 0, box.lo[:, 3] - 0.1, box.hi[:, 3] + 0.1)
+    s1.theta[:] = start
+    s2.theta[:] = start
+    assert _outer_band_fraction(s1.theta, box) == 1.0
+    rng = np.random.default_rng(11)
+    active = []
+    for k in range(2000):
+        r, rd, rdd = _ref(k * DT)
+        inp = _inp(r, rd, rdd, f=rng.normal(0.0, 40.0, 4))
+        s1, o1 = aa_step(s1, inp, aa, DT)
+        s2, o2 = aa_step_numpy(s2, inp, aa, DT)
+        if k == 0:      # clamped onto the faces
+            assert np.array_equal(s1.theta[:, 3], np.where(np.arange(7) % 2 == 0, box.lo[:, 3],
+                                                           box.hi[:, 3]))
+        active.append(_outer_band_fraction(s1.theta, box))
+    assert min(active) > 0.1      # the formula acted on part of the gains at every step
+    assert np.allclose(s1.theta, s2.theta, rtol=1e-9, atol=1e-12)
+    for name in ("q_sp", "q_sp_dot", "q_sp_ddot", "M_hat", "e_m", "V_m", "V_c"):
+        assert np.allclose(getattr(o1, name), getattr(o2, name), rtol=1e-9, atol=1e-12), name
+
+
+def test_projection_inner_band_is_inside_f_nonpositive():
+    """The hot paths skip the projection formula for theta strictly inside the inner band: there
+    f(theta) < 0, so Proj(theta, y) = y and the scalar reference _proj_step gives the same value."""
+    from ftx8_control.admittance import _inner_band, _proj_step
+    from ftx8_control.projection import ProjBox
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        lo = rng.uniform(-50.0, 50.0)
+        hi = lo + rng.uniform(1e-3, 100.0)
+        b = ProjBox([lo], [hi], rng.uniform(1e-3, 1.0))
+        box = (lo, hi, float(b.c[0]), float(b.inv_h[0]), b.eps)
+        in_lo, in_hi = _inner_band(box)[:2]
+        assert lo < in_lo < in_hi < hi
+        for t in rng.uniform(in_lo, in_hi, 20):
+            z = (t - box[2]) * box[3]
+            assert ((1.0 + box[4]) * z * z - 1.0) / box[4] < 0.0
+            y = rng.normal(0.0, 1e3)
+            v = t + DT * y
+            assert _proj_step(t, y, box, DT) == min(max(v, lo), hi)

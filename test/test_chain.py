@@ -175,3 +175,134 @@ def test_control_yaml_loaded_strictly(tmp_path):
         load_chain_params("config/vehicle.yaml", bad, "aa")
     with pytest.raises(ConfigError, match="controller"):
         load_chain_params("config/vehicle.yaml", "config/control.yaml", "pid")
+
+
+def _moving_meas(k, w_h):
+    """A measurement that changes every step (tilted, moving, rotating, unequal rotors)."""
+    from ftx8_sim.rotation import quat_from_euler
+    t = k * DT
+    return Measurement(t, np.array([0.1 * math.sin(t), -0.05, 0.02 * t]),
+                       np.array([0.2, -0.1 * math.cos(3 * t), 0.05]),
+                       np.array([0.01, -0.02, 0.03 * math.sin(2 * t)]),
+                       quat_from_euler(0.02, -0.01, 0.3 + 0.1 * t),
+                       w_h * (1.0 + 0.02 * np.sin(np.arange(8) + t)))
+
+
+@pytest.mark.parametrize("ctrl", ["fa", "aa"])
+def test_chain_outputs_are_the_block_outputs(ctrl):
+    """chain_step builds ChainOutputs positionally (speed): every field must be the block output of
+    the same name, checked against the blocks called by hand in the data-flow order."""
+    from ftx8_control.admittance import AdmittanceInputs, aa_step, fa_step
+    from ftx8_control.attitude import AttitudeInputs, attitude_step
+    from ftx8_control.observer import ObserverInputs, observer_step
+    from ftx8_control.position import PositionInputs, position_step
+    P = _params(ctrl)
+    w_h = hover_rotor_speeds(P.vehicle, geometry_effectiveness(P.vehicle))
+    ref = Reference(np.array([0.3, -0.2, 0.1, 0.05]), np.array([0.1, 0.0, -0.1, 0.02]),
+                    np.array([0.01, 0.02, 0.0, -0.01]))
+    st = chain_init(P, _moving_meas(0, w_h), ref, DT)
+    obs, adm, pos, att = (chain_init(P, _moving_meas(0, w_h), ref, DT).__dict__[n]
+                          for n in ("observer", "admittance", "position", "attitude"))
+    step = fa_step if ctrl == "fa" else aa_step
+    for k in range(1, 300):
+        m = _moving_meas(k, w_h)
+        st, co = chain_step(st, m, ref, P, DT)
+        obs, o = observer_step(obs, ObserverInputs(m.t, m.v_b, m.omega_b, m.q, m.w), P.observer, DT)
+        adm, a = step(adm, AdmittanceInputs(ref.r, ref.r_dot, ref.r_ddot, o.w_hat),
+                      P.fa if ctrl == "fa" else P.aa, DT)
+        pos, p = position_step(pos, PositionInputs(a.q_sp[:3], m.p_n, m.v_b, m.q, m.w), P.position, DT)
+        att, t = attitude_step(att, AttitudeInputs(p.a_cmd, float(a.q_sp[3]), m.q, m.omega_b),
+                               P.attitude, DT)
+    expect = dict(w_hat=o.w_hat, w_hat_raw=o.w_hat_raw, a_cmd=p.a_cmd, x_ref_p=p.x_ref,
+                  psi_sp=float(a.q_sp[3]), u_b_cmd=t.u_b_cmd, f_r_cmd=t.alloc.f_r_cmd,
+                  w_cmd=t.alloc.w_cmd, saturated=t.alloc.saturated)
+    for name in ("q_sp", "q_sp_dot", "q_sp_ddot", "K_q1", "K_q2", "K_qr", "K_qd", "a1", "a0", "b",
+                 "M_hat", "C_hat", "K_hat", "e_m", "V_m", "V_c"):
+        expect[name] = getattr(a, name)
+    for name in ("K_x", "K_r", "Theta", "K_d", "e_p", "V_p"):
+        expect[name] = getattr(p, name)
+    import dataclasses
+    assert set(expect) == {f.name for f in dataclasses.fields(co)}
+    for name, val in expect.items():
+        assert np.array_equal(np.asarray(getattr(co, name)), np.asarray(val), equal_nan=True), name
+    # the fields are distinct signals here, so a swapped pair of equal shape would have been seen
+    assert not np.array_equal(co.w_hat, co.w_hat_raw) and not np.array_equal(co.q_sp, co.q_sp_dot)
+
+
+@pytest.mark.parametrize("ctrl", ["fa", "aa"])
+def test_outputs_and_states_are_not_overwritten_by_later_steps(ctrl):
+    """The hot paths build each step's arrays as views of one fresh buffer: what the batch runner
+    keeps of step k (outputs, and states if a caller keeps them) must not change at step k + 1."""
+    import dataclasses
+    P = _params(ctrl)
+    w_h = hover_rotor_speeds(P.vehicle, geometry_effectiveness(P.vehicle))
+    ref = Reference(np.array([0.3, -0.2, 0.1, 0.05]), Z4, Z4)
+    st = chain_init(P, _moving_meas(0, w_h), ref, DT)
+
+    def snapshot(obj):
+        out = {}
+        for f in dataclasses.fields(obj):
+            v = getattr(obj, f.name)
+            if isinstance(v, np.ndarray):
+                out[f.name] = (v, v.copy())
+            elif dataclasses.is_dataclass(v) and not isinstance(v, type):
+                out.update({f"{f.name}.{k}": x for k, x in snapshot(v).items()})
+        return out
+
+    kept = []
+    for k in range(1, 50):
+        st, co = chain_step(st, _moving_meas(k, w_h), ref, P, DT)
+        kept.append(snapshot(co))
+        kept.append(snapshot(st))
+    for snap in kept:
+        for name, (arr, copy) in snap.items():
+            assert np.array_equal(arr, copy, equal_nan=True), name
+
+
+def test_block_entry_checks_every_input():
+    """NaN, +Inf, -Inf and an Inf - Inf pair in any input of any block are caught at its entry
+    (one isfinite over the input sum, then the per-input message) and name the input; huge but
+    finite inputs whose sum overflows are not rejected by it (range is the nodes' InputGuard)."""
+    from ftx8_control import admittance, allocation, attitude, observer, position
+    P = _params("aa")
+    w_h = hover_rotor_speeds(P.vehicle, geometry_effectiveness(P.vehicle))
+    m = _moving_meas(1, w_h)
+    st = chain_init(P, m, Reference(Z4, Z4, Z4), DT)
+    fa_st = admittance.fa_init(P.fa, DT)
+    cases = [
+        (observer.observer_step, st.observer, observer.ObserverInputs(m.t, m.v_b, m.omega_b, m.q, m.w),
+         P.observer),
+        (admittance.aa_step, st.admittance, admittance.AdmittanceInputs(Z4, Z4, Z4, Z4), P.aa),
+        (admittance.fa_step, fa_st, admittance.AdmittanceInputs(Z4, Z4, Z4, Z4), P.fa),
+        (position.position_step, st.position,
+         position.PositionInputs(m.p_n, m.p_n, m.v_b, m.q, m.w), P.position),
+        (attitude.attitude_step, st.attitude, attitude.AttitudeInputs(np.zeros(3), 0.1, m.q, m.omega_b),
+         P.attitude),
+    ]
+    import dataclasses
+    for fn, s, inp, par in cases:
+        for f in dataclasses.fields(inp):
+            good = getattr(inp, f.name)
+            if isinstance(good, np.ndarray):
+                bads = []
+                for v in (np.nan, np.inf, -np.inf):
+                    b = good.astype(float)
+                    b[-1] = v
+                    bads.append(b)
+                if good.size > 1:
+                    b = good.astype(float)
+                    b[0], b[1] = np.inf, -np.inf      # the sum is NaN, not Inf
+                    bads.append(b)
+            else:
+                bads = [math.nan, math.inf, -math.inf]
+            for b in bads:
+                with pytest.raises(BadInputError, match=f"'{f.name}'"):
+                    fn(s, dataclasses.replace(inp, **{f.name: b}), par, DT)
+    al = st.attitude.alloc
+    ap = P.attitude.allocation
+    for v in (np.nan, np.inf):
+        with pytest.raises(BadInputError, match="u_b_cmd"):
+            allocation.allocation_step(al, np.array([0.0, 0.0, v, 0.0, 0.0, 0.0]), ap)
+    # finite inputs whose sum overflows to Inf: the slow path finds them finite, no error
+    big = admittance.AdmittanceInputs(Z4, Z4, Z4, np.array([1.5e308, 1.5e308, 0.0, 0.0]))
+    admittance.fa_step(fa_st, big, P.fa, DT)
