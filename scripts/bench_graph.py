@@ -1,18 +1,21 @@
 #!/usr/bin/env python3
 """Real-time factor and per-step latency of the lock-step node graph, one process per node and one process.
 
-    scripts/bench_graph.py [--scenario yb] [--controller aa] [--t-end S | --full]
+    scripts/bench_graph.py [--scenario yb] [--controller aa] [--t-end S | --full] [--repeat N]
 
 Per-step latency = wall time from the simulator publishing step k's measurement to the rotor
 command of step k arriving (the whole controller chain plus transport), median and p99. Targets
-(issue 5): >= 0.5x real time multi-process, >= 2x single-process; the batch runner
-(scripts/simulate.py) is printed beside as the numerical core's own ceiling.
+(issue 5): >= 0.5x real time multi-process, >= 2x single-process. The batch runner
+(scripts/simulate.py, the same step functions without ROS) is measured in the same run as the
+numerical core's own ceiling, and the load average is printed before and after: on a shared
+2-core machine every figure moves with the load, so compare within one run.
 """
 from __future__ import annotations
 
 import argparse
 import os
 import re
+import statistics
 import subprocess
 import sys
 import time
@@ -21,30 +24,46 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def load_average() -> str:
+    try:
+        return " ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "n/a"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenario", choices=("yb", "zb"), default="yb")
     ap.add_argument("--controller", choices=("fa", "aa"), default="aa")
     ap.add_argument("--t-end", type=float, default=5.0, help="simulated seconds (default 5)")
     ap.add_argument("--full", action="store_true", help="the full scenario (40 s)")
+    ap.add_argument("--repeat", type=int, default=1, help="runs per mode; the median is printed too")
     args = ap.parse_args(argv)
+    if args.repeat < 1:
+        ap.error("--repeat must be >= 1")
     t_end = [] if args.full else ["--t-end", str(args.t_end)]
     base = [sys.executable, str(ROOT / "scripts" / "launch.py"), "--scenario", args.scenario,
             "--controller", args.controller, "--quiet", *t_end]
     t0 = time.perf_counter()
+    print(f"load average (1, 5, 15 min) before: {load_average()} on {os.cpu_count()} cores")
     r = subprocess.run([sys.executable, str(ROOT / "scripts" / "simulate.py"), "--scenario", args.scenario,
                         "--controller", args.controller, "--quiet", *t_end], capture_output=True, text=True)
     print(f"batch runner:        {r.stdout.strip().splitlines()[-1] if r.stdout.strip() else r.stderr[-300:]}")
     for label, extra in (("one process per node", []), ("single process", ["--single-process"])):
-        dom = str(161 + (os.getpid() + len(extra)) % 70)
-        r = subprocess.run(base + extra + ["--domain-id", dom], capture_output=True, text=True)
-        m = re.search(r"real-time factor ([\d.]+); step latency median (\d+) us, p99 (\d+) us", r.stdout)
-        if r.returncode != 0 or not m:
-            print(f"{label}: FAILED (exit {r.returncode})\n{r.stderr[-2000:]}")
-            return 1
-        print(f"{label:<20} real-time factor {float(m.group(1)):.3f}x; step latency median "
-              f"{m.group(2)} us, p99 {m.group(3)} us")
-    print(f"(total wall {time.perf_counter() - t0:.1f} s)")
+        rtfs = []
+        for i in range(args.repeat):
+            dom = str(161 + (os.getpid() + len(extra) + 7 * i) % 70)
+            r = subprocess.run(base + extra + ["--domain-id", dom], capture_output=True, text=True)
+            m = re.search(r"real-time factor ([\d.]+); step latency median (\d+) us, p99 (\d+) us", r.stdout)
+            if r.returncode != 0 or not m:
+                print(f"{label}: FAILED (exit {r.returncode})\n{r.stderr[-2000:]}")
+                return 1
+            rtfs.append(float(m.group(1)))
+            print(f"{label:<20} real-time factor {rtfs[-1]:.3f}x; step latency median "
+                  f"{m.group(2)} us, p99 {m.group(3)} us")
+        if args.repeat > 1:
+            print(f"{label:<20} median of {args.repeat}: {statistics.median(rtfs):.3f}x")
+    print(f"load average after: {load_average()}  (total wall {time.perf_counter() - t0:.1f} s)")
     return 0
 
 

@@ -3,6 +3,7 @@
 
     scripts/launch.py --scenario {yb,zb} --controller {fa,aa} --alpha A [--single-process] [--json PATH]
                       [--mode {lockstep,free}] [--t-end S] [--domain-id N] [--record BAG_DIR]
+                      [--telemetry-every N] [--clock-every N] [--hold-s S] [--bridge] [--log NPZ]
 
 One process per node by default (ftx8_sim, observer, admittance, position, attitude), or all five in
 one process (--single-process). Every run gets its own ROS_DOMAIN_ID (unless --domain-id or
@@ -12,6 +13,10 @@ SIGKILL after a grace period); a node that dies is named with its exit code, the
 and the launcher exits non-zero. Children also get SIGTERM if the launcher itself is killed
 (PR_SET_PDEATHSIG), so no process is left behind. --json writes the same record as
 scripts/simulate.py.
+
+Rates: the per-step topics (measurement, estimate, setpoint pose, accel and rotor commands) go at
+1 kHz; telemetry (internal states, reference, setpoint twist/accel, ground truth) and /clock at
+100 Hz unless --record (then every step, so a bag holds the whole story).
 
 Exit codes: 0 done; 1 a node failed (named); 2 bad arguments; 130/143 interrupted.
 """
@@ -56,11 +61,15 @@ def default_domain_id() -> int:
 
 def write_run_params(path: Path, args, metrics_json: Path) -> None:
     import yaml
+    tele = args.telemetry_every if args.telemetry_every is not None else (1 if args.record else 10)
     common = dict(scenario=args.scenario, controller=args.controller, alpha=float(args.alpha),
                   t_end=float(args.t_end or 0.0), config_dir=str(args.config_dir or ""), mode=args.mode,
-                  use_sim_time=args.mode == "lockstep")
+                  use_sim_time=args.mode == "lockstep", telemetry_every=int(tele))
+    if args.hold_s is not None:
+        common["hold_s"] = float(args.hold_s)
     sim = dict(metrics_json=str(metrics_json), step_timeout_s=float(args.step_timeout),
-               log_npz=str(args.log.resolve()) if args.log else "")
+               log_npz=str(args.log.resolve()) if args.log else "",
+               clock_every=int(args.clock_every if args.clock_every is not None else (1 if args.record else 10)))
     doc = {"/**": {"ros__parameters": common}, "ftx8_sim": {"ros__parameters": sim}}
     if args.bridge:
         doc["ftx8_bridge"] = {"ros__parameters": dict(sim)}
@@ -125,7 +134,15 @@ def parse(argv=None):
     ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or per run)")
     ap.add_argument("--step-timeout", type=float, default=5.0,
                     help="lock-step: wall seconds before a silent topic stops the run (default 5)")
-    ap.add_argument("--record", type=Path, metavar="BAG_DIR", help="also record every topic (scripts/record.py)")
+    ap.add_argument("--record", type=Path, metavar="BAG_DIR",
+                    help="also record every topic (scripts/record.py); telemetry and /clock then every step")
+    ap.add_argument("--telemetry-every", type=int, metavar="N",
+                    help="steps between telemetry messages (internal states, reference, ground truth); "
+                         "default 10 (100 Hz), 1 with --record")
+    ap.add_argument("--clock-every", type=int, metavar="N",
+                    help="lock-step: steps between /clock messages; default 10 (100 Hz), 1 with --record")
+    ap.add_argument("--hold-s", type=float, metavar="S",
+                    help="how long a node holds a rejected/missing input before its failsafe (default 0.1)")
     ap.add_argument("--bridge", action="store_true",
                     help="replace the simulator by the stand-in hardware bridge (latency + noise)")
     ap.add_argument("--log", type=Path, help="write the metric time series (t, p_n, q_sp, f_T_n, xi, a_n) .npz")
@@ -135,6 +152,10 @@ def parse(argv=None):
         ap.error(f"--alpha {args.alpha}: must be in (0, 10]")
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         ap.error("--domain-id must be in 0..232")
+    for name in ("telemetry_every", "clock_every"):
+        v = getattr(args, name)
+        if v is not None and not 1 <= v <= 1000:
+            ap.error(f"--{name.replace('_', '-')} {v}: must be in 1..1000")
     return args
 
 

@@ -65,3 +65,20 @@ def test_invalid_parameter_stops_node_at_startup_with_clear_message():
                        cwd=str(ROOT))
     assert r.returncode == 2, r.stderr[-2000:]
     assert "hold_s" in r.stderr and "invalid parameter" in r.stderr
+
+
+def test_launch_rejects_bad_rates_and_bench_graph_help():
+    r = subprocess.run([sys.executable, str(LAUNCH), "--telemetry-every", "0"], capture_output=True, text=True,
+                       timeout=30)
+    assert r.returncode == 2 and "--telemetry-every 0" in r.stderr
+    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "bench_graph.py"), "--help"], capture_output=True,
+                       text=True, timeout=30)
+    assert r.returncode == 0 and "--repeat" in r.stdout and "lock-step node graph" in r.stdout
+
+
+def test_invalid_telemetry_rate_stops_node_at_startup():
+    r = subprocess.run([sys.executable, "-m", "ftx8_control.nodes.stages", "position", "--ros-args", "-p",
+                        "telemetry_every:=0"], capture_output=True, text=True, timeout=60, env=env_for(54),
+                       cwd=str(ROOT))
+    assert r.returncode == 2, r.stderr[-2000:]
+    assert "telemetry_every" in r.stderr and "invalid parameter" in r.stderr
