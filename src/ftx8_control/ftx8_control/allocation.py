@@ -18,7 +18,7 @@ Numpy/scipy only; no rclpy.
 from __future__ import annotations
 
 import dataclasses
-from math import isfinite as _isfinite, sqrt as _sqrt
+from math import isfinite as _isfinite
 
 import numpy as np
 from scipy.optimize import lsq_linear
@@ -71,8 +71,8 @@ def allocation_init(params: AllocationParams, vehicle: VehicleParams) -> Allocat
 def allocation_step(state: AllocationState, u_b_cmd: np.ndarray, params: AllocationParams, dt: float = 0.0):
     """Allocate u_b_cmd (6: f_b N, m_b N m, F_b). The allocator is static: state is returned unchanged.
 
-    Hot path: one ``math.isfinite`` over the sum of u as the entry check, the box test and the
-    square roots on Python floats (same IEEE operations as numpy's, so the same bits).
+    Hot path: one ``math.isfinite`` over the sum of u as the entry check, the box test on Python
+    floats, and the clip only when a thrust is outside the box (same values as always clipping).
     """
     u_b_cmd = np.asarray(u_b_cmd, dtype=float)
     if not _isfinite(sum(u_b_cmd.tolist())):
@@ -86,13 +86,11 @@ def allocation_step(state: AllocationState, u_b_cmd: np.ndarray, params: Allocat
     if f_lo < lo - params.tol or f_hi > hi + params.tol:
         saturated = True
         res = lsq_linear(s.WLam, s.W * u_b_cmd, bounds=(lo, hi), method="bvls", tol=1e-12)
-        fl = res.x.tolist()
-        f_lo, f_hi = lo, hi             # force the clamp below
-    if f_lo < lo or f_hi > hi:          # np.clip(f, f_min, f_max) on floats
-        fl = [lo if v < lo else (hi if v > hi else v) for v in fl]
-    kf = s.k_f
-    n = len(fl)
-    buf = np.array(fl + [_sqrt(v / kf) for v in fl], float)    # one fresh array: [f_r_cmd, w_cmd]
-    f = buf[0:n]
+        f = res.x
+        f_lo, f_hi = lo - 1.0, hi       # clip below as before
+    if f_lo < lo or f_hi > hi:          # (inside the box the clip is the identity: skipped)
+        f = np.clip(f, lo, hi)
+    w_cmd = f / s.k_f
+    np.sqrt(w_cmd, out=w_cmd)
     # AllocationOutputs(f_r_cmd, w_cmd, u_b_alloc, saturated), positional (cheaper than keywords)
-    return state, AllocationOutputs(f, buf[n:], s.Lam.dot(f), saturated)
+    return state, AllocationOutputs(f, w_cmd, s.Lam.dot(f), saturated)

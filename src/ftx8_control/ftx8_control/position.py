@@ -129,6 +129,7 @@ class _FastPos:
     ax: tuple      # P00, P01, P11, Phi_r (4), Gamma_r (2): identical for the three axes
     box: list
     flat_box: tuple = ()   # row-major (3, 7) of admittance._inner_band tuples
+    ax_box: tuple = ()     # the same per axis: 3 tuples of 7
 
 
 def position_init(params: PositionParams, vehicle: VehicleParams, p_n0, v_b0, q0, dt: float) -> PositionState:
@@ -145,6 +146,9 @@ def position_init(params: PositionParams, vehicle: VehicleParams, p_n0, v_b0, q0
                   params.proj_eps)
     G = np.array([-params.Gamma_x[0], -params.Gamma_x[1], -params.Gamma_r, params.Gamma_Theta,
                   params.Gamma_Theta, params.Gamma_Theta, params.Gamma_d])
+    box_f = [[(float(box.lo[i, j]), float(box.hi[i, j]), float(box.c[i, j]), float(box.inv_h[i, j]),
+               box.eps) for j in range(7)] for i in range(3)]
+    flat_box = tuple(_inner_band(b) for row in box_f for b in row)
     c = _PosConsts(Phi_r=Phi_r, Gam_r=Gam * (w * w)[:, None], P=P, P00=P[:, 0, 0].copy(),
                    P01=P[:, 0, 1].copy(), P11=P[:, 1, 1].copy(),
                    Lam_f=nominal_lambda(vehicle)[:3] * (vehicle.k_f / (vehicle.mass * vehicle.g)),
@@ -152,11 +156,8 @@ def position_init(params: PositionParams, vehicle: VehicleParams, p_n0, v_b0, q0
                        G=tuple(float(g) for g in G), Kx_star=(float(Kx_s[0]), float(Kx_s[1]), float(Kr_s)),
                        ax=tuple(float(v) for v in (P[0, 0, 0], P[0, 0, 1], P[0, 1, 1], *Phi_r[0].ravel(),
                                                    *(Gam[0] * w[0] ** 2))),
-                       box=[[(float(box.lo[i, j]), float(box.hi[i, j]), float(box.c[i, j]),
-                              float(box.inv_h[i, j]), box.eps) for j in range(7)] for i in range(3)],
-                       flat_box=tuple(_inner_band((float(box.lo[i, j]), float(box.hi[i, j]),
-                                                   float(box.c[i, j]), float(box.inv_h[i, j]), box.eps))
-                                      for i in range(3) for j in range(7))))
+                       box=box_f, flat_box=flat_box,
+                       ax_box=tuple(flat_box[7 * i:7 * i + 7] for i in range(3))))
     p0 = np.asarray(p_n0, float)
     v_n0 = R_from_quat(q0) @ np.asarray(v_b0, float)
     xr = np.stack([np.zeros(3), v_n0], axis=1)
@@ -192,30 +193,29 @@ def position_step(state: PositionState, inputs: PositionInputs, params: Position
     vb0, vb1, vb2 = vb
     o_l = s.origin.tolist()
     xr = s.xr.ravel().tolist()
-    th = s.theta.ravel().tolist()       # row-major (3, 7)
-    G = k.G
+    th = s.theta.tolist()               # per axis [K_x1, K_x2, K_r, Theta_1..3, K_d]
+    g0, g1, g2, g3, g4, g5, g6 = k.G
     gx0, gx1, gr = params.Gamma_x[0], params.Gamma_x[1], params.Gamma_r
     kx0, kx1, krs = k.Kx_star
     # out: a_cmd (3), e_p (3 x 2), V_p (3), Phi (3 x 3), x_ref (3 x 2)
     out = [0.0] * 27
-    ns = [0.0] * 6                      # new x_ref (3 x 2), then theta (3 x 7)
-    rates = [0.0] * 21
+    ns = []                             # new theta (3 x 7, row-major), then x_ref (3 x 2)
+    xr_n = [0.0] * 6
     P00, P01, P11, F00, F01, F10, F11, R0, R1 = k.ax
-    for i in range(3):
-        Ri = R[i]
+    tP01 = 2.0 * P01
+    for i, Ri, ti, bxi in zip(range(3), R, th, k.ax_box):
         oi = o_l[i]
         x1 = p_l[i] - oi
         x2 = Ri[0] * vb0 + Ri[1] * vb1 + Ri[2] * vb2
         qsp = qs_l[i] - oi
         ph0, ph1, ph2 = Ri[0] * fb0, Ri[1] * fb1, Ri[2] * fb2
-        j = 7 * i
-        t0, t1, t2, t3, t4, t5, t6 = th[j:j + 7]
+        t0, t1, t2, t3, t4, t5, t6 = ti
         out[i] = t0 * x1 + t1 * x2 + t2 * qsp - (t3 * ph0 + t4 * ph1 + t5 * ph2) - t6
         r1, r2 = xr[2 * i], xr[2 * i + 1]
         e1, e2 = x1 - r1, x2 - r2
         out[3 + 2 * i], out[4 + 2 * i] = e1, e2
         sigma = P01 * e1 + P11 * e2
-        V = P00 * e1 * e1 + 2.0 * P01 * e1 * e2 + P11 * e2 * e2
+        V = P00 * e1 * e1 + tP01 * e1 * e2 + P11 * e2 * e2
         if gx0 > 0:
             V += (t0 - kx0) ** 2 / gx0
         if gx1 > 0:
@@ -225,29 +225,23 @@ def position_step(state: PositionState, inputs: PositionInputs, params: Position
         out[9 + i] = V
         out[12 + 3 * i], out[13 + 3 * i], out[14 + 3 * i] = ph0, ph1, ph2
         out[21 + 2 * i], out[22 + 2 * i] = r1 + oi, r2
-        ns[2 * i] = F00 * r1 + F01 * r2 + R0 * qsp
-        ns[2 * i + 1] = F10 * r1 + F11 * r2 + R1 * qsp
-        rates[j] = G[0] * x1 * sigma
-        rates[j + 1] = G[1] * x2 * sigma
-        rates[j + 2] = G[2] * qsp * sigma
-        rates[j + 3] = G[3] * ph0 * sigma
-        rates[j + 4] = G[4] * ph1 * sigma
-        rates[j + 5] = G[5] * ph2 * sigma
-        rates[j + 6] = G[6] * 1.0 * sigma
-    # adaptive laws: forward Euler through Proj, then the clamp (inline admittance._proj_step)
-    for t, y, bx in zip(th, rates, k.flat_box):
-        if not bx[0] < t < bx[1]:
-            _, _, lo, hi, cen, inv_h, eps = bx
-            z = (t - cen) * inv_h
-            fz = ((1.0 + eps) * z * z - 1.0) / eps
-            if fz > 0.0 and y * z > 0.0:
-                y *= 1.0 - (fz if fz < 1.0 else 1.0)
-        v = t + dt * y
-        ns.append(bx[2] if v < bx[2] else (bx[3] if v > bx[3] else v))
-    nb = np.array(ns, float)
+        xr_n[2 * i] = F00 * r1 + F01 * r2 + R0 * qsp
+        xr_n[2 * i + 1] = F10 * r1 + F11 * r2 + R1 * qsp
+        # adaptive laws: forward Euler through Proj, then the clamp (inline admittance._proj_step)
+        for t, y, bx in zip(ti, (g0 * x1 * sigma, g1 * x2 * sigma, g2 * qsp * sigma, g3 * ph0 * sigma,
+                                 g4 * ph1 * sigma, g5 * ph2 * sigma, g6 * 1.0 * sigma), bxi):
+            if not bx[0] < t < bx[1]:
+                _, _, lo, hi, cen, inv_h, eps = bx
+                z = (t - cen) * inv_h
+                fz = ((1.0 + eps) * z * z - 1.0) / eps
+                if fz > 0.0 and y * z > 0.0:
+                    y *= 1.0 - (fz if fz < 1.0 else 1.0)
+            v = t + dt * y
+            ns.append(bx[2] if v < bx[2] else (bx[3] if v > bx[3] else v))
+    nb = np.array(ns + xr_n, float)
     # positional construction in field order (half the cost of keywords):
     # PositionState(consts, origin, xr, theta)
-    new = PositionState(c, s.origin, nb[0:6].reshape(3, 2), nb[6:27].reshape(3, 7))
+    new = PositionState(c, s.origin, nb[21:27].reshape(3, 2), nb[0:21].reshape(3, 7))
     T = s.theta
     ob = np.array(out, float)
     # PositionOutputs(a_cmd, x_ref, e_p, V_p, K_x, K_r, Theta, K_d, Phi)
