@@ -83,7 +83,7 @@ def test_labelled_array_round_trip_and_mismatch():
 
 def test_guard_rejects_nan_inf_range_stale_then_holds_then_failsafe():
     logs = []
-    g = timing.InputGuard("odom", 3, lo=-10, hi=10, hold_s=0.05, log=logs.append)
+    g = timing.InputGuard("odom", 3, lo=-10, hi=10, hold_s=0.05, log=logs.append, log_period_s=0.0)
     assert g.offer(0, [1, 2, 3]) and g.get(0)[1] == timing.FRESH
     assert not g.offer(1_000_000, [math.nan, 0, 0])
     assert not g.offer(1_000_000, [math.inf, 0, 0])
@@ -96,6 +96,23 @@ def test_guard_rejects_nan_inf_range_stale_then_holds_then_failsafe():
     assert st == timing.FAILSAFE and v.tolist() == [0, 0, 0]
     assert g.offer(70_000_000, [4, 5, 6]) and g.get(70_000_000)[1] == timing.FRESH
     assert not g.offer(69_000_000, [1, 1, 1]) and "stale" in g.last_reason
+
+
+def test_guard_log_is_throttled_per_kind_of_reason_and_counts_the_rest():
+    logs = []
+    g = timing.InputGuard("w", 2, lo=-1, hi=1, log=logs.append, log_period_s=60.0)
+    assert g.offer(0, [0.0, 0.0])
+    for i in range(50):  # a NaN flood: one line, not fifty
+        assert not g.offer(i + 1, [math.nan, 0.0])
+    assert not g.offer(100, [5.0, 0.0])            # another kind still gets its line
+    assert not g.offer(101, [0.0], now_ns=0)         # and another (length)
+    assert not g.offer(10**12, [0.0, 0.0], now_ns=0)  # future stamp (free-running): rejected
+    assert g.rejected == 53 and len(logs) == 4
+    assert "non-finite" in logs[0] and "outside" in logs[1] and "expected 2" in logs[2]
+    assert "in the future" in logs[3] and g.t_good_ns == 0
+    g.log_period_s = 0.0
+    g.offer(102, [math.nan, 0.0])
+    assert "[49 similar rejections since the last line]" in logs[-1]
 
 
 def test_stamp_sync_steps_once_per_complete_stamp():
