@@ -15,8 +15,9 @@ and the launcher exits non-zero. Children also get SIGTERM if the launcher itsel
 scripts/simulate.py.
 
 Rates: the per-step topics (measurement, estimate, setpoint pose, accel and rotor commands) go at
-1 kHz; telemetry (internal states, reference, setpoint twist/accel, ground truth) and /clock at
-100 Hz unless --record (then every step, so a bag holds the whole story).
+1 kHz, and so does /clock (--clock-every N to thin it); telemetry (internal states, reference,
+setpoint twist/accel, ground truth) at 100 Hz unless --record (then every step, so a bag holds the
+whole story) or --telemetry-every N.
 
 Exit codes: 0 done; 1 a node failed (named); 2 bad arguments; 130/143 interrupted.
 """
@@ -69,7 +70,7 @@ def write_run_params(path: Path, args, metrics_json: Path) -> None:
         common["hold_s"] = float(args.hold_s)
     sim = dict(metrics_json=str(metrics_json), step_timeout_s=float(args.step_timeout),
                log_npz=str(args.log.resolve()) if args.log else "",
-               clock_every=int(args.clock_every if args.clock_every is not None else (1 if args.record else 10)))
+               clock_every=int(args.clock_every if args.clock_every is not None else 1))
     doc = {"/**": {"ros__parameters": common}, "ftx8_sim": {"ros__parameters": sim}}
     if args.bridge:
         doc["ftx8_bridge"] = {"ros__parameters": dict(sim)}
@@ -140,7 +141,7 @@ def parse(argv=None):
                     help="steps between telemetry messages (internal states, reference, ground truth); "
                          "default 10 (100 Hz), 1 with --record")
     ap.add_argument("--clock-every", type=int, metavar="N",
-                    help="lock-step: steps between /clock messages; default 10 (100 Hz), 1 with --record")
+                    help="lock-step: steps between /clock messages; default 1 (every step); 10 is ~10%% faster")
     ap.add_argument("--hold-s", type=float, metavar="S",
                     help="how long a node holds a rejected/missing input before its failsafe (default 0.1)")
     ap.add_argument("--bridge", action="store_true",

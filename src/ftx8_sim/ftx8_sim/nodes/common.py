@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import struct
 import sys
 import traceback
 
@@ -28,7 +29,7 @@ import numpy as np
 
 from ftx8_sim.config import ConfigError, describe, to_dict
 
-__all__ = ["RUN_PARAMS", "declare_run_params", "declare_readonly", "flatten", "run_nodes", "GraphStop", "Flattener",
+__all__ = ["RUN_PARAMS", "raw_sim_clock", "declare_run_params", "declare_readonly", "flatten", "run_nodes", "GraphStop", "Flattener",
            "EXIT_OK", "EXIT_ERROR", "EXIT_CONFIG", "EXIT_TIMEOUT", "EXIT_FAILSAFE"]
 
 EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT, EXIT_FAILSAFE = 0, 1, 2, 3, 4
@@ -66,6 +67,47 @@ def _descriptor(name, description, read_only=False, rng=None, ptype=None):
     return d
 
 
+_STAMP = struct.Struct("<iI")
+
+
+def raw_sim_clock(node) -> None:
+    """Make the node's use_sim_time clock read /clock from raw CDR (same effect, ~3x cheaper).
+
+    rclpy's TimeSource deserialises every /clock message into Python objects before setting the
+    node's ROS time; at 1 kHz on five nodes that was the largest single cost of a lock-step step.
+    This keeps rclpy's TimeSource (parameter handling, attached clocks, its best-effort depth-1
+    subscription) and replaces only its subscription callback. Uses rclpy 7.1.6 internals
+    (``Node._time_source``, ``TimeSource._clock_sub``), pinned in requirements.txt; if they are
+    not there, the node keeps rclpy's own subscription.
+    """
+    from rclpy.clock import ClockType
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.time import Time
+    from rosgraph_msgs.msg import Clock
+    ts = getattr(node, "_time_source", None)
+    if ts is None or not hasattr(ts, "_clock_sub") or not hasattr(ts, "_associated_clocks"):
+        return
+
+    def on_clock(data: bytes) -> None:
+        sec, nsec = _STAMP.unpack_from(data, 4)
+        t = Time(seconds=sec, nanoseconds=nsec, clock_type=ClockType.ROS_TIME)
+        ts._last_time_set = t
+        for clock in ts._associated_clocks:
+            clock.set_ros_time_override(t)
+
+    def subscribe() -> None:
+        if ts._clock_sub is None:
+            ts._clock_sub = node.create_subscription(
+                Clock, "/clock", on_clock, QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
+                raw=True)
+
+    ts._subscribe_to_clock_topic = subscribe  # also used if use_sim_time is switched on later
+    if ts._clock_sub is not None:
+        node.destroy_subscription(ts._clock_sub)
+        ts._clock_sub = None
+        subscribe()
+
+
 def declare_run_params(node, extra: dict | None = None) -> dict:
     """Declare RUN_PARAMS (+ ``extra``) with descriptors and ranges; return validated values.
 
@@ -74,6 +116,7 @@ def declare_run_params(node, extra: dict | None = None) -> dict:
     """
     from rclpy.exceptions import ParameterException
     from rcl_interfaces.msg import SetParametersResult
+    raw_sim_clock(node)
     spec = dict(RUN_PARAMS)
     spec.update(extra or {})
     values = {}

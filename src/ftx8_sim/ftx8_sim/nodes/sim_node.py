@@ -52,10 +52,10 @@ SIM_EXTRA = {
     "log_npz": ("", "file to write the metric time series to (t, p_n, q_sp, f_T_n, xi, a_n); empty = none",
                 None),
     "progress_s": (1.0, "s (sim), period of the progress log line", (0.01, 3600.0)),
-    "clock_every": (10, "lock-step: steps between two /clock messages (1 = every step). The nodes "
-                        "compute with the message stamps; /clock only drives their ROS time (log "
-                        "throttling), and each /clock message costs every node a Python callback",
-                    (1, 1000)),
+    "clock_every": (1, "lock-step: steps between two /clock messages (1 = every step). The nodes "
+                       "compute with the message stamps; /clock only drives their ROS time (log "
+                       "throttling), and each /clock message costs every node a callback (~10% "
+                       "of the graph's speed at 1 kHz)", (1, 1000)),
     "probe_s": (1.0, "s (wall), after a lock-step timeout: how long the measurement is resent to find "
                      "the first silent topic of the chain", (0.1, 60.0)),
 }
