@@ -9,6 +9,14 @@ the batch simulator, the nodes and the tests run the same code. Numpy/scipy only
 Each ``<block>_init`` precomputes from its parameters (exact discretisations for ``dt``, Lyapunov
 solutions, projection boxes, the attitude gains): after a parameter change, call the block's init
 again (a node's set-parameters callback should do so) rather than passing new params to ``step``.
+
+Cost (``scripts/bench_control.py``): about 145 us per 1 ms step with AA, 105 us with FA, on the
+2-core development machine; plus ~30 us for the plant. The blocks compute on Python floats
+(numpy costs ~1 us per call on 3- and 4-vectors), check their inputs with one ``math.isfinite``
+over the input sum, and return every array of a step as a view of one fresh buffer: outputs and
+states of step k are never written by step k + 1 (the batch runner keeps references to them),
+but the views of one step share memory, and a few constant arrays (FA gains, M_hat/C_hat/K_hat
+of FA, the NaN placeholders) are shared by all steps, so treat outputs as read-only.
 """
 from __future__ import annotations
 
