@@ -42,6 +42,8 @@ __all__ = ["SimNode", "main"]
 _STAMP = struct.Struct("<iI")
 #: free-running: most plant steps one timer tick may take to catch up with the wall clock
 MAX_CATCHUP = 50
+#: start-up: wall seconds to wait for discovered subscribers of the measurement to match
+MATCH_WAIT_S = 2.0
 CONTACT_STATE_LABELS = ("t", "s", "s_dot", "delta", "delta_dot", "a_n[0]", "a_n[1]", "a_n[2]")
 STATUS_LABELS = ("t", "k", "rtf", "done")
 SIM_EXTRA = {
@@ -127,6 +129,7 @@ class SimNode(Node):
         self.t_pub = None
         self.resends = 0
         self.slips = 0
+        self.t_ready = None
         self.t_boot = time.monotonic()
         self.next_progress = 0.0
         self.create_timer(0.02, guarded(self, self._watchdog), clock=_wall_clock())
@@ -317,6 +320,15 @@ class SimNode(Node):
                 if now - self.t_boot > self.rp["startup_timeout_s"]:
                     raise GraphStop(EXIT_TIMEOUT, f"start-up timeout after {self.rp['startup_timeout_s']} s: "
                                                   f"{missing}")
+                return
+            # a subscriber discovered but not yet matched (e.g. a recorder started before the graph)
+            # would miss the first steps: wait up to MATCH_WAIT_S for every one to match
+            unmatched = [tp for tp, pub in ((topics.CLOCK, self.pub_clock), (topics.ODOM, self.pub_odom),
+                                            (topics.ROTOR_SPEED, self.pub_w))
+                         if pub.get_subscription_count() < self.count_subscribers(tp)]
+            if self.t_ready is None:
+                self.t_ready = now
+            if unmatched and now - self.t_ready < MATCH_WAIT_S:
                 return
             self.started = True
             self.t_wall0 = time.monotonic()
