@@ -1,13 +1,15 @@
 """Simulator node ``ftx8_sim``: the FT-X8 plant with arm, contact and beam (paper Secs. 2 and 4).
 
-Publishes per step k, stamped t_k: /clock (lock-step), /ftx8/odom and /ftx8/rotor_speed (the
-measurement the controllers use), then the ground truth (contact force and wrench, contact state,
-beam tip) and /ftx8/sim/status. Consumes /ftx8/rotor_cmd.
+Publishes per step k, stamped t_k: /clock (lock-step, every ``clock_every`` steps), /ftx8/odom and
+/ftx8/rotor_speed (the measurement the controllers use, raw CDR), then every ``telemetry_every``
+steps the ground truth (contact force and wrench, contact state, beam tip); /ftx8/sim/status once
+per ``progress_s``. Consumes /ftx8/rotor_cmd (and /ftx8/setpoint/pose for the metrics).
 
 Lock-step (default): step k+1 is computed only when the rotor command stamped t_k has arrived
 (and the setpoint of step k, which the metrics need). If the step does not complete within
-``step_timeout_s`` wall seconds, the node names the first topic of the chain
-(``topics.LOCKSTEP_CHAIN``) without a message for t_k and exits with code 3. Free-running: a wall
+``step_timeout_s`` wall seconds, the node probes the chain (monitors its topics and resends step
+k's measurement for ``probe_s``), names the first topic of ``topics.LOCKSTEP_CHAIN`` without a
+message for t_k and exits with code 3. Free-running: a wall
 timer advances the plant to the wall clock with the latest good command (zero-order hold; see
 ``_free_tick``).
 
