@@ -201,7 +201,7 @@ def test_chain_outputs_are_the_block_outputs(ctrl):
     ref = Reference(np.array([0.3, -0.2, 0.1, 0.05]), np.array([0.1, 0.0, -0.1, 0.02]),
                     np.array([0.01, 0.02, 0.0, -0.01]))
     st = chain_init(P, _moving_meas(0, w_h), ref, DT)
-    obs, adm, pos, att = (chain_init(P, _moving_meas(0, w_h), ref, DT).__dict__[n]
+    obs, adm, pos, att = (getattr(chain_init(P, _moving_meas(0, w_h), ref, DT), n)
                           for n in ("observer", "admittance", "position", "attitude"))
     step = fa_step if ctrl == "fa" else aa_step
     for k in range(1, 300):

@@ -110,7 +110,7 @@ class AAParams:
                 raise ConfigError(f"{name} = {[lo, hi]}: need lo < hi")
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class AdmittanceInputs:
     """r, r_dot, r_ddot (4 each: x, y, z m; psi rad) and w_hat (4: f_n N, m_psi N m)."""
 
@@ -120,7 +120,7 @@ class AdmittanceInputs:
     w_hat: np.ndarray
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class AdmittanceOutputs:
     """q_sp, q_sp_dot, q_sp_ddot (4) and, for AA, the adapted internals (NaN for FA)."""
 
@@ -186,7 +186,7 @@ _NAN42 = np.full((4, 2), np.nan)
 
 
 # ------------------------------------------------------------------------------------------- FA
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class FAState:
     e: np.ndarray        # e^c = q_sp - r (4)
     e_dot: np.ndarray    # e^c' (4)
@@ -276,7 +276,7 @@ class _AAConsts:
     fast: tuple = ()       # per-channel float tuples for the plain-Python step
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class AAState:
     consts: _AAConsts
     origin: np.ndarray     # r(0): task-relative coordinates

@@ -53,7 +53,7 @@ class AllocationState:
     k_f: float
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class AllocationOutputs:
     f_r_cmd: np.ndarray    # (8,) N
     w_cmd: np.ndarray      # (8,) rad/s

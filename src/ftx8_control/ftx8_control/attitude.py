@@ -48,7 +48,7 @@ class AttitudeParams:
     allocation: AllocationParams = param("-", "allocator settings")
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class AttitudeInputs:
     """a_cmd (3, m/s^2, F_n), psi_sp (rad), q (4, wxyz body->NED), omega_b (3, rad/s)."""
 
@@ -67,7 +67,7 @@ class _AttConsts:
     gains: tuple     # per axis (att_P, rate_P, rate_I, rate_D, rate_int_limit, rate_max)
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class AttitudeState:
     consts: _AttConsts
     alloc: AllocationState
@@ -76,7 +76,7 @@ class AttitudeState:
     omega_dot_f: np.ndarray
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class AttitudeOutputs:
     u_b_cmd: np.ndarray     # (6,) requested wrench
     omega_sp: np.ndarray    # (3,)

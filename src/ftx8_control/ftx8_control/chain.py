@@ -47,7 +47,7 @@ NODE_SECTIONS = {
 }
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class Measurement:
     """t (s), p_n (3, m, NED), v_b (3, m/s, F_b), omega_b (3, rad/s), q (4, wxyz body->NED),
     w (8, actual rotor speeds rad/s)."""
@@ -60,7 +60,7 @@ class Measurement:
     w: np.ndarray
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class Reference:
     """r, r_dot, r_ddot (4 each: x, y, z in m (NED), psi in rad)."""
 
@@ -93,7 +93,7 @@ def load_chain_params(vehicle_yaml, control_yaml, controller: str) -> ChainParam
                        controller=controller, **kw)
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class ChainState:
     dt: float
     observer: ObserverState
@@ -102,7 +102,7 @@ class ChainState:
     attitude: AttitudeState
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class ChainOutputs:
     w_hat: np.ndarray
     q_sp: np.ndarray

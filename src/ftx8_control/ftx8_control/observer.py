@@ -58,7 +58,7 @@ class ObserverParams:
                 raise ConfigError(f"{name} = {getattr(self, name)}: K * 1 ms must be < 0.5")
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class ObserverInputs:
     """t (s), v_b (3, m/s, F_b), omega_b (3, rad/s), q (4, wxyz body->NED), w (8, actual rad/s)."""
 
@@ -83,7 +83,7 @@ class _ObserverConsts:
     Crl: tuple = ()
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class ObserverState:
     """Observer integrals and estimates (3-float lists: the hot path is plain Python)."""
 
@@ -99,7 +99,7 @@ class ObserverState:
     bias: np.ndarray        # tare bias of [f_n, m_psi] (4)
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class ObserverOutputs:
     """w_hat (4): [f_x,n f_y,n f_z,n m_psi] after the tare; raw (4) before it; f_b, m_b of the rotors."""
 

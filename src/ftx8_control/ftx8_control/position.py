@@ -69,7 +69,7 @@ def position_ideal_gains(p: PositionParams):
     return np.array([-w * w, -2.0 * p.zeta * w]), w * w
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class PositionInputs:
     """q_sp (3, m, F_n), p_n (3, m), v_b (3, m/s, F_b), q (4, wxyz body->NED), w (8, actual rad/s)."""
 
@@ -96,7 +96,7 @@ class _PosConsts:
     fast: object = None    # float constants for the plain-Python step
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class PositionState:
     consts: _PosConsts
     origin: np.ndarray
@@ -109,7 +109,7 @@ class PositionState:
     Kd = property(lambda s: s.theta[:, 6])
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(slots=True)
 class PositionOutputs:
     a_cmd: np.ndarray      # (3,) m/s^2, F_n
     x_ref: np.ndarray      # (3, 2), task-relative... plus origin in column 0
