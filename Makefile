@@ -10,6 +10,9 @@ PKG_FILES := $(wildcard src/*/setup.py src/*/setup.cfg src/*/package.xml)
 
 $(STAMP): requirements.txt $(PKG_FILES)
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	@# pip < 24 installs editable packages without a pyproject.toml through the legacy
+	@# `setup.py develop`, which the current setuptools rejects on ament_python's setup.cfg
+	$(PY) -m pip install -q --disable-pip-version-check "pip>=25" 2>&1 | grep -v "^WARNING: Location" || true
 	$(PY) -m pip install -q --disable-pip-version-check -r requirements.txt 2>&1 | grep -v "^WARNING: Location" || true
 	$(PY) -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation \
 		-e src/ftx8_sim -e src/ftx8_control -e src/ftx8_interfaces_py 2>&1 | grep -v "^WARNING: Location" || true
