@@ -109,8 +109,12 @@ def test_replay_sim_topics_reproduces_estimate_and_setpoint(recorded_run):
         for stage in ("observer", "admittance"):
             procs.append(subprocess.Popen([PY, "-m", "ftx8_control.nodes.stages", stage, *ros], env=env,
                                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        # --wait-subscribers sees the nodes' subscriptions match the player; the nodes' own publishers
+        # must also match the recorder (volatile QoS: a first message sent before that is lost). A
+        # third process cannot observe that match, so allow 3 s of discovery (1 s lost stamp 0 of
+        # /ftx8/wrench_estimate once in a loaded CI run).
         play = subprocess.run([PY, str(ROOT / "scripts/play.py"), str(bag_path), "--topics", tp.ODOM,
-                               tp.ROTOR_SPEED, tp.CLOCK, "--wait-subscribers", "30", "--delay", "1"],
+                               tp.ROTOR_SPEED, tp.CLOCK, "--wait-subscribers", "30", "--delay", "3"],
                               env=env, capture_output=True, text=True, timeout=300)
         assert play.returncode == 0, play.stderr
         import time
