@@ -61,7 +61,7 @@ def setup(case: str, controller: str, alpha: float | None = None, config_dir=Non
 
 def measure(x) -> "chain_mod.Measurement":
     """What the simulator publishes of the state (odometry + rotor speeds)."""
-    return chain_mod.Measurement(t=x.t, p_n=x.p_n, v_b=x.v_b, omega_b=x.omega_b, q=x.q, w=x.w)
+    return chain_mod.Measurement(x.t, x.p_n, x.v_b, x.omega_b, x.q, x.w)  # positional: field order t, p_n, v_b, omega_b, q, w
 
 
 def _extra_fields(out) -> list[str]:

@@ -11,9 +11,17 @@ which is C2 (r, r', r'' continuous, zero r', r'' at both ends), as the AA's nu_q
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 __all__ = ["reference_arrays", "reference"]
+
+
+@functools.lru_cache(maxsize=64)
+def _endpoints(p_start: tuple, p_T0: tuple) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    p0 = tuple(float(v) for v in p_start)
+    return p0, tuple(float(b) - a for a, b in zip(p0, p_T0))
 
 
 def reference_arrays(t: float, sc) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -26,15 +34,10 @@ def reference_arrays(t: float, sc) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         dds = 60.0 * tau * (1.0 - 3.0 * tau + 2.0 * tau * tau) / (T * T)
     else:
         s, ds, dds = tau, 0.0, 0.0
-    p0 = np.asarray(sc.p_start, dtype=float)
-    d = np.asarray(sc.p_T0, dtype=float) - p0
-    r = np.empty(4)
-    r_dot = np.zeros(4)
-    r_ddot = np.zeros(4)
-    r[:3] = p0 + d * s
-    r[3] = sc.psi0
-    r_dot[:3] = d * ds
-    r_ddot[:3] = d * dds
+    (x0, y0, z0), (dx, dy, dz) = _endpoints(sc.p_start, sc.p_T0)
+    r = np.array((x0 + dx * s, y0 + dy * s, z0 + dz * s, sc.psi0))
+    r_dot = np.array((dx * ds, dy * ds, dz * ds, 0.0))
+    r_ddot = np.array((dx * dds, dy * dds, dz * dds, 0.0))
     return r, r_dot, r_ddot
 
 
@@ -43,4 +46,4 @@ def reference(t: float, sc):
     from .chain import Reference
 
     r, r_dot, r_ddot = reference_arrays(t, sc)
-    return Reference(r=r, r_dot=r_dot, r_ddot=r_ddot)
+    return Reference(r, r_dot, r_ddot)
