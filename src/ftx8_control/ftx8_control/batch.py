@@ -49,10 +49,17 @@ LOG_DOC = {
 }
 
 
-def setup(case: str, controller: str, alpha: float | None = None, config_dir=None, **overrides):
-    """(scenario, plant params, chain params) for one run, loaded strictly from ``config/``."""
+def setup(case: str, controller: str, alpha: float | None = None, config_dir=None, *,
+          plant_config_dir=None, **overrides):
+    """(scenario, plant params, chain params) for one run, loaded strictly from ``config/``.
+
+    ``plant_config_dir`` (default: ``config_dir``) is where the *plant* reads the scenario's vehicle
+    and sim files, so a plant-model error study (``ftx8_control.sweep``) can give the plant other
+    values than the controllers, which always read ``config_dir``.
+    """
     sc = load_scenario(case, alpha=alpha, config_dir=config_dir, **overrides)
-    pp = plant_mod.load_plant_params(sc.path("vehicle_file", config_dir), sc.path("sim_file", config_dir),
+    pdir = config_dir if plant_config_dir is None else plant_config_dir
+    pp = plant_mod.load_plant_params(sc.path("vehicle_file", pdir), sc.path("sim_file", pdir),
                                      a_b=sc.a_b, alpha=sc.alpha, p_T0=sc.p_T0)
     cp = chain_mod.load_chain_params(sc.path("vehicle_file", config_dir),
                                      sc.path("control_file", config_dir), controller)
@@ -80,14 +87,14 @@ def _extra_fields(out) -> list[str]:
 
 
 def run(case: str = "yb", controller: str = "aa", alpha: float | None = None, *, log: bool = False,
-        config_dir=None, progress=None, **overrides):
+        config_dir=None, progress=None, plant_config_dir=None, **overrides):
     """Run one scenario. Returns ``(record, log_dict_or_None)``.
 
     ``record`` = {"case", "controller", "alpha", "MAE_a", "F_max", "F_MA", "xi_max", "t_c", "wall_s",
     "sim_s"} (SI). ``overrides`` go to the scenario (e.g. ``t_end=14.0``). ``progress(t, t_end)`` is
-    called about once per simulated second.
+    called about once per simulated second. ``plant_config_dir``: see :func:`setup`.
     """
-    sc, pp, cp = setup(case, controller, alpha, config_dir, **overrides)
+    sc, pp, cp = setup(case, controller, alpha, config_dir, plant_config_dir=plant_config_dir, **overrides)
     dt = sc.dt
     n = int(round(sc.t_end / dt)) + 1
     x = plant_mod.initial_state(pp, p_n0=sc.p_start, psi0=sc.psi0)
