@@ -1,0 +1,549 @@
+"""Parameter sweeps beyond the paper: how FA and AA compare when a quantity it fixed (or did not give)
+changes.
+
+The paper's robustness study (Section 4.1, Tables 3-4) varies one thing, the beam scaling alpha, over
+three values. This module runs the Section 4 scenarios (contact profile s(t), metrics MAE_a,
+F_max, F_MA, xi_max of Section 4.1) over a grid
+
+    cases x controllers x alphas x values of one parameter
+
+through the batch runner (:func:`ftx8_control.batch.run`, the same step functions as the node graph),
+on a fork-based process pool.
+
+A parameter is named by a *key* ``<file>:<node>.<section>[.<sub>...].<name>[<i>]``, the file relative
+to the config directory and the dotted path inside its ROS 2 layout with ``ros__parameters``
+implied, e.g.::
+
+    control.yaml:ftx8_observer.observer.K_F
+    vehicle.yaml:/**.vehicle.mass
+    vehicle.yaml:/**.vehicle.J[2]            (one element of a list)
+    sim.yaml:ftx8_sim.contact.k_c
+    scenarios/yb.yaml:/**.scenario.T_approach
+
+:func:`override_config` writes a full copy of a config directory with such keys changed: an unknown
+key is a :class:`~ftx8_sim.config.ConfigError` naming the file and the keys present (nothing is ever
+created), the other files are copied byte for byte, the edited line keeps its comment, and the
+result is loaded strictly (every scenario with its plant and chain files) before it is returned.
+
+Plant-model error (``SweepSpec.plant_only``): the plant reads the overridden vehicle/sim files while
+the scenario and every controller keep the nominal ones (``batch.run(..., plant_config_dir=...)``),
+e.g. the real mass differs from the 0.95 kg of Table 1 that the observer, the position MRAC and the
+attitude loop believe. Without ``plant_only`` both read the overridden copy.
+
+Numerical core: standard library, numpy and PyYAML only (matplotlib only in :func:`plot_sweep`).
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import multiprocessing as mp
+import re
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import yaml
+
+from ftx8_sim.config import ConfigError, _Loader, load_yaml
+from ftx8_sim.scenario import CASES, CONFIG_DIR
+
+__all__ = ["OverrideKey", "parse_key", "parse_value", "override_config", "validate_config_dir",
+           "SweepSpec", "run_sweep", "effective_values", "sweep_markdown", "plot_sweep", "METRICS"]
+
+#: the Section 4.1 metrics, with the unit and the scale used in tables (mm for lengths)
+METRICS = {"MAE_a": ("mm", 1e3), "F_max": ("N", 1.0), "F_MA": ("N", 1.0), "xi_max": ("mm", 1e3)}
+
+_KEY_RE = re.compile(r"^(?P<file>[^:]+\.ya?ml):(?P<path>.+?)(?:\[(?P<index>-?\d+)\])?$")
+
+
+@dataclasses.dataclass(frozen=True)
+class OverrideKey:
+    """A parsed key: ``file`` (relative to the config dir), ``node``, ``path`` below
+    ``ros__parameters``, optional list ``index``; ``text`` is the key as written."""
+
+    text: str
+    file: str
+    node: str
+    path: tuple[str, ...]
+    index: int | None = None
+
+    @property
+    def doc_path(self) -> tuple[str, ...]:
+        """Keys from the document root: node, ros__parameters, path..."""
+        return (self.node, "ros__parameters") + self.path
+
+
+def parse_key(key: str) -> OverrideKey:
+    """Parse ``<file>:<node>.<section>...<name>[<i>]``; ``ros__parameters`` may be written or left out."""
+    if not isinstance(key, str):
+        raise ConfigError(f"override key {key!r}: expected a string '<file>:<node>.<section>.<name>'")
+    m = _KEY_RE.match(key.strip())
+    if m is None:
+        raise ConfigError(f"override key {key!r}: expected '<file>.yaml:<node>.<section>[.<sub>].<name>[<i>]', "
+                          f"e.g. 'control.yaml:ftx8_observer.observer.K_F'")
+    parts = m.group("path").split(".")
+    if len(parts) >= 2 and parts[1] == "ros__parameters":
+        del parts[1]
+    if len(parts) < 3 or any(not p for p in parts):
+        raise ConfigError(f"override key {key!r}: expected '<node>.<section>[.<sub>].<name>' after the file "
+                          f"(e.g. 'vehicle.yaml:/**.vehicle.mass')")
+    index = m.group("index")
+    return OverrideKey(text=key.strip(), file=m.group("file"), node=parts[0], path=tuple(parts[1:]),
+                       index=None if index is None else int(index))
+
+
+def parse_value(text: str):
+    """A command-line value read as YAML with the loaders' number rules (``2.6e6`` is a float):
+    ``5`` -> 5, ``0.5`` -> 0.5, ``[1, 2, 3]`` -> list, ``true`` -> True; anything else stays a string."""
+    try:
+        return yaml.load(text, Loader=_Loader)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"value {text!r}: not a YAML scalar or list ({exc})") from None
+
+
+def _kind(v) -> str:
+    if isinstance(v, bool):
+        return "bool"
+    if isinstance(v, (int, float)):
+        return "number"
+    if isinstance(v, str):
+        return "string"
+    if isinstance(v, list):
+        return "list"
+    if isinstance(v, dict):
+        return "section"
+    return type(v).__name__
+
+
+def _check_finite(where: str, value) -> None:
+    vals = value if isinstance(value, list) else [value]
+    for v in vals:
+        if isinstance(v, float) and not math.isfinite(v):
+            raise ConfigError(f"{where} = {value!r}: must be finite")
+
+
+def _format_value(value) -> str:
+    """YAML text the strict loader reads back to ``value`` (floats in repr form: round trip exact)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        r = repr(value)
+        return r if any(c in r for c in ".e") else r + ".0"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, list):
+        return "[" + ", ".join(_format_value(v) for v in value) + "]"
+    raise ConfigError(f"value {value!r}: cannot write a {type(value).__name__} to a parameter file")
+
+
+_LINE_KEY = re.compile(r"""(?P<key>"[^"]*"|'[^']*'|[^\s#:'"][^:#]*?)\s*:(?=\s|$)""")
+
+
+def _set_in_text(text: str, doc_path: Sequence[str], value_text: str) -> str | None:
+    """Replace the value of the block-style key at ``doc_path`` in ``text``, keeping its comment and
+    every other line. None when the line is not found in that form (the caller falls back)."""
+    lines = text.split("\n")
+    stack: list[tuple[int, str]] = []
+    target = list(doc_path)
+    for i, line in enumerate(lines):
+        body = line.lstrip(" ")
+        if not body or body.startswith("#"):
+            continue
+        indent = len(line) - len(body)
+        m = _LINE_KEY.match(body)
+        if m is None:
+            continue
+        key = m.group("key")
+        if key[:1] in "'\"":
+            key = key[1:-1]
+        while stack and stack[-1][0] >= indent:
+            stack.pop()
+        stack.append((indent, key))
+        if [k for _, k in stack] != target:
+            continue
+        rest = body[m.end():]
+        lead = len(rest) - len(rest.lstrip(" "))
+        rest_val = rest[lead:]
+        c = re.search(r"\s#", rest_val)
+        old_val = rest_val if c is None else rest_val[:c.start()]
+        tail = "" if c is None else rest_val[c.start():]
+        if not old_val.strip():
+            return None  # a section or a multi-line value: not edited in place
+        new_val = value_text.ljust(len(old_val)) if tail else value_text
+        lines[i] = line[:indent] + body[:m.end()] + rest[:lead] + new_val + tail
+        return "\n".join(lines)
+    return None
+
+
+def _get_container(doc, key: OverrideKey, path_file: Path):
+    """(container dict, last name) for ``key`` in ``doc``; ConfigError naming file and key if absent."""
+    node = doc
+    walked = []
+    for name in key.doc_path[:-1]:
+        if not isinstance(node, dict) or name not in node:
+            present = sorted(node) if isinstance(node, dict) else []
+            where = ".".join(walked) or "<top level>"
+            raise ConfigError(f"{path_file}: key {key.text!r} does not exist: no {name!r} under {where}; "
+                              f"keys there: {present}")
+        node = node[name]
+        walked.append(name)
+    last = key.doc_path[-1]
+    if not isinstance(node, dict) or last not in node:
+        present = sorted(node) if isinstance(node, dict) else []
+        raise ConfigError(f"{path_file}: key {key.text!r} does not exist: no {last!r} under "
+                          f"{'.'.join(walked)}; keys there: {present}")
+    return node, last
+
+
+def validate_config_dir(config_dir) -> None:
+    """Load every scenario of ``config_dir/scenarios`` with its vehicle, sim and control files strictly
+    (the loaders the batch runner and the nodes use). Raises ConfigError naming file, key and bound."""
+    from ftx8_sim.plant import load_plant_params
+    from ftx8_sim.scenario import load_scenario
+
+    from .chain import load_chain_params
+
+    config_dir = Path(config_dir)
+    scen = sorted((config_dir / "scenarios").glob("*.yaml"))
+    if not scen:
+        raise ConfigError(f"{config_dir}: no scenarios/*.yaml: not a config directory")
+    for path in scen:
+        sc = load_scenario(str(path))
+        load_plant_params(sc.path("vehicle_file", config_dir), sc.path("sim_file", config_dir),
+                          a_b=sc.a_b, alpha=sc.alpha, p_T0=sc.p_T0)
+        load_chain_params(sc.path("vehicle_file", config_dir), sc.path("control_file", config_dir), sc.controller)
+
+
+def override_config(config_dir_src, out_dir, overrides: Mapping[str, Any], *, validate: bool = True) -> Path:
+    """Write a full copy of ``config_dir_src`` into ``out_dir`` with the ``overrides`` keys changed.
+
+    ``overrides`` maps keys (see :func:`parse_key`) to new values (numbers, bools, strings or lists;
+    a string from a command line is read by :func:`parse_value` first if you want YAML typing). A key
+    that does not exist, a value of another kind than the present one (number for a number, list of
+    the same length for a list) or a non-finite number is a ConfigError naming the file and the key;
+    nothing is created. ``out_dir`` must not exist or be empty; the source is only read. The edited
+    line keeps its comment and alignment; if a value is not a one-line block entry the file is
+    re-dumped without comments (noted in its first line). With ``validate`` the copy is then loaded
+    strictly (:func:`validate_config_dir`). Returns ``Path(out_dir)``.
+    """
+    src = Path(config_dir_src)
+    out = Path(out_dir)
+    if not src.is_dir():
+        raise ConfigError(f"{src}: config directory does not exist")
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise ConfigError(f"{out}: output directory exists and is not empty")
+    if out.resolve() == src.resolve():
+        raise ConfigError(f"{out}: output directory is the source directory")
+    parsed = [(parse_key(k), v) for k, v in overrides.items()]
+    # every key and value is checked against the source before anything is written
+    by_file: dict[str, list[tuple[OverrideKey, Any]]] = {}
+    for key, value in parsed:
+        f = src / key.file
+        if not f.is_file():
+            raise ConfigError(f"{f}: key {key.text!r}: no such parameter file in {src}")
+        by_file.setdefault(key.file, []).append((key, value))
+    edits: dict[str, str] = {}
+    for fname, items in by_file.items():
+        path_src = src / fname
+        text = path_src.read_text()
+        doc = load_yaml(path_src)
+        expected = copy.deepcopy(doc)
+        for key, value in items:
+            where = f"{path_src}: {key.text}"
+            if isinstance(value, tuple):
+                value = list(value)
+            _check_finite(where, value)
+            cont, last = _get_container(expected, key, path_src)
+            old = cont[last]
+            if key.index is not None:
+                if not isinstance(old, list):
+                    raise ConfigError(f"{where}: [{key.index}] given but the present value {old!r} is not a list")
+                if not -len(old) <= key.index < len(old):
+                    raise ConfigError(f"{where}: index {key.index} out of range for a list of {len(old)}")
+                if _kind(value) != _kind(old[key.index]):
+                    raise ConfigError(f"{where} = {value!r}: expected a {_kind(old[key.index])} like the present "
+                                      f"{old[key.index]!r}")
+                new = list(old)
+                new[key.index] = value
+            else:
+                if _kind(old) == "section":
+                    raise ConfigError(f"{where}: is a section ({sorted(old)}), not a value")
+                if _kind(value) != _kind(old):
+                    raise ConfigError(f"{where} = {value!r}: expected a {_kind(old)} like the present {old!r}")
+                if isinstance(old, list) and len(value) != len(old):
+                    raise ConfigError(f"{where} = {value!r}: expected a list of {len(old)} like the present {old!r}")
+                new = value
+            cont[last] = new
+            if text is not None:
+                text = _set_in_text(text, key.doc_path, _format_value(new))
+        if text is None or yaml.load(text, Loader=_Loader) != expected:
+            text = (f"# written by ftx8_control.sweep from {path_src} with {[k.text for k, _ in items]} "
+                    f"changed (comments not kept)\n" + yaml.safe_dump(expected, sort_keys=False))
+            if yaml.load(text, Loader=_Loader) != expected:  # pragma: no cover - PyYAML round trip
+                raise ConfigError(f"{path_src}: could not write the overridden file faithfully")
+        edits[fname] = text
+    shutil.copytree(src, out, dirs_exist_ok=True, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    try:
+        for fname, text in edits.items():
+            (out / fname).write_text(text)
+        if validate:
+            validate_config_dir(out)
+    except BaseException:
+        shutil.rmtree(out, ignore_errors=True)  # it did not exist or was empty: leave nothing behind
+        raise
+    return out
+
+
+def _lookup(obj, names: Sequence[str]):
+    for n in names:
+        if not dataclasses.is_dataclass(obj) or not hasattr(obj, n):
+            return None
+        obj = getattr(obj, n)
+    return list(obj) if isinstance(obj, tuple) else obj
+
+
+def effective_values(key: str, sc, pp, cp) -> tuple[Any, Any]:
+    """(value the plant uses, value the controllers use) for ``key``, read from the loaded parameter
+    objects of :func:`ftx8_control.batch.setup` (None where that side does not have it)."""
+    k = parse_key(key)
+    if k.path[0] == "scenario":
+        v = _lookup(sc, k.path[1:])
+        plant = chain = v
+    else:
+        plant, chain = _lookup(pp, k.path), _lookup(cp, k.path)
+    if k.index is not None:
+        plant = plant[k.index] if isinstance(plant, list) else None
+        chain = chain[k.index] if isinstance(chain, list) else None
+    return plant, chain
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepSpec:
+    """One sweep: the grid ``cases x controllers x alphas x values`` of one parameter ``key``.
+
+    ``key`` None sweeps only over ``alphas`` (Section 4.1's beam scaling). ``plant_only``: only the
+    plant reads the overridden files (plant-model error). ``t_end`` (s) overrides the scenario
+    duration. ``jobs`` worker processes (fork). ``work_dir`` keeps the overridden config copies
+    (default: a temporary directory removed afterwards).
+    """
+
+    key: str | None = None
+    values: tuple = ()
+    cases: tuple[str, ...] = ("yb", "zb")
+    controllers: tuple[str, ...] = ("fa", "aa")
+    alphas: tuple[float, ...] = (1.0,)
+    plant_only: bool = False
+    t_end: float | None = None
+    jobs: int = 2
+    config_dir: Path = CONFIG_DIR
+    work_dir: Path | None = None
+
+    def validate(self) -> None:
+        if self.key is None:
+            if self.values:
+                raise ConfigError("values given without a parameter key")
+            if self.plant_only:
+                raise ConfigError("plant_only needs a parameter key")
+        else:
+            k = parse_key(self.key)
+            if not self.values:
+                raise ConfigError(f"{self.key}: no values to sweep")
+            if self.plant_only:
+                from ftx8_sim.scenario import load_scenario
+                for case in self.cases:
+                    sc = load_scenario(case, config_dir=self.config_dir)
+                    if k.file not in (sc.vehicle_file, sc.sim_file):
+                        raise ConfigError(f"{self.key}: plant-only overrides apply to the plant's files "
+                                          f"({sc.vehicle_file}, {sc.sim_file} for case {case}), not {k.file}")
+        for c in self.cases:
+            if c not in CASES:
+                raise ConfigError(f"case {c!r}: must be one of {list(CASES)}")
+        for c in self.controllers:
+            if c not in ("fa", "aa"):
+                raise ConfigError(f"controller {c!r}: must be one of ['fa', 'aa']")
+        if not (self.cases and self.controllers and self.alphas):
+            raise ConfigError("cases, controllers and alphas must each have at least one entry")
+        for a in self.alphas:
+            if isinstance(a, bool) or not isinstance(a, (int, float)) or not (math.isfinite(a) and 0 < a <= 10):
+                raise ConfigError(f"alpha = {a!r}: must be a number in (0, 10]")
+        if self.t_end is not None and not (math.isfinite(self.t_end) and self.t_end > 0):
+            raise ConfigError(f"t_end = {self.t_end!r}: must be > 0")
+        if self.jobs < 1:
+            raise ConfigError(f"jobs = {self.jobs!r}: must be >= 1")
+
+
+def _run_one(job):
+    """Worker: one batch run; returns its record with the swept value and the values the plant and
+    the controllers actually loaded. An exception is returned as the record's ``error``."""
+    from . import batch
+
+    case, ctrl, alpha, key, value, cfg, plant_cfg, t_end = job
+    over = {} if t_end is None else {"t_end": t_end}
+    base = dict(case=case, controller=ctrl, alpha=float(alpha), param=key, value=value)
+    try:
+        if key is not None:
+            sc, pp, cp = batch.setup(case, ctrl, alpha, cfg, plant_config_dir=plant_cfg, **over)
+            v_plant, v_chain = effective_values(key, sc, pp, cp)
+        rec, _ = batch.run(case, ctrl, alpha, config_dir=cfg, plant_config_dir=plant_cfg, **over)
+    except Exception as exc:  # reported per run, the others go on
+        return dict(base, error=f"{type(exc).__name__}: {exc}")
+    rec = dict(rec, param=key, value=value)
+    if key is not None:
+        rec.update(value_plant=v_plant, value_chain=v_chain)
+    return rec
+
+
+def run_sweep(spec: SweepSpec, progress: Callable[[int, int, dict], None] | None = None) -> list[dict]:
+    """Run the grid of ``spec``; returns one record per run in grid order (value, case, controller,
+    alpha). Each record is :func:`ftx8_control.batch.run`'s (case, controller, alpha, MAE_a, F_max,
+    F_MA, xi_max, t_c, wall_s, sim_s) plus ``param`` (the key), ``value``, ``plant_only`` and, with a
+    key, ``value_plant`` / ``value_chain`` (what the plant and the controllers loaded); a failed run
+    has ``error`` instead of the metrics. ``progress(i, n, record)`` is called as runs finish.
+    Every overridden copy is written and strictly loaded before the first run starts.
+    """
+    spec.validate()
+    tmp = None
+    if spec.work_dir is None:
+        tmp = tempfile.TemporaryDirectory(prefix="ftx8-sweep-")
+        work = Path(tmp.name)
+    else:
+        work = Path(spec.work_dir)
+        work.mkdir(parents=True, exist_ok=True)
+    try:
+        dirs = []
+        values = list(spec.values) if spec.key is not None else [None]
+        for i, v in enumerate(values):
+            if spec.key is None:
+                dirs.append((str(spec.config_dir), None))
+                continue
+            d = override_config(spec.config_dir, work / f"value_{i}", {spec.key: v})
+            dirs.append((str(spec.config_dir), str(d)) if spec.plant_only else (str(d), None))
+        jobs = []
+        for i, v in enumerate(values):
+            for case in spec.cases:
+                for ctrl in spec.controllers:
+                    for a in spec.alphas:
+                        cfg, plant_cfg = dirs[i]
+                        jobs.append((case, ctrl, float(a), spec.key, v, cfg, plant_cfg, spec.t_end))
+        order = {(j[4] if not isinstance(j[4], list) else tuple(j[4]), j[0], j[1], j[2]): n
+                 for n, j in enumerate(jobs)}
+        records = []
+        ctx = mp.get_context("fork")
+        n_proc = min(spec.jobs, len(jobs))
+        if n_proc == 1:
+            it = map(_run_one, jobs)
+            pool = None
+        else:
+            pool = ctx.Pool(n_proc)
+            it = pool.imap_unordered(_run_one, jobs)
+        try:
+            for i, rec in enumerate(it, 1):
+                rec["plant_only"] = bool(spec.plant_only)
+                records.append(rec)
+                if progress is not None:
+                    progress(i, len(jobs), rec)
+        finally:
+            if pool is not None:
+                pool.close()
+                pool.join()
+
+        def _k(r):
+            v = r["value"]
+            return order[(tuple(v) if isinstance(v, list) else v, r["case"], r["controller"], r["alpha"])]
+        records.sort(key=_k)
+        return records
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+
+
+def _fmt(v, scale=1.0):
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "nan"
+    return f"{v * scale:.4g}"
+
+
+def _vlabel(v) -> str:
+    return "-" if v is None else (f"{v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else str(v))
+
+
+def sweep_markdown(records: Sequence[dict], title: str = "") -> str:
+    """Tables per case: rows (value, alpha), columns FA, AA and AA/FA for each Section 4.1 metric."""
+    ok = [r for r in records if "error" not in r]
+    key = next((r.get("param") for r in records), None)
+    plant_only = any(r.get("plant_only") for r in records)
+    lines = [f"# {title or 'Parameter sweep'}", ""]
+    if key is not None:
+        lines.append(f"Swept `{key}`" + (" in the plant only (the controllers keep the nominal files)"
+                                         if plant_only else " (plant and controllers read it)") + ".")
+    else:
+        lines.append("Swept the beam scaling alpha (Section 4.1) only.")
+    lines += ["MAE_a and xi_max in mm, forces in N; AA/FA = AA value / FA value (< 1: AA smaller).", ""]
+    head = "| value | alpha | " + " | ".join(f"{m} FA | {m} AA | AA/FA" for m in METRICS) + " | T_c FA / AA (s) |"
+    for case in dict.fromkeys(r["case"] for r in records):
+        lines += [f"## case {case}", "", head, "|" + "---|" * (3 * len(METRICS) + 3)]
+        keys = dict.fromkeys((_vlabel(r["value"]), r["alpha"]) for r in records if r["case"] == case)
+        for vl, a in keys:
+            by = {r["controller"]: r for r in ok if r["case"] == case and _vlabel(r["value"]) == vl
+                  and r["alpha"] == a}
+            cells = [vl, f"{a:g}"]
+            for m, (_, scale) in METRICS.items():
+                fa, aa = by.get("fa", {}).get(m), by.get("aa", {}).get(m)
+                ratio = aa / fa if (fa not in (None, 0.0) and aa is not None) else None
+                cells += [_fmt(fa, scale), _fmt(aa, scale), _fmt(ratio)]
+            cells.append(" / ".join(f"[{_fmt(by[c]['t_c'][0])}, {_fmt(by[c]['t_c'][1])}]"
+                                    for c in ("fa", "aa") if c in by and by[c].get("t_c")) or "-")
+            lines.append("| " + " | ".join(cells) + " |")
+        lines.append("")
+    bad = [r for r in records if "error" in r]
+    if bad:
+        lines += ["## failed runs", ""] + [f"- {r['case']} {r['controller']} alpha {r['alpha']:g} value "
+                                           f"{_vlabel(r['value'])}: {r['error']}" for r in bad] + [""]
+    return "\n".join(lines)
+
+
+def plot_sweep(records: Sequence[dict], out_dir, prefix: str = "sweep") -> list[Path]:
+    """``<prefix>_<metric>.png`` per metric: the metric against the swept value (or alpha), one line
+    per case x controller (x alpha when several)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ok = [r for r in records if "error" not in r]
+    key = next((r.get("param") for r in records), None)
+    numeric = key is not None and all(isinstance(r["value"], (int, float)) and not isinstance(r["value"], bool)
+                                      for r in ok)
+    alphas = sorted({r["alpha"] for r in ok})
+    out = []
+    for m, (unit, scale) in METRICS.items():
+        fig, ax = plt.subplots(figsize=(6, 4))
+        groups = dict.fromkeys((r["case"], r["controller"]) + ((r["alpha"],) if key is not None else ())
+                               for r in ok)
+        for g in groups:
+            rs = [r for r in ok if (r["case"], r["controller"]) == g[:2] and (key is None or r["alpha"] == g[2])]
+            if key is None:
+                xs = [r["alpha"] for r in rs]
+            elif numeric:
+                xs = [r["value"] for r in rs]
+            else:
+                xs = list(range(len(rs)))
+            ys = [r[m] * scale for r in rs]
+            label = f"{g[0]} {g[1].upper()}" + (f" alpha {g[2]:g}" if key is not None and len(alphas) > 1 else "")
+            ax.plot(xs, ys, "o-" if g[1] == "aa" else "s--", label=label)
+        xs_all = [r["alpha"] if key is None else r["value"] for r in ok]
+        if (key is None or numeric) and xs_all and min(xs_all) > 0 and max(xs_all) / min(xs_all) > 8:
+            ax.set_xscale("log")
+        ax.set_xlabel("alpha (beam scaling)" if key is None else key.split(":")[-1])
+        ax.set_ylabel(f"{m} ({unit})")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        p = Path(out_dir) / f"{prefix}_{m}.png"
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        out.append(p)
+    return out
