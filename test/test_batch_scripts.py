@@ -87,3 +87,13 @@ def test_claims_on_known_results():
     assert status["every peak force below 0.4 N (as in the paper: <= 0.394 / 0.397 N)"] == "FAIL"
     assert math.isclose(results[0]["F_max"], PAPER[(results[0]["case"], results[0]["controller"],
                                                      results[0]["alpha"])]["F_max"])
+
+
+def test_bench_scenario_main_path_prints_real_time_factor():
+    res = _py(ROOT / "scripts" / "bench_scenario.py", "--no-reproduce", "--t-end", "1.0")
+    assert res.returncode == 0, res.stderr
+    lines = [l for l in res.stdout.splitlines() if "real time" in l]
+    assert len(lines) == 2  # without and with the full log
+    for line in lines:
+        rtf = float(line.split("->")[1].split("x real time")[0])
+        assert rtf > 0.0
