@@ -518,6 +518,7 @@ def plot_sweep(records: Sequence[dict], out_dir, prefix: str = "sweep") -> list[
     numeric = key is not None and all(isinstance(r["value"], (int, float)) and not isinstance(r["value"], bool)
                                       for r in ok)
     alphas = sorted({r["alpha"] for r in ok})
+    cases = list(dict.fromkeys(r["case"] for r in ok))
     out = []
     for m, (unit, scale) in METRICS.items():
         fig, ax = plt.subplots(figsize=(6, 4))
@@ -533,7 +534,8 @@ def plot_sweep(records: Sequence[dict], out_dir, prefix: str = "sweep") -> list[
                 xs = list(range(len(rs)))
             ys = [r[m] * scale for r in rs]
             label = f"{g[0]} {g[1].upper()}" + (f" alpha {g[2]:g}" if key is not None and len(alphas) > 1 else "")
-            ax.plot(xs, ys, "o-" if g[1] == "aa" else "s--", label=label)
+            color = f"C{cases.index(g[0]) * max(1, len(alphas) if key is not None else 1) + (alphas.index(g[2]) if key is not None else 0)}"
+            ax.plot(xs, ys, "o-" if g[1] == "aa" else "s--", color=color, label=label)
         xs_all = [r["alpha"] if key is None else r["value"] for r in ok]
         if (key is None or numeric) and xs_all and min(xs_all) > 0 and max(xs_all) / min(xs_all) > 8:
             ax.set_xscale("log")
