@@ -19,7 +19,11 @@ from ftx8_interfaces_py.bag import msgdefs, qos as qosmod
 from ftx8_interfaces_py.bag.fmt import parse_field_path
 
 ROOT = Path(__file__).resolve().parents[1]
-FIXTURES = ROOT / ".." / "shared" / "fixtures" / "rosbag2"
+# Bags written by real ROS tooling: ../shared/fixtures/rosbag2 beside the checkout, or wherever
+# FTX8_FIXTURES points (a CI clone elsewhere on the machine); /work/shared is the workplace's copy.
+FIXTURES = next((p for p in (Path(os.environ.get("FTX8_FIXTURES", ROOT / ".." / "shared" / "fixtures" / "rosbag2")),
+                             Path("/work/shared/fixtures/rosbag2")) if p.is_dir()),
+                ROOT / ".." / "shared" / "fixtures" / "rosbag2")
 PY = sys.executable
 needs_fixtures = pytest.mark.skipif(not FIXTURES.is_dir(), reason=f"fixtures not found at {FIXTURES}")
 
