@@ -70,11 +70,18 @@ def write_run_params(path: Path, args, metrics_json: Path) -> None:
         common["hold_s"] = float(args.hold_s)
     sim = dict(metrics_json=str(metrics_json), step_timeout_s=float(args.step_timeout),
                log_npz=str(args.log.resolve()) if args.log else "",
-               clock_every=int(args.clock_every if args.clock_every is not None else 1))
+               clock_every=int(args.clock_every if args.clock_every is not None else 1),
+               extra_subscribers=1 if args.record else 0)
     doc = {"/**": {"ros__parameters": common}, "ftx8_sim": {"ros__parameters": sim}}
     if args.bridge:
         doc["ftx8_bridge"] = {"ros__parameters": dict(sim)}
     path.write_text(yaml.safe_dump(doc))
+
+
+# record.py prints this once its subscriptions to every ftx8 topic exist
+READY_MARK = "[record] writing"
+RECORDER_READY_S = 30.0
+RECORDER_DRAIN_S = 1.0  # s between stopping the nodes and stopping the recorder
 
 
 class Child:
@@ -84,6 +91,7 @@ class Child:
                                      stderr=subprocess.STDOUT, text=True, bufsize=1,
                                      start_new_session=True, preexec_fn=_pdeathsig, cwd=str(ROOT))
         self.tail: list[str] = []
+        self.ready = threading.Event()  # set when the child prints READY_MARK (the recorder)
         self.thread = threading.Thread(target=self._pump, args=(out,), daemon=True)
         self.thread.start()
 
@@ -91,6 +99,8 @@ class Child:
         for line in self.proc.stdout:
             line = line.rstrip("\n")
             self.tail = (self.tail + [line])[-20:]
+            if READY_MARK in line:
+                self.ready.set()
             out(self.name, line)
 
     def signal(self, sig):
@@ -215,12 +225,24 @@ def main(argv=None) -> int:
         rc = 0
         try:
             if args.record:
-                children.append(Child("record", [str(ROOT / "scripts" / "record.py"), "--all", "-o",
-                                                 str(args.record)], env, out))
-            for name, argv_ in specs:
-                children.append(Child(name, argv_ + ros, env, out))
+                rec = Child("record", [str(ROOT / "scripts" / "record.py"), "--all", "-o", str(args.record)],
+                            env, out)
+                children.append(rec)
+                # start the nodes only once the recorder subscribes, or the bag misses the first steps
+                t0 = time.monotonic()
+                while not rec.ready.wait(0.05):
+                    if rec.proc.poll() is not None or time.monotonic() - t0 > RECORDER_READY_S or stop_sig:
+                        break
+                if not rec.ready.is_set() and not stop_sig:
+                    why = (f"exited with code {rec.proc.returncode}" if rec.proc.poll() is not None
+                           else f"not ready after {RECORDER_READY_S:.0f} s")
+                    sys.stderr.write(f"ftx8 launch: recorder {why}: " + " | ".join(rec.tail[-3:]) + "\n")
+                    rc = 1
+            if rc == 0:
+                for name, argv_ in specs:
+                    children.append(Child(name, argv_ + ros, env, out))
             main_name = specs[0][0]
-            while True:
+            while rc == 0:
                 if stop_sig:
                     sys.stderr.write(f"\nftx8 launch: {signal.Signals(stop_sig[0]).name}, stopping all nodes\n")
                     rc = 128 + stop_sig[0]
@@ -239,7 +261,12 @@ def main(argv=None) -> int:
                     break
                 time.sleep(0.05)
         finally:
-            stop_all(children)
+            # the nodes first; the recorder a moment later, so the last steps still in flight reach it
+            nodes = [c for c in children if c.name != "record"]
+            stop_all(nodes)
+            if len(nodes) < len(children):
+                time.sleep(RECORDER_DRAIN_S)
+                stop_all(children)
         if tty and state["progress"]:
             sys.stderr.write("\n")
         if rc != 0:

@@ -82,3 +82,20 @@ def test_invalid_telemetry_rate_stops_node_at_startup():
                        cwd=str(ROOT))
     assert r.returncode == 2, r.stderr[-2000:]
     assert "telemetry_every" in r.stderr and "invalid parameter" in r.stderr
+
+
+def test_record_holds_every_step_of_the_run(tmp_path):
+    """--record: the launcher starts the nodes only once the recorder subscribes, the simulator waits
+    for it on every lock-step topic, and the recorder is stopped after the nodes, so the bag holds
+    every step from 0 to the end (one process per node)."""
+    from ftx8_interfaces_py import topics as tp
+    from ftx8_interfaces_py.bag import open_bag
+
+    bag = tmp_path / "run"
+    r = subprocess.run([sys.executable, str(LAUNCH), "--domain-id", "97", "--t-end", "0.5", "--record", str(bag),
+                        "--quiet"], capture_output=True, text=True, timeout=300, env=env_for(97), cwd=str(ROOT))
+    assert r.returncode == 0, r.stderr[-3000:]
+    b = open_bag(bag)
+    for topic in (tp.CLOCK, tp.ODOM, tp.ROTOR_SPEED, tp.WRENCH_ESTIMATE, tp.SETPOINT_POSE, tp.ACCEL_CMD,
+                  tp.ROTOR_CMD):
+        assert b.topics[topic].count == 501, f"{topic}: {b.topics[topic].count} of 501 steps recorded"

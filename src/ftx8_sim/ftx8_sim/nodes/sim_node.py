@@ -60,6 +60,9 @@ SIM_EXTRA = {
                        "compute with the message stamps; /clock only drives their ROS time (log "
                        "throttling), and each /clock message costs every node a callback (~10% "
                        "of the graph's speed at 1 kHz)", (1, 1000)),
+    "extra_subscribers": (0, "subscribers beyond the controllers (e.g. a recorder) that every lock-step "
+                             "topic must have before step 0, so they miss no step (launch.py --record "
+                             "sets 1)", (0, 16)),
     "probe_s": (1.0, "s (wall), after a lock-step timeout: how long the measurement is resent to find "
                      "the first silent topic of the chain", (0.1, 60.0)),
 }
@@ -307,7 +310,9 @@ class SimNode(Node):
         """'' when every controller topic has its publisher and subscribers, else what is missing."""
         need = [(topics.ODOM, 3, 0), (topics.ROTOR_SPEED, 2, 0), (topics.WRENCH_ESTIMATE, 1, 1),
                 (topics.SETPOINT_POSE, 3, 1), (topics.ACCEL_CMD, 1, 1), (topics.ROTOR_CMD, 1, 1)]
+        extra = self.rp["extra_subscribers"]
         for tp, subs, pubs in need:
+            subs += extra
             if self.count_subscribers(tp) < subs:
                 return f"{tp} has {self.count_subscribers(tp)} of {subs} subscribers"
             if self.count_publishers(tp) < pubs:
