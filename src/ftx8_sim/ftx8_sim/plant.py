@@ -61,7 +61,7 @@ from .arm import ArmParams, arm_offset
 from .beam import BeamParams, BeamZOH, beam_zoh
 from .config import ConfigError, load_section, param
 from .contact import ContactParams, contact_magnitude
-from .rotation import R_from_quat, quat_from_euler
+from .rotation import quat_from_euler
 from .vehicle import VehicleParams, geometry_effectiveness, hover_rotor_speeds
 
 __all__ = ["BeamParams", "ContactParams", "ArmParams", "PlantSection", "PlantParams", "PlantState",
@@ -357,6 +357,24 @@ def _solve_end_force(P0: float, D1: float, R0: float, E1: float, cp: ContactPara
     return 0.5 * (lo + hi)
 
 
+def _R9(qw: float, qx: float, qy: float, qz: float) -> tuple:
+    """R_b^n of a unit quaternion as 9 floats, row-major (the one scalar formula of this module)."""
+    xx, yy, zz = qx * qx, qy * qy, qz * qz
+    xy, xz, yz = qx * qy, qx * qz, qy * qz
+    wx_, wy_, wz_ = qw * qx, qw * qy, qw * qz
+    return (1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz_), 2.0 * (xz + wy_),
+            2.0 * (xy + wz_), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx_),
+            2.0 * (xz - wy_), 2.0 * (yz + wx_), 1.0 - 2.0 * (xx + yy))
+
+
+def _R9_cached(d, qw: float, qx: float, qy: float, qz: float) -> tuple:
+    """:func:`_R9`, reusing the R that step() stored for the quaternion it returned (same floats)."""
+    last = d.last_R
+    if last is not None and last[0] == (qw, qx, qy, qz):
+        return last[1]
+    return _R9(qw, qx, qy, qz)
+
+
 def step(state: PlantState, w_cmd, params: PlantParams, dt: float) -> PlantState:
     """Advance the plant by ``dt`` (s) with rotor speed command ``w_cmd`` (8,) rad/s held over dt.
 
@@ -410,18 +428,8 @@ def step(state: PlantState, w_cmd, params: PlantParams, dt: float) -> PlantState
     (E, c1x2, c2, P00, P01, P02, P03, P10, P11, P12, P13, P20, P21, P22, P23, Q00, Q01, Q10, Q11, Q20,
      Q21, H00, H01, H10, H11, H20, H21, m, g, im, Jx, Jy, Jz, iJx, iJy, iJz, ctx, cty, ctz, crx, cry, crz,
      abx, aby, abz, sx, sy, sz, abr, pTx, pTy, pTz, T1, arm, cp, rotors, h2, hh2, hh4m, h2m) = c.consts
-    qkey = (qw, qx, qy, qz)
 
-    last = d.last_R  # R of the quaternion the previous call returned (same floats: reuse is exact)
-    if last is not None and last[0] == qkey:
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = last[1]
-    else:
-        xx, yy, zz = qx * qx, qy * qy, qz * qz
-        xy, xz, yz = qx * qy, qx * qz, qy * qz
-        wx_, wy_, wz_ = qw * qx, qw * qy, qw * qz
-        r00, r01, r02 = 1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz_), 2.0 * (xz + wy_)
-        r10, r11, r12 = 2.0 * (xy + wz_), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx_)
-        r20, r21, r22 = 2.0 * (xz - wy_), 2.0 * (yz + wx_), 1.0 - 2.0 * (xx + yy)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _R9_cached(d, qw, qx, qy, qz)
 
     for i_sub in range(n):
         if i_sub:  # attitude at the start of the sub-step: R = R_b^n(q), from the previous sub-step
@@ -496,12 +504,7 @@ def step(state: PlantState, w_cmd, params: PlantParams, dt: float) -> PlantState
         nqz = qw * dz + qx * dy - qy * dx + qz * cw
         inv = 1.0 / math.sqrt(nqw * nqw + nqx * nqx + nqy * nqy + nqz * nqz)
         qw, qx, qy, qz = nqw * inv, nqx * inv, nqy * inv, nqz * inv
-        xx, yy, zz = qx * qx, qy * qy, qz * qz
-        xy, xz, yz = qx * qy, qx * qz, qy * qz
-        wx_, wy_, wz_ = qw * qx, qw * qy, qw * qz
-        s00, s01, s02 = 1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz_), 2.0 * (xz + wy_)
-        s10, s11, s12 = 2.0 * (xy + wz_), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx_)
-        s20, s21, s22 = 2.0 * (xz - wy_), 2.0 * (yz + wx_), 1.0 - 2.0 * (xx + yy)
+        s00, s01, s02, s10, s11, s12, s20, s21, s22 = _R9(qw, qx, qy, qz)
         # translation, eqs. (1)-(2): drag at the midpoint body velocity (explicit midpoint in F_b)
         bx = vx + h2 * ((Fx - ctx * vx) * im + g * r20 - (oy * vz - oz * vy))
         by = vy + h2 * ((Fy - cty * vy) * im + g * r21 - (oz * vx - ox * vz))
@@ -554,16 +557,7 @@ def outputs(state: PlantState, params: PlantParams) -> PlantOutputs:
         w = _vec(state.w, 8, "w")
         x0, x1, x2 = _vec(state.xi, 3, "xi")
         u0, u1, u2 = _vec(state.xi_dot, 3, "xi_dot")
-    last = d.last_R
-    if last is not None and last[0] == (qw, qx, qy, qz):
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = last[1]
-    else:
-        xx, yy, zz = qx * qx, qy * qy, qz * qz
-        xy, xz, yz = qx * qy, qx * qz, qy * qz
-        wx_, wy_, wz_ = qw * qx, qw * qy, qw * qz
-        r00, r01, r02 = 1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz_), 2.0 * (xz + wy_)
-        r10, r11, r12 = 2.0 * (xy + wz_), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx_)
-        r20, r21, r22 = 2.0 * (xz - wy_), 2.0 * (yz + wx_), 1.0 - 2.0 * (xx + yy)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _R9_cached(d, qw, qx, qy, qz)
     theta = -math.asin(max(-1.0, min(1.0, r20)))
     phi = math.atan2(r21, r22)
     psi = math.atan2(r10, r00)
@@ -613,11 +607,7 @@ def contact_truth(state: PlantState, params: PlantParams) -> tuple[np.ndarray, n
     vx, vy, vz = _vec(state.v_b, 3, "v_b")
     qw, qx, qy, qz = _vec(state.q, 4, "q")
     ox, oy, oz = _vec(state.omega_b, 3, "omega_b")
-    last = d.last_R
-    if last is not None and last[0] == (qw, qx, qy, qz):
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = last[1]
-    else:
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = R_from_quat((qw, qx, qy, qz)).ravel().tolist()
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _R9_cached(d, qw, qx, qy, qz)
     abx, aby, abz = d.a_b
     anx = r00 * abx + r01 * aby + r02 * abz
     any_ = r10 * abx + r11 * aby + r12 * abz
