@@ -103,6 +103,9 @@ def test_plant_only_gives_the_plant_another_mass_than_the_controllers(tmp_path):
     # the spec refuses a plant-only override of a file the plant does not read
     with pytest.raises(ConfigError, match="plant-only"):
         SweepSpec(key=K_F, values=(1.0,), plant_only=True).validate()
+    # a scenario key the run sets itself would be silently overridden
+    with pytest.raises(ConfigError, match="alphas"):
+        SweepSpec(key="scenarios/yb.yaml:/**.scenario.alpha", values=(2.0,)).validate()
 
 
 def test_run_sweep_plant_only_mass_changes_the_flight(tmp_path):

@@ -352,6 +352,13 @@ class SweepSpec:
             k = parse_key(self.key)
             if not self.values:
                 raise ConfigError(f"{self.key}: no values to sweep")
+            # scenario keys the run itself sets would be silently overridden: refuse them
+            shadowed = {("scenario", "alpha"): "sweep alpha with `alphas` (--alphas)",
+                        ("scenario", "controller"): "choose controllers with `controllers` (--controllers)"}
+            if self.t_end is not None:
+                shadowed[("scenario", "t_end")] = "t_end is also given (--t-end)"
+            if k.path in shadowed:
+                raise ConfigError(f"{self.key}: not sweepable here: {shadowed[k.path]}")
             if self.plant_only:
                 from ftx8_sim.scenario import load_scenario
                 for case in self.cases:
