@@ -99,3 +99,13 @@ def test_record_holds_every_step_of_the_run(tmp_path):
     for topic in (tp.CLOCK, tp.ODOM, tp.ROTOR_SPEED, tp.WRENCH_ESTIMATE, tp.SETPOINT_POSE, tp.ACCEL_CMD,
                   tp.ROTOR_CMD):
         assert b.topics[topic].count == 501, f"{topic}: {b.topics[topic].count} of 501 steps recorded"
+
+
+def test_model_parameter_override_that_the_node_would_ignore_stops_it():
+    """Model parameters come from the config files; a differing -p/--params-file value is an error, not
+    a value silently shown but not used."""
+    r = subprocess.run([sys.executable, "-m", "ftx8_control.nodes.stages", "observer", "--ros-args", "-p",
+                        "observer.K_F:=5.0"], capture_output=True, text=True, timeout=60, env=env_for(55),
+                       cwd=str(ROOT))
+    assert r.returncode == 2, r.stderr[-2000:]
+    assert "observer.K_F = 5.0 given to the node differs from 1.0 in the config files" in r.stderr

@@ -151,8 +151,27 @@ def declare_run_params(node, extra: dict | None = None) -> dict:
     return values
 
 
+_MODEL_HINT = ("model parameters are read from the files in the run parameter config_dir; change them "
+               "there (a copy of config/), not as ROS parameter overrides")
+
+
+def _same_value(a, b) -> bool:
+    if isinstance(a, (list, tuple)) or isinstance(b, (list, tuple)):
+        a, b = list(a or []), list(b or [])
+        return len(a) == len(b) and all(_same_value(x, y) for x, y in zip(a, b))
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return a == b
+
+
 def declare_readonly(node, prefix: str, obj) -> None:
-    """Declare a loaded parameter dataclass read-only (values as loaded; unit/doc/bounds in text)."""
+    """Declare a loaded parameter dataclass read-only (values as loaded; unit/doc/bounds in text).
+
+    Raises ConfigError when the node was given (``--params-file`` or ``-p``) a value for one of these
+    parameters that differs from the loaded one, or one of the wrong type.
+    """
+    from rclpy.exceptions import InvalidParameterTypeException
+
     rows = {r["name"]: r for r in describe(type(obj))}
     flat = {}
 
@@ -171,11 +190,19 @@ def declare_readonly(node, prefix: str, obj) -> None:
         r = rows.get(name, {})
         bounds = ", ".join(f"{k} {r[k]}" for k in ("gt", "ge", "lt", "le") if r.get(k) is not None)
         text = f"{r.get('doc', '')} [{r.get('unit', '?')}]" + (f"; bounds: {bounds}" if bounds else "")
+        full = f"{prefix}.{name}"
         try:
-            node.declare_parameter(f"{prefix}.{name}", v, _descriptor(f"{prefix}.{name}", text,
-                                                                      read_only=True))
+            node.declare_parameter(full, v, _descriptor(full, text, read_only=True))
+        except InvalidParameterTypeException as exc:
+            raise ConfigError(f"node {node.get_name()}: parameter {full}: {exc} ({_MODEL_HINT})") from None
         except Exception:  # noqa: BLE001 - introspection only; the strict loader has checked the value
-            pass
+            continue
+        # A --params-file / -p override is applied at declaration: the node computes with the values
+        # the strict loader read from config_dir, so a different override must stop it, not be ignored.
+        got = node.get_parameter(full).value
+        if not _same_value(got, v):
+            raise ConfigError(f"node {node.get_name()}: parameter {full} = {got!r} given to the node differs "
+                              f"from {v!r} in the config files ({_MODEL_HINT})")
 
 
 def flatten(obj, skip=()) -> tuple[tuple[str, ...], np.ndarray]:
