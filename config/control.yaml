@@ -2,7 +2,7 @@
 # ROS 2 layout; loaded strictly by ftx8_sim.config via ftx8_control.chain.load_chain_params
 # (unknown/missing keys, wrong types and out-of-range values are errors). SI units.
 # Where the paper gives no value the comment says why this one.
-ftx8_observer:
+observer:
   ros__parameters:
     observer:
       # [16] only; paper-notes: K_F ~ 0.5..2 1/s gives FA transients like the paper's
@@ -12,7 +12,7 @@ ftx8_observer:
       # flight and frozen before contact starts at T1 = 10 s (Section 4). 0 disables.
       bias_freeze_time: 9.5    # s
       bias_tau: 0.5            # s, bias tracker time constant (settles 19x within the 10 s approach)
-ftx8_admittance:
+admittance:
   ros__parameters:
     fa:                        # Section 4: M_q = 1, zeta_q = 1, T_set^c = 2 s -> w = 2, K = 4, C = 4
       M: [1.0, 1.0, 1.0, 1.0]          # kg (kg m^2 for psi)
@@ -45,7 +45,7 @@ ftx8_admittance:
       a0_bounds: [1.0, 16.0]           # 1/s^2, K/M: w in [1, 4] rad/s
       b_bounds: [0.5, 2.0]             # 1/kg, M_hat in [0.5, 2] (paper-notes)
       proj_eps: 0.1                    # -, projection acts in the outer ~5 % of each box
-ftx8_position:
+position:
   ros__parameters:
     position:
       T_set: 1.0               # s, Section 4: T_set^p = 1 s -> w_p = 4 rad/s
@@ -61,7 +61,7 @@ ftx8_position:
       Theta_bounds: [-5.0, 5.0]   # m/s^2, covers a +-50 % mass/thrust error at hover (0.5 g)
       Kd_bounds: [-5.0, 5.0]      # m/s^2, 4.75 N on 0.95 kg: > the 12 N limit's share per axis
       proj_eps: 0.1               # -
-ftx8_attitude:
+attitude:
   ros__parameters:
     attitude:
       # PX4-style cascade [15]; gains not given. The paper-notes set (1.5; 4, 2, 0.2) is far too

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Sweep one parameter over the Section 4 scenarios and compare FA with AA on the paper's metrics.
 
-    scripts/sweep.py --param control.yaml:ftx8_observer.observer.K_F --values 0.5 1 2 5 20 \\
+    scripts/sweep.py --param control.yaml:observer.observer.K_F --values 0.5 1 2 5 20 \\
         --cases yb zb --controllers fa aa --alphas 1.0 --out DIR [--t-end T] [--jobs 2] [--plant-only]
     scripts/sweep.py --alphas 0.25 0.5 1 2 4 --cases yb --out DIR          (beam scaling only)
 

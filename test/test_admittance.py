@@ -14,12 +14,12 @@ DT = 1e-3
 
 @pytest.fixture(scope="module")
 def fa():
-    return load_section("config/control.yaml", FAParams, "fa", node="ftx8_admittance")
+    return load_section("config/control.yaml", FAParams, "fa", node="admittance")
 
 
 @pytest.fixture(scope="module")
 def aa():
-    return load_section("config/control.yaml", AAParams, "aa", node="ftx8_admittance")
+    return load_section("config/control.yaml", AAParams, "aa", node="admittance")
 
 
 def _inp(r=None, rd=None, rdd=None, f=None):

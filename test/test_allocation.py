@@ -12,7 +12,7 @@ from ftx8_sim.vehicle import VehicleParams, hover_rotor_speeds, nominal_lambda
 @pytest.fixture(scope="module")
 def setup():
     vp = load_section("config/vehicle.yaml", VehicleParams, "vehicle")
-    ap = load_section("config/control.yaml", AttitudeParams, "attitude", node="ftx8_attitude").allocation
+    ap = load_section("config/control.yaml", AttitudeParams, "attitude", node="attitude").allocation
     return vp, ap, allocation_init(ap, vp), nominal_lambda(vp)
 
 

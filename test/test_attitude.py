@@ -16,7 +16,7 @@ DT = 1e-3
 @pytest.fixture(scope="module")
 def env():
     vp = load_section("config/vehicle.yaml", VehicleParams, "vehicle")
-    ap = load_section("config/control.yaml", AttitudeParams, "attitude", node="ftx8_attitude")
+    ap = load_section("config/control.yaml", AttitudeParams, "attitude", node="attitude")
     return vp, ap
 
 

@@ -109,3 +109,26 @@ def test_model_parameter_override_that_the_node_would_ignore_stops_it():
                        cwd=str(ROOT))
     assert r.returncode == 2, r.stderr[-2000:]
     assert "observer.K_F = 5.0 given to the node differs from 1.0 in the config files" in r.stderr
+
+
+def test_control_yaml_targets_the_controller_nodes():
+    """config/control.yaml's top-level keys are the controller nodes' names, so --params-file reaches
+    them (an edited copy is then refused by name: next test)."""
+    import yaml
+
+    from ftx8_interfaces_py import topics as tp
+
+    doc = yaml.safe_load((ROOT / "config" / "control.yaml").read_text())
+    assert set(doc) == set(tp.CONTROL_NODES)
+
+
+def test_edited_params_file_reaches_the_admittance_node_and_is_refused(tmp_path):
+    src = (ROOT / "config" / "control.yaml").read_text()
+    assert "Gamma_1: 50.0" in src
+    edited = tmp_path / "control.yaml"
+    edited.write_text(src.replace("Gamma_1: 50.0", "Gamma_1: 40.0"))
+    r = subprocess.run([sys.executable, "-m", "ftx8_control.nodes.stages", "admittance", "--ros-args",
+                        "--params-file", str(edited)], capture_output=True, text=True, timeout=60,
+                       env=env_for(56), cwd=str(ROOT))
+    assert r.returncode == 2, r.stderr[-2000:]
+    assert "aa.Gamma_1 = 40.0 given to the node differs from 50.0" in r.stderr

@@ -21,7 +21,7 @@ def vp():
 
 @pytest.fixture(scope="module")
 def par():
-    p = load_section(f"{CFG}/control.yaml", ObserverParams, "observer", node="ftx8_observer")
+    p = load_section(f"{CFG}/control.yaml", ObserverParams, "observer", node="observer")
     return with_overrides(p, bias_freeze_time=0.0)      # raw observer
 
 

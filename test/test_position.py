@@ -18,8 +18,8 @@ Q0 = np.array([1.0, 0.0, 0.0, 0.0])
 @pytest.fixture(scope="module")
 def env():
     vp = load_section("config/vehicle.yaml", VehicleParams, "vehicle")
-    pp = load_section("config/control.yaml", PositionParams, "position", node="ftx8_position")
-    ap = load_section("config/control.yaml", AttitudeParams, "attitude", node="ftx8_attitude").allocation
+    pp = load_section("config/control.yaml", PositionParams, "position", node="position")
+    ap = load_section("config/control.yaml", AttitudeParams, "attitude", node="attitude").allocation
     return vp, pp, ap
 
 

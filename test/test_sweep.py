@@ -17,7 +17,7 @@ from ftx8_sim.scenario import CONFIG_DIR
 from ftx8_sim.vehicle import VehicleParams
 
 ROOT = Path(__file__).resolve().parents[1]
-K_F = "control.yaml:ftx8_observer.observer.K_F"
+K_F = "control.yaml:observer.observer.K_F"
 MASS = "vehicle.yaml:/**.vehicle.mass"
 
 
@@ -28,11 +28,11 @@ def _tree_hash(d: Path) -> dict:
 
 def test_parse_key_forms():
     k = parse_key(K_F)
-    assert (k.file, k.node, k.path, k.index) == ("control.yaml", "ftx8_observer", ("observer", "K_F"), None)
-    assert parse_key("control.yaml:ftx8_observer.ros__parameters.observer.K_F").path == k.path
+    assert (k.file, k.node, k.path, k.index) == ("control.yaml", "observer", ("observer", "K_F"), None)
+    assert parse_key("control.yaml:observer.ros__parameters.observer.K_F").path == k.path
     j = parse_key("vehicle.yaml:/**.vehicle.J[2]")
     assert (j.node, j.path, j.index) == ("/**", ("vehicle", "J"), 2)
-    for bad in ("K_F", "control.yaml:K_F", "control.yaml:ftx8_observer.observer", "x:y.z.w"):
+    for bad in ("K_F", "control.yaml:K_F", "control.yaml:observer.observer", "x:y.z.w"):
         with pytest.raises(ConfigError, match="override key"):
             parse_key(bad)
     assert parse_value("2.6e6") == 2.6e6 and parse_value("5") == 5 and parse_value("[1, 2.5]") == [1, 2.5]
@@ -44,7 +44,7 @@ def test_override_changes_only_the_keys_and_keeps_the_rest(tmp_path):
                           {K_F: 5.0, MASS: 1.1, "vehicle.yaml:/**.vehicle.J[2]": 8.0e-3})
     assert _tree_hash(CONFIG_DIR) == before  # the source is only read
     # the strict loaders read the new values
-    obs = load_section(out / "control.yaml", ObserverParams, "observer", node="ftx8_observer")
+    obs = load_section(out / "control.yaml", ObserverParams, "observer", node="observer")
     veh = load_section(out / "vehicle.yaml", VehicleParams, "vehicle")
     nom = load_section(CONFIG_DIR / "vehicle.yaml", VehicleParams, "vehicle")
     assert obs.K_F == 5.0 and veh.mass == 1.1 and veh.J == (nom.J[0], nom.J[1], 8.0e-3)
@@ -69,7 +69,7 @@ def test_override_changes_only_the_keys_and_keeps_the_rest(tmp_path):
 
 
 @pytest.mark.parametrize("key, value, match", [
-    ("control.yaml:ftx8_observer.observer.K_G", 1.0, r"control\.yaml: key .*K_G.* does not exist.*K_F"),
+    ("control.yaml:observer.observer.K_G", 1.0, r"control\.yaml: key .*K_G.* does not exist.*K_F"),
     ("control.yaml:ftx8_nobody.observer.K_F", 1.0, r"control\.yaml: key .* no 'ftx8_nobody'"),
     ("nofile.yaml:/**.vehicle.mass", 1.0, r"nofile\.yaml.*no such parameter file"),
     (MASS, "heavy", r"vehicle\.yaml.*mass = 'heavy': expected a number"),
@@ -132,7 +132,7 @@ def _py(*args):
 def test_cli_help_and_bad_input():
     res = _py("--help")
     assert res.returncode == 0 and "--plant-only" in res.stdout and "vehicle.yaml:/**.vehicle.mass" in res.stdout
-    res = _py("--param", "control.yaml:ftx8_observer.observer.K_X", "--values", "1", "--out", "/tmp/unused-sweep")
+    res = _py("--param", "control.yaml:observer.observer.K_X", "--values", "1", "--out", "/tmp/unused-sweep")
     assert res.returncode == 2 and "K_X" in res.stderr and "does not exist" in res.stderr
     assert "Traceback" not in res.stderr
     res = _py("--param", K_F, "--values", "-3", "--out", "/tmp/unused-sweep", "--t-end", "1")
@@ -157,4 +157,4 @@ def test_cli_main_path_observer_bandwidth(tmp_path):
     for m in ("MAE_a", "F_max", "F_MA", "xi_max"):
         assert (out / f"sweep_{m}.png").stat().st_size > 1000
     assert load_section(out / "configs" / "value_1" / "control.yaml", ObserverParams, "observer",
-                        node="ftx8_observer").K_F == 20.0
+                        node="observer").K_F == 20.0

@@ -39,11 +39,11 @@ __all__ = ["Measurement", "Reference", "ChainParams", "ChainState", "ChainOutput
 
 # control.yaml layout: node name -> (section, dataclass)
 NODE_SECTIONS = {
-    "observer": ("ftx8_observer", ObserverParams),
-    "fa": ("ftx8_admittance", FAParams),
-    "aa": ("ftx8_admittance", AAParams),
-    "position": ("ftx8_position", PositionParams),
-    "attitude": ("ftx8_attitude", AttitudeParams),
+    "observer": ("observer", ObserverParams),
+    "fa": ("admittance", FAParams),
+    "aa": ("admittance", AAParams),
+    "position": ("position", PositionParams),
+    "attitude": ("attitude", AttitudeParams),
 }
 
 

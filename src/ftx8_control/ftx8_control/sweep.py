@@ -14,7 +14,7 @@ A parameter is named by a *key* ``<file>:<node>.<section>[.<sub>...].<name>[<i>]
 to the config directory and the dotted path inside its ROS 2 layout with ``ros__parameters``
 implied, e.g.::
 
-    control.yaml:ftx8_observer.observer.K_F
+    control.yaml:observer.observer.K_F
     vehicle.yaml:/**.vehicle.mass
     vehicle.yaml:/**.vehicle.J[2]            (one element of a list)
     sim.yaml:ftx8_sim.contact.k_c
@@ -82,7 +82,7 @@ def parse_key(key: str) -> OverrideKey:
     m = _KEY_RE.match(key.strip())
     if m is None:
         raise ConfigError(f"override key {key!r}: expected '<file>.yaml:<node>.<section>[.<sub>].<name>[<i>]', "
-                          f"e.g. 'control.yaml:ftx8_observer.observer.K_F'")
+                          f"e.g. 'control.yaml:observer.observer.K_F'")
     parts = m.group("path").split(".")
     if len(parts) >= 2 and parts[1] == "ros__parameters":
         del parts[1]

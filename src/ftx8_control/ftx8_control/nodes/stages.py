@@ -232,7 +232,7 @@ class AdmittanceNode(StageNode):
         self.INPUTS = {topics.WRENCH_ESTIMATE: (WrenchStamped, cv.wrench4_from_cdr, 4, -1e3, 1e3)}
         super().__init__(**kw)
         self.aa = self.rp["controller"] == "aa"
-        declare_readonly(self, "admittance", self.cp.aa if self.aa else self.cp.fa)
+        declare_readonly(self, "aa" if self.aa else "fa", self.cp.aa if self.aa else self.cp.fa)  # as in control.yaml
         mk = self.create_publisher
         self.pubs = dict(rp=mk(PoseStamped, topics.REFERENCE_POSE, qos.TELEMETRY),
                          rt=mk(TwistStamped, topics.REFERENCE_TWIST, qos.TELEMETRY),
