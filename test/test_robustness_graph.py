@@ -118,7 +118,10 @@ def test_lockstep_graph_bad_wrench_estimate_held_then_failsafe_then_recovers():
 
 def test_free_running_graph_rejects_injected_nan_stale_and_future_messages(tmp_path):
     domain, t_end = 63, 6.0  # long enough for this process to discover the graph while it flies
-    p = start_launch(domain, "--mode", "free", "--single-process", "--t-end", str(t_end),
+    # --hold-s 0.5: on a loaded 2-core CI machine a Python process can stall for a few hundred ms;
+    # the default 0.1 s hold then ends the free-running flight in failsafe (exit 1) for reasons that
+    # have nothing to do with the injected messages this test is about (docs/hardware_bridge.md)
+    p = start_launch(domain, "--mode", "free", "--single-process", "--t-end", str(t_end), "--hold-s", "0.5",
                      "--log", str(tmp_path / "f.npz"), "--json", str(tmp_path / "f.json"))
     rclpy.init(domain_id=domain)
     node = rclpy.create_node("rogue")
@@ -139,7 +142,9 @@ def test_free_running_graph_rejects_injected_nan_stale_and_future_messages(tmp_p
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-    assert p.poll() is None, "the graph had finished before the attack ended"
+    if p.poll() is not None:
+        rc, out, err = reap(p, 30)
+        raise AssertionError(f"the graph had finished (exit {rc}) before the attack ended: {err[-3000:]}")
     rc, out, err = reap(p, 90)
     assert rc == 0, err[-3000:]
     assert "/ftx8/wrench_estimate: rejected (non-finite" in err, err[-3000:]
