@@ -204,6 +204,10 @@ def main(argv=None) -> int:
     (out / "logs").mkdir(parents=True, exist_ok=True)
     overrides = {} if args.t_end is None else {"t_end": args.t_end}
     jobs = [(c, k, a, str(out), overrides) for c, k, a in runs_list()]
+    # longest first (the alpha = 1 runs also write the full log; AA costs more than FA), so the two
+    # workers finish together; results are sorted back into table order below
+    order = {j[:3]: n for n, j in enumerate(jobs)}
+    jobs.sort(key=lambda j: (abs(j[2] - 1.0) > 1e-12, j[1] != "aa", order[j[:3]]))
     t0 = time.perf_counter()
     results = []
     failed = []
@@ -220,7 +224,6 @@ def main(argv=None) -> int:
                   f"F_MA {rec['F_MA']:.3f} N  xi_max {rec['xi_max']:.3e} m  ({rec['wall_s']:.1f} s wall)",
                   flush=True)
     wall = time.perf_counter() - t0
-    order = {j[:3]: n for n, j in enumerate(jobs)}
     results.sort(key=lambda r: order[(r["case"], r["controller"], r["alpha"])])
     (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
     if failed:
