@@ -96,9 +96,16 @@ def test_record_holds_every_step_of_the_run(tmp_path):
                         "--quiet"], capture_output=True, text=True, timeout=300, env=env_for(97), cwd=str(ROOT))
     assert r.returncode == 0, r.stderr[-3000:]
     b = open_bag(bag)
+    want = set(range(501))
+    # the simulator may resend step 0 while the chain starts (a repeated stamp), so compare the steps
+    # present, not the message count
     for topic in (tp.CLOCK, tp.ODOM, tp.ROTOR_SPEED, tp.WRENCH_ESTIMATE, tp.SETPOINT_POSE, tp.ACCEL_CMD,
                   tp.ROTOR_CMD):
-        assert b.topics[topic].count == 501, f"{topic}: {b.topics[topic].count} of 501 steps recorded"
+        steps = set()
+        for _, _, m in b.decoded(topics=[topic]):
+            st = m.clock if topic == tp.CLOCK else m.header.stamp
+            steps.add(round((st.sec * 10**9 + st.nanosec) / 10**6))
+        assert steps == want, f"{topic}: missing steps {sorted(want - steps)[:10]}, extra {sorted(steps - want)[:10]}"
 
 
 def test_model_parameter_override_that_the_node_would_ignore_stops_it():
