@@ -36,7 +36,6 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-RECORD_KEYS = ("case", "controller", "alpha", "MAE_a", "F_max", "F_MA", "xi_max", "t_c", "wall_s", "sim_s")
 NODES = (
     ("ftx8_sim", ["-m", "ftx8_sim.nodes.sim_node"]),
     ("observer", ["-m", "ftx8_control.nodes.stages", "observer"]),
@@ -275,16 +274,14 @@ def main(argv=None) -> int:
             sys.stderr.write("ftx8 launch: the simulator wrote no metrics\n")
             return 1
         rec_all = json.loads(metrics.read_text())
-    from ftx8_sim.metrics import format_comparison
+    from ftx8_sim.metrics import RECORD_KEYS, format_comparison, write_json_atomic
     record = {k: rec_all[k] for k in RECORD_KEYS}
     print(format_comparison(record))
     lat = rec_all.get("latency", {})
     print(f"real-time factor {rec_all.get('rtf', float('nan')):.3f}; step latency median "
           f"{lat.get('median_us', float('nan')):.0f} us, p99 {lat.get('p99_us', float('nan')):.0f} us")
     if args.json is not None:
-        tmpj = args.json.with_suffix(args.json.suffix + ".tmp")
-        tmpj.write_text(json.dumps(record, indent=2) + "\n")
-        tmpj.replace(args.json)
+        write_json_atomic(args.json, record)
     return 0
 
 

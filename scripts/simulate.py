@@ -9,7 +9,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -29,7 +28,7 @@ def main(argv=None) -> int:
 
     from ftx8_control.batch import run
     from ftx8_sim.config import ConfigError
-    from ftx8_sim.metrics import format_comparison
+    from ftx8_sim.metrics import format_comparison, write_json_atomic
 
     for path in (args.json, args.log):
         if path is not None and not path.parent.exists():
@@ -53,9 +52,7 @@ def main(argv=None) -> int:
     print(f"wall {record['wall_s']:.2f} s for {record['sim_s']:.1f} s simulated "
           f"({record['sim_s'] / record['wall_s']:.1f}x real time)")
     if args.json is not None:
-        tmp = args.json.with_suffix(args.json.suffix + ".tmp")
-        tmp.write_text(json.dumps(record, indent=2) + "\n")
-        tmp.replace(args.json)
+        write_json_atomic(args.json, record)
     if args.log is not None:
         import numpy as np
         target = args.log if args.log.suffix == ".npz" else args.log.with_suffix(".npz")

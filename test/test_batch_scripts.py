@@ -25,6 +25,9 @@ def test_simulate_writes_record_and_log(tmp_path):
     rec = json.loads(js.read_text())
     assert set(rec) >= {"case", "controller", "alpha", "MAE_a", "F_max", "F_MA", "xi_max", "t_c", "wall_s",
                         "sim_s"}
+    from ftx8_sim.metrics import RECORD_KEYS  # what launch.py --json writes: the same keys
+    assert set(RECORD_KEYS) == set(rec)
+    assert not (tmp_path / "r.json.tmp").exists()
     assert rec["case"] == "yb" and rec["controller"] == "aa" and rec["alpha"] == 1.0 and rec["sim_s"] == 12.0
     # contact starts at T1 = 10 s: T_c starts there (within one sample of the threshold crossing)
     assert 10.0 <= rec["t_c"][0] < 11.0 and rec["t_c"][1] <= 12.0

@@ -15,15 +15,19 @@ rule on the samples in T_c. Numpy only.
 """
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 
-__all__ = ["F_THRESHOLD", "contact_interval", "compute_metrics", "PAPER", "METRIC_KEYS",
-           "format_comparison"]
+__all__ = ["F_THRESHOLD", "contact_interval", "compute_metrics", "PAPER", "METRIC_KEYS", "RECORD_KEYS",
+           "format_comparison", "write_json_atomic"]
 
 F_THRESHOLD = 1e-3  # N
 METRIC_KEYS = ("MAE_a", "F_max", "F_MA", "xi_max")
+#: the run record of ``simulate.py --json`` and ``launch.py --json`` (issue 4), SI units
+RECORD_KEYS = ("case", "controller", "alpha", *METRIC_KEYS, "t_c", "wall_s", "sim_s")
 
 #: Tables 3 (yb) and 4 (zb): PAPER[(case, controller, alpha)] = {metric: value} in SI units.
 PAPER = {}
@@ -109,3 +113,12 @@ def format_comparison(record: dict) -> str:
             lines.append(f"{k + ' (' + units[k] + ')':<10}{ours:>12.4g}{paper[k]:>12.4g}"
                          f"{ours / paper[k]:>9.3f}")
     return "\n".join(lines)
+
+
+def write_json_atomic(path, obj) -> None:
+    """Write ``obj`` as indented JSON to ``path`` through a temporary file, so a reader never sees a
+    half-written record."""
+    path = Path(path)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=2) + "\n")
+    tmp.replace(path)
