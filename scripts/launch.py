@@ -64,13 +64,13 @@ def write_run_params(path: Path, args, metrics_json: Path) -> None:
     tele = args.telemetry_every if args.telemetry_every is not None else (1 if args.record else 10)
     common = dict(scenario=args.scenario, controller=args.controller, alpha=float(args.alpha),
                   t_end=float(args.t_end or 0.0), config_dir=str(args.config_dir or ""), mode=args.mode,
-                  use_sim_time=args.mode == "lockstep", telemetry_every=int(tele))
+                  use_sim_time=args.mode == "lockstep", telemetry_every=int(tele),
+                  extra_subscribers=1 if args.record else 0)
     if args.hold_s is not None:
         common["hold_s"] = float(args.hold_s)
     sim = dict(metrics_json=str(metrics_json), step_timeout_s=float(args.step_timeout),
                log_npz=str(args.log.resolve()) if args.log else "",
-               clock_every=int(args.clock_every if args.clock_every is not None else 1),
-               extra_subscribers=1 if args.record else 0)
+               clock_every=int(args.clock_every if args.clock_every is not None else 1))
     doc = {"/**": {"ros__parameters": common}, "ftx8_sim": {"ros__parameters": sim}}
     if args.bridge:
         doc["ftx8_bridge"] = {"ros__parameters": dict(sim)}

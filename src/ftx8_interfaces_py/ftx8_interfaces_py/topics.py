@@ -19,7 +19,7 @@ __all__ = [
     "REFERENCE_ACCEL", "SETPOINT_POSE", "SETPOINT_TWIST", "SETPOINT_ACCEL", "ACCEL_CMD",
     "OBSERVER_STATE", "ADMITTANCE_STATE", "POSITION_STATE", "ATTITUDE_STATE", "SIM_STATUS",
     "NODE_SIM", "NODE_OBSERVER", "NODE_ADMITTANCE", "NODE_POSITION", "NODE_ATTITUDE", "NODE_BRIDGE",
-    "CONTROL_NODES", "LOCKSTEP_CHAIN", "TOPIC_TYPES", "ALL_TOPICS",
+    "CONTROL_NODES", "LOCKSTEP_CHAIN", "GRAPH_SUBSCRIBERS", "TOPIC_TYPES", "ALL_TOPICS",
 ]
 
 # -- frames ------------------------------------------------------------------------------------
@@ -75,6 +75,17 @@ LOCKSTEP_CHAIN = (
     (ACCEL_CMD, NODE_POSITION),
     (ROTOR_CMD, NODE_ATTITUDE),
 )
+
+#: subscribers each lock-step topic has inside the full graph (simulator + four controllers), before
+#: any recorder or tool; a topic not listed has none. The simulator waits for these before step 0.
+GRAPH_SUBSCRIBERS = {
+    ODOM: 3,            # observer, position, attitude
+    ROTOR_SPEED: 2,     # observer, position (regressor f_b)
+    WRENCH_ESTIMATE: 1,  # admittance
+    SETPOINT_POSE: 3,   # position, attitude (yaw), simulator (metrics)
+    ACCEL_CMD: 1,       # attitude
+    ROTOR_CMD: 1,       # simulator
+}
 
 #: topic -> "pkg/msg/Type" (standard common_interfaces types only)
 TOPIC_TYPES = {

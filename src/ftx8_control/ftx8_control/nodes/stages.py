@@ -33,7 +33,8 @@ from std_msgs.msg import Float64MultiArray
 
 from ftx8_interfaces_py import conversions as cv
 from ftx8_interfaces_py import qos, timing, topics
-from ftx8_sim.nodes.common import Flattener, declare_readonly, declare_run_params, guarded, run_nodes
+from ftx8_sim.nodes.common import (MATCH_WAIT_S, Flattener, declare_readonly, declare_run_params, guarded,
+                                   run_nodes, unmatched_outputs)
 
 from .. import admittance as adm_mod
 from .. import attitude as att_mod
@@ -86,6 +87,8 @@ class StageNode(Node):
         self.failsafe_count = 0
         self.n_steps = 0
         self.running = False
+        self.gate_t0 = None  # wall time of the first input while outputs wait for expected subscribers
+        self.gate_open = not self.lockstep or rp["extra_subscribers"] == 0
         self._flat, self._cdr = {}, {}
         if not self.lockstep:
             self.create_timer(1.0 / rp["rate_hz"], guarded(self, self._on_timer))
@@ -113,6 +116,8 @@ class StageNode(Node):
                 if vals is not None:
                     guard.offer(t_ns, vals, now_ns=self.get_clock().now().nanoseconds)
                 return
+            if not self.gate_open and not self._open_gate():
+                return  # dropped: the simulator resends step 0 until the chain answers
             t_last = self.t_last
             if t_last is not None and t_ns <= t_last:
                 if t_ns < t_last:
@@ -134,6 +139,23 @@ class StageNode(Node):
                         self.in_guards[tp].offer(t_run, v)
                 self._run(t_run)
         return cb
+
+    def _open_gate(self) -> bool:
+        """Lock-step with ``extra_subscribers`` (a recorder): the first step waits, at most
+        MATCH_WAIT_S, until every output has matched its expected subscribers, or the recorder
+        would miss this node's first steps (DDS delivers only to matched readers)."""
+        import time
+        now = time.monotonic()
+        if self.gate_t0 is None:
+            self.gate_t0 = now
+        short = unmatched_outputs(self, self.rp["extra_subscribers"])
+        if short and now - self.gate_t0 < MATCH_WAIT_S:
+            return False
+        if short:
+            self.get_logger().warn(f"starting after {MATCH_WAIT_S} s with {short} short of subscribers: "
+                                   "a recorder may miss their first steps")
+        self.gate_open = True
+        return True
 
     def _on_timer(self):
         """Free-running tick: step with the latest inputs. A node starts once every input has

@@ -29,7 +29,7 @@ import numpy as np
 
 from ftx8_sim.config import ConfigError, describe, to_dict
 
-__all__ = ["RUN_PARAMS", "raw_sim_clock", "declare_run_params", "declare_readonly", "flatten", "run_nodes", "GraphStop", "Flattener",
+__all__ = ["RUN_PARAMS", "MATCH_WAIT_S", "unmatched_outputs", "raw_sim_clock", "declare_run_params", "declare_readonly", "flatten", "run_nodes", "GraphStop", "Flattener",
            "EXIT_OK", "EXIT_ERROR", "EXIT_CONFIG", "EXIT_TIMEOUT", "EXIT_FAILSAFE"]
 
 EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT, EXIT_FAILSAFE = 0, 1, 2, 3, 4
@@ -46,10 +46,39 @@ RUN_PARAMS = {
     "hold_s": (0.1, "s, how long a rejected/missing input is replaced by its last good value", (0.0, 10.0)),
     "max_age_s": (0.02, "s, free-running: age beyond which an input counts as missing", (0.0, 10.0)),
     "rate_hz": (1000.0, "Hz, free-running: controller/simulator rate", (1.0, 10000.0)),
+    "extra_subscribers": (0, "subscribers beyond the graph's own (e.g. a recorder) that every ftx8 topic "
+                             "this node publishes must have matched before its first step, so they miss "
+                             "no step (launch.py --record sets 1; waits at most MATCH_WAIT_S)", (0, 16)),
     "telemetry_every": (10, "steps between two messages on the telemetry topics (ground truth, "
                             "reference, setpoint twist/accel, internal states); 1 = every step "
                             "(launch.py --record sets 1)", (1, 100000)),
 }
+
+
+#: s (wall): longest a node waits, before its first step, for subscribers it expects to match
+MATCH_WAIT_S = 2.0
+
+
+def unmatched_outputs(node, extra: int) -> list[str]:
+    """ftx8 topics that ``node`` publishes whose matched subscriptions are fewer than expected.
+
+    Expected = every subscriber the node has discovered and, with ``extra`` > 0, at least the graph's
+    own (``topics.GRAPH_SUBSCRIBERS``) plus ``extra``: a recorder that another node has discovered but
+    this one has not yet would otherwise miss this node's first messages. A DDS writer delivers
+    only to readers it has matched, so matching, not discovery, is what counts.
+    """
+    from ftx8_interfaces_py import topics
+    short = []
+    for pub in node.publishers:
+        tp = pub.topic_name
+        if tp not in topics.TOPIC_TYPES:
+            continue
+        want = node.count_subscribers(tp)
+        if extra > 0:
+            want = max(want, topics.GRAPH_SUBSCRIBERS.get(tp, 0) + extra)
+        if pub.get_subscription_count() < want:
+            short.append(tp)
+    return short
 
 
 def _descriptor(name, description, read_only=False, rng=None, ptype=None):

@@ -36,8 +36,9 @@ from sensor_msgs.msg import JointState
 
 from ftx8_interfaces_py import conversions as cv
 from ftx8_interfaces_py import qos, timing, topics
-from ftx8_sim.nodes.common import (EXIT_FAILSAFE, EXIT_OK, EXIT_TIMEOUT, GraphStop, declare_readonly,
-                                   declare_run_params, guarded, run_nodes)
+from ftx8_sim.nodes.common import (EXIT_FAILSAFE, EXIT_OK, EXIT_TIMEOUT, MATCH_WAIT_S, GraphStop,
+                                   declare_readonly, declare_run_params, guarded, run_nodes,
+                                   unmatched_outputs)
 
 __all__ = ["SimNode", "main"]
 
@@ -45,7 +46,6 @@ _STAMP = struct.Struct("<iI")
 #: free-running: most plant steps one timer tick may take to catch up with the wall clock
 MAX_CATCHUP = 50
 #: start-up: wall seconds to wait for discovered subscribers of the measurement to match
-MATCH_WAIT_S = 2.0
 CONTACT_STATE_LABELS = ("t", "s", "s_dot", "delta", "delta_dot", "a_n[0]", "a_n[1]", "a_n[2]")
 STATUS_LABELS = ("t", "k", "rtf", "done")
 SIM_EXTRA = {
@@ -60,9 +60,6 @@ SIM_EXTRA = {
                        "compute with the message stamps; /clock only drives their ROS time (log "
                        "throttling), and each /clock message costs every node a callback (~10% "
                        "of the graph's speed at 1 kHz)", (1, 1000)),
-    "extra_subscribers": (0, "subscribers beyond the controllers (e.g. a recorder) that every lock-step "
-                             "topic must have before step 0, so they miss no step (launch.py --record "
-                             "sets 1)", (0, 16)),
     "probe_s": (1.0, "s (wall), after a lock-step timeout: how long the measurement is resent to find "
                      "the first silent topic of the chain", (0.1, 60.0)),
 }
@@ -308,10 +305,9 @@ class SimNode(Node):
 
     def _graph_ready(self) -> str:
         """'' when every controller topic has its publisher and subscribers, else what is missing."""
-        need = [(topics.ODOM, 3, 0), (topics.ROTOR_SPEED, 2, 0), (topics.WRENCH_ESTIMATE, 1, 1),
-                (topics.SETPOINT_POSE, 3, 1), (topics.ACCEL_CMD, 1, 1), (topics.ROTOR_CMD, 1, 1)]
         extra = self.rp["extra_subscribers"]
-        for tp, subs, pubs in need:
+        for tp, subs in topics.GRAPH_SUBSCRIBERS.items():
+            pubs = 0 if tp in (topics.ODOM, topics.ROTOR_SPEED) else 1
             subs += extra
             if self.count_subscribers(tp) < subs:
                 return f"{tp} has {self.count_subscribers(tp)} of {subs} subscribers"
@@ -330,9 +326,7 @@ class SimNode(Node):
                 return
             # a subscriber discovered but not yet matched (e.g. a recorder started before the graph)
             # would miss the first steps: wait up to MATCH_WAIT_S for every one to match
-            unmatched = [tp for tp, pub in ((topics.CLOCK, self.pub_clock), (topics.ODOM, self.pub_odom),
-                                            (topics.ROTOR_SPEED, self.pub_w))
-                         if pub.get_subscription_count() < self.count_subscribers(tp)]
+            unmatched = unmatched_outputs(self, self.rp["extra_subscribers"])
             if self.t_ready is None:
                 self.t_ready = now
             if unmatched and now - self.t_ready < MATCH_WAIT_S:
