@@ -129,3 +129,13 @@ def test_stamp_sync_steps_once_per_complete_stamp():
 def test_qos_profiles():
     assert qos.describe(qos.CONTROL).startswith("reliable")
     assert qos.describe(qos.SENSOR).startswith("best_effort")
+
+
+def test_recorded_writer_keeps_one_second_and_the_rest_of_the_profile():
+    """While recorded, a writer keeps 1 s at 1 kHz (a starved recorder can still be repaired); the
+    reliability, durability and the profile used by the readers are unchanged."""
+    for prof in (qos.CONTROL, qos.TELEMETRY, qos.CLOCK, qos.SENSOR):
+        w = qos.recorded_writer(prof)
+        assert w.depth == qos.RECORDED_WRITER_DEPTH == 1000
+        assert (w.history, w.reliability, w.durability) == (prof.history, prof.reliability, prof.durability)
+    assert qos.CONTROL.depth == 20 and qos.CLOCK.depth == 1  # readers' profiles untouched

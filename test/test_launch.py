@@ -6,6 +6,8 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 from graph_helpers import LAUNCH, ROOT, alive, cmdline, env_for, reap, start_launch, wait_children
 
 
@@ -84,27 +86,38 @@ def test_invalid_telemetry_rate_stops_node_at_startup():
     assert "telemetry_every" in r.stderr and "invalid parameter" in r.stderr
 
 
-def test_record_holds_every_step_of_the_run(tmp_path):
-    """--record: the launcher starts the nodes only once the recorder subscribes, the simulator waits
-    for it on every lock-step topic, and the recorder is stopped after the nodes, so the bag holds
-    every step from 0 to the end (one process per node)."""
+@pytest.mark.parametrize("layout,domain", [("per-node", 97), ("single-process", 96)])
+def test_record_holds_every_step_of_the_run(tmp_path, layout, domain):
+    """--record: the launcher starts the nodes only once the recorder subscribes, every node waits
+    until its outputs have matched the recorder before its first step, and the publishers keep 1 s of
+    history while recorded, so the bag holds every step from 0 to the end on every per-step topic
+    (header stamp, or t = data[0] of the labelled arrays), in both process layouts. Each process
+    layout lost steps before (the controllers' first steps; under load, samples a starved recorder
+    had not yet acknowledged)."""
     from ftx8_interfaces_py import topics as tp
     from ftx8_interfaces_py.bag import open_bag
 
     bag = tmp_path / "run"
-    r = subprocess.run([sys.executable, str(LAUNCH), "--domain-id", "97", "--t-end", "0.5", "--record", str(bag),
-                        "--quiet"], capture_output=True, text=True, timeout=300, env=env_for(97), cwd=str(ROOT))
+    cmd = [sys.executable, str(LAUNCH), "--domain-id", str(domain), "--t-end", "0.5", "--record", str(bag),
+           "--quiet"] + (["--single-process"] if layout == "single-process" else [])
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env_for(domain), cwd=str(ROOT))
     assert r.returncode == 0, r.stderr[-3000:]
     b = open_bag(bag)
     want = set(range(501))
+    per_step = [t for t in tp.ALL_TOPICS if t != tp.SIM_STATUS]  # status: once per progress period
+    assert set(per_step) <= set(b.topics), sorted(set(per_step) - set(b.topics))
     # the simulator may resend step 0 while the chain starts (a repeated stamp), so compare the steps
     # present, not the message count
-    for topic in (tp.CLOCK, tp.ODOM, tp.ROTOR_SPEED, tp.WRENCH_ESTIMATE, tp.SETPOINT_POSE, tp.ACCEL_CMD,
-                  tp.ROTOR_CMD):
+    for topic in per_step:
         steps = set()
         for _, _, m in b.decoded(topics=[topic]):
-            st = m.clock if topic == tp.CLOCK else m.header.stamp
-            steps.add(round((st.sec * 10**9 + st.nanosec) / 10**6))
+            if topic == tp.CLOCK:
+                ns = m.clock.sec * 10**9 + m.clock.nanosec
+            elif hasattr(m, "header"):
+                ns = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+            else:
+                ns = m.data[0] * 1e9
+            steps.add(round(ns / 10**6))
         assert steps == want, f"{topic}: missing steps {sorted(want - steps)[:10]}, extra {sorted(steps - want)[:10]}"
 
 

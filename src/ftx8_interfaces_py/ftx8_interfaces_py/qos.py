@@ -9,12 +9,18 @@
   which a reliable publisher serves.
 * ``SENSOR``: best-effort keep-last 5, for a hardware bridge that prefers dropping to queuing
   (free-running mode only; lock-step needs ``CONTROL``).
+
+While a run is recorded (``launch.py --record``), every publisher keeps ``RECORDED_WRITER_DEPTH``
+samples (:func:`recorded_writer`): a reliable keep-last writer drops a sample its readers have not
+acknowledged once ``depth`` newer ones exist, so a recorder process starved for more than 20 ms
+(1 ms for /clock) lost samples under load. Readers keep their own depth, so a slow controller
+still sees at most 20 samples of backlog.
 """
 from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["CONTROL", "TELEMETRY", "CLOCK", "SENSOR", "describe"]
+__all__ = ["CONTROL", "TELEMETRY", "CLOCK", "SENSOR", "RECORDED_WRITER_DEPTH", "recorded_writer", "describe"]
 
 CONTROL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20,
                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
@@ -24,6 +30,19 @@ CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 SENSOR = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
                     reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
+
+
+#: writer history while a recorder listens: 1 s at 1 kHz
+RECORDED_WRITER_DEPTH = 1000
+
+
+def recorded_writer(profile: QoSProfile) -> QoSProfile:
+    """``profile`` for a publisher whose topic is recorded: keep-last depth raised to
+    RECORDED_WRITER_DEPTH (reliability, durability and the readers' depth unchanged)."""
+    if profile.history != HistoryPolicy.KEEP_LAST or profile.depth >= RECORDED_WRITER_DEPTH:
+        return profile
+    return QoSProfile(history=profile.history, depth=RECORDED_WRITER_DEPTH,
+                      reliability=profile.reliability, durability=profile.durability)
 
 
 def describe(profile: QoSProfile) -> str:

@@ -33,7 +33,7 @@ from std_msgs.msg import Float64MultiArray
 
 from ftx8_interfaces_py import conversions as cv
 from ftx8_interfaces_py import qos, timing, topics
-from ftx8_sim.nodes.common import (MATCH_WAIT_S, Flattener, declare_readonly, declare_run_params, guarded,
+from ftx8_sim.nodes.common import (MATCH_WAIT_S, Flattener, RecordableNode, declare_readonly, declare_run_params, guarded,
                                    run_nodes, unmatched_outputs)
 
 from .. import admittance as adm_mod
@@ -49,7 +49,7 @@ ODOM_LO = np.r_[[-P_MAX] * 3, [-1.01] * 4, [-V_MAX] * 3, [-W_MAX_B] * 3]
 ODOM_HI = -ODOM_LO
 
 
-class StageNode(Node):
+class StageNode(RecordableNode, Node):
     """Common shell: raw-CDR inputs with guards, per-stamp sync, cached republish, free-running timer.
 
     Per-step topics are subscribed raw and decoded by ``conversions.*_from_cdr`` (no Python message

@@ -29,7 +29,7 @@ import numpy as np
 
 from ftx8_sim.config import ConfigError, describe, to_dict
 
-__all__ = ["RUN_PARAMS", "MATCH_WAIT_S", "unmatched_outputs", "raw_sim_clock", "declare_run_params", "declare_readonly", "flatten", "run_nodes", "GraphStop", "Flattener",
+__all__ = ["RUN_PARAMS", "MATCH_WAIT_S", "DRAIN_S", "drain_recorded_writers", "RecordableNode", "unmatched_outputs", "raw_sim_clock", "declare_run_params", "declare_readonly", "flatten", "run_nodes", "GraphStop", "Flattener",
            "EXIT_OK", "EXIT_ERROR", "EXIT_CONFIG", "EXIT_TIMEOUT", "EXIT_FAILSAFE"]
 
 EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT, EXIT_FAILSAFE = 0, 1, 2, 3, 4
@@ -57,6 +57,19 @@ RUN_PARAMS = {
 
 #: s (wall): longest a node waits, before its first step, for subscribers it expects to match
 MATCH_WAIT_S = 2.0
+
+
+class RecordableNode:
+    """Mixin for the graph's nodes (before ``rclpy.node.Node`` in the bases): with the run parameter
+    ``extra_subscribers`` > 0 (a recorder listens) every publisher gets ``qos.recorded_writer`` of
+    its profile, so a recorder that falls behind under load loses nothing (see ftx8_interfaces_py.qos)."""
+
+    def create_publisher(self, msg_type, topic, qos_profile, **kw):
+        rp = getattr(self, "rp", None)
+        if rp and rp.get("extra_subscribers", 0) > 0 and not isinstance(qos_profile, int):
+            from ftx8_interfaces_py import qos
+            qos_profile = qos.recorded_writer(qos_profile)
+        return super().create_publisher(msg_type, topic, qos_profile, **kw)
 
 
 def unmatched_outputs(node, extra: int) -> list[str]:
@@ -301,6 +314,45 @@ class GraphStop(Exception):
         self.code = code
 
 
+#: s (wall): longest a recorded process waits at exit for its writers' samples to be acknowledged.
+#: Above Fast DDS's default heartbeat period (3 s), after which a reader asks for a lost sample again;
+#: below the launcher's SIGINT grace (5 s).
+DRAIN_S = 4.0
+
+
+def drain_recorded_writers(nodes, budget_s: float = DRAIN_S) -> bool:
+    """Before a recorded node (``extra_subscribers`` > 0) exits: wait, at most ``budget_s`` in total,
+    until every reader has acknowledged every sample of its ftx8 publishers.
+
+    A reliable reader delivers in order, so one sample lost under load holds back every later one
+    until the writer repairs it; a writer destroyed before then takes them all with it (a recording
+    lost the last 457 of 501 steps that way). Returns True when everything was acknowledged.
+    """
+    import time
+
+    import rclpy
+    from rclpy.duration import Duration
+
+    from ftx8_interfaces_py import topics
+    pubs = [p for n in nodes if (getattr(n, "rp", None) or {}).get("extra_subscribers", 0) > 0
+            for p in n.publishers if p.topic_name in topics.TOPIC_TYPES]
+    if not pubs or not rclpy.ok():
+        return True
+    t_end = time.monotonic() + budget_s
+    ok = True
+    for p in pubs:
+        left = t_end - time.monotonic()
+        try:
+            acked = p.wait_for_all_acked(Duration(nanoseconds=max(0, int(left * 1e9))))
+        except Exception:  # noqa: BLE001 - a publisher already gone: nothing left to deliver
+            continue
+        if not acked:
+            ok = False
+            print(f"[ftx8] {p.topic_name}: samples still unacknowledged after {budget_s} s at exit; "
+                  "a recorder may miss the last steps", file=sys.stderr, flush=True)
+    return ok
+
+
 def run_nodes(factories, args=None, executor: str = "events") -> int:
     """Create the nodes (``factories``: callables returning a Node), spin until one stops, clean up.
 
@@ -311,7 +363,16 @@ def run_nodes(factories, args=None, executor: str = "events") -> int:
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.task import Future
 
-    rclpy.init(args=args)
+    import signal
+
+    from rclpy.signals import SignalHandlerOptions
+
+    # our own SIGINT/SIGTERM handling: rclpy's would shut the context down at once, and a recorded
+    # node must first let its writers' last samples reach the recorder (drain_recorded_writers)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop_sig = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda num, _frame: stop_sig.append(num))
     nodes, code = [], EXIT_OK
     try:
         try:
@@ -342,8 +403,11 @@ def run_nodes(factories, args=None, executor: str = "events") -> int:
                 if stops:
                     code = max(stops)
                     break
+                if stop_sig:
+                    break
         except (KeyboardInterrupt, ExternalShutdownException):
             code = EXIT_OK
+        drain_recorded_writers(nodes)
         return code
     except Exception:  # noqa: BLE001
         traceback.print_exc()

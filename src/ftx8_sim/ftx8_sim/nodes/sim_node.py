@@ -37,7 +37,7 @@ from sensor_msgs.msg import JointState
 from ftx8_interfaces_py import conversions as cv
 from ftx8_interfaces_py import qos, timing, topics
 from ftx8_sim.nodes.common import (EXIT_FAILSAFE, EXIT_OK, EXIT_TIMEOUT, MATCH_WAIT_S, GraphStop,
-                                   declare_readonly, declare_run_params, guarded, run_nodes,
+                                   RecordableNode, declare_readonly, declare_run_params, guarded, run_nodes,
                                    unmatched_outputs)
 
 __all__ = ["SimNode", "main"]
@@ -71,7 +71,7 @@ def _raw_stamp(data: bytes) -> int:
     return sec * cv.NS + nsec
 
 
-class SimNode(Node):
+class SimNode(RecordableNode, Node):
     def __init__(self, name: str = topics.NODE_SIM, **kw):
         super().__init__(name, **kw)
         from ftx8_control.batch import setup  # same loader as the batch runner
