@@ -9,7 +9,8 @@ Each run starts a publisher process (std_msgs/Float64MultiArray, data = [sequenc
 ``scripts/record.py`` in another, on a private ROS_DOMAIN_ID, stops the recorder with SIGINT and
 reads the bag back: a rate passes when every sequence number of every topic is in the bag. Reports
 the highest rate without loss and, replaying the 1 kHz bag at 1x with ``play.py --stats``, the p99
-lateness of publications against the recorded schedule.
+lateness of publications against the recorded schedule, at normal priority and under SCHED_FIFO
+(``play.py --priority``; where that is refused, the line says why).
 """
 import argparse
 import json
@@ -148,6 +149,8 @@ def main(argv=None) -> int:
     ap.add_argument("--source-timestamps", action="store_true",
                     help="recorder uses --source-timestamps (SingleThreadedExecutor)")
     ap.add_argument("--keep", metavar="DIR", help="keep the bags in DIR")
+    ap.add_argument("--priority", type=int, default=50,
+                    help="SCHED_FIFO priority of the second replay (play.py --priority; default 50)")
     ap.add_argument("--json", action="store_true", help="print the results as JSON")
     args = ap.parse_args(argv)
     workdir = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="ftx8_bench_bag_"))
@@ -164,22 +167,27 @@ def main(argv=None) -> int:
             else:
                 break
         first = results[0]
-        play = subprocess.run([PY, str(ROOT / "scripts/play.py"), first["bag"], "--stats"],
-                              env=_env(args.domain), capture_output=True, text=True, timeout=120)
-        stats = {}
-        for line in play.stdout.splitlines():
-            if line.startswith("{"):
-                stats = json.loads(line)
         print(f"highest sustained rate without loss: {best or 0:.0f} msg/s "
               f"({(best or 0) / args.topics:.0f} Hz x {args.topics} topics)")
-        if stats:
-            print(f"replay 1x of the {first['rate']:.0f} Hz bag: lateness p50 {stats['late_p50_ms']:.3f} ms, "
-                  f"p99 {stats['late_p99_ms']:.3f} ms, max {stats['late_max_ms']:.3f} ms "
-                  f"over {stats['published']} messages")
-        else:
-            print(f"replay failed: {play.stderr.strip()[-500:]}")
+        replays = {}
+        for label, extra in (("normal priority", []), (f"SCHED_FIFO {args.priority}", ["--priority", str(args.priority)])):
+            play = subprocess.run([PY, str(ROOT / "scripts/play.py"), first["bag"], "--stats"] + extra,
+                                  env=_env(args.domain), capture_output=True, text=True, timeout=120)
+            stats = {}
+            for line in play.stdout.splitlines():
+                if line.startswith("{"):
+                    stats = json.loads(line)
+            if stats:
+                replays[label] = stats
+                print(f"replay 1x of the {first['rate']:.0f} Hz bag, {label}: lateness p50 "
+                      f"{stats['late_p50_ms']:.3f} ms, p99 {stats['late_p99_ms']:.3f} ms, max "
+                      f"{stats['late_max_ms']:.3f} ms over {stats['published']} messages (target p99 < 2 ms)")
+            else:
+                print(f"replay, {label}, failed: {play.stderr.strip()[-500:]}")
+        stats = replays.get("normal priority", {})
         if args.json:
-            print(json.dumps({"runs": results, "best_msgs_per_s": best, "replay": stats}))
+            print(json.dumps({"runs": results, "best_msgs_per_s": best, "replay": stats,
+                              "replays": replays}))
     finally:
         if not args.keep:
             shutil.rmtree(workdir, ignore_errors=True)

@@ -65,18 +65,30 @@ def _reader_proc(path, topics, out, stop, loop: bool, batch=500):
         out.put([_END])
 
 
-def _sleep_until(target: float) -> float:
+#: s: the last part of each wait is spent spinning, as a normal-priority sleep may overshoot
+SPIN_S = 0.0003
+
+
+def _sleep_until(target: float, spin_s: float = SPIN_S) -> float:
+    """Wait until perf_counter() >= target: sleep, then spin the last ``spin_s`` (0: sleep only,
+    enough under SCHED_FIFO, where a sleep ends within some 0.05 ms)."""
     while True:
         now = time.perf_counter()
         dt = target - now
         if dt <= 0:
             return now
-        time.sleep(dt - 0.0003 if dt > 0.0008 else 0)
+        if spin_s <= 0.0:
+            time.sleep(dt)
+        else:
+            time.sleep(dt - spin_s if dt > spin_s + 0.0005 else 0)
 
 
 def play(bag_path, rate: float = 1.0, topics=None, loop: bool = False, clock_hz: float | None = None,
-         fast: bool = False, delay: float = 1.0, wait_subscribers: float = 0.0, log=None) -> dict:
+         fast: bool = False, delay: float = 1.0, wait_subscribers: float = 0.0, log=None,
+         spin_s: float = SPIN_S) -> dict:
     """Replay ``bag_path``; returns stats (published, lateness percentiles in ms, skipped topics).
+
+    ``spin_s``: see :func:`_sleep_until` (play.py --priority passes 0).
 
     Stops early and cleanly on SIGINT/SIGTERM. ``rate`` scales time (2 = twice as fast); ``fast``
     publishes without waiting; ``wait_subscribers`` s: wait (at most) until every publisher has a
@@ -173,9 +185,9 @@ def play(bag_path, rate: float = 1.0, topics=None, loop: bool = False, clock_hz:
             if not fast:
                 if clock_pub is not None:
                     while next_clock < due and not stop.is_set():
-                        _sleep_until(next_clock)
+                        _sleep_until(next_clock, spin_s)
                         publish_clock(next_clock)
-                now = _sleep_until(due)
+                now = _sleep_until(due, spin_s)
                 late.append(now - due)
             pubs[topic].publish(data)
             published += 1
