@@ -70,7 +70,8 @@ def write_run_params(path: Path, args, metrics_json: Path) -> None:
         common["hold_s"] = float(args.hold_s)
     sim = dict(metrics_json=str(metrics_json), step_timeout_s=float(args.step_timeout),
                log_npz=str(args.log.resolve()) if args.log else "",
-               clock_every=int(args.clock_every if args.clock_every is not None else 1))
+               clock_every=int(args.clock_every if args.clock_every is not None else 1),
+               recorder_max_lag=RECORDER_MAX_LAG if args.record else 0)
     doc = {"/**": {"ros__parameters": common}, "ftx8_sim": {"ros__parameters": sim}}
     if args.bridge:
         doc["ftx8_bridge"] = {"ros__parameters": dict(sim)}
@@ -80,6 +81,9 @@ def write_run_params(path: Path, args, metrics_json: Path) -> None:
 # record.py prints this once its subscriptions to every ftx8 topic exist
 READY_MARK = "[record] writing"
 RECORDER_READY_S = 30.0
+#: steps the recorder may fall behind before the lock-step simulator holds the next step (its
+#: readers keep 1000 per topic; the telemetry topics may trail the stamped ones by a few steps)
+RECORDER_MAX_LAG = 250
 RECORDER_DRAIN_S = 1.0  # s between stopping the nodes and stopping the recorder
 
 
@@ -224,7 +228,8 @@ def main(argv=None) -> int:
         rc = 0
         try:
             if args.record:
-                rec = Child("record", [str(ROOT / "scripts" / "record.py"), "--all", "-o", str(args.record)],
+                rec = Child("record", [str(ROOT / "scripts" / "record.py"), "--all", "--progress", "-o",
+                                       str(args.record)],
                             env, out)
                 children.append(rec)
                 # start the nodes only once the recorder subscribes, or the bag misses the first steps

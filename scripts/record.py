@@ -25,6 +25,9 @@ def main(argv=None) -> int:
                          "(SingleThreadedExecutor: about 5k msg/s without loss here, against 15k "
                          "with the default EventsExecutor, whose log = publish time = callback time)")
     ap.add_argument("--max-duration", type=float, metavar="S", help="stop after S seconds")
+    ap.add_argument("--progress", action="store_true",
+                    help="publish /ftx8/record/progress (the oldest of the newest stamps written per "
+                         "ftx8 topic), which the lock-step simulator waits on (launch.py --record)")
     args = ap.parse_args(argv)
     if not args.topics and not args.all:
         ap.error("name at least one TOPIC or use --all")
@@ -32,7 +35,7 @@ def main(argv=None) -> int:
     from ftx8_interfaces_py.bag.writer import BagWriteError
     try:
         return run_recorder(args.output, args.topics, args.all, args.exclude, not args.source_timestamps,
-                            args.max_duration)
+                            args.max_duration, progress=args.progress)
     except BagWriteError as exc:
         print(f"record.py: error: {exc}", file=sys.stderr)
         return 2

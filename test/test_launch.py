@@ -152,3 +152,50 @@ def test_edited_params_file_reaches_the_admittance_node_and_is_refused(tmp_path)
                        env=env_for(56), cwd=str(ROOT))
     assert r.returncode == 2, r.stderr[-2000:]
     assert "aa.Gamma_1 = 40.0 given to the node differs from 50.0" in r.stderr
+
+
+def test_a_stalled_recorder_holds_the_lock_step_run_and_loses_nothing(tmp_path):
+    """Recorder flow control: the recorder is frozen (SIGSTOP) for 2.5 s in the middle of a recorded
+    lock-step run, longer than its 1000-message queues last at this rate. The simulator holds the next
+    step while the recorder is more than 250 steps behind, so the run ends normally, slower, and the bag
+    still holds every step of every stamped topic (without the hold the graph ran on and the
+    recorder's readers dropped what did not fit)."""
+    from ftx8_interfaces_py import topics as tp
+    from ftx8_interfaces_py.bag import open_bag
+
+    domain, bag, t_end = 95, tmp_path / "stall", 4
+    p = start_launch(domain, "--t-end", str(t_end), "--record", str(bag), "--single-process")
+    head = []
+    try:
+        out = subprocess.run(["pgrep", "-f", f"record.py --all --progress -o {bag}"], capture_output=True,
+                             text=True).stdout.split()
+        t0 = time.monotonic()
+        while not out and time.monotonic() - t0 < 30:
+            time.sleep(0.05)
+            out = subprocess.run(["pgrep", "-f", f"record.py --all --progress -o {bag}"],
+                                 capture_output=True, text=True).stdout.split()
+        assert out, "recorder not started"
+        rec_pid = int(out[0])
+        # freeze it once the run is under way: the launcher's progress line for t = 1 s
+        for line in p.stderr:
+            head.append(line)
+            if line.startswith("t =") and float(line.split()[2]) >= 1.0:
+                break
+        else:
+            raise AssertionError("the run ended before t = 1 s: " + "".join(head[-20:]))
+        os.kill(rec_pid, signal.SIGSTOP)
+        time.sleep(2.5)
+        os.kill(rec_pid, signal.SIGCONT)
+        rc, out, err = reap(p, 180)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    assert rc == 0, ("".join(head) + err)[-3000:]
+    b = open_bag(bag)
+    want = set(range(t_end * 1000 + 1))
+    for topic in tp.STAMPED_TOPICS:
+        steps = set()
+        for _, _, m in b.decoded(topics=[topic]):
+            st = m.clock if topic == tp.CLOCK else m.header.stamp
+            steps.add(round((st.sec * 10**9 + st.nanosec) / 10**6))
+        assert steps == want, f"{topic}: missing {len(want - steps)} steps, first {sorted(want - steps)[:5]}"

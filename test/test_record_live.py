@@ -151,3 +151,51 @@ def test_sigkill_loses_at_most_about_a_second(tmp_path):
     assert seq == [float(k) for k in range(len(seq))]
     last_sent = msgs["/bench/t0"][-1][2]
     assert t_kill - last_sent < 1.0 + 0.6, "more than about a second lost"
+
+
+@pytest.mark.timeout(120)
+def test_progress_is_the_oldest_newest_stamp_over_the_recorded_stamped_topics(tmp_path):
+    """record.py --progress publishes /ftx8/record/progress = min over the stamped topics of the newest
+    stamp written on each: odometry up to 5 s and rotor speeds up to 3 s give 3 s; nothing is published
+    before every stamped topic has a message; the progress topic is not recorded itself."""
+    import rclpy
+    from rosgraph_msgs.msg import Clock
+
+    from ftx8_interfaces_py import conversions as cv
+    from ftx8_interfaces_py import qos, topics as tp
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import JointState
+
+    domain = 121
+    bag = tmp_path / "p"
+    rec = _start_recorder(bag, domain, tp.ODOM, tp.ROTOR_SPEED, "--progress")
+    rclpy.init(domain_id=domain)
+    node = rclpy.create_node("progress_probe")
+    seen = []
+    try:
+        node.create_subscription(Clock, tp.RECORD_PROGRESS, lambda m: seen.append(
+            m.clock.sec * cv.NS + m.clock.nanosec), 10)
+        po = node.create_publisher(Odometry, tp.ODOM, qos.CONTROL)
+        pw = node.create_publisher(JointState, tp.ROTOR_SPEED, qos.CONTROL)
+        t0 = time.monotonic()
+        while (po.get_subscription_count() < 1 or pw.get_subscription_count() < 1) and time.monotonic() - t0 < 20:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        for k in range(1, 6):
+            po.publish(cv.odom_cdr(k * cv.NS, (0.0,) * 3, (1.0, 0.0, 0.0, 0.0), (0.0,) * 3, (0.0,) * 3))
+        t1 = time.monotonic()
+        while time.monotonic() - t1 < 0.5:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        assert seen == [], "progress before every stamped topic had a message"
+        for k in range(1, 4):
+            pw.publish(cv.rotor_cdr(k * cv.NS, [100.0] * 8))
+        t1 = time.monotonic()
+        while (not seen or seen[-1] != 3 * cv.NS) and time.monotonic() - t1 < 10:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        assert seen and seen[-1] == 3 * cv.NS and max(seen) == 3 * cv.NS, seen[-5:]
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        assert _stop(rec) == 0
+    b = open_bag(bag)
+    assert tp.RECORD_PROGRESS not in b.topics
+    assert sum(1 for _ in b.decoded(topics=[tp.ODOM])) == 5

@@ -20,6 +20,7 @@ __all__ = [
     "OBSERVER_STATE", "ADMITTANCE_STATE", "POSITION_STATE", "ATTITUDE_STATE", "SIM_STATUS",
     "NODE_SIM", "NODE_OBSERVER", "NODE_ADMITTANCE", "NODE_POSITION", "NODE_ATTITUDE", "NODE_BRIDGE",
     "CONTROL_NODES", "LOCKSTEP_CHAIN", "GRAPH_SUBSCRIBERS", "TOPIC_TYPES", "ALL_TOPICS",
+    "RECORD_PROGRESS", "STAMPED_TOPICS",
 ]
 
 # -- frames ------------------------------------------------------------------------------------
@@ -112,3 +113,13 @@ TOPIC_TYPES = {
     ATTITUDE_STATE: "std_msgs/msg/Float64MultiArray",
 }
 ALL_TOPICS = tuple(TOPIC_TYPES)
+
+#: the graph's topics whose CDR starts with a time stamp (std_msgs/Header first, or Clock)
+STAMPED_TOPICS = tuple(t for t, ty in TOPIC_TYPES.items() if ty != "std_msgs/msg/Float64MultiArray")
+
+#: published by ``record.py --progress`` (launch.py --record), rosgraph_msgs/msg/Clock: the oldest of
+#: the newest stamps the recorder has written on each of STAMPED_TOPICS. In lock-step the simulator
+#: holds the next step while the recorder is more than ``recorder_max_lag`` steps behind, so a
+#: recorder that cannot keep up slows the run instead of losing messages. Not part of ALL_TOPICS
+#: (not recorded; a flow-control signal, not data).
+RECORD_PROGRESS = "/ftx8/record/progress"

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import re
 import signal
+import struct
 import sys
 import threading
 import time
@@ -24,6 +25,8 @@ from . import msgdefs, qos as qosmod
 from .writer import BagWriter
 
 __all__ = ["Recorder", "run_recorder"]
+
+_STAMP = struct.Struct("<iI")  # builtin_interfaces/Time (little-endian CDR)
 
 
 def _hidden(topic: str) -> bool:
@@ -41,8 +44,12 @@ class Recorder:
     """
 
     def __init__(self, node, writer: BagWriter, topics=(), all_topics=False, exclude=None,
-                 events=True, depth=1000, log=None, expected=None):
+                 events=True, depth=1000, log=None, expected=None, progress=None):
         self.node, self.writer = node, writer
+        # progress = (topic, stamped topics): publish, at 50 Hz, the oldest of the newest stamps
+        # written on each stamped topic (rosgraph_msgs/Clock) once every one has been seen
+        self.progress_topic, self.stamped = (progress[0], frozenset(progress[1])) if progress else (None, frozenset())
+        self.newest: dict[str, int] = {}
         self.wanted = set(topics)
         self.all_topics = all_topics
         self.exclude = re.compile(exclude) if exclude else None
@@ -55,8 +62,31 @@ class Recorder:
                 self._subscribe(topic, msg_type, None)
         node.create_timer(0.1, self.discover)
         node.create_timer(1.0, self.flush)
+        if self.progress_topic:
+            from rosgraph_msgs.msg import Clock
+            from rclpy.qos import QoSProfile, ReliabilityPolicy
+            self._progress_pub = node.create_publisher(
+                Clock, self.progress_topic, QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+            self._progress_msg = Clock()
+            node.create_timer(0.02, self.publish_progress)
+
+    def progress_ns(self):
+        """The oldest of the newest stamps (ns) written on the stamped topics; None until each has one."""
+        if not self.stamped or len(self.newest) < len(self.stamped):
+            return None
+        return min(self.newest.values())
+
+    def publish_progress(self) -> None:
+        ns = self.progress_ns()
+        if ns is None:
+            return
+        m = self._progress_msg
+        m.clock.sec, m.clock.nanosec = divmod(ns, 1_000_000_000)
+        self._progress_pub.publish(m)
 
     def _want(self, topic: str) -> bool:
+        if topic == self.progress_topic:
+            return False  # our own flow-control signal
         if topic in self.wanted:
             return True
         if not self.all_topics or _hidden(topic):
@@ -83,17 +113,35 @@ class Recorder:
 
         if offered is not None:
             register()
-        if self.events:
+        newest = self.newest
+        if self.events and topic in self.stamped:
+            def callback(data):
+                if topic not in channels:
+                    register()
+                now = time.time_ns()
+                writer.write(topic, data, now, now)
+                sec, nsec = _STAMP.unpack_from(data, 4)  # after the 4-byte CDR encapsulation header
+                ns = sec * 1_000_000_000 + nsec
+                if ns > newest.get(topic, -1):
+                    newest[topic] = ns
+        elif self.events:
             def callback(data):
                 if topic not in channels:
                     register()
                 now = time.time_ns()
                 writer.write(topic, data, now, now)
         else:
+            stamped = topic in self.stamped
+
             def callback(data, info):
                 if topic not in channels:
                     register()
                 writer.write(topic, data, info["received_timestamp"], info["source_timestamp"])
+                if stamped:
+                    sec, nsec = _STAMP.unpack_from(data, 4)
+                    ns = sec * 1_000_000_000 + nsec
+                    if ns > newest.get(topic, -1):
+                        newest[topic] = ns
         sub = self.node.create_subscription(cls, topic, callback, qosmod.to_rclpy(profile), raw=True)
         self.subs[topic] = (sub, msgdefs.normalize_type(msg_type), profile["reliability"])
         self.log(f"[record] recording {topic} ({msg_type})")
@@ -124,8 +172,11 @@ class Recorder:
 
 
 def run_recorder(bag_dir, topics=(), all_topics=False, exclude=None, events=True,
-                 max_duration=None, node_name="ftx8_recorder") -> int:
-    """Record until SIGINT/SIGTERM (or ``max_duration`` s), close the bag properly; returns 0."""
+                 max_duration=None, node_name="ftx8_recorder", progress=False) -> int:
+    """Record until SIGINT/SIGTERM (or ``max_duration`` s), close the bag properly; returns 0.
+
+    On the stop signal the messages already queued are still written (until 0.2 s pass without
+    one, at most 2 s). ``progress``: publish ``topics.RECORD_PROGRESS`` (see there)."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
     stop = threading.Event()
@@ -143,14 +194,25 @@ def run_recorder(bag_dir, topics=(), all_topics=False, exclude=None, events=True
             executor = SingleThreadedExecutor()
         executor.add_node(node)
         from .. import topics as ftx8_topics
-        rec = Recorder(node, writer, topics, all_topics, exclude, events,
-                       expected={t: ty for t, ty in ftx8_topics.TOPIC_TYPES.items()
-                                 if all_topics or t in set(topics)})
+        expected = {t: ty for t, ty in ftx8_topics.TOPIC_TYPES.items() if all_topics or t in set(topics)}
+        rec = Recorder(node, writer, topics, all_topics, exclude, events, expected=expected,
+                       progress=(ftx8_topics.RECORD_PROGRESS,
+                                 [t for t in ftx8_topics.STAMPED_TOPICS if t in expected]) if progress else None)
         rec.discover()
         print(f"[record] writing {writer.path}", file=sys.stderr, flush=True)
         t_end = None if max_duration is None else time.monotonic() + max_duration
         while not stop.is_set() and (t_end is None or time.monotonic() < t_end):
             executor.spin_once(timeout_sec=0.05)
+        # drain: what the middleware has already delivered to our readers still goes into the bag
+        t_quit = time.monotonic() + 2.0
+        last, quiet = sum(writer.counts.values()), time.monotonic()
+        while time.monotonic() < t_quit:
+            executor.spin_once(timeout_sec=0.02)
+            n = sum(writer.counts.values())
+            if n != last:
+                last, quiet = n, time.monotonic()
+            elif time.monotonic() - quiet > 0.2:
+                break
     finally:
         writer.close()
         for s, h in old.items():

@@ -62,6 +62,13 @@ SIM_EXTRA = {
                        "of the graph's speed at 1 kHz)", (1, 1000)),
     "probe_s": (1.0, "s (wall), after a lock-step timeout: how long the measurement is resent to find "
                      "the first silent topic of the chain", (0.1, 60.0)),
+    "recorder_max_lag": (0, "lock-step: steps a recorder (record.py --progress, on "
+                            "/ftx8/record/progress) may fall behind before the next step is held, so a "
+                            "recorder that cannot keep up slows the run instead of losing messages; "
+                            "0 = no recorder to wait for (launch.py --record sets 250)", (0, 100000)),
+    "recorder_timeout_s": (10.0, "s (wall): longest hold for a recorder whose progress has stopped; then "
+                                 "the run stops (exit 3), or at the last step finishes with a warning",
+                           (0.1, 600.0)),
 }
 
 
@@ -115,6 +122,13 @@ class SimNode(RecordableNode, Node):
                                  raw=True)
         self.create_subscription(PoseStamped, topics.SETPOINT_POSE, guarded(self, self._on_sp), qos.CONTROL,
                                  raw=True)
+        # recorder flow control (lock-step): hold the next step ("step") or the end ("finish")
+        self.rec_lag_ns = rp["recorder_max_lag"] * timing.t_ns_of(1, self.dt) if self.lockstep else 0
+        self.rec_ns, self.t_rec, self.held, self.t_hold = -1, time.monotonic(), None, None
+        if self.rec_lag_ns:
+            from rclpy.qos import QoSProfile, ReliabilityPolicy
+            self.create_subscription(Clock, topics.RECORD_PROGRESS, guarded(self, self._on_rec_progress),
+                                     QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE), raw=True)
         # last stamp seen per chain topic; the intermediate ones (wrench estimate, accel_cmd) are only
         # monitored after a lock-step timeout, by a probe (see _watchdog): no per-step cost
         self.last = {tp: -1 for tp, _ in topics.LOCKSTEP_CHAIN}
@@ -198,6 +212,9 @@ class SimNode(RecordableNode, Node):
         for old in [s for s in self.q_sp if s < self.t_ns]:
             del self.q_sp[old]
         if self.k >= self.n - 1:
+            if self._recorder_behind("finish"):
+                self.held, self.t_hold = "finish", now
+                return
             self._finish()
             return
         self.x = self.plant.step(self.x, w_cmd, self.pp, self.dt)
@@ -207,7 +224,31 @@ class SimNode(RecordableNode, Node):
         if t >= self.next_progress:
             self._progress(t, done=False)
             self.next_progress += self.rp["progress_s"]
+        if self._recorder_behind("step"):
+            self.held, self.t_hold = "step", now
+            return
         self._publish_step()
+
+    def _recorder_behind(self, what: str) -> bool:
+        """Recorder flow control: is the recorder too far behind for the next step ('step': more
+        than recorder_max_lag steps) or for the end ('finish': it lacks the last step)?"""
+        if not self.rec_lag_ns:
+            return False
+        if what == "finish":
+            return self.rec_ns < self.t_ns
+        return timing.t_ns_of(self.k, self.dt) - self.rec_ns > self.rec_lag_ns
+
+    def _on_rec_progress(self, data):
+        ns = _raw_stamp(data)  # rosgraph_msgs/Clock: the stamp right after the encapsulation header
+        if ns > self.rec_ns:
+            self.rec_ns, self.t_rec = ns, time.monotonic()
+        held = self.held
+        if held is not None and not self._recorder_behind(held):
+            self.held = None
+            if held == "finish":
+                self._finish()
+            else:
+                self._publish_step()
 
     def _progress(self, t, done):
         wall = time.monotonic() - (self.t_wall0 or time.monotonic())
@@ -337,6 +378,19 @@ class SimNode(RecordableNode, Node):
             self._publish_step()
             return
         if not self.lockstep:
+            return
+        if self.held is not None:  # waiting for the recorder, not for the chain
+            silent = now - max(self.t_hold, self.t_rec)
+            if silent > self.rp["recorder_timeout_s"]:
+                behind = (timing.t_ns_of(self.k, self.dt) - self.rec_ns) / timing.t_ns_of(1, self.dt)
+                msg = (f"recorder {behind:.0f} steps behind and no progress on {topics.RECORD_PROGRESS} "
+                       f"for {silent:.1f} s")
+                if self.held == "finish":
+                    self.get_logger().warn(msg + "; finishing: the bag may lack the last steps")
+                    self.held = None
+                    self._finish()
+                    return
+                raise GraphStop(EXIT_TIMEOUT, msg + f" at t = {self.k * self.dt:.3f} s; stopping")
             return
         waited = now - self.t_pub
         if self.k == 0 and waited > 0.5 * (self.resends + 1) and self.resends < 10:
