@@ -182,7 +182,12 @@ NOTES = """## Reading the FAILs and the ratios
   on choices the paper does not give: Q^p, Gamma_d, Gamma_Theta and the scaling of Phi (we normalise
   Phi by m g). The paper's z_b MAE_a is several times smaller than its y_b one; with an unnormalised
   Phi (f_z,b ~ -m g) the Theta adaptation on z is ~(m g)^2 times faster than on x, y, which would do
-  that, but on our chain a 10x larger Gamma_Theta made the z_b AA run unstable at contact.
+  that. Measured (docs/beyond.md section 4): the z_b AA error sits in the force ramps (93 % of MAE_a)
+  and in p_n, not q_sp; it scales as one over the z integral gain Gamma_d + 1.21 Gamma_Theta, and
+  Gamma_Theta = 10 brings it to 1.4-2.0x the paper's with every claim holding, but the paper's value
+  needs about 37, and our z loop (0.15 s motor lag) goes unstable between 25 and 28 (1 Hz
+  oscillation during the approach, before any contact). So the gap is this integral rate, capped by
+  the loop's stability; how the paper's loop stays stable there is not found. Defaults unchanged.
 - **MAE_a at small alpha**: the paper's MAE_a falls much less than the force does between alpha = 1
   and 0.25 (a floor near 0.5 mm, e.g. from sensor noise or unmodelled dynamics in its set-up); our
   noise-free plant has no floor, so our small-alpha MAE_a is below the paper's.
