@@ -41,7 +41,7 @@ def _one(job):
 
     keep_log = abs(alpha - 1.0) < 1e-12
     try:
-        rec, log = run(case, ctrl, alpha, log=keep_log, **overrides)
+        rec, log = run(case, ctrl, alpha, log=keep_log, log_internals=False, **overrides)
     except Exception as exc:  # reported per run, the others go on
         return dict(case=case, controller=ctrl, alpha=alpha, error=f"{type(exc).__name__}: {exc}")
     if keep_log:

@@ -100,3 +100,17 @@ def test_bench_scenario_main_path_prints_real_time_factor():
     for line in lines:
         rtf = float(line.split("->")[1].split("x real time")[0])
         assert rtf > 0.0
+
+
+def test_log_without_internals_is_the_same_run_with_fewer_keys():
+    """log_internals=False (reproduce.py) drops the adapted parameters and errors from the log only:
+    the record and every logged key are identical to the full log's."""
+    from ftx8_control.batch import LOG_DOC, run
+
+    rec_full, full = run("zb", "aa", 1.0, log=True, t_end=10.4)
+    rec_lean, lean = run("zb", "aa", 1.0, log=True, log_internals=False, t_end=10.4)
+    assert set(lean) == set(LOG_DOC) and set(lean) < set(full)
+    assert {"K_q1", "M_hat", "Theta", "V_m"} <= set(full) - set(lean)
+    for k in lean:
+        np.testing.assert_array_equal(lean[k], full[k], err_msg=k)
+    assert {k: v for k, v in rec_lean.items() if k != "wall_s"} == {k: v for k, v in rec_full.items() if k != "wall_s"}

@@ -87,12 +87,14 @@ def _extra_fields(out) -> list[str]:
 
 
 def run(case: str = "yb", controller: str = "aa", alpha: float | None = None, *, log: bool = False,
-        config_dir=None, progress=None, plant_config_dir=None, **overrides):
+        config_dir=None, progress=None, plant_config_dir=None, log_internals: bool = True, **overrides):
     """Run one scenario. Returns ``(record, log_dict_or_None)``.
 
     ``record`` = {"case", "controller", "alpha", "MAE_a", "F_max", "F_MA", "xi_max", "t_c", "wall_s",
     "sim_s"} (SI). ``overrides`` go to the scenario (e.g. ``t_end=14.0``). ``progress(t, t_end)`` is
     called about once per simulated second. ``plant_config_dir``: see :func:`setup`.
+    ``log_internals=False`` leaves the adapted parameters, errors and Lyapunov values out of the log
+    (LOG_DOC's fixed keys only; about 1 s less per 40-s run, for callers that only plot those).
     """
     sc, pp, cp = setup(case, controller, alpha, config_dir, plant_config_dir=plant_config_dir, **overrides)
     dt = sc.dt
@@ -135,7 +137,7 @@ def run(case: str = "yb", controller: str = "aa", alpha: float | None = None, *,
             T["a_cmd"].append(co.a_cmd)
             T["omega"].append(o.w)
             T["omega_cmd"].append(co.w_cmd)
-            if k == 0:
+            if k == 0 and log_internals:
                 extra = {name: [] for name in _extra_fields(co)}
             for name, buf in extra.items():
                 buf.append(np.array(getattr(co, name), dtype=float))
