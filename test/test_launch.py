@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from graph_helpers import LAUNCH, ROOT, alive, cmdline, env_for, reap, start_launch, wait_children
+from graph_helpers import LAUNCH, ROOT, alive, cmdline, env_for, reap, run_launch, start_launch, wait_children
 
 
 def test_help():
@@ -199,3 +199,25 @@ def test_a_stalled_recorder_holds_the_lock_step_run_and_loses_nothing(tmp_path):
             st = m.clock if topic == tp.CLOCK else m.header.stamp
             steps.add(round((st.sec * 10**9 + st.nanosec) / 10**6))
         assert steps == want, f"{topic}: missing {len(want - steps)} steps, first {sorted(want - steps)[:5]}"
+
+
+def test_recorded_run_with_decimated_telemetry_and_clock_ends_without_waiting_for_missing_steps(tmp_path):
+    """With --telemetry-every 7 and --clock-every 3 the stamped topics share only every 21st step: the
+    simulator's hold for the recorder (lag and end of run) counts in those steps, so the run ends at
+    once instead of waiting out recorder_timeout_s for stamps that never come, and the bag has every
+    /clock step (multiples of 3) and every telemetry step (multiples of 7)."""
+    from ftx8_interfaces_py import topics as tp
+    from ftx8_interfaces_py.bag import open_bag
+
+    bag = tmp_path / "dec"
+    rc, out, err = run_launch(94, "--t-end", "0.5", "--record", str(bag), "--telemetry-every", "7",
+                              "--clock-every", "3", timeout=120)
+    assert rc == 0, err[-3000:]
+    assert "recorder" not in err.lower().replace("[record]", ""), err[-3000:]
+    b = open_bag(bag)
+
+    def steps(topic, get):
+        return {round((get(m).sec * 10**9 + get(m).nanosec) / 10**6) for _, _, m in b.decoded(topics=[topic])}
+    assert steps(tp.CLOCK, lambda m: m.clock) == set(range(0, 501, 3))
+    assert steps(tp.CONTACT_FORCE, lambda m: m.header.stamp) == set(range(0, 501, 7))
+    assert steps(tp.ODOM, lambda m: m.header.stamp) == set(range(501))

@@ -124,6 +124,9 @@ class SimNode(RecordableNode, Node):
                                  raw=True)
         # recorder flow control (lock-step): hold the next step ("step") or the end ("finish")
         self.rec_lag_ns = rp["recorder_max_lag"] * timing.t_ns_of(1, self.dt) if self.lockstep else 0
+        # every stamped topic carries the steps that are multiples of this (telemetry, /clock decimation)
+        self.rec_every = math.lcm(rp["telemetry_every"], rp["clock_every"])
+        self.rec_lag_ns += timing.t_ns_of(self.rec_every, self.dt) if self.rec_lag_ns else 0
         self.rec_ns, self.t_rec, self.held, self.t_hold = -1, time.monotonic(), None, None
         if self.rec_lag_ns:
             from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -234,8 +237,8 @@ class SimNode(RecordableNode, Node):
         than recorder_max_lag steps) or for the end ('finish': it lacks the last step)?"""
         if not self.rec_lag_ns:
             return False
-        if what == "finish":
-            return self.rec_ns < self.t_ns
+        if what == "finish":  # the last step that every stamped topic carries
+            return self.rec_ns < timing.t_ns_of((self.k // self.rec_every) * self.rec_every, self.dt)
         return timing.t_ns_of(self.k, self.dt) - self.rec_ns > self.rec_lag_ns
 
     def _on_rec_progress(self, data):
