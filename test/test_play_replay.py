@@ -51,37 +51,27 @@ def _pose(m):
 
 
 def _record_run(bag: Path, domain: int) -> None:
-    rec = subprocess.Popen([PY, str(ROOT / "scripts/record.py"), "--all", "-o", str(bag)], env=_env(domain),
-                           stderr=subprocess.PIPE)
-    try:
-        assert wait_for_line(rec, "[record] writing", 60)  # subscribed to the ftx8 topic map
-        r = subprocess.run([PY, str(ROOT / "scripts/launch.py"), "--t-end", str(T_END), "--domain-id",
-                            str(domain), "--quiet"], capture_output=True, text=True, timeout=300)
-        assert r.returncode == 0, r.stderr[-2000:]
-    finally:
-        if rec.poll() is None:
-            rec.send_signal(signal.SIGINT)
-        assert rec.wait(timeout=30) == 0
+    """Record a lock-step run the way a user does: launch.py --record (the nodes wait for the
+    recorder before their first step, so the bag starts at step 0)."""
+    r = subprocess.run([PY, str(ROOT / "scripts/launch.py"), "--t-end", str(T_END), "--domain-id", str(domain),
+                        "--record", str(bag), "--quiet"], capture_output=True, text=True, timeout=300,
+                       env=_env(domain))
+    assert r.returncode == 0, r.stderr[-2000:]
 
 
 @pytest.fixture(scope="module")
 def recorded_run(tmp_path_factory):
-    """A bag of a whole lock-step run, every step from 0.
-
-    The simulator starts stepping once its controllers are matched; it does not wait for a
-    recorder, whose reader DDS may match a few steps later (reported to the node-graph engineer:
-    the fix is for the simulator to count the recorder among the subscribers it waits for). So the
-    run is recorded with a ready recorder, and repeated (at most 3 times) if that race still cut
-    off its first steps; the replay itself is then checked without any allowance.
-    """
+    """A bag of a whole lock-step run, every step from 0 (launch.py --record; a run that still
+    missed steps is repeated, at most 3 times, and the replay itself is checked without allowance)."""
     tmp = tmp_path_factory.mktemp("replay")
     n_steps = int(round(T_END / 1e-3)) + 1
     for attempt in range(3):
         bag = tmp / f"run{attempt}"
         _record_run(bag, 130)
         b = open_bag(bag)
-        if all(b.topics[t].count >= n_steps for t in (tp.ODOM, tp.ROTOR_SPEED, tp.CLOCK, tp.WRENCH_ESTIMATE,
-                                                       tp.SETPOINT_POSE)):
+        # a topic the recorder matched too late for even one message has no channel at all
+        if all(t in b.topics and b.topics[t].count >= n_steps
+               for t in (tp.ODOM, tp.ROTOR_SPEED, tp.CLOCK, tp.WRENCH_ESTIMATE, tp.SETPOINT_POSE)):
             return tmp, bag
     pytest.fail(f"3 recorded runs all missed their first steps: {[(t, i.count) for t, i in b.topics.items()]}")
 
