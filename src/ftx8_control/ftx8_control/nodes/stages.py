@@ -184,7 +184,8 @@ class StageNode(RecordableNode, Node):
         else:
             t = (t_ns - self.t0_ns) * 1e-9
         self.cached = []
-        self.telemetry = self.n_steps % self.tele_every == 0
+        # lock-step: telemetry on the steps k that are multiples (the same steps in every node)
+        self.telemetry = (k if self.lockstep else self.n_steps) % self.tele_every == 0
         self.n_steps += 1
         self.step(t_ns, t, vals, status)
         self.t_last = t_ns

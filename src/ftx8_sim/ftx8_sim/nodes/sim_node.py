@@ -183,7 +183,9 @@ class SimNode(RecordableNode, Node):
 
     def _truth(self, x, t, t_ns):
         """Metric samples of step k (f_T_n, a_n as the batch runner reads them) and the truth topics."""
-        if self.n_pub % self.rp["telemetry_every"]:
+        # lock-step: the steps k that are multiples of telemetry_every (a resend of step 0 must not
+        # shift them; the controllers use k too); free-running: every telemetry_every-th publication
+        if (self.k if self.lockstep else self.n_pub) % self.rp["telemetry_every"]:
             self.n_pub += 1
             self.truth = (x.p_n, x.xi, *self.plant.contact_truth(x, self.pp))
             return
