@@ -11,6 +11,12 @@ import pytest
 from graph_helpers import LAUNCH, ROOT, alive, cmdline, env_for, reap, run_launch, start_launch, wait_children
 
 
+def _stage_node(domain: int, stage: str, *ros_args: str) -> subprocess.CompletedProcess:
+    """Start one controller node alone with ``--ros-args ros_args`` (it is expected to stop itself)."""
+    return subprocess.run([sys.executable, "-m", "ftx8_control.nodes.stages", stage, "--ros-args", *ros_args],
+                          capture_output=True, text=True, timeout=60, env=env_for(domain), cwd=str(ROOT))
+
+
 def test_help():
     r = subprocess.run([sys.executable, str(LAUNCH), "--help"], capture_output=True, text=True, timeout=30)
     assert r.returncode == 0 and "--single-process" in r.stdout and "--json" in r.stdout
@@ -62,9 +68,7 @@ def test_silent_topic_is_named_and_the_simulator_stops():
 
 
 def test_invalid_parameter_stops_node_at_startup_with_clear_message():
-    r = subprocess.run([sys.executable, "-m", "ftx8_control.nodes.stages", "observer", "--ros-args", "-p",
-                        "hold_s:=-1.0"], capture_output=True, text=True, timeout=60, env=env_for(53),
-                       cwd=str(ROOT))
+    r = _stage_node(53, "observer", "-p", "hold_s:=-1.0")
     assert r.returncode == 2, r.stderr[-2000:]
     assert "hold_s" in r.stderr and "invalid parameter" in r.stderr
 
@@ -79,9 +83,7 @@ def test_launch_rejects_bad_rates_and_bench_graph_help():
 
 
 def test_invalid_telemetry_rate_stops_node_at_startup():
-    r = subprocess.run([sys.executable, "-m", "ftx8_control.nodes.stages", "position", "--ros-args", "-p",
-                        "telemetry_every:=0"], capture_output=True, text=True, timeout=60, env=env_for(54),
-                       cwd=str(ROOT))
+    r = _stage_node(54, "position", "-p", "telemetry_every:=0")
     assert r.returncode == 2, r.stderr[-2000:]
     assert "telemetry_every" in r.stderr and "invalid parameter" in r.stderr
 
@@ -124,9 +126,7 @@ def test_record_holds_every_step_of_the_run(tmp_path, layout, domain):
 def test_model_parameter_override_that_the_node_would_ignore_stops_it():
     """Model parameters come from the config files; a differing -p/--params-file value is an error, not
     a value silently shown but not used."""
-    r = subprocess.run([sys.executable, "-m", "ftx8_control.nodes.stages", "observer", "--ros-args", "-p",
-                        "observer.K_F:=5.0"], capture_output=True, text=True, timeout=60, env=env_for(55),
-                       cwd=str(ROOT))
+    r = _stage_node(55, "observer", "-p", "observer.K_F:=5.0")
     assert r.returncode == 2, r.stderr[-2000:]
     assert "observer.K_F = 5.0 given to the node differs from 1.0 in the config files" in r.stderr
 
@@ -147,9 +147,7 @@ def test_edited_params_file_reaches_the_admittance_node_and_is_refused(tmp_path)
     assert "Gamma_1: 50.0" in src
     edited = tmp_path / "control.yaml"
     edited.write_text(src.replace("Gamma_1: 50.0", "Gamma_1: 40.0"))
-    r = subprocess.run([sys.executable, "-m", "ftx8_control.nodes.stages", "admittance", "--ros-args",
-                        "--params-file", str(edited)], capture_output=True, text=True, timeout=60,
-                       env=env_for(56), cwd=str(ROOT))
+    r = _stage_node(56, "admittance", "--params-file", str(edited))
     assert r.returncode == 2, r.stderr[-2000:]
     assert "aa.Gamma_1 = 40.0 given to the node differs from 50.0" in r.stderr
 

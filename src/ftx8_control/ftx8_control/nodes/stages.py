@@ -88,7 +88,7 @@ class StageNode(RecordableNode, Node):
         self.n_steps = 0
         self.running = False
         self.gate_t0 = None  # wall time of the first input while outputs wait for expected subscribers
-        self.gate_open = not self.lockstep or rp["extra_subscribers"] == 0
+        self.gate_open = not (self.lockstep and self.recorded)
         self._flat, self._cdr = {}, {}
         if not self.lockstep:
             self.create_timer(1.0 / rp["rate_hz"], guarded(self, self._on_timer))

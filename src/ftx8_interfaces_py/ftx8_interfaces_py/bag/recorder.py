@@ -16,17 +16,15 @@ from __future__ import annotations
 
 import re
 import signal
-import struct
 import sys
 import threading
 import time
 
+from .. import conversions as cv
 from . import msgdefs, qos as qosmod
 from .writer import BagWriter
 
 __all__ = ["Recorder", "run_recorder"]
-
-_STAMP = struct.Struct("<iI")  # builtin_interfaces/Time (little-endian CDR)
 
 
 def _hidden(topic: str) -> bool:
@@ -67,7 +65,6 @@ class Recorder:
             from rclpy.qos import QoSProfile, ReliabilityPolicy
             self._progress_pub = node.create_publisher(
                 Clock, self.progress_topic, QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
-            self._progress_msg = Clock()
             node.create_timer(0.02, self.publish_progress)
 
     def progress_ns(self):
@@ -80,9 +77,7 @@ class Recorder:
         ns = self.progress_ns()
         if ns is None:
             return
-        m = self._progress_msg
-        m.clock.sec, m.clock.nanosec = divmod(ns, 1_000_000_000)
-        self._progress_pub.publish(m)
+        self._progress_pub.publish(cv.clock_cdr(ns))
 
     def _want(self, topic: str) -> bool:
         if topic == self.progress_topic:
@@ -113,35 +108,28 @@ class Recorder:
 
         if offered is not None:
             register()
-        newest = self.newest
-        if self.events and topic in self.stamped:
-            def callback(data):
-                if topic not in channels:
-                    register()
-                now = time.time_ns()
-                writer.write(topic, data, now, now)
-                sec, nsec = _STAMP.unpack_from(data, 4)  # after the 4-byte CDR encapsulation header
-                ns = sec * 1_000_000_000 + nsec
-                if ns > newest.get(topic, -1):
-                    newest[topic] = ns
-        elif self.events:
-            def callback(data):
-                if topic not in channels:
-                    register()
-                now = time.time_ns()
-                writer.write(topic, data, now, now)
-        else:
-            stamped = topic in self.stamped
+        newest, stamped = self.newest, topic in self.stamped
 
+        def note_stamp(data):  # for progress: the newest stamp written on this topic
+            ns = cv.stamp_from_cdr(data)
+            if ns > newest.get(topic, -1):
+                newest[topic] = ns
+
+        if self.events:
+            def callback(data):
+                if topic not in channels:
+                    register()
+                now = time.time_ns()
+                writer.write(topic, data, now, now)
+                if stamped:
+                    note_stamp(data)
+        else:
             def callback(data, info):
                 if topic not in channels:
                     register()
                 writer.write(topic, data, info["received_timestamp"], info["source_timestamp"])
                 if stamped:
-                    sec, nsec = _STAMP.unpack_from(data, 4)
-                    ns = sec * 1_000_000_000 + nsec
-                    if ns > newest.get(topic, -1):
-                        newest[topic] = ns
+                    note_stamp(data)
         sub = self.node.create_subscription(cls, topic, callback, qosmod.to_rclpy(profile), raw=True)
         self.subs[topic] = (sub, msgdefs.normalize_type(msg_type), profile["reliability"])
         self.log(f"[record] recording {topic} ({msg_type})")

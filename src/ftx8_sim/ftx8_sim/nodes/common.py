@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import struct
 import sys
 import traceback
 
@@ -29,7 +28,8 @@ import numpy as np
 
 from ftx8_sim.config import ConfigError, describe, to_dict
 
-__all__ = ["RUN_PARAMS", "MATCH_WAIT_S", "DRAIN_S", "drain_recorded_writers", "RecordableNode", "unmatched_outputs", "raw_sim_clock", "declare_run_params", "declare_readonly", "flatten", "run_nodes", "GraphStop", "Flattener",
+__all__ = ["RUN_PARAMS", "MATCH_WAIT_S", "DRAIN_S", "drain_recorded_writers", "RecordableNode", "ftx8_publishers",
+           "unmatched_outputs", "raw_sim_clock", "declare_run_params", "declare_readonly", "flatten", "run_nodes", "GraphStop", "Flattener",
            "EXIT_OK", "EXIT_ERROR", "EXIT_CONFIG", "EXIT_TIMEOUT", "EXIT_FAILSAFE"]
 
 EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT, EXIT_FAILSAFE = 0, 1, 2, 3, 4
@@ -64,12 +64,23 @@ class RecordableNode:
     ``extra_subscribers`` > 0 (a recorder listens) every publisher gets ``qos.recorded_writer`` of
     its profile, so a recorder that falls behind under load loses nothing (see ftx8_interfaces_py.qos)."""
 
-    def create_publisher(self, msg_type, topic, qos_profile, **kw):
+    @property
+    def recorded(self) -> bool:
+        """A recorder listens (run parameter ``extra_subscribers`` > 0; False before it is declared)."""
         rp = getattr(self, "rp", None)
-        if rp and rp.get("extra_subscribers", 0) > 0 and not isinstance(qos_profile, int):
+        return bool(rp) and rp.get("extra_subscribers", 0) > 0
+
+    def create_publisher(self, msg_type, topic, qos_profile, **kw):
+        if self.recorded and not isinstance(qos_profile, int):
             from ftx8_interfaces_py import qos
             qos_profile = qos.recorded_writer(qos_profile)
         return super().create_publisher(msg_type, topic, qos_profile, **kw)
+
+
+def ftx8_publishers(node) -> list:
+    """The node's publishers on the graph's topics (``topics.TOPIC_TYPES``; not /rosout etc.)."""
+    from ftx8_interfaces_py import topics
+    return [p for p in node.publishers if p.topic_name in topics.TOPIC_TYPES]
 
 
 def unmatched_outputs(node, extra: int) -> list[str]:
@@ -82,10 +93,8 @@ def unmatched_outputs(node, extra: int) -> list[str]:
     """
     from ftx8_interfaces_py import topics
     short = []
-    for pub in node.publishers:
+    for pub in ftx8_publishers(node):
         tp = pub.topic_name
-        if tp not in topics.TOPIC_TYPES:
-            continue
         want = node.count_subscribers(tp)
         if extra > 0:
             want = max(want, topics.GRAPH_SUBSCRIBERS.get(tp, 0) + extra)
@@ -109,9 +118,6 @@ def _descriptor(name, description, read_only=False, rng=None, ptype=None):
     return d
 
 
-_STAMP = struct.Struct("<iI")
-
-
 def raw_sim_clock(node) -> None:
     """Make the node's use_sim_time clock read /clock from raw CDR (same effect, ~3x cheaper).
 
@@ -126,13 +132,14 @@ def raw_sim_clock(node) -> None:
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rclpy.time import Time
     from rosgraph_msgs.msg import Clock
+
+    from ftx8_interfaces_py.conversions import stamp_from_cdr
     ts = getattr(node, "_time_source", None)
     if ts is None or not hasattr(ts, "_clock_sub") or not hasattr(ts, "_associated_clocks"):
         return
 
     def on_clock(data: bytes) -> None:
-        sec, nsec = _STAMP.unpack_from(data, 4)
-        t = Time(seconds=sec, nanoseconds=nsec, clock_type=ClockType.ROS_TIME)
+        t = Time(nanoseconds=stamp_from_cdr(data), clock_type=ClockType.ROS_TIME)
         ts._last_time_set = t
         for clock in ts._associated_clocks:
             clock.set_ros_time_override(t)
@@ -333,9 +340,7 @@ def drain_recorded_writers(nodes, budget_s: float = DRAIN_S) -> bool:
     import rclpy
     from rclpy.duration import Duration
 
-    from ftx8_interfaces_py import topics
-    pubs = [p for n in nodes if (getattr(n, "rp", None) or {}).get("extra_subscribers", 0) > 0
-            for p in n.publishers if p.topic_name in topics.TOPIC_TYPES]
+    pubs = [p for n in nodes if getattr(n, "recorded", False) for p in ftx8_publishers(n)]
     if not pubs or not rclpy.ok():
         return True
     t_end = time.monotonic() + budget_s
@@ -405,7 +410,7 @@ def run_nodes(factories, args=None, executor: str = "events") -> int:
                     break
                 if stop_sig:
                     break
-        except (KeyboardInterrupt, ExternalShutdownException):
+        except ExternalShutdownException:  # SIGINT/SIGTERM are ours (stop_sig), not KeyboardInterrupt
             code = EXIT_OK
         drain_recorded_writers(nodes)
         return code

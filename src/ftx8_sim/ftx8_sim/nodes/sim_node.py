@@ -25,7 +25,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import struct
 import sys
 import time
 
@@ -42,10 +41,8 @@ from ftx8_sim.nodes.common import (EXIT_FAILSAFE, EXIT_OK, EXIT_TIMEOUT, MATCH_W
 
 __all__ = ["SimNode", "main"]
 
-_STAMP = struct.Struct("<iI")
 #: free-running: most plant steps one timer tick may take to catch up with the wall clock
 MAX_CATCHUP = 50
-#: start-up: wall seconds to wait for discovered subscribers of the measurement to match
 CONTACT_STATE_LABELS = ("t", "s", "s_dot", "delta", "delta_dot", "a_n[0]", "a_n[1]", "a_n[2]")
 STATUS_LABELS = ("t", "k", "rtf", "done")
 SIM_EXTRA = {
@@ -70,12 +67,6 @@ SIM_EXTRA = {
                                  "the run stops (exit 3), or at the last step finishes with a warning",
                            (0.1, 600.0)),
 }
-
-
-def _raw_stamp(data: bytes) -> int:
-    """Header stamp (ns) of a CDR message whose first field is std_msgs/Header (4-byte encapsulation)."""
-    sec, nsec = _STAMP.unpack_from(data, 4)
-    return sec * cv.NS + nsec
 
 
 class SimNode(RecordableNode, Node):
@@ -123,10 +114,11 @@ class SimNode(RecordableNode, Node):
         self.create_subscription(PoseStamped, topics.SETPOINT_POSE, guarded(self, self._on_sp), qos.CONTROL,
                                  raw=True)
         # recorder flow control (lock-step): hold the next step ("step") or the end ("finish")
-        self.rec_lag_ns = rp["recorder_max_lag"] * timing.t_ns_of(1, self.dt) if self.lockstep else 0
-        # every stamped topic carries the steps that are multiples of this (telemetry, /clock decimation)
+        # every stamped topic carries the steps that are multiples of rec_every (telemetry and /clock
+        # decimation), so the recorder's progress may trail by that much more than the allowed lag
         self.rec_every = math.lcm(rp["telemetry_every"], rp["clock_every"])
-        self.rec_lag_ns += timing.t_ns_of(self.rec_every, self.dt) if self.rec_lag_ns else 0
+        lag = rp["recorder_max_lag"] if self.lockstep else 0
+        self.rec_lag_ns = timing.t_ns_of(lag + self.rec_every, self.dt) if lag else 0
         self.rec_ns, self.t_rec, self.held, self.t_hold = -1, time.monotonic(), None, None
         if self.rec_lag_ns:
             from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -244,7 +236,7 @@ class SimNode(RecordableNode, Node):
         return timing.t_ns_of(self.k, self.dt) - self.rec_ns > self.rec_lag_ns
 
     def _on_rec_progress(self, data):
-        ns = _raw_stamp(data)  # rosgraph_msgs/Clock: the stamp right after the encapsulation header
+        ns = cv.stamp_from_cdr(data)  # rosgraph_msgs/Clock: the stamp comes first, as in a Header
         if ns > self.rec_ns:
             self.rec_ns, self.t_rec = ns, time.monotonic()
         held = self.held
@@ -290,7 +282,7 @@ class SimNode(RecordableNode, Node):
     # -- callbacks ---------------------------------------------------------------------------------
     def _monitor(self, topic):
         def cb(data):
-            self.last[topic] = _raw_stamp(data)
+            self.last[topic] = cv.stamp_from_cdr(data)
         return cb
 
     def _start_monitors(self):
