@@ -54,11 +54,6 @@ def _pdeathsig():
         pass
 
 
-def default_domain_id() -> int:
-    """A per-run domain id in 161..230 (tests use 20..99, the bag tools 100..160)."""
-    return 161 + os.getpid() % 70
-
-
 def write_run_params(path: Path, args, metrics_json: Path) -> None:
     import yaml
     tele = args.telemetry_every if args.telemetry_every is not None else (1 if args.record else 10)
@@ -145,7 +140,8 @@ def parse(argv=None):
                     help="lockstep: sim time, deterministic (default); free: wall clock")
     ap.add_argument("--t-end", type=float, help="override the scenario duration (s)")
     ap.add_argument("--config-dir", type=Path, help="config directory (default: the repo's config/)")
-    ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or per run)")
+    ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a free id in 1..101 claimed for this run, "
+                         "ftx8_interfaces_py.domains)")
     ap.add_argument("--step-timeout", type=float, default=5.0,
                     help="lock-step: wall seconds before a silent topic stops the run (default 5)")
     ap.add_argument("--record", type=Path, metavar="BAG_DIR",
@@ -175,8 +171,24 @@ def parse(argv=None):
 
 def main(argv=None) -> int:
     args = parse(argv)
-    domain = args.domain_id if args.domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID",
-                                                                                   default_domain_id()))
+    claim = None  # held until the launcher exits: no other run or test suite takes this domain
+    if args.domain_id is not None:
+        domain = args.domain_id
+    elif os.environ.get("ROS_DOMAIN_ID", "").strip():
+        raw = os.environ["ROS_DOMAIN_ID"].strip()
+        if not raw.isdigit() or not 0 <= int(raw) <= 232:
+            sys.stderr.write(f"launch.py: error: ROS_DOMAIN_ID={raw!r} in the environment: must be an integer "
+                             "in 0..232 (or unset it for a per-run domain)\n")
+            return 2
+        domain = int(raw)
+    else:
+        from ftx8_interfaces_py.domains import DomainError, claim_domain
+        try:
+            claim = claim_domain()
+        except DomainError as e:
+            sys.stderr.write(f"launch.py: error: {e}\n")
+            return 2
+        domain = claim.id
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                PYTHONUNBUFFERED="1")
     tty = sys.stderr.isatty()

@@ -19,13 +19,10 @@ from ftx8_interfaces_py.bag import msgdefs, qos as qosmod
 from ftx8_interfaces_py.bag.fmt import parse_field_path
 
 ROOT = Path(__file__).resolve().parents[1]
-# Bags written by real ROS tooling: ../shared/fixtures/rosbag2 beside the checkout, or wherever
-# FTX8_FIXTURES points (a CI clone elsewhere on the machine); /work/shared is the workplace's copy.
-FIXTURES = next((p for p in (Path(os.environ.get("FTX8_FIXTURES", ROOT / ".." / "shared" / "fixtures" / "rosbag2")),
-                             Path("/work/shared/fixtures/rosbag2")) if p.is_dir()),
-                ROOT / ".." / "shared" / "fixtures" / "rosbag2")
+# Bags written by real ROS tooling (their README says which tool wrote each), copied into the repo so
+# that every clone tests against them; a missing fixture is a failure, not a skip.
+FIXTURES = ROOT / "test" / "fixtures" / "rosbag2"
 PY = sys.executable
-needs_fixtures = pytest.mark.skipif(not FIXTURES.is_dir(), reason=f"fixtures not found at {FIXTURES}")
 
 QOS = {"history": "keep_last", "depth": 20, "reliability": "reliable", "durability": "volatile"}
 
@@ -178,7 +175,6 @@ def test_qos_round_trip_through_rosbags_parser():
         qosmod.load_profiles("- history: sometimes\n")
 
 
-@needs_fixtures
 @pytest.mark.parametrize("name,counts", [
     ("only_topics.mcap", {"/parameter_events": 7, "/rosout": 0, "/events/write_split": 0}),
     ("talker.mcap", {"/rosout": 10, "/parameter_events": 0, "/topic": 10}),
@@ -313,7 +309,6 @@ def test_cli_info_echo_plot(tmp_path, written):
     assert Image.open(png).size[0] > 100
 
 
-@needs_fixtures
 def test_cli_on_fixtures():
     s = ROOT / "scripts"
     r = _run(s / "bag.py", "info", FIXTURES / "talker.mcap")

@@ -1,0 +1,70 @@
+"""Suite-wide fixtures and tiers.
+
+Tiers: a test marked ``graph`` (module ``pytestmark`` or per test) starts real rclpy / DDS; every
+other test is marked ``unit`` here, and the unit tier has no DDS: ``rclpy.init`` raises and
+``ROS_DOMAIN_ID`` is set to a value that rcl refuses, so a unit test that (directly or through a
+script it starts) creates a ROS context fails instead of quietly joining a domain.
+
+Domain ids: ``ros_domain`` (one per test) and ``ros_domains`` (a session-wide factory, for module
+fixtures and tests that need several) hand out ids claimed through ``ftx8_interfaces_py.domains``:
+an flock per id, so two tests, or two suites on one machine (CI beside a developer's run), never
+share a domain. No test hard-codes one.
+"""
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from ftx8_interfaces_py.domains import claim_domain
+
+NO_DDS = "unit-tier-has-no-dds"  # rcl: "ROS_DOMAIN_ID is not an integral number"
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    for item in items:  # before -m selects, so `-m unit` sees the marks set here
+        if item.get_closest_marker("graph") is None and item.get_closest_marker("unit") is None:
+            item.add_marker(pytest.mark.unit)
+
+
+@pytest.fixture(scope="session")
+def ros_domains():
+    """Factory: ``ros_domains()`` claims a fresh domain id, held until the session ends."""
+    claims = []
+
+    def take() -> int:
+        c = claim_domain()
+        claims.append(c)
+        return c.id
+    yield take
+    for c in claims:
+        c.release()
+
+
+@pytest.fixture
+def ros_domain(request):
+    """A ROS_DOMAIN_ID no other test or suite on this machine holds, for this test only."""
+    if request.node.get_closest_marker("graph") is None:
+        raise pytest.UsageError(f"{request.node.nodeid} takes a ROS domain but is not marked graph")
+    with claim_domain() as c:
+        yield c.id
+
+
+@pytest.fixture(autouse=True)
+def _unit_tier_has_no_dds(request, monkeypatch):
+    if request.node.get_closest_marker("graph") is not None:
+        monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        yield
+        return
+    monkeypatch.setenv("ROS_DOMAIN_ID", NO_DDS)
+    try:
+        import rclpy
+    except ImportError:
+        yield
+        return
+
+    def refuse(*a, **k):
+        raise AssertionError(f"{request.node.nodeid} is a unit test but called rclpy.init: mark it graph")
+    monkeypatch.setattr(rclpy, "init", refuse)
+    yield
