@@ -117,6 +117,7 @@ def stop_all(children, grace=5.0):
             break
         for c in live:
             c.signal(sig)
+            c.signal(signal.SIGCONT)  # a stopped (SIGSTOP / Ctrl-Z) node acts on the signal at once
         t0 = time.monotonic()
         while time.monotonic() - t0 < wait and any(c.proc.poll() is None for c in live):
             time.sleep(0.02)
@@ -135,7 +136,7 @@ def parse(argv=None):
     ap.add_argument("--controller", choices=("fa", "aa"), default="aa", help="admittance (default aa)")
     ap.add_argument("--alpha", type=float, default=1.0, help="beam scaling alpha (default 1.0)")
     ap.add_argument("--single-process", action="store_true", help="all nodes in one process")
-    ap.add_argument("--json", type=Path, help="write the metrics record here (as scripts/simulate.py)")
+    ap.add_argument("--json", type=Path, help="write the metrics record here (as scripts/simulate.py, plus mode, slips, rtf, latency)")
     ap.add_argument("--mode", choices=("lockstep", "free"), default="lockstep",
                     help="lockstep: sim time, deterministic (default); free: wall clock")
     ap.add_argument("--t-end", type=float, help="override the scenario duration (s)")
@@ -296,7 +297,10 @@ def main(argv=None) -> int:
     print(format_comparison(record))
     lat = rec_all.get("latency", {})
     print(f"real-time factor {rec_all.get('rtf', float('nan')):.3f}; step latency median "
-          f"{lat.get('median_us', float('nan')):.0f} us, p99 {lat.get('p99_us', float('nan')):.0f} us")
+          f"{lat.get('median_us', float('nan')):.0f} us, p99 {lat.get('p99_us', float('nan')):.0f} us"
+          + (f"; slips {rec_all.get('slips', 0)} (real time dropped)" if args.mode == "free" else ""))
+    # the graph's own figures beside simulate.py's record: how the run went, not only what it gave
+    record.update({k: rec_all[k] for k in ("mode", "slips", "rtf", "latency") if k in rec_all})
     if args.json is not None:
         write_json_atomic(args.json, record)
     return 0

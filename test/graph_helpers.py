@@ -68,3 +68,15 @@ def wait_children(p: subprocess.Popen, n: int, timeout: float = 30.0) -> list[in
             return kids
         time.sleep(0.1)
     raise AssertionError(f"expected {n} node processes, found {children_of(p.pid)}")
+
+
+def wait_progress(p: subprocess.Popen, t_min: float, seen: list | None = None) -> list[str]:
+    """Read the launcher's stderr until its progress line reports sim time >= t_min (the run is under
+    way: every node stepping), whatever the machine's speed. Returns the lines read; raises if the
+    launcher ends first. Needs a launcher started without --quiet."""
+    seen = [] if seen is None else seen
+    for line in p.stderr:
+        seen.append(line)
+        if line.startswith("t = ") and float(line.split()[2]) >= t_min:
+            return seen
+    raise AssertionError("the launcher ended before its run reached t = %.2f s:\n%s" % (t_min, "".join(seen[-30:])))

@@ -1,14 +1,17 @@
 """Hardware-bridge boundary: a stand-in bridge (3 steps of latency, sensor noise) replaces the
 simulator; the controller nodes run unchanged and still fly the approach."""
 import numpy as np
+import pytest
 
 from ftx8_control.batch import run
 from graph_helpers import run_launch
 
+pytestmark = pytest.mark.graph
 
-def test_stand_in_bridge_replaces_simulator_controllers_unchanged(tmp_path):
+
+def test_stand_in_bridge_replaces_simulator_controllers_unchanged(tmp_path, ros_domain):
     t_end = 1.0
-    rc, out, err = run_launch(61, "--bridge", "--t-end", str(t_end), "--log", str(tmp_path / "b.npz"),
+    rc, out, err = run_launch(ros_domain, "--bridge", "--t-end", str(t_end), "--log", str(tmp_path / "b.npz"),
                               "--quiet", timeout=120)
     assert rc == 0, err[-3000:]
     g = np.load(tmp_path / "b.npz")

@@ -13,16 +13,18 @@ import pytest
 from ftx8_control.batch import run
 from graph_helpers import run_launch
 
+pytestmark = pytest.mark.graph
+
 KEYS = ("t", "p_n", "q_sp", "f_T_n", "xi", "a_n")
 
 
-@pytest.mark.parametrize("case,controller,mode,domain", [
-    ("yb", "aa", [], 40),
-    ("zb", "fa", ["--single-process"], 41),
+@pytest.mark.parametrize("case,controller,mode", [
+    ("yb", "aa", []),
+    ("zb", "fa", ["--single-process"]),
 ])
-def test_short_lockstep_run_equals_batch_sample_for_sample(tmp_path, case, controller, mode, domain):
+def test_short_lockstep_run_equals_batch_sample_for_sample(tmp_path, case, controller, mode, ros_domain):
     t_end = 0.4
-    rc, out, err = run_launch(domain, "--scenario", case, "--controller", controller, "--t-end", str(t_end),
+    rc, out, err = run_launch(ros_domain, "--scenario", case, "--controller", controller, "--t-end", str(t_end),
                               "--log", str(tmp_path / "g.npz"), "--quiet", *mode, timeout=90)
     assert rc == 0, err[-3000:]
     g = np.load(tmp_path / "g.npz")
@@ -33,15 +35,15 @@ def test_short_lockstep_run_equals_batch_sample_for_sample(tmp_path, case, contr
     assert "real-time factor" in out
 
 
-@pytest.mark.parametrize("case,t_end,domain", [("yb", 11.0, 42), ("zb", 10.3, 43)])
-def test_lockstep_metrics_with_contact_equal_batch(tmp_path, case, t_end, domain):
+@pytest.mark.parametrize("case,t_end", [("yb", 11.0), ("zb", 10.3)])
+def test_lockstep_metrics_with_contact_equal_batch(tmp_path, case, t_end, ros_domain):
     # contact starts after T1 = 10 s as s(t) ramps; these ends make T_c non-empty
-    rc, out, err = run_launch(domain, "--scenario", case, "--controller", "aa", "--t-end", str(t_end),
+    rc, out, err = run_launch(ros_domain, "--scenario", case, "--controller", "aa", "--t-end", str(t_end),
                               "--json", str(tmp_path / "r.json"), "--single-process", "--quiet", timeout=170)
     assert rc == 0, err[-3000:]
     rec = json.loads((tmp_path / "r.json").read_text())
     ref, _ = run(case, "aa", 1.0, t_end=t_end)
-    assert set(rec) == set(ref)
+    assert set(ref) <= set(rec) and rec["mode"] == "lockstep" and rec["slips"] == 0
     for k in ("MAE_a", "F_max", "F_MA", "xi_max"):
         assert math.isfinite(ref[k]) and ref[k] > 0, (k, ref[k])
         assert rec[k] == pytest.approx(ref[k], rel=1e-9, abs=0), k

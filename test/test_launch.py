@@ -8,7 +8,10 @@ import time
 
 import pytest
 
-from graph_helpers import LAUNCH, ROOT, alive, cmdline, env_for, reap, run_launch, start_launch, wait_children
+from graph_helpers import (LAUNCH, ROOT, alive, cmdline, env_for, reap, run_launch, start_launch, wait_children,
+                           wait_progress)
+
+pytestmark = pytest.mark.graph
 
 
 def _stage_node(domain: int, stage: str, *ros_args: str) -> subprocess.CompletedProcess:
@@ -17,46 +20,45 @@ def _stage_node(domain: int, stage: str, *ros_args: str) -> subprocess.Completed
                           capture_output=True, text=True, timeout=60, env=env_for(domain), cwd=str(ROOT))
 
 
+@pytest.mark.unit
 def test_help():
     r = subprocess.run([sys.executable, str(LAUNCH), "--help"], capture_output=True, text=True, timeout=30)
     assert r.returncode == 0 and "--single-process" in r.stdout and "--json" in r.stdout
 
 
-def test_sigterm_stops_every_node_and_leaves_none():
-    p = start_launch(50, "--t-end", "60")
+def test_sigterm_stops_every_node_and_leaves_none(ros_domain):
+    p = start_launch(ros_domain, "--t-end", "60")
     kids = wait_children(p, 5)
-    time.sleep(2.0)
+    seen = wait_progress(p, 0.2)  # every node is up and stepping
     p.send_signal(signal.SIGTERM)
-    rc, out, err = reap(p, 40)
+    rc, out, err = reap(p, 60)
+    err = "".join(seen) + err
     assert rc == 128 + signal.SIGTERM, err[-2000:]
     assert "SIGTERM, stopping all nodes" in err
     assert not [k for k in kids if alive(k)], [cmdline(k) for k in kids if alive(k)]
 
 
-def test_dying_node_is_named_with_exit_code_and_the_rest_stopped():
-    p = start_launch(51, "--t-end", "60")
+def test_dying_node_is_named_with_exit_code_and_the_rest_stopped(ros_domain):
+    p = start_launch(ros_domain, "--t-end", "60")
     kids = wait_children(p, 5)
     victim = next(k for k in kids if "stages position" in cmdline(k))
-    time.sleep(2.0)
+    seen = wait_progress(p, 0.2)
     os.kill(victim, signal.SIGKILL)
-    rc, out, err = reap(p, 40)
+    rc, out, err = reap(p, 60)
+    err = "".join(seen) + err
     assert rc == 1
     assert "node 'position' died (signal SIGKILL)" in err, err[-2000:]
     assert not [k for k in kids if alive(k)]
 
 
-def test_silent_topic_is_named_and_the_simulator_stops():
-    p = start_launch(52, "--t-end", "60", "--step-timeout", "1.0")
+def test_silent_topic_is_named_and_the_simulator_stops(ros_domain):
+    p = start_launch(ros_domain, "--t-end", "60", "--step-timeout", "1.0")
     kids = wait_children(p, 5)
     victim = next(k for k in kids if "stages position" in cmdline(k))
-    seen = []
-    for line in p.stderr:  # wait until the lock-step run is going (progress at t = 1 s)
-        seen.append(line)
-        if line.startswith("t = ") and float(line.split()[2]) >= 1.0:
-            break
+    seen = wait_progress(p, 0.2)  # the lock-step run is going
     os.kill(victim, signal.SIGSTOP)  # alive but silent
     try:
-        rc, out, err = reap(p, 40)
+        rc, out, err = reap(p, 60)
         err = "".join(seen) + err
     finally:
         if alive(victim):
@@ -67,12 +69,13 @@ def test_silent_topic_is_named_and_the_simulator_stops():
     assert not [k for k in kids if alive(k)]
 
 
-def test_invalid_parameter_stops_node_at_startup_with_clear_message():
-    r = _stage_node(53, "observer", "-p", "hold_s:=-1.0")
+def test_invalid_parameter_stops_node_at_startup_with_clear_message(ros_domain):
+    r = _stage_node(ros_domain, "observer", "-p", "hold_s:=-1.0")
     assert r.returncode == 2, r.stderr[-2000:]
     assert "hold_s" in r.stderr and "invalid parameter" in r.stderr
 
 
+@pytest.mark.unit
 def test_launch_rejects_bad_rates_and_bench_graph_help():
     r = subprocess.run([sys.executable, str(LAUNCH), "--telemetry-every", "0"], capture_output=True, text=True,
                        timeout=30)
@@ -82,14 +85,14 @@ def test_launch_rejects_bad_rates_and_bench_graph_help():
     assert r.returncode == 0 and "--repeat" in r.stdout and "lock-step node graph" in r.stdout
 
 
-def test_invalid_telemetry_rate_stops_node_at_startup():
-    r = _stage_node(54, "position", "-p", "telemetry_every:=0")
+def test_invalid_telemetry_rate_stops_node_at_startup(ros_domain):
+    r = _stage_node(ros_domain, "position", "-p", "telemetry_every:=0")
     assert r.returncode == 2, r.stderr[-2000:]
     assert "telemetry_every" in r.stderr and "invalid parameter" in r.stderr
 
 
-@pytest.mark.parametrize("layout,domain", [("per-node", 97), ("single-process", 96)])
-def test_record_holds_every_step_of_the_run(tmp_path, layout, domain):
+@pytest.mark.parametrize("layout", ["per-node", "single-process"])
+def test_record_holds_every_step_of_the_run(tmp_path, layout, ros_domain):
     """--record: the launcher starts the nodes only once the recorder subscribes, every node waits
     until its outputs have matched the recorder before its first step, and the publishers keep 1 s of
     history while recorded, so the bag holds every step from 0 to the end on every per-step topic
@@ -100,9 +103,9 @@ def test_record_holds_every_step_of_the_run(tmp_path, layout, domain):
     from ftx8_interfaces_py.bag import open_bag
 
     bag = tmp_path / "run"
-    cmd = [sys.executable, str(LAUNCH), "--domain-id", str(domain), "--t-end", "0.5", "--record", str(bag),
+    cmd = [sys.executable, str(LAUNCH), "--domain-id", str(ros_domain), "--t-end", "0.5", "--record", str(bag),
            "--quiet"] + (["--single-process"] if layout == "single-process" else [])
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env_for(domain), cwd=str(ROOT))
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env_for(ros_domain), cwd=str(ROOT))
     assert r.returncode == 0, r.stderr[-3000:]
     b = open_bag(bag)
     want = set(range(501))
@@ -123,14 +126,15 @@ def test_record_holds_every_step_of_the_run(tmp_path, layout, domain):
         assert steps == want, f"{topic}: missing steps {sorted(want - steps)[:10]}, extra {sorted(steps - want)[:10]}"
 
 
-def test_model_parameter_override_that_the_node_would_ignore_stops_it():
+def test_model_parameter_override_that_the_node_would_ignore_stops_it(ros_domain):
     """Model parameters come from the config files; a differing -p/--params-file value is an error, not
     a value silently shown but not used."""
-    r = _stage_node(55, "observer", "-p", "observer.K_F:=5.0")
+    r = _stage_node(ros_domain, "observer", "-p", "observer.K_F:=5.0")
     assert r.returncode == 2, r.stderr[-2000:]
     assert "observer.K_F = 5.0 given to the node differs from 1.0 in the config files" in r.stderr
 
 
+@pytest.mark.unit
 def test_control_yaml_targets_the_controller_nodes():
     """config/control.yaml's top-level keys are the controller nodes' names, so --params-file reaches
     them (an edited copy is then refused by name: next test)."""
@@ -142,50 +146,55 @@ def test_control_yaml_targets_the_controller_nodes():
     assert set(doc) == set(tp.CONTROL_NODES)
 
 
-def test_edited_params_file_reaches_the_admittance_node_and_is_refused(tmp_path):
+def test_edited_params_file_reaches_the_admittance_node_and_is_refused(tmp_path, ros_domain):
     src = (ROOT / "config" / "control.yaml").read_text()
     assert "Gamma_1: 50.0" in src
     edited = tmp_path / "control.yaml"
     edited.write_text(src.replace("Gamma_1: 50.0", "Gamma_1: 40.0"))
-    r = _stage_node(56, "admittance", "--params-file", str(edited))
+    r = _stage_node(ros_domain, "admittance", "--params-file", str(edited))
     assert r.returncode == 2, r.stderr[-2000:]
     assert "aa.Gamma_1 = 40.0 given to the node differs from 50.0" in r.stderr
 
 
-def test_a_stalled_recorder_holds_the_lock_step_run_and_loses_nothing(tmp_path):
-    """Recorder flow control: the recorder is frozen (SIGSTOP) for 2.5 s in the middle of a recorded
-    lock-step run, longer than its 1000-message queues last at this rate. The simulator holds the next
-    step while the recorder is more than 250 steps behind, so the run ends normally, slower, and the bag
-    still holds every step of every stamped topic (without the hold the graph ran on and the
-    recorder's readers dropped what did not fit)."""
+def test_a_stalled_recorder_holds_the_lock_step_run_and_loses_nothing(tmp_path, ros_domain):
+    """Recorder flow control: the recorder is frozen (SIGSTOP) in the middle of a recorded lock-step
+    run and kept frozen until the simulator reports that it holds the run for it (more than 250 steps
+    behind); then it resumes. The run ends normally, and the bag holds every step of every stamped
+    topic. Without the hold the graph ran on and the recorder's readers dropped what did not fit (and
+    this test now waits for a hold that never comes: it times out)."""
     from ftx8_interfaces_py import topics as tp
     from ftx8_interfaces_py.bag import open_bag
 
-    domain, bag, t_end = 95, tmp_path / "stall", 4
-    p = start_launch(domain, "--t-end", str(t_end), "--record", str(bag), "--single-process")
+    bag, t_end = tmp_path / "stall", 4
+    p = start_launch(ros_domain, "--t-end", str(t_end), "--record", str(bag), "--single-process")
     head = []
+    rec_pid = None
     try:
         out = subprocess.run(["pgrep", "-f", f"record.py --all --progress -o {bag}"], capture_output=True,
                              text=True).stdout.split()
         t0 = time.monotonic()
-        while not out and time.monotonic() - t0 < 30:
+        while not out and time.monotonic() - t0 < 60:
             time.sleep(0.05)
             out = subprocess.run(["pgrep", "-f", f"record.py --all --progress -o {bag}"],
                                  capture_output=True, text=True).stdout.split()
         assert out, "recorder not started"
         rec_pid = int(out[0])
-        # freeze it once the run is under way: the launcher's progress line for t = 1 s
-        for line in p.stderr:
+        wait_progress(p, 1.0, head)  # the run is under way
+        os.kill(rec_pid, signal.SIGSTOP)
+        for line in p.stderr:  # frozen until the simulator says it holds the run for the recorder
             head.append(line)
-            if line.startswith("t =") and float(line.split()[2]) >= 1.0:
+            if "holding for the recorder" in line:
                 break
         else:
-            raise AssertionError("the run ended before t = 1 s: " + "".join(head[-20:]))
-        os.kill(rec_pid, signal.SIGSTOP)
-        time.sleep(2.5)
+            raise AssertionError("the run ended without holding for the frozen recorder: " + "".join(head[-20:]))
         os.kill(rec_pid, signal.SIGCONT)
-        rc, out, err = reap(p, 180)
+        rc, out, err = reap(p, 240)
     finally:
+        if rec_pid is not None:
+            try:
+                os.kill(rec_pid, signal.SIGCONT)
+            except ProcessLookupError:
+                pass
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
     assert rc == 0, ("".join(head) + err)[-3000:]
@@ -199,7 +208,7 @@ def test_a_stalled_recorder_holds_the_lock_step_run_and_loses_nothing(tmp_path):
         assert steps == want, f"{topic}: missing {len(want - steps)} steps, first {sorted(want - steps)[:5]}"
 
 
-def test_recorded_run_with_decimated_telemetry_and_clock_ends_without_waiting_for_missing_steps(tmp_path):
+def test_recorded_run_with_decimated_telemetry_and_clock_ends_without_waiting_for_missing_steps(tmp_path, ros_domain):
     """With --telemetry-every 7 and --clock-every 3 the stamped topics share only every 21st step: the
     simulator's hold for the recorder (lag and end of run) counts in those steps, so the run ends at
     once instead of waiting out recorder_timeout_s for stamps that never come, and the bag has every
@@ -208,7 +217,7 @@ def test_recorded_run_with_decimated_telemetry_and_clock_ends_without_waiting_fo
     from ftx8_interfaces_py.bag import open_bag
 
     bag = tmp_path / "dec"
-    rc, out, err = run_launch(94, "--t-end", "0.5", "--record", str(bag), "--telemetry-every", "7",
+    rc, out, err = run_launch(ros_domain, "--t-end", "0.5", "--record", str(bag), "--telemetry-every", "7",
                               "--clock-every", "3", timeout=120)
     assert rc == 0, err[-3000:]
     assert "recorder" not in err.lower().replace("[record]", ""), err[-3000:]

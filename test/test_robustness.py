@@ -1,13 +1,9 @@
 """Bad input into running nodes (real rclpy + DDS): NaN/Inf/out-of-range/stale messages are rejected,
 the last good value is held for hold_s, then the documented failsafe applies; nothing NaN goes out."""
-import os
 import time
 
 import numpy as np
 import pytest
-
-os.environ["ROS_DOMAIN_ID"] = "60"
-os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
 rclpy = pytest.importorskip("rclpy")
 from rclpy.parameter import Parameter  # noqa: E402
@@ -18,11 +14,12 @@ from ftx8_interfaces_py import conversions as cv, qos, timing, topics  # noqa: E
 from ftx8_sim import plant  # noqa: E402
 
 DT = 0.001
+pytestmark = pytest.mark.graph
 
 
 @pytest.fixture()
-def graph():
-    rclpy.init()
+def graph(ros_domain):
+    rclpy.init(domain_id=ros_domain)
     from rclpy.executors import SingleThreadedExecutor
     node = PositionNode(parameter_overrides=[Parameter("hold_s", value=0.005)])
     drv = rclpy.create_node("robustness_driver")

@@ -163,8 +163,8 @@ def run_recorder(bag_dir, topics=(), all_topics=False, exclude=None, events=True
                  max_duration=None, node_name="ftx8_recorder", progress=False) -> int:
     """Record until SIGINT/SIGTERM (or ``max_duration`` s), close the bag properly; returns 0.
 
-    On the stop signal the messages already queued are still written (until 0.2 s pass without
-    one, at most 2 s). ``progress``: publish ``topics.RECORD_PROGRESS`` (see there)."""
+    On the stop signal the messages already queued are still written (until 0.5 s pass without
+    one, at most 30 s: a starved recorder with a backlog drains it instead of dropping its tail). ``progress``: publish ``topics.RECORD_PROGRESS`` (see there)."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
     stop = threading.Event()
@@ -192,14 +192,14 @@ def run_recorder(bag_dir, topics=(), all_topics=False, exclude=None, events=True
         while not stop.is_set() and (t_end is None or time.monotonic() < t_end):
             executor.spin_once(timeout_sec=0.05)
         # drain: what the middleware has already delivered to our readers still goes into the bag
-        t_quit = time.monotonic() + 2.0
+        t_quit = time.monotonic() + 30.0
         last, quiet = sum(writer.counts.values()), time.monotonic()
         while time.monotonic() < t_quit:
             executor.spin_once(timeout_sec=0.02)
             n = sum(writer.counts.values())
             if n != last:
                 last, quiet = n, time.monotonic()
-            elif time.monotonic() - quiet > 0.2:
+            elif time.monotonic() - quiet > 0.5:
                 break
     finally:
         writer.close()

@@ -55,8 +55,10 @@ RUN_PARAMS = {
 }
 
 
-#: s (wall): longest a node waits, before its first step, for subscribers it expects to match
-MATCH_WAIT_S = 2.0
+#: s (wall): longest a node waits, before its first step, for subscribers it expects to match. A
+#: bound for a broken graph, not a tuning: discovery on a loaded machine can take seconds, and a
+#: recorded run must not start without its recorder (a shorter wait lost the first steps under load)
+MATCH_WAIT_S = 30.0
 
 
 class RecordableNode:
@@ -324,7 +326,7 @@ class GraphStop(Exception):
 #: s (wall): longest a recorded process waits at exit for its writers' samples to be acknowledged.
 #: Above Fast DDS's default heartbeat period (3 s), after which a reader asks for a lost sample again;
 #: below the launcher's SIGINT grace (5 s).
-DRAIN_S = 4.0
+DRAIN_S = 20.0  # s: at most, at exit, for a recorder to acknowledge (only a dead recorder takes it)
 
 
 def drain_recorded_writers(nodes, budget_s: float = DRAIN_S) -> bool:

@@ -43,6 +43,8 @@ __all__ = ["SimNode", "main"]
 
 #: free-running: most plant steps one timer tick may take to catch up with the wall clock
 MAX_CATCHUP = 50
+#: s (wall) a recorder hold lasts before the simulator says so (once per hold)
+HOLD_REPORT_S = 0.5
 CONTACT_STATE_LABELS = ("t", "s", "s_dot", "delta", "delta_dot", "a_n[0]", "a_n[1]", "a_n[2]")
 STATUS_LABELS = ("t", "k", "rtf", "done")
 SIM_EXTRA = {
@@ -120,6 +122,7 @@ class SimNode(RecordableNode, Node):
         lag = rp["recorder_max_lag"] if self.lockstep else 0
         self.rec_lag_ns = timing.t_ns_of(lag + self.rec_every, self.dt) if lag else 0
         self.rec_ns, self.t_rec, self.held, self.t_hold = -1, time.monotonic(), None, None
+        self.hold_reported = False
         if self.rec_lag_ns:
             from rclpy.qos import QoSProfile, ReliabilityPolicy
             self.create_subscription(Clock, topics.RECORD_PROGRESS, guarded(self, self._on_rec_progress),
@@ -241,7 +244,7 @@ class SimNode(RecordableNode, Node):
             self.rec_ns, self.t_rec = ns, time.monotonic()
         held = self.held
         if held is not None and not self._recorder_behind(held):
-            self.held = None
+            self.held, self.hold_reported = None, False
             if held == "finish":
                 self._finish()
             else:
@@ -378,6 +381,11 @@ class SimNode(RecordableNode, Node):
             return
         if self.held is not None:  # waiting for the recorder, not for the chain
             silent = now - max(self.t_hold, self.t_rec)
+            if now - self.t_hold > HOLD_REPORT_S and not self.hold_reported:
+                self.hold_reported = True  # once per hold: a slow recorder slows the run, visibly
+                behind = (timing.t_ns_of(self.k, self.dt) - self.rec_ns) / timing.t_ns_of(1, self.dt)
+                self.get_logger().info(f"holding for the recorder at t = {self.k * self.dt:.3f} s "
+                                       f"({behind:.0f} steps behind, {self.held})")
             if silent > self.rp["recorder_timeout_s"]:
                 behind = (timing.t_ns_of(self.k, self.dt) - self.rec_ns) / timing.t_ns_of(1, self.dt)
                 msg = (f"recorder {behind:.0f} steps behind and no progress on {topics.RECORD_PROGRESS} "
