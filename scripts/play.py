@@ -6,6 +6,9 @@
     scripts/play.py runs/bag1 --fast --loop
 
 ``--clock HZ`` publishes /clock (bag time) for nodes with use_sim_time, instead of a recorded /clock.
+``--step-on TOPIC`` replays step-locked instead of with the recorded timing: each stamp's messages go
+out once TOPIC (e.g. the nodes' output, or /ftx8/record/progress of ``record.py --progress``) has
+carried the previous stamp, so a replay into lock-step nodes gives the same bag on any machine.
 ``--stats`` prints one JSON line with the publication count and lateness percentiles (ms).
 ``--priority N`` runs the player under SCHED_FIFO (root or CAP_SYS_NICE): on a loaded machine the
 p99 lateness at 1 kHz fell from 5.5 ms to 0.02 ms here (``scripts/bench_bag.py``).
@@ -29,6 +32,10 @@ def main(argv=None) -> int:
     ap.add_argument("--wait-subscribers", type=float, default=0.0, metavar="S",
                     help="wait up to S s until every played topic has a subscriber")
     ap.add_argument("--stats", action="store_true", help="print a JSON line with lateness stats")
+    ap.add_argument("--step-on", metavar="TOPIC",
+                    help="step-locked replay: publish the next stamp only once TOPIC carried the last one")
+    ap.add_argument("--step-timeout", type=float, default=30.0, metavar="S",
+                    help="with --step-on: error after S s without the acknowledgement (default 30)")
     ap.add_argument("--priority", type=int, metavar="N",
                     help="run under SCHED_FIFO at priority N (1-99; root or CAP_SYS_NICE) and sleep "
                          "without spinning: keeps the timing on a loaded machine")
@@ -40,11 +47,15 @@ def main(argv=None) -> int:
         except RealtimeError as exc:
             print(f"play.py: error: {exc}", file=sys.stderr)
             return 2
-    from ftx8_interfaces_py.bag.player import play
+    from ftx8_interfaces_py.bag.player import StepTimeout, play
     from ftx8_interfaces_py.bag.reader import BagError
     try:
         stats = play(args.bag, args.rate, args.topics, args.loop, args.clock, args.fast, args.delay,
-                     args.wait_subscribers, **({"spin_s": 0.0} if args.priority is not None else {}))
+                     args.wait_subscribers, step_on=args.step_on, step_timeout=args.step_timeout,
+                     **({"spin_s": 0.0} if args.priority is not None else {}))
+    except StepTimeout as exc:
+        print(f"play.py: {exc}", file=sys.stderr)
+        return 1
     except BagError as exc:
         print(f"play.py: error: {exc}", file=sys.stderr)
         return 2

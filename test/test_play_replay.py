@@ -1,6 +1,11 @@
 """Replay test (issue 6): record a lock-step run of the graph (``launch.py``), replay only
 the simulator's topics into fresh observer and admittance nodes, and check they reproduce the
-recorded wrench estimate and setpoint, stamp by stamp. Also draws --paper from that real bag."""
+recorded wrench estimate and setpoint, stamp by stamp. Also draws --paper from that real bag.
+
+The replay is step-locked (``play.py --step-on /ftx8/record/progress``): each step goes out once the
+second recorder has written the nodes' outputs of the previous one, and the recorder is stopped only
+after the player has seen the last step written. Nothing depends on the machine's speed (the timed
+1x replay lost 241 of 301 stamps on a loaded machine)."""
 from __future__ import annotations
 
 import os
@@ -21,7 +26,7 @@ PY = sys.executable
 sys.path.insert(0, str(ROOT / "scripts"))
 from bench_bag import wait_for_line  # noqa: E402
 
-pytestmark = pytest.mark.skipif(not (ROOT / "scripts/launch.py").exists(), reason="scripts/launch.py not there")
+pytestmark = pytest.mark.graph
 T_END = 0.3
 
 
@@ -60,24 +65,17 @@ def _record_run(bag: Path, domain: int) -> None:
 
 
 @pytest.fixture(scope="module")
-def recorded_run(tmp_path_factory):
-    """A bag of a whole lock-step run, every step from 0 (launch.py --record; a run that still
-    missed steps is repeated, at most 3 times, and the replay itself is checked without allowance)."""
+def recorded_run(tmp_path_factory, ros_domains):
+    """A bag of a whole lock-step run, every step from 0 (launch.py --record holds every step: no
+    retry, test_launch.py checks that on its own)."""
     tmp = tmp_path_factory.mktemp("replay")
-    n_steps = int(round(T_END / 1e-3)) + 1
-    for attempt in range(3):
-        bag = tmp / f"run{attempt}"
-        _record_run(bag, 130)
-        b = open_bag(bag)
-        # a topic the recorder matched too late for even one message has no channel at all
-        if all(t in b.topics and b.topics[t].count >= n_steps
-               for t in (tp.ODOM, tp.ROTOR_SPEED, tp.CLOCK, tp.WRENCH_ESTIMATE, tp.SETPOINT_POSE)):
-            return tmp, bag
-    pytest.fail(f"3 recorded runs all missed their first steps: {[(t, i.count) for t, i in b.topics.items()]}")
+    bag = tmp / "run"
+    _record_run(bag, ros_domains())
+    return tmp, bag
 
 
 @pytest.mark.timeout(400)
-def test_replay_sim_topics_reproduces_estimate_and_setpoint(recorded_run):
+def test_replay_sim_topics_reproduces_estimate_and_setpoint(recorded_run, ros_domain):
     tmp, bag_path = recorded_run
     bag = open_bag(bag_path)
     n_steps = int(round(T_END / 1e-3)) + 1
@@ -88,27 +86,26 @@ def test_replay_sim_topics_reproduces_estimate_and_setpoint(recorded_run):
         scenario="yb", controller="aa", alpha=1.0, t_end=T_END, config_dir="", mode="lockstep",
         use_sim_time=True)}}))
     ros = ["--ros-args", "--params-file", str(params)]
-    env = _env(131)
+    env = _env(ros_domain)
     out_bag = tmp / "replayed"
     procs = []
     try:
         rec = subprocess.Popen([PY, str(ROOT / "scripts/record.py"), tp.WRENCH_ESTIMATE, tp.SETPOINT_POSE,
-                                "-o", str(out_bag)], env=env, stderr=subprocess.PIPE)
+                                "--progress", "-o", str(out_bag)], env=env, stderr=subprocess.PIPE)
         procs.append(rec)
         assert wait_for_line(rec, "[record] writing", 30)  # subscribed to both (ftx8 topic map)
         for stage in ("observer", "admittance"):
             procs.append(subprocess.Popen([PY, "-m", "ftx8_control.nodes.stages", stage, *ros], env=env,
                                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-        # --wait-subscribers sees the nodes' subscriptions match the player; the nodes' own publishers
-        # must also match the recorder (volatile QoS: a first message sent before that is lost). A
-        # third process cannot observe that match, so allow 3 s of discovery (1 s lost stamp 0 of
-        # /ftx8/wrench_estimate once in a loaded CI run).
+        # --wait-subscribers: the nodes' subscriptions match the player; --step-on: step k + 1 goes out
+        # once the recorder has written both outputs of step k, so a first step that the nodes send
+        # before their publishers match the recorder stalls the replay (an error after 60 s) instead of
+        # passing unnoticed, and the player returns only once the last step is in the recorder
         play = subprocess.run([PY, str(ROOT / "scripts/play.py"), str(bag_path), "--topics", tp.ODOM,
-                               tp.ROTOR_SPEED, tp.CLOCK, "--wait-subscribers", "30", "--delay", "3"],
-                              env=env, capture_output=True, text=True, timeout=300)
+                               tp.ROTOR_SPEED, tp.CLOCK, "--wait-subscribers", "60", "--delay", "0",
+                               "--step-on", tp.RECORD_PROGRESS, "--step-timeout", "60", "--stats"],
+                              env=env, capture_output=True, text=True, timeout=600)
         assert play.returncode == 0, play.stderr
-        import time
-        time.sleep(1.0)
     finally:
         for p in reversed(procs):
             if p.poll() is None:

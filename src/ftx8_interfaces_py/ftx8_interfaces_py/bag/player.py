@@ -6,6 +6,15 @@ due at ``t0 + (log_time_k - start) / rate``; a read-ahead thread decompresses ch
 waits and publishes. ``--clock HZ`` publishes ``rosgraph_msgs/Clock`` with the bag time (replacing a
 recorded ``/clock``) for nodes on ``use_sim_time``. The lateness of every publication against its
 due time is kept, so :func:`play` reports its percentiles.
+
+Step-locked replay (``step_on``, play.py ``--step-on TOPIC``): instead of the recorded timing, the
+messages are published one stamp (header stamp, or a Clock's time) at a time, and the next stamp
+waits until ``TOPIC`` has carried a stamp at least as new as the one just published: the nodes
+under test (or a recorder's ``/ftx8/record/progress``) acknowledge each step, so a replay into
+lock-step nodes gives the same result on any machine at any load, as the lock-step simulator does.
+A step not acknowledged within ``RESEND_S`` is published again with the same stamps (a lock-step
+node republishes its cached outputs on a repeated stamp, as for the simulator's resend): an output
+sent before its subscriber had matched is then delivered too.
 """
 from __future__ import annotations
 
@@ -21,7 +30,11 @@ import numpy as np
 from . import msgdefs, qos as qosmod
 from .reader import BagError, open_bag
 
-__all__ = ["play"]
+__all__ = ["play", "StepTimeout"]
+
+
+class StepTimeout(BagError):
+    """Step-locked replay: a step was not acknowledged in time (a run-time failure, not bad input)."""
 
 _END = "__end__"
 
@@ -65,6 +78,8 @@ def _reader_proc(path, topics, out, stop, loop: bool, batch=500):
         out.put([_END])
 
 
+#: s (wall) a step-locked replay waits for an acknowledgement before publishing the step again
+RESEND_S = 1.0
 #: s: the last part of each wait is spent spinning, as a normal-priority sleep may overshoot
 SPIN_S = 0.0003
 
@@ -83,12 +98,26 @@ def _sleep_until(target: float, spin_s: float = SPIN_S) -> float:
             time.sleep(dt - spin_s if dt > spin_s + 0.0005 else 0)
 
 
+def _stamp_of(cls):
+    """A function giving the stamp (ns) of a raw message of ``cls``, or None if it carries none."""
+    from ..conversions import stamp_from_cdr
+    fields = list(cls.get_fields_and_field_types().items())
+    if cls.__name__ == "Clock" and fields and fields[0][0] == "clock":
+        return stamp_from_cdr  # rosgraph_msgs/Clock: a builtin_interfaces/Time first, as a Header
+    if fields and fields[0] == ("header", "std_msgs/Header"):
+        return stamp_from_cdr
+    return None
+
+
 def play(bag_path, rate: float = 1.0, topics=None, loop: bool = False, clock_hz: float | None = None,
          fast: bool = False, delay: float = 1.0, wait_subscribers: float = 0.0, log=None,
-         spin_s: float = SPIN_S) -> dict:
-    """Replay ``bag_path``; returns stats (published, lateness percentiles in ms, skipped topics).
+         spin_s: float = SPIN_S, step_on: str | None = None, step_timeout: float = 30.0) -> dict:
+    """Replay ``bag_path``; returns stats (published, lateness percentiles in ms, skipped topics,
+    ``scheduled_span_s``: last due time minus first, ``late_min_ms`` >= 0: never early).
 
     ``spin_s``: see :func:`_sleep_until` (play.py --priority passes 0).
+    ``step_on``: step-locked replay (module docstring); ``step_timeout`` s without the
+    acknowledgement of a step is an error (BagError naming the topic and stamp).
 
     Stops early and cleanly on SIGINT/SIGTERM. ``rate`` scales time (2 = twice as fast); ``fast``
     publishes without waiting; ``wait_subscribers`` s: wait (at most) until every publisher has a
@@ -115,6 +144,14 @@ def play(bag_path, rate: float = 1.0, topics=None, loop: bool = False, clock_hz:
             skipped[t] = str(exc)
             log(f"[play] not playing {t}: {exc}")
     selected = [t for t in selected if t in classes]
+    if step_on is not None:
+        if loop or fast or clock_hz is not None:
+            raise BagError("--step-on paces the replay itself: not with --loop, --fast or --clock")
+        if not (step_timeout > 0 and np.isfinite(step_timeout)):
+            raise BagError(f"--step-timeout {step_timeout!r}: must be a finite number > 0 (s)")
+        stamps = {t: _stamp_of(classes[t]) for t in selected}
+        if not any(stamps.values()):
+            raise BagError(f"--step-on: none of the played topics {selected} carries a stamp to step on")
     stop = threading.Event()
     # the read-ahead process is forked before rclpy exists in this process
     ctx = mp.get_context("fork")
@@ -141,12 +178,51 @@ def play(bag_path, rate: float = 1.0, topics=None, loop: bool = False, clock_hz:
             clock_pub = node.create_publisher(Clock, "/clock", QoSProfile(
                 depth=1, reliability=ReliabilityPolicy.RELIABLE))
             clock_msg = Clock()
+        acked = {"ns": -1}
+        spin = None
+        if step_on is not None:
+            from rclpy.qos import QoSProfile, ReliabilityPolicy
+            from rclpy.executors import SingleThreadedExecutor
+            from ..conversions import stamp_from_cdr
+            from .. import topics as ftx8_topics
+            ack_type = ftx8_topics.TOPIC_TYPES.get(step_on, "rosgraph_msgs/msg/Clock")
+            if step_on == ftx8_topics.RECORD_PROGRESS:
+                ack_type = "rosgraph_msgs/msg/Clock"
+
+            def on_ack(data):
+                acked["ns"] = max(acked["ns"], stamp_from_cdr(data))
+            node.create_subscription(msgdefs.message_class(ack_type), step_on, on_ack,
+                                     QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE), raw=True)
+            spin = SingleThreadedExecutor()
+            spin.add_node(node)
         t_w = time.monotonic() + wait_subscribers
         while wait_subscribers > 0 and time.monotonic() < t_w and not stop.is_set() and \
                 any(p.get_subscription_count() == 0 for p in pubs.values()):
             time.sleep(0.02)
+        if wait_subscribers > 0:
+            alone = [t for t, p in pubs.items() if p.get_subscription_count() == 0]
+            if alone:
+                log(f"[play] after {wait_subscribers:g} s, no subscriber on {alone}: their messages go nowhere")
         if delay > 0:
             stop.wait(delay)
+
+        resent = [0]
+
+        def wait_ack(ns: int, msgs) -> None:
+            """Step-locked replay: spin until ``step_on`` carried a stamp >= ns; republish the step's
+            messages ``msgs`` every RESEND_S meanwhile."""
+            t_give_up = time.monotonic() + step_timeout
+            t_resend = time.monotonic() + RESEND_S
+            while acked["ns"] < ns and not stop.is_set():
+                if time.monotonic() > t_resend:
+                    for t, d in msgs:
+                        pubs[t].publish(d)
+                    resent[0] += 1
+                    t_resend = time.monotonic() + RESEND_S
+                if time.monotonic() > t_give_up:
+                    raise StepTimeout(f"--step-on {step_on}: no stamp >= {ns} ns (the step just published) "
+                                   f"within {step_timeout:g} s; newest seen: {acked['ns']} ns")
+                spin.spin_once(timeout_sec=0.01)
         if not selected and clock_pub is None:
             raise BagError(f"{bag.path}: nothing to play (no playable topics)")
         if not selected:
@@ -166,6 +242,9 @@ def play(bag_path, rate: float = 1.0, topics=None, loop: bool = False, clock_hz:
 
         offset = 0.0
         last_due = t0
+        first_due = None
+        step_ns = None  # step-locked: the stamp being published, and its messages
+        step_msgs = []
         items = iter(())
         while not stop.is_set():
             item = next(items, None)
@@ -182,7 +261,17 @@ def play(bag_path, rate: float = 1.0, topics=None, loop: bool = False, clock_hz:
                 continue
             due = t0 + offset + (t_ns - start) / (rate * 1e9)
             last_due = due
-            if not fast:
+            first_due = due if first_due is None else first_due
+            if step_on is not None:
+                get = stamps[topic]
+                ns = get(data) if get is not None else None
+                if ns is not None and step_ns is not None and ns > step_ns:
+                    wait_ack(step_ns, step_msgs)  # the previous step has been acknowledged
+                    step_msgs = []
+                if ns is not None:
+                    step_ns = ns if step_ns is None else max(step_ns, ns)
+                step_msgs.append((topic, data))
+            elif not fast:
                 if clock_pub is not None:
                     while next_clock < due and not stop.is_set():
                         _sleep_until(next_clock, spin_s)
@@ -191,9 +280,17 @@ def play(bag_path, rate: float = 1.0, topics=None, loop: bool = False, clock_hz:
                 late.append(now - due)
             pubs[topic].publish(data)
             published += 1
-        if clock_pub is not None and not fast:
-            publish_clock(time.perf_counter())
-        time.sleep(0.2)  # let reliable delivery of the last messages complete
+        if step_on is not None and step_ns is not None and not stop.is_set():
+            wait_ack(step_ns, step_msgs)
+        if clock_pub is not None and not fast and not stop.is_set():
+            publish_clock(last_due)  # bag time up to the last message, however late the player ran
+        # reliable delivery of the last messages to every matched reader, not a guessed pause
+        from rclpy.duration import Duration
+        for t, p in pubs.items():
+            if not p.wait_for_all_acked(Duration(seconds=10)):
+                log(f"[play] {t}: not every subscriber acknowledged the last messages within 10 s")
+        if clock_pub is not None:
+            clock_pub.wait_for_all_acked(Duration(seconds=10))
     finally:
         stop.set()
         child_stop.set()
@@ -210,6 +307,9 @@ def play(bag_path, rate: float = 1.0, topics=None, loop: bool = False, clock_hz:
         rclpy.try_shutdown()
     lat = np.asarray(late) * 1e3
     stats = {"published": published, "topics": selected, "skipped": skipped,
+             "scheduled_span_s": float(last_due - first_due) if first_due is not None else 0.0,
+             "resent_steps": resent[0] if step_on is not None else 0,
+             "late_min_ms": float(lat.min()) if lat.size else 0.0,
              "late_p50_ms": float(np.percentile(lat, 50)) if lat.size else 0.0,
              "late_p99_ms": float(np.percentile(lat, 99)) if lat.size else 0.0,
              "late_max_ms": float(lat.max()) if lat.size else 0.0}
