@@ -28,8 +28,14 @@ PY = sys.executable
 
 
 def publish(rate: float, n_topics: int, count: int, prefix: str, wait_s: float, late_topic=None,
-            late_after=0.0) -> int:
-    """Publish ``count`` messages on each of ``n_topics`` topics at ``rate`` Hz (busy-wait pacing)."""
+            late_after=0.0, need: int | None = None) -> int:
+    """Publish ``count`` messages on each of ``n_topics`` topics at ``rate`` Hz (busy-wait pacing).
+
+    Waits (at most ``wait_s``) until ``need`` topics (default: all) have a matched subscriber; the
+    writers keep 1000 samples (reliable), so a matched reader gets every message published after the
+    match. ``late_topic`` is created after ``late_after`` s and carries the messages from the one its
+    subscriber has matched by; if none has matched by the end, the last message goes out on it once
+    one has (at most ``wait_s``), so a recorder that picks the topic up late still has a message."""
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Float64MultiArray
@@ -37,13 +43,13 @@ def publish(rate: float, n_topics: int, count: int, prefix: str, wait_s: float, 
     node = rclpy.create_node("bench_publisher")
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
     pubs = [node.create_publisher(Float64MultiArray, f"{prefix}{i}", qos) for i in range(n_topics)]
+    need = n_topics if need is None else need
     t_wait = time.monotonic() + wait_s
-    while time.monotonic() < t_wait and any(p.get_subscription_count() == 0 for p in pubs):
+    while time.monotonic() < t_wait and sum(p.get_subscription_count() > 0 for p in pubs) < need:
         time.sleep(0.02)
-    if any(p.get_subscription_count() == 0 for p in pubs):
-        print("publish: no subscriber on every topic", file=sys.stderr)
-    time.sleep(0.3)  # let discovery of the reverse direction settle
-    late = None
+    if sum(p.get_subscription_count() > 0 for p in pubs) < need:
+        print(f"publish: fewer than {need} topics have a subscriber", file=sys.stderr)
+    late, late_sent = None, False
     msg = Float64MultiArray()
     period = 1.0 / rate
     t0 = time.perf_counter()
@@ -62,7 +68,19 @@ def publish(rate: float, n_topics: int, count: int, prefix: str, wait_s: float, 
             late = node.create_publisher(Float64MultiArray, late_topic, qos)
         if late is not None and late.get_subscription_count() > 0:
             late.publish(msg)
-    time.sleep(0.5)  # let reliable delivery finish before the writer goes away
+            late_sent = True
+    if late_topic and not late_sent:
+        if late is None:
+            late = node.create_publisher(Float64MultiArray, late_topic, qos)
+        t_wait = time.monotonic() + wait_s
+        while late.get_subscription_count() == 0 and time.monotonic() < t_wait:
+            time.sleep(0.02)
+        late.publish(msg)
+    # reliable delivery to every matched reader before the writers go away (not a guessed pause)
+    from rclpy.duration import Duration
+    for p in pubs + ([late] if late is not None else []):
+        if not p.wait_for_all_acked(Duration(seconds=30)):
+            print(f"publish: {p.topic_name}: not acknowledged within 30 s", file=sys.stderr)
     node.destroy_node()
     rclpy.try_shutdown()
     return 0
@@ -136,16 +154,17 @@ def main(argv=None) -> int:
         ap.add_argument("--prefix", default="/bench/t")
         ap.add_argument("--wait", type=float, default=15.0, help="s to wait for subscribers")
         ap.add_argument("--late-topic", help="also publish on this topic, created later")
+        ap.add_argument("--need", type=int, help="topics that must have a subscriber (default: all)")
         ap.add_argument("--late-after", type=float, default=1.0, help="s after start to create it")
         a = ap.parse_args(argv[1:])
-        return publish(a.rate, a.topics, a.count, a.prefix, a.wait, a.late_topic, a.late_after)
+        return publish(a.rate, a.topics, a.count, a.prefix, a.wait, a.late_topic, a.late_after, a.need)
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--rates", type=float, nargs="+", default=[1000, 2000, 3000, 4000],
                     help="per-topic rates to try, Hz (ascending)")
     ap.add_argument("--topics", type=int, default=5)
     ap.add_argument("--seconds", type=float, default=3.0, help="duration of each run")
-    ap.add_argument("--domain", type=int, default=150, help="ROS_DOMAIN_ID to use")
+    ap.add_argument("--domain", type=int, help="ROS_DOMAIN_ID to use (default: a free one, claimed for the run)")
     ap.add_argument("--source-timestamps", action="store_true",
                     help="recorder uses --source-timestamps (SingleThreadedExecutor)")
     ap.add_argument("--keep", metavar="DIR", help="keep the bags in DIR")
@@ -153,6 +172,11 @@ def main(argv=None) -> int:
                     help="SCHED_FIFO priority of the second replay (play.py --priority; default 50)")
     ap.add_argument("--json", action="store_true", help="print the results as JSON")
     args = ap.parse_args(argv)
+    claim = None
+    if args.domain is None:
+        from ftx8_interfaces_py.domains import claim_domain
+        claim = claim_domain()  # held until this process exits
+        args.domain = claim.id
     workdir = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="ftx8_bench_bag_"))
     workdir.mkdir(parents=True, exist_ok=True)
     results, best = [], None

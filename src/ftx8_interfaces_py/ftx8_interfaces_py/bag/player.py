@@ -230,15 +230,18 @@ def play(bag_path, rate: float = 1.0, topics=None, loop: bool = False, clock_hz:
         start = bag.start_ns
         t0 = time.perf_counter()
         clock_period = None if clock_pub is None else 1.0 / clock_hz
-        next_clock = t0
+        next_clock, tick = t0, 0
 
         def publish_clock(upto: float):
-            nonlocal next_clock
-            while clock_pub is not None and next_clock <= upto:
-                ns = start + int((next_clock - t0) * rate * 1e9)
+            """Ticks i = 0, 1, ... at wall t0 + i / clock_hz carry bag time start + i * rate / clock_hz
+            (computed from the tick index, so no rounding accumulates)."""
+            nonlocal next_clock, tick
+            while clock_pub is not None and next_clock <= upto + 1e-12:
+                ns = start + round(tick * rate * 1e9 / clock_hz)
                 clock_msg.clock.sec, clock_msg.clock.nanosec = divmod(ns, 1_000_000_000)
                 clock_pub.publish(clock_msg)
-                next_clock += clock_period
+                tick += 1
+                next_clock = t0 + tick * clock_period
 
         offset = 0.0
         last_due = t0
