@@ -14,6 +14,7 @@ without loss here) the log time is the DDS receive time and the publish time the
 """
 from __future__ import annotations
 
+import os
 import re
 import signal
 import sys
@@ -22,7 +23,7 @@ import time
 
 from .. import conversions as cv
 from . import msgdefs, qos as qosmod
-from .writer import BagWriter
+from .writer import BagWriteError, BagWriter
 
 __all__ = ["Recorder", "run_recorder"]
 
@@ -168,8 +169,15 @@ def run_recorder(bag_dir, topics=(), all_topics=False, exclude=None, events=True
     import rclpy
     from rclpy.signals import SignalHandlerOptions
     stop = threading.Event()
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    writer = BagWriter(bag_dir)
+    writer = BagWriter(bag_dir)  # first: a bad output directory is an error before ROS starts
+    try:
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # noqa: BLE001 - rcl's error (e.g. a bad ROS_DOMAIN_ID), named
+        writer.close()
+        import shutil
+        shutil.rmtree(writer.bag_dir, ignore_errors=True)  # nothing recorded: leave no empty bag
+        raise BagWriteError(f"cannot start ROS 2 (ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '')!r}): "
+                            f"{str(exc).splitlines()[0]}") from None
     node = None
     old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
