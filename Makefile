@@ -6,7 +6,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.ftx8-installed
 PKG_FILES := $(wildcard src/*/setup.py src/*/setup.cfg src/*/package.xml)
 
-.PHONY: setup run test bench reproduce clean
+.PHONY: setup run test test-fast bench reproduce clean
 
 $(STAMP): requirements.txt $(PKG_FILES)
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -30,8 +30,13 @@ run: $(STAMP)
 	$(PY) scripts/launch.py --scenario yb --controller aa --alpha 1.0 --record $(RUN_BAG)
 	@echo "bag: $(RUN_BAG)  (scripts/bag.py info $(RUN_BAG); scripts/plot.py $(RUN_BAG) --paper -o $(RUN_BAG)-figs)"
 
+# Everything: the unit tier spread over both cores, the graph tier (real DDS) in turn on one of them
+# beside it (test/conftest.py). test-fast: the unit tier only (no DDS).
 test: $(STAMP)
-	$(PY) -m pytest -q test
+	$(PY) -m pytest -q -n 2 --dist loadgroup test
+
+test-fast: $(STAMP)
+	$(PY) -m pytest -q -n 2 -m unit test
 
 bench: $(STAMP)
 	for b in scripts/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done

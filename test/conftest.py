@@ -24,7 +24,11 @@ NO_DDS = "unit-tier-has-no-dds"  # rcl: "ROS_DOMAIN_ID is not an integral number
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config, items):
     for item in items:  # before -m selects, so `-m unit` sees the marks set here
-        if item.get_closest_marker("graph") is None and item.get_closest_marker("unit") is None:
+        if item.get_closest_marker("graph") is not None:
+            # with pytest-xdist (--dist loadgroup): the graph tests run one after the other on one
+            # worker, the unit tests on the others beside them
+            item.add_marker(pytest.mark.xdist_group("graph"))
+        elif item.get_closest_marker("unit") is None:
             item.add_marker(pytest.mark.unit)
 
 
@@ -51,11 +55,33 @@ def ros_domain(request):
         yield c.id
 
 
+def _children() -> list[int]:
+    import subprocess
+    out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(os.getpid())], capture_output=True, text=True).stdout
+    return [int(x) for x in out.split()]
+
+
 @pytest.fixture(autouse=True)
 def _unit_tier_has_no_dds(request, monkeypatch):
     if request.node.get_closest_marker("graph") is not None:
         monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        before = set(_children())
         yield
+        # a node, recorder or player left running would load the machine for every later test
+        left = [pid for pid in _children() if pid not in before]
+        if left:
+            import signal
+            from pathlib import Path
+            names = [Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()[:120]
+                     for pid in left if Path(f"/proc/{pid}/cmdline").exists()]
+            for pid in left:
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                    os.waitpid(pid, 0)
+                except (ProcessLookupError, ChildProcessError):
+                    pass
+            if any(names):  # zombies (already exited, not yet reaped) have no command line
+                pytest.fail(f"{request.node.nodeid} left processes running (killed now): {names}")
         return
     monkeypatch.setenv("ROS_DOMAIN_ID", NO_DDS)
     try:

@@ -165,7 +165,7 @@ def test_a_stalled_recorder_holds_the_lock_step_run_and_loses_nothing(tmp_path, 
     from ftx8_interfaces_py import topics as tp
     from ftx8_interfaces_py.bag import open_bag
 
-    bag, t_end = tmp_path / "stall", 4
+    bag, t_end = tmp_path / "stall", 2
     p = start_launch(ros_domain, "--t-end", str(t_end), "--record", str(bag), "--single-process")
     head = []
     rec_pid = None

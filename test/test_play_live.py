@@ -168,7 +168,7 @@ def test_echo_live_once_and_field(ros_domain):
                            env=env, capture_output=True, text=True, timeout=30)
         assert r.returncode == 0 and yaml.safe_load(r.stdout.split("---")[0]) == []
         # the error names the topics echo.py discovered meanwhile (a bound for discovery, generous)
-        r = subprocess.run([PY, str(ROOT / "scripts/echo.py"), "/nope", "--timeout", "10"], env=env,
+        r = subprocess.run([PY, str(ROOT / "scripts/echo.py"), "/nope", "--timeout", "5"], env=env,
                            capture_output=True, text=True, timeout=30)
         assert r.returncode == 2 and "/bench/t0" in r.stderr and "Traceback" not in r.stderr
     finally:

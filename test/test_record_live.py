@@ -196,10 +196,11 @@ def test_progress_is_the_oldest_newest_stamp_over_the_recorded_stamped_topics(tm
     domain = ros_domain
     bag = tmp_path / "p"
     rec = _start_recorder(bag, domain, tp.ODOM, tp.ROTOR_SPEED, "--progress")
-    rclpy.init(domain_id=domain)
-    node = rclpy.create_node("progress_probe")
     seen = []
+    node = None
     try:
+        rclpy.init(domain_id=domain)
+        node = rclpy.create_node("progress_probe")
         node.create_subscription(Clock, tp.RECORD_PROGRESS, lambda m: seen.append(
             m.clock.sec * cv.NS + m.clock.nanosec), 10)
         po = node.create_publisher(Odometry, tp.ODOM, qos.CONTROL)
@@ -220,9 +221,11 @@ def test_progress_is_the_oldest_newest_stamp_over_the_recorded_stamped_topics(tm
             rclpy.spin_once(node, timeout_sec=0.05)
         assert seen and seen[-1] == 3 * cv.NS and max(seen) == 3 * cv.NS, seen[-5:]
     finally:
-        node.destroy_node()
+        rc = _stop(rec)  # first: the recorder never outlives the test
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
-        assert _stop(rec) == 0
+    assert rc == 0
     b = open_bag(bag)
     assert tp.RECORD_PROGRESS not in b.topics
     assert sum(1 for _ in b.decoded(topics=[tp.ODOM])) == 5
