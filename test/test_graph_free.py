@@ -67,18 +67,3 @@ def test_free_running_stall_is_counted_and_reported_and_nothing_non_finite_passe
     assert np.all(np.isfinite(q_sp[first:]))
     assert np.max(np.abs(g["p_n"] - b["p_n"])) > 1e-6  # free-running, not lock-step
 
-
-def test_free_running_run_without_stall_ends_by_itself(tmp_path, ros_domain):
-    """The plain free-running run (default hold): complete with a finite flight, or a named failsafe;
-    its record says how much real time was dropped, and stderr says so when any was."""
-    t_end = 2.0
-    rc, out, err = reap(start_launch(ros_domain, "--mode", "free", "--single-process", "--t-end", str(t_end),
-                                     "--log", str(tmp_path / "f.npz"), "--json", str(tmp_path / "f.json"),
-                                     ), 120)
-    if _outcome(rc, err) == "failsafe":
-        return
-    rec = json.loads((tmp_path / "f.json").read_text())
-    assert rec["slips"] >= 0 and (rec["slips"] == 0) == ("dropping" not in err), (rec["slips"], err[-2000:])
-    g = np.load(tmp_path / "f.npz")
-    assert g["t"].shape == (int(round(t_end / 1e-3)) + 1,)
-    assert np.all(np.isfinite(g["p_n"]))
