@@ -153,7 +153,10 @@ def test_free_running_graph_rejects_injected_nan_stale_and_future_messages(tmp_p
     reader.join(10)
     err = "".join(lines)
     assert all(k in err for k in kinds), f"the graph ended (exit {rc}) before rejecting every kind: {err[-3000:]}"
-    assert re.search(r"/ftx8/odom: rejected \(stamp (9\.9|10\.)\d* s in the future", err), err[-3000:]
+    # the future copies are stamped now + 10 s: a node reads at most 10 s (less by however late it
+    # received them, which is the load's business), always more than the 20 ms it tolerates
+    ahead = [float(x) for x in re.findall(r"/ftx8/odom: rejected \(stamp (\d+\.\d+) s in the future", err)]
+    assert ahead and all(0.02 < x <= 10.001 for x in ahead), (ahead, err[-3000:])
     # throttled: one line per kind of rejection and node per second, not one per message (~100/s)
     assert err.count("/ftx8/wrench_estimate: rejected (non-finite") <= attack_s + 2
     if rc != 0:  # a machine too starved to hold even 2 s: the failsafe must be named
