@@ -25,3 +25,10 @@
       # Rotor numbering, tilt axes and spins are derived from the paper's Lambda (see
       # ftx8_sim/vehicle.py): pairs (1,6), (2,5), (3,8), (4,7) share an (x, y) position and
       # counter-rotate; which of a pair is "upper" is our choice (1-4), the paper does not say.
+    rotor_model:
+      # The CONTROLLERS' rotor model Lambda_c = Lambda diag(e) (observer, position MRAC regressor,
+      # allocation; ftx8_control/rotor_model.py). The plant never reads it (it uses the geometry
+      # above). Section 2 models the lower rotor of each coaxial pair "by assigning ... an
+      # effectiveness factor of 0.8", so the controllers know it (rotors 5-8 are the lower ones);
+      # the rotor heights stay unmodelled (the MRAC's model error). All 1.0 = the paper's nominal Lambda.
+      effectiveness: [1.0, 1.0, 1.0, 1.0, 0.8, 0.8, 0.8, 0.8]   # -

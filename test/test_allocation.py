@@ -1,4 +1,4 @@
-"""Allocation through the nominal Lambda (Section 2): exactness, limits, hover, documented degradation."""
+"""Allocation through the controllers' rotor model Lambda_c = Lambda diag(e) (Section 2): exactness, limits, hover, documented degradation."""
 import numpy as np
 import pytest
 
@@ -6,14 +6,16 @@ from ftx8_control.allocation import allocation_init, allocation_step
 from ftx8_control.attitude import AttitudeParams
 from ftx8_control.projection import BadInputError
 from ftx8_sim.config import load_section
-from ftx8_sim.vehicle import VehicleParams, hover_rotor_speeds, nominal_lambda
+from ftx8_sim.vehicle import VehicleParams, geometry_effectiveness, hover_rotor_speeds
+from ftx8_control.rotor_model import RotorModelParams, controller_lambda
 
 
 @pytest.fixture(scope="module")
 def setup():
     vp = load_section("config/vehicle.yaml", VehicleParams, "vehicle")
     ap = load_section("config/control.yaml", AttitudeParams, "attitude", node="attitude").allocation
-    return vp, ap, allocation_init(ap, vp), nominal_lambda(vp)
+    L = controller_lambda(vp, load_section("config/vehicle.yaml", RotorModelParams, "rotor_model"))
+    return vp, ap, allocation_init(ap, vp, Lam=L), L
 
 
 def test_feasible_wrenches_reproduced_exactly(setup):
@@ -33,7 +35,10 @@ def test_hover_gives_hover_speeds(setup):
     _, out = allocation_step(st, np.array([0, 0, -vp.mass * vp.g, 0, 0, 0.0]), ap)
     assert not out.saturated
     assert np.allclose(out.w_cmd, hover_rotor_speeds(vp, L), rtol=1e-12)
-    assert np.all(np.abs(out.w_cmd - 1060.0) < 15.0)        # paper-notes: hover near 1060 rad/s
+    # the rotor model knows the lower rotors' 0.8 (Section 2), so its hover is the plant's: upper
+    # rotors 1170 rad/s, lower 1047 rad/s (the nominal Lambda's 1060 on all eight lifts 10 % short)
+    assert np.allclose(out.w_cmd, hover_rotor_speeds(vp, geometry_effectiveness(vp)), rtol=1e-9)
+    assert np.all(np.abs(out.w_cmd[:4] - 1170.4) < 0.5) and np.all(np.abs(out.w_cmd[4:] - 1046.8) < 0.5)
 
 
 @pytest.mark.parametrize("extra, kept", [

@@ -9,6 +9,11 @@ from ftx8_control.projection import BadInputError
 from ftx8_sim.config import load_section
 from ftx8_sim.rotation import R_from_quat, euler_from_quat, quat_from_euler, quat_integrate
 from ftx8_sim.vehicle import VehicleParams, geometry_effectiveness, hover_rotor_speeds
+from ftx8_control.rotor_model import RotorModelParams, controller_lambda
+
+#: the controllers' rotor model of config/vehicle.yaml (Lambda_c = Lambda diag(e), Section 2)
+RM = load_section("config/vehicle.yaml", RotorModelParams, "rotor_model")
+
 
 DT = 1e-3
 
@@ -22,7 +27,7 @@ def env():
 
 def _once(env, a_cmd, psi_sp, q, om=np.zeros(3)):
     vp, ap = env
-    st = attitude_init(ap, vp, om)
+    st = attitude_init(ap, vp, om, Lam=controller_lambda(vp, RM))
     return attitude_step(st, AttitudeInputs(np.asarray(a_cmd, float), psi_sp, q, om), ap, DT)[1]
 
 
@@ -58,7 +63,7 @@ def test_closed_loop_recovers_tilt_with_real_geometry(env):
     q = quat_from_euler(0.1, -0.1, 0.2)
     om = np.zeros(3)
     w = hover_rotor_speeds(vp, G)
-    st = attitude_init(ap, vp, om)
+    st = attitude_init(ap, vp, om, Lam=controller_lambda(vp, RM))
     errs = []
     for k in range(3000):
         st, o = attitude_step(st, AttitudeInputs(np.zeros(3), 0.0, q, om), ap, DT)

@@ -11,6 +11,7 @@ from ftx8_sim import plant
 from ftx8_sim.config import with_overrides
 from ftx8_sim.rotation import R_from_quat, quat_integrate
 from ftx8_sim.vehicle import geometry_effectiveness, hover_rotor_speeds
+from ftx8_control.rotor_model import controller_lambda
 
 DT = 1e-3
 Z4 = np.zeros(4)
@@ -43,13 +44,13 @@ def _closed_loop(ctrl, r, T):
 
 @pytest.mark.parametrize("ctrl", ["fa", "aa"])
 def test_hover_holds_position(ctrl):
-    """The nominal Lambda overstates the real rotors' lift by ~10 %: the vehicle sags (measured
-    5 cm) until the position MRAC has absorbed it; the observer's tare removes the 1.0 N bias
-    (under FA the tare's lag displaces q_sp for a few seconds, so FA recovers later: 4 mm at 6 s)."""
+    """The controllers' rotor model knows the lower rotors' 0.8 (Section 2) and the rotor heights
+    move no force, so its hover is the plant's: the vehicle stays put and the raw observer reads no
+    lift bias (measured 1e-15; with the nominal Lambda it sags 5 cm and reads 1.0 N, see
+    test_effectiveness.py)."""
     t, p, tilt, o, st = _closed_loop(ctrl, Z4, 6.0)
-    assert np.abs(p).max() < 0.08
-    assert np.abs(p[-500:]).max() < 0.01
-    assert abs(o.w_hat_raw[2] - 1.0) < 0.1 and np.abs(o.w_hat).max() < 0.02
+    assert np.abs(p).max() < 1e-9
+    assert np.abs(o.w_hat_raw).max() < 1e-9 and np.abs(o.w_hat).max() < 1e-9
     assert tilt.max() < 0.01
     assert np.all(np.isfinite(o.w_cmd))
 
@@ -81,10 +82,11 @@ def test_aa_one_metre_step_in_each_axis_follows_designed_response():
 
 
 class _RigidBody:
-    """Minimal 6-DoF body with first-order motors and a constant external push (test plant)."""
+    """Minimal 6-DoF body with first-order motors and a constant external push (test plant); its
+    rotors are exactly the controllers' rotor model (no model error)."""
 
-    def __init__(self, vp, f_push_n):
-        self.vp, self.G = vp, geometry_effectiveness(vp, ideal=True)
+    def __init__(self, vp, f_push_n, G):
+        self.vp, self.G = vp, G
         self.p, self.v, self.om = np.zeros(3), np.zeros(3), np.zeros(3)
         self.q = np.array([1.0, 0, 0, 0])
         self.w = hover_rotor_speeds(vp, self.G)
@@ -115,9 +117,10 @@ def test_constant_push(ctrl):
     position MRAC holds the vehicle there against the push."""
     P = _params(ctrl)
     P = ChainParams(vehicle=P.vehicle, observer=with_overrides(P.observer, bias_freeze_time=0.0),
-                    fa=P.fa, aa=P.aa, position=P.position, attitude=P.attitude, controller=ctrl)
+                    fa=P.fa, aa=P.aa, position=P.position, attitude=P.attitude,
+                    rotor_model=P.rotor_model, controller=ctrl)
     push = np.array([0.0, 0.5, 0.0])
-    body = _RigidBody(P.vehicle, push)
+    body = _RigidBody(P.vehicle, push, controller_lambda(P.vehicle, P.rotor_model))
     m = lambda: Measurement(body.t, body.p.copy(), body.v.copy(), body.om.copy(), body.q.copy(),
                             body.w.copy())
     st = chain_init(P, m(), Reference(Z4, Z4, Z4), DT)

@@ -8,9 +8,13 @@ from ftx8_control.observer import ObserverInputs, ObserverParams, observer_init,
 from ftx8_control.projection import BadInputError
 from ftx8_sim.config import load_section, with_overrides
 from ftx8_sim.rotation import quat_from_euler
-from ftx8_sim.vehicle import VehicleParams, hover_rotor_speeds, nominal_lambda
+from ftx8_sim.vehicle import VehicleParams, hover_rotor_speeds
+from ftx8_control.rotor_model import RotorModelParams, controller_lambda
 
 CFG = "config"
+
+#: the controllers' rotor model of config/vehicle.yaml (Lambda_c = Lambda diag(e), Section 2)
+RM = load_section(f"{CFG}/vehicle.yaml", RotorModelParams, "rotor_model")
 DT = 1e-3
 
 
@@ -27,7 +31,7 @@ def par():
 
 def _translating(vp, f_e_n, psi, T):
     """Vehicle at nominal hover thrust, yaw psi, pushed by f_e_n: closed-form v_n(t) (isotropic C_t)."""
-    w = hover_rotor_speeds(vp, nominal_lambda(vp))
+    w = hover_rotor_speeds(vp, controller_lambda(vp, RM))
     q = quat_from_euler(0.0, 0.0, psi)
     R = np.array([[math.cos(psi), -math.sin(psi), 0], [math.sin(psi), math.cos(psi), 0], [0, 0, 1]])
     c = vp.C_t[0] / vp.mass
@@ -43,7 +47,7 @@ def _run(vp, par, gen):
     out = []
     for t, inp in gen:
         if state is None:
-            state = observer_init(par, vp, inp)
+            state = observer_init(par, vp, inp, Lam=controller_lambda(vp, RM))
             continue
         state, o = observer_step(state, inp, par, DT)
         out.append((t, o.w_hat.copy()))
@@ -73,7 +77,7 @@ def test_constant_yaw_moment_recovered(vp, par):
     """tau_e about z: J_z w' = tau - c_r w, psi = int w (closed form); m_psi -> tau with 1/K_tau."""
     tau_e = 0.004
     Jz, cr = vp.J[2], vp.C_r[2]
-    wh = hover_rotor_speeds(vp, nominal_lambda(vp))
+    wh = hover_rotor_speeds(vp, controller_lambda(vp, RM))
 
     def gen():
         for k in range(4001):
@@ -101,10 +105,10 @@ def test_tare_removes_model_bias_before_freeze(vp, par):
         t = k * DT
         f = bias + (push if t >= 7.0 else 0.0)
         # quasi-static: momentum held at zero by equal and opposite known thrust (not modelled)
-        wrench_w = hover_rotor_speeds(vp, nominal_lambda(vp))
+        wrench_w = hover_rotor_speeds(vp, controller_lambda(vp, RM))
         inp = ObserverInputs(t, np.zeros(3), np.zeros(3), np.array([1.0, 0, 0, 0]), wrench_w)
         if state is None:
-            state = observer_init(p, vp, inp)
+            state = observer_init(p, vp, inp, Lam=controller_lambda(vp, RM))
             vel = np.zeros(3)
             continue
         # integrate the vehicle under f (rectangle rule, C_t ignored at these speeds: tiny)
@@ -119,9 +123,9 @@ def test_tare_removes_model_bias_before_freeze(vp, par):
 
 
 def test_nan_rejected(vp, par):
-    wh = hover_rotor_speeds(vp, nominal_lambda(vp))
+    wh = hover_rotor_speeds(vp, controller_lambda(vp, RM))
     inp = ObserverInputs(0.0, np.zeros(3), np.zeros(3), np.array([1.0, 0, 0, 0]), wh)
-    s = observer_init(par, vp, inp)
+    s = observer_init(par, vp, inp, Lam=controller_lambda(vp, RM))
     bad = ObserverInputs(0.001, np.array([0.0, np.nan, 0.0]), np.zeros(3), inp.q, wh)
     with pytest.raises(BadInputError, match="v_b"):
         observer_step(s, bad, par, DT)

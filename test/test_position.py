@@ -9,10 +9,13 @@ from ftx8_control.attitude import AttitudeParams
 from ftx8_control.position import PositionInputs, PositionParams, position_init, position_step
 from ftx8_control.projection import BadInputError
 from ftx8_sim.config import ConfigError, load_section, with_overrides
-from ftx8_sim.vehicle import VehicleParams, hover_rotor_speeds, nominal_lambda
+from ftx8_sim.vehicle import VehicleParams, hover_rotor_speeds
+from ftx8_control.rotor_model import RotorModelParams, controller_lambda
 
 DT = 1e-3
 Q0 = np.array([1.0, 0.0, 0.0, 0.0])
+#: the controllers' rotor model of config/vehicle.yaml (Lambda_c = Lambda diag(e), Section 2)
+RM = load_section("config/vehicle.yaml", RotorModelParams, "rotor_model")
 
 
 @pytest.fixture(scope="module")
@@ -40,12 +43,12 @@ def _simulate(env, pp, q_sp, T, mass_scale=1.2, d=np.array([0.5, -0.5, 0.5]), la
     """Level vehicle (R = I): f_b = m_nom (a_cmd - g z) allocated to rotors (motor lag tau),
     true dynamics p'' = g z + (Lambda_f k_f w^2 + d) / (mass_scale m)."""
     vp, _, ap = env
-    al = allocation_init(ap, vp)
-    Lf = nominal_lambda(vp)[:3] * vp.k_f
+    al = allocation_init(ap, vp, Lam=controller_lambda(vp, RM))
+    Lf = controller_lambda(vp, RM)[:3] * vp.k_f
     m_t = vp.mass * mass_scale
     p, v = np.zeros(3), np.zeros(3)
-    w = hover_rotor_speeds(vp, nominal_lambda(vp)) * math.sqrt(mass_scale)
-    st = position_init(pp, vp, p, v, Q0, DT)
+    w = hover_rotor_speeds(vp, controller_lambda(vp, RM)) * math.sqrt(mass_scale)
+    st = position_init(pp, vp, p, v, Q0, DT, Lam=controller_lambda(vp, RM))
     g = np.array([0.0, 0.0, vp.g])
     log = []
     for k in range(int(T / DT)):
@@ -100,9 +103,9 @@ def test_hover_without_uncertainty_is_quiet(env):
 
 def test_nan_rejected_and_bounds_checked(env):
     vp, pp, _ = env
-    st = position_init(pp, vp, np.zeros(3), np.zeros(3), Q0, DT)
+    st = position_init(pp, vp, np.zeros(3), np.zeros(3), Q0, DT, Lam=controller_lambda(vp, RM))
     before = st.theta.copy()
-    w = hover_rotor_speeds(vp, nominal_lambda(vp))
+    w = hover_rotor_speeds(vp, controller_lambda(vp, RM))
     with pytest.raises(BadInputError, match="q_sp"):
         position_step(st, PositionInputs(np.array([np.inf, 0, 0]), np.zeros(3), np.zeros(3), Q0, w), pp, DT)
     assert np.array_equal(st.theta, before)
@@ -115,9 +118,9 @@ def test_fast_position_step_equals_numpy_reference(env):
     from ftx8_sim.rotation import quat_from_euler
     vp, pp, _ = env
     rng = np.random.default_rng(5)
-    s1 = position_init(pp, vp, np.array([0.1, 0.2, -0.3]), np.zeros(3), Q0, DT)
-    s2 = position_init(pp, vp, np.array([0.1, 0.2, -0.3]), np.zeros(3), Q0, DT)
-    w = hover_rotor_speeds(vp, nominal_lambda(vp))
+    s1 = position_init(pp, vp, np.array([0.1, 0.2, -0.3]), np.zeros(3), Q0, DT, Lam=controller_lambda(vp, RM))
+    s2 = position_init(pp, vp, np.array([0.1, 0.2, -0.3]), np.zeros(3), Q0, DT, Lam=controller_lambda(vp, RM))
+    w = hover_rotor_speeds(vp, controller_lambda(vp, RM))
     for k in range(2000):
         q = quat_from_euler(*rng.normal(0.0, 0.1, 3))
         inp = PositionInputs(rng.normal(0.0, 1.0, 3), rng.normal(0.0, 1.0, 3), rng.normal(0.0, 1.0, 3),
@@ -137,15 +140,15 @@ def test_fast_position_step_equals_numpy_reference_with_projection_active(env):
     from ftx8_sim.rotation import quat_from_euler
     vp, pp, _ = env
     rng = np.random.default_rng(8)
-    s1 = position_init(pp, vp, np.zeros(3), np.zeros(3), Q0, DT)
-    s2 = position_init(pp, vp, np.zeros(3), np.zeros(3), Q0, DT)
+    s1 = position_init(pp, vp, np.zeros(3), np.zeros(3), Q0, DT, Lam=controller_lambda(vp, RM))
+    s2 = position_init(pp, vp, np.zeros(3), np.zeros(3), Q0, DT, Lam=controller_lambda(vp, RM))
     box = s1.consts.box
     start = np.where(np.arange(7)[None, :] % 2 == 0, box.lo + 0.02 * (box.hi - box.lo),
                      box.hi - 0.02 * (box.hi - box.lo))
     start[2] = np.where(np.arange(7) % 2 == 0, box.lo[2] - 0.1, box.hi[2] + 0.1)
     s1.theta[:] = start
     s2.theta[:] = start
-    w = hover_rotor_speeds(vp, nominal_lambda(vp))
+    w = hover_rotor_speeds(vp, controller_lambda(vp, RM))
     outer = []
     for k in range(2000):
         q = quat_from_euler(*rng.normal(0.0, 0.1, 3))

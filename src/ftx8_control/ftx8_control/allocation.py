@@ -1,7 +1,8 @@
 """Control allocation (Section 2): commanded body wrench u_b,cmd to rotor thrusts and speeds.
 
-The allocator uses the controller's model, the nominal Lambda of Section 2 (never the real
-geometry). Feasible set: f_min <= f_i <= f_max with f_min,max = k_f w_min,max^2.
+The allocator uses the controllers' rotor model Lambda_c = Lambda diag(e) of
+``ftx8_control.rotor_model`` (the paper's Lambda with the Section 2 lower-rotor effectiveness by
+default; never the real rotor heights). Feasible set: f_min <= f_i <= f_max with f_min,max = k_f w_min,max^2.
 
 1. Fast path: the minimum-norm solution f = Lambda^+ u. If it lies in the box it reproduces u
    exactly and is returned.
@@ -24,7 +25,7 @@ import numpy as np
 from scipy.optimize import lsq_linear
 
 from ftx8_sim.config import param
-from ftx8_sim.vehicle import VehicleParams, nominal_lambda
+from ftx8_sim.vehicle import VehicleParams
 
 from .projection import check_finite
 
@@ -61,8 +62,9 @@ class AllocationOutputs:
     saturated: bool
 
 
-def allocation_init(params: AllocationParams, vehicle: VehicleParams) -> AllocationState:
-    Lam = nominal_lambda(vehicle)
+def allocation_init(params: AllocationParams, vehicle: VehicleParams, *, Lam: np.ndarray) -> AllocationState:
+    """Static allocator for the controllers' rotor model ``Lam`` = Lambda_c (6, 8), Section 2."""
+    Lam = np.asarray(Lam, float)
     W = np.array(params.weights)
     return AllocationState(Lam=Lam, Lam_pinv=np.linalg.pinv(Lam), WLam=W[:, None] * Lam, W=W,
                            f_min=vehicle.f_min, f_max=vehicle.f_max, k_f=vehicle.k_f)

@@ -83,12 +83,13 @@ class AttitudeOutputs:
     alloc: AllocationOutputs
 
 
-def attitude_init(params: AttitudeParams, vehicle: VehicleParams, omega_b0) -> AttitudeState:
+def attitude_init(params: AttitudeParams, vehicle: VehicleParams, omega_b0, *, Lam: np.ndarray) -> AttitudeState:
+    """Cascade at rest; ``Lam`` = Lambda_c (6, 8), the controllers' rotor model for the allocation."""
     check_finite("attitude_init", omega_b0=omega_b0)
     c = _AttConsts(mass=vehicle.mass, g=vehicle.g, J=np.array(vehicle.J), Jl=tuple(vehicle.J),
                    gains=tuple(zip(params.att_P, params.rate_P, params.rate_I, params.rate_D,
                                    params.rate_int_limit, params.rate_max)))
-    return AttitudeState(consts=c, alloc=allocation_init(params.allocation, vehicle),
+    return AttitudeState(consts=c, alloc=allocation_init(params.allocation, vehicle, Lam=Lam),
                          integ=np.zeros(3), omega_prev=np.array(omega_b0, float),
                          omega_dot_f=np.zeros(3))
 

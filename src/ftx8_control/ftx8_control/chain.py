@@ -33,6 +33,7 @@ from .admittance import (AAParams, AAState, AdmittanceInputs, FAParams, FAState,
 from .attitude import AttitudeInputs, AttitudeParams, AttitudeState, attitude_init, attitude_step
 from .observer import ObserverInputs, ObserverParams, ObserverState, observer_init, observer_step
 from .position import PositionInputs, PositionParams, PositionState, position_init, position_step
+from .rotor_model import RotorModelParams, controller_lambda
 
 __all__ = ["Measurement", "Reference", "ChainParams", "ChainState", "ChainOutputs", "load_chain_params",
            "chain_init", "chain_step", "NODE_SECTIONS"]
@@ -77,6 +78,7 @@ class ChainParams:
     aa: AAParams
     position: PositionParams
     attitude: AttitudeParams
+    rotor_model: RotorModelParams
     controller: str = param("-", "admittance used: fixed (fa) or MRAC adaptive (aa)",
                             choices=("fa", "aa"))
 
@@ -86,10 +88,13 @@ class ChainParams:
 
 
 def load_chain_params(vehicle_yaml, control_yaml, controller: str) -> ChainParams:
-    """Load the vehicle (``/**: vehicle``) and every controller node's section, strictly."""
+    """Load the vehicle (``/**: vehicle``), the controllers' rotor model (``/**: rotor_model`` of
+    the vehicle file: shared by observer, position and attitude) and every controller node's
+    section, strictly."""
     kw = {name: load_section(control_yaml, cls, name, node=node)
           for name, (node, cls) in NODE_SECTIONS.items()}
     return ChainParams(vehicle=load_section(vehicle_yaml, VehicleParams, "vehicle"),
+                       rotor_model=load_section(vehicle_yaml, RotorModelParams, "rotor_model"),
                        controller=controller, **kw)
 
 
@@ -140,16 +145,21 @@ class ChainOutputs:
 
 
 def chain_init(params: ChainParams, meas0: Measurement, ref0: Reference, dt: float = 1e-3) -> ChainState:
-    """Every block at rest on the first measurement and reference; discretisations for step dt."""
+    """Every block at rest on the first measurement and reference; discretisations for step dt.
+
+    The observer, the position MRAC's regressor and the allocation share one rotor model,
+    Lambda_c = ``rotor_model.controller_lambda(vehicle, params.rotor_model)``.
+    """
     vp = params.vehicle
+    Lam = controller_lambda(vp, params.rotor_model)
     obs = observer_init(params.observer, vp, ObserverInputs(meas0.t, meas0.v_b, meas0.omega_b,
-                                                            meas0.q, meas0.w))
+                                                            meas0.q, meas0.w), Lam=Lam)
     if params.controller == "fa":
         adm = fa_init(params.fa, dt)
     else:
         adm = aa_init(params.aa, params.fa, ref0.r, ref0.r_dot, dt)
-    pos = position_init(params.position, vp, meas0.p_n, meas0.v_b, meas0.q, dt)
-    att = attitude_init(params.attitude, vp, meas0.omega_b)
+    pos = position_init(params.position, vp, meas0.p_n, meas0.v_b, meas0.q, dt, Lam=Lam)
+    att = attitude_init(params.attitude, vp, meas0.omega_b, Lam=Lam)
     return ChainState(dt=dt, observer=obs, admittance=adm, position=pos, attitude=att)
 
 

@@ -11,13 +11,16 @@ the translational dynamics (1)-(2) and the rotational dynamics (3):
 
 so that in continuous time f_hat' = K_F (f_e,n - f_hat) and tau_hat' = K_tau (tau_e,b - tau_hat):
 first-order estimates with time constants 1/K_F and 1/K_tau and no steady-state error. The
-rotor wrench w_b = Lambda k_f w^2 comes from the **actual** rotor speeds through the nominal
-Lambda of Section 2 (the controller's model, never the real geometry). The known terms of the
+rotor wrench w_b = Lambda_c k_f w^2 comes from the **actual** rotor speeds through the
+controllers' rotor model Lambda_c = Lambda diag(e) (``ftx8_control.rotor_model``: the paper's
+Lambda with the Section 2 effectiveness of the lower rotors, never the real rotor heights). The known terms of the
 previous sample enter the integral (rectangle rule consistent with a zero-order-hold plant step).
 
-Model bias. The real rotor geometry (eq. 4: rotor heights, 0.8 lower-rotor effectiveness) lifts
-about 10 % less than the nominal Lambda says, so the raw estimate shows a constant ~0.9 N
-"external" force in free flight. ``bias_freeze_time > 0`` enables the usual force-sensor tare:
+Model bias. With the nominal Lambda (e = 1) the real rotors (eq. 4: 0.8 lower-rotor
+effectiveness) lift about 10 % less than the model says, so the raw estimate shows a constant
+~0.9 N "external" force in free flight; with the known effectiveness (the default) the force model
+is exact (the unmodelled rotor heights move only moments) and the free-flight bias is the drag
+model's few mN. ``bias_freeze_time > 0`` enables the usual force-sensor tare:
 while t < bias_freeze_time a bias b follows the raw estimate through a first-order filter of time
 constant ``bias_tau`` and is frozen afterwards; the output is raw - b (continuous at the freeze).
 ``bias_freeze_time = 0`` gives the raw observer.
@@ -33,7 +36,7 @@ import numpy as np
 
 from ftx8_sim.config import ConfigError, param
 from ftx8_sim.rotation import R_from_quat
-from ftx8_sim.vehicle import VehicleParams, nominal_lambda
+from ftx8_sim.vehicle import VehicleParams
 
 from .projection import check_finite
 
@@ -76,7 +79,7 @@ class _ObserverConsts:
     C_t: np.ndarray
     J: np.ndarray
     C_r: np.ndarray
-    Lam_kf: np.ndarray    # nominal Lambda * k_f (6, 8): w_b = Lam_kf @ w^2
+    Lam_kf: np.ndarray    # Lambda_c * k_f (6, 8): w_b = Lam_kf @ w^2
     mgz_l: tuple = ()
     Ctl: tuple = ()
     Jl: tuple = ()
@@ -110,7 +113,7 @@ class ObserverOutputs:
 
 
 def rotor_wrench(Lam_kf: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """Body wrench [f_b; m_b] (6) of rotor speeds w (8) through the nominal Lambda (Section 2)."""
+    """Body wrench [f_b; m_b] (6) of rotor speeds w (8): Lam_kf = Lambda_c k_f (Section 2)."""
     return Lam_kf @ (w * w)
 
 
@@ -125,13 +128,17 @@ def _known(c: _ObserverConsts, R, v_b, omega_b, wrench_b):
     return known_f, known_t
 
 
-def observer_init(params: ObserverParams, vehicle: VehicleParams, inputs: ObserverInputs) -> ObserverState:
-    """Observer at rest on the first measurement: both estimates zero, momenta referenced to it."""
+def observer_init(params: ObserverParams, vehicle: VehicleParams, inputs: ObserverInputs, *,
+                  Lam: np.ndarray) -> ObserverState:
+    """Observer at rest on the first measurement: both estimates zero, momenta referenced to it.
+
+    ``Lam`` (6, 8): the controllers' rotor model Lambda_c (``rotor_model.controller_lambda``).
+    """
     check_finite("observer_init", v_b=inputs.v_b, omega_b=inputs.omega_b, q=inputs.q, w=inputs.w)
     c = _ObserverConsts(
         mass=vehicle.mass, mgz=np.array([0.0, 0.0, vehicle.mass * vehicle.g]),
         C_t=np.array(vehicle.C_t), J=np.array(vehicle.J), C_r=np.array(vehicle.C_r),
-        Lam_kf=nominal_lambda(vehicle) * vehicle.k_f, mgz_l=(0.0, 0.0, vehicle.mass * vehicle.g),
+        Lam_kf=np.asarray(Lam, float) * vehicle.k_f, mgz_l=(0.0, 0.0, vehicle.mass * vehicle.g),
         Ctl=tuple(vehicle.C_t), Jl=tuple(vehicle.J), Crl=tuple(vehicle.C_r))
     R = R_from_quat(inputs.q)
     v_b = np.asarray(inputs.v_b, float)

@@ -5,8 +5,9 @@ position p_n(0), a translation that changes no response, only the regressor's sc
 
 * model      x_q' = A x_q + B (u^p + Theta^T Phi_q + d_q),  A = [[0,1],[0,0]], B = [0, 1]
 * regressor  Phi_q = [rho_q1 f_x,b, rho_q2 f_y,b, rho_q3 f_z,b] / (m g), rho_q^T = i_q^T R_b^n
-  (normalised by m g, paper-notes; f_b from the **measured** rotor speeds through the nominal
-  Lambda, so no algebraic loop with this step's command)
+  (normalised by m g, paper-notes; f_b from the **measured** rotor speeds through the
+  controllers' rotor model Lambda_c, as the observer and the allocation, so no algebraic loop with
+  this step's command)
 * reference  x_ref' = A_ref x_ref + B_ref q_sp, critically damped, w_p = 4/(zeta T_set^p), T_set^p = 1 s
 * law        u^p = K_x^T x_q + K_r q_sp - Theta^T Phi_q - K_d
 * sigma^p = e^pT P^p B, P^p A_ref + A_ref^T P^p = -Q^p;  K_x' = -G_x x_q sigma, K_r' = -G_r q_sp sigma,
@@ -25,7 +26,7 @@ import numpy as np
 
 from ftx8_sim.config import ConfigError, param
 from ftx8_sim.rotation import R_from_quat
-from ftx8_sim.vehicle import VehicleParams, nominal_lambda
+from ftx8_sim.vehicle import VehicleParams
 
 from .admittance import _inner_band, _lyap, second_order_zoh
 from .projection import ProjBox, check_finite, euler_project
@@ -132,8 +133,12 @@ class _FastPos:
     ax_box: tuple = ()     # the same per axis: 3 tuples of 7
 
 
-def position_init(params: PositionParams, vehicle: VehicleParams, p_n0, v_b0, q0, dt: float) -> PositionState:
-    """MRAC at the ideal gains (Theta = K_d = 0), reference model at the initial state."""
+def position_init(params: PositionParams, vehicle: VehicleParams, p_n0, v_b0, q0, dt: float, *,
+                  Lam: np.ndarray) -> PositionState:
+    """MRAC at the ideal gains (Theta = K_d = 0), reference model at the initial state.
+
+    ``Lam`` (6, 8): the controllers' rotor model Lambda_c of the regressor Phi (eq. 14's f_b).
+    """
     check_finite("position_init", p_n0=p_n0, v_b0=v_b0, q0=q0)
     zeta = np.full(3, params.zeta)
     w = np.full(3, 4.0 / (params.zeta * params.T_set))
@@ -151,7 +156,7 @@ def position_init(params: PositionParams, vehicle: VehicleParams, p_n0, v_b0, q0
     flat_box = tuple(_inner_band(b) for row in box_f for b in row)
     c = _PosConsts(Phi_r=Phi_r, Gam_r=Gam * (w * w)[:, None], P=P, P00=P[:, 0, 0].copy(),
                    P01=P[:, 0, 1].copy(), P11=P[:, 1, 1].copy(),
-                   Lam_f=nominal_lambda(vehicle)[:3] * (vehicle.k_f / (vehicle.mass * vehicle.g)),
+                   Lam_f=np.asarray(Lam, float)[:3] * (vehicle.k_f / (vehicle.mass * vehicle.g)),
                    Kx_star=Kx_s, Kr_star=Kr_s, box=box, G=G, fast=_FastPos(
                        G=tuple(float(g) for g in G), Kx_star=(float(Kx_s[0]), float(Kx_s[1]), float(Kr_s)),
                        ax=tuple(float(v) for v in (P[0, 0, 0], P[0, 0, 1], P[0, 1, 1], *Phi_r[0].ravel(),

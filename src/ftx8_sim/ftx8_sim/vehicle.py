@@ -33,7 +33,7 @@ import numpy as np
 
 from .config import ConfigError, param
 
-__all__ = ["VehicleParams", "nominal_lambda", "rotor_geometry", "geometry_effectiveness",
+__all__ = ["VehicleParams", "nominal_lambda", "model_lambda", "rotor_geometry", "geometry_effectiveness",
            "hover_rotor_speeds", "ROTOR_XY_SIGN", "ROTOR_SPIN", "ROTOR_UPPER"]
 
 # (x, y) sign of each rotor position in units of l / sqrt(2); derived from Lambda (module doc).
@@ -113,6 +113,20 @@ def nominal_lambda(vp: VehicleParams) -> np.ndarray:
         [s1, s1, -s1, -s1, s2, s2, -s2, -s2],
         [s3, -s3, s3, -s3, s3, -s3, s3, -s3],
     ], dtype=float)
+
+
+def model_lambda(vp: VehicleParams, effectiveness) -> np.ndarray:
+    """A controller's rotor model: the nominal Lambda with per-rotor effectiveness, Lambda diag(e), (6, 8).
+
+    Eq. (4) with the rotor heights left out (h_t = h_b = 0) but each rotor's thrust and drag
+    torque scaled by ``effectiveness[i]`` (Section 2: the lower rotors of the coaxial pairs at 0.8).
+    ``effectiveness`` = eight ones gives :func:`nominal_lambda`; the plant's eight factors give
+    :func:`geometry_effectiveness` of the geometry without heights.
+    """
+    e = np.asarray(effectiveness, dtype=float)
+    if e.shape != (8,) or not np.all(np.isfinite(e)) or np.any(e <= 0.0):
+        raise ValueError(f"effectiveness must be 8 positive numbers, got {effectiveness!r}")
+    return nominal_lambda(vp) * e[None, :]
 
 
 def rotor_geometry(vp: VehicleParams, ideal: bool = False):

@@ -17,7 +17,7 @@ admittance     wrench_estimate     steps with w_hat = 0 (setpoint relaxes to the
 position       odom                a_cmd = 0 (attitude stage then holds level hover thrust)
 position       setpoint            keeps the last good setpoint
 attitude       accel_cmd           a_cmd = 0 (hover)
-attitude       odom / setpoint     hover rotor speeds of the nominal model (block not stepped)
+attitude       odom / setpoint     hover rotor speeds of the rotor model (block not stepped)
 =============  ==================  =====================================================
 """
 from __future__ import annotations
@@ -69,6 +69,8 @@ class StageNode(RecordableNode, Node):
         self.sc, self.pp, self.cp = setup(rp["scenario"], rp["controller"], rp["alpha"] or None,
                                           rp["config_dir"] or None, **over)
         self.dt = self.sc.dt
+        from ..rotor_model import controller_lambda
+        self.Lam = controller_lambda(self.cp.vehicle, self.cp.rotor_model)   # as chain.chain_init
         self.lockstep = rp["mode"] == "lockstep"
         self.tele_every = rp["telemetry_every"]
         log = self.get_logger()
@@ -228,6 +230,7 @@ class ObserverNode(StageNode):
                        topics.ROTOR_SPEED: (JointState, cv.rotor_from_cdr, 8, 0.0, 1e4)}
         super().__init__(**kw)
         declare_readonly(self, "observer", self.cp.observer)
+        declare_readonly(self, "rotor_model", self.cp.rotor_model)
         self.pub = self.create_publisher(WrenchStamped, topics.WRENCH_ESTIMATE, qos.CONTROL)
         self.pub_state = self.create_publisher(Float64MultiArray, topics.OBSERVER_STATE, qos.TELEMETRY)
 
@@ -238,7 +241,7 @@ class ObserverNode(StageNode):
         p, q, v, w_b = _meas(vals[topics.ODOM])
         inp = obs_mod.ObserverInputs(t, v, w_b, q, vals[topics.ROTOR_SPEED])
         if self.state is None:
-            self.state = obs_mod.observer_init(self.cp.observer, self.cp.vehicle, inp)
+            self.state = obs_mod.observer_init(self.cp.observer, self.cp.vehicle, inp, Lam=self.Lam)
         self.state, o = obs_mod.observer_step(self.state, inp, self.cp.observer, self.dt)
         w = o.w_hat.tolist()
         self.publish(self.pub, cv.wrench_cdr(t_ns, topics.FRAME_NED, w, (0.0, 0.0, w[3])))
@@ -306,6 +309,7 @@ class PositionNode(StageNode):
                        topics.ROTOR_SPEED: (JointState, cv.rotor_from_cdr, 8, 0.0, 1e4)}
         super().__init__(**kw)
         declare_readonly(self, "position", self.cp.position)
+        declare_readonly(self, "rotor_model", self.cp.rotor_model)
         self.pub = self.create_publisher(AccelStamped, topics.ACCEL_CMD, qos.CONTROL)
         self.pub_state = self.create_publisher(Float64MultiArray, topics.POSITION_STATE, qos.TELEMETRY)
 
@@ -316,7 +320,8 @@ class PositionNode(StageNode):
             return
         p, q, v, _w = _meas(vals[topics.ODOM])
         if self.state is None:
-            self.state = pos_mod.position_init(self.cp.position, self.cp.vehicle, p, v, q, self.dt)
+            self.state = pos_mod.position_init(self.cp.position, self.cp.vehicle, p, v, q, self.dt,
+                                                Lam=self.Lam)
         inp = pos_mod.PositionInputs(vals[topics.SETPOINT_POSE][:3], p, v, q, vals[topics.ROTOR_SPEED])
         self.state, o = pos_mod.position_step(self.state, inp, self.cp.position, self.dt)
         self.publish(self.pub, cv.accel3_cdr(t_ns, o.a_cmd.tolist()))
@@ -334,9 +339,10 @@ class AttitudeNode(StageNode):
                        topics.SETPOINT_POSE: (PoseStamped, cv.pose4_from_cdr, 4, -P_MAX, P_MAX),
                        topics.ODOM: (Odometry, cv.odom_from_cdr, 13, ODOM_LO, ODOM_HI)}
         super().__init__(**kw)
-        from ftx8_sim.vehicle import hover_rotor_speeds, nominal_lambda
+        from ftx8_sim.vehicle import hover_rotor_speeds
         declare_readonly(self, "attitude", self.cp.attitude)
-        self.w_hover = hover_rotor_speeds(self.cp.vehicle, nominal_lambda(self.cp.vehicle))
+        declare_readonly(self, "rotor_model", self.cp.rotor_model)
+        self.w_hover = hover_rotor_speeds(self.cp.vehicle, self.Lam)
         self.pub = self.create_publisher(JointState, topics.ROTOR_CMD, qos.CONTROL)
         self.pub_state = self.create_publisher(Float64MultiArray, topics.ATTITUDE_STATE, qos.TELEMETRY)
 
@@ -350,7 +356,7 @@ class AttitudeNode(StageNode):
             a_cmd = np.zeros(3)
         p, q, v, om = _meas(vals[topics.ODOM])
         if self.state is None:
-            self.state = att_mod.attitude_init(self.cp.attitude, self.cp.vehicle, om)
+            self.state = att_mod.attitude_init(self.cp.attitude, self.cp.vehicle, om, Lam=self.Lam)
         inp = att_mod.AttitudeInputs(a_cmd, float(vals[topics.SETPOINT_POSE][3]), q, om)
         self.state, o = att_mod.attitude_step(self.state, inp, self.cp.attitude, self.dt)
         self.publish(self.pub, cv.rotor_cdr(t_ns, o.alloc.w_cmd.tolist()))
