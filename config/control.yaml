@@ -8,9 +8,11 @@ observer:
       # [16] only; paper-notes: K_F ~ 0.5..2 1/s gives FA transients like the paper's
       K_F: 1.0                 # 1/s, force estimate time constant 1 s
       K_tau: 5.0               # 1/s, yaw moment: no contact moment in the scenarios, faster is harmless
-      # Tare of the nominal-Lambda lift bias (~0.9 N, real rotors lift ~10 % less): tracked in free
-      # flight and frozen before contact starts at T1 = 10 s (Section 4). 0 disables.
-      bias_freeze_time: 9.5    # s
+      # Tare (force-sensor style): bias tracked in free flight, frozen before contact at T1 = 10 s.
+      # Off: with the rotor model's known 0.8 effectiveness the free-flight bias is < 1e-5 N and the
+      # tare changes no metric (measured, docs/beyond.md section 5). Needed (9.5 s) with the nominal
+      # Lambda (rotor_model.effectiveness all 1: 1.04 N lift bias) or a rotor-speed sensor bias.
+      bias_freeze_time: 0.0    # s, 0 disables
       bias_tau: 0.5            # s, bias tracker time constant (settles 19x within the 10 s approach)
 admittance:
   ros__parameters:

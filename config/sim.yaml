@@ -29,3 +29,18 @@ ftx8_sim:
                                  #   advanced exactly (ZOH), the contact implicitly and the body at
                                  #   2nd order, so 1 ms needs no sub-steps (test_plant_beam.py compares
                                  #   with 20 sub-steps); raise it only for studies of the scheme.
+    sensor:                      # ftx8_sim/sensor.py; the paper's simulation measures the true state: off
+      enabled: false             # -, true: the controllers get the noisy, biased, delayed measurement below
+      seed: 1                    # -, noise generator seed (runs repeat bit for bit)
+      latency_steps: 0           # steps (1 ms each), measurement delay of odometry and rotor speeds
+      noise_p: 0.0               # m, position noise std (motion capture ~0.2-1 mm)
+      noise_att: 0.0             # rad, attitude noise std (~1-5 mrad)
+      noise_v: 0.0               # m/s, velocity noise std (~2-10 mm/s)
+      noise_omega: 0.0           # rad/s, gyro noise std at 1 kHz (~2-10 mrad/s)
+      noise_w: 0.0               # rad/s, rotor speed noise std (ESC estimate, ~1-10 rad/s)
+      noise_f: 0.0               # N, force sensor noise std (output only, not used by the controllers)
+      bias_p: [0.0, 0.0, 0.0]    # m
+      bias_v: [0.0, 0.0, 0.0]    # m/s
+      bias_omega: [0.0, 0.0, 0.0] # rad/s
+      bias_w: 0.0                # -, relative rotor speed scale error
+      bias_f: [0.0, 0.0, 0.0]    # N, force sensor bias in F_b

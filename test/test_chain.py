@@ -1,6 +1,8 @@
 """The controller chain closed around the plant (no contact: t < T1) and around a pushed rigid body."""
 import math
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -200,6 +202,8 @@ def test_chain_outputs_are_the_block_outputs(ctrl):
     from ftx8_control.observer import ObserverInputs, observer_step
     from ftx8_control.position import PositionInputs, position_step
     P = _params(ctrl)
+    # the tare on (off by default), so that w_hat and w_hat_raw are distinct signals (last assert)
+    P = dataclasses.replace(P, observer=with_overrides(P.observer, bias_freeze_time=9.5))
     w_h = hover_rotor_speeds(P.vehicle, geometry_effectiveness(P.vehicle))
     ref = Reference(np.array([0.3, -0.2, 0.1, 0.05]), np.array([0.1, 0.0, -0.1, 0.02]),
                     np.array([0.01, 0.02, 0.0, -0.01]))
@@ -224,7 +228,6 @@ def test_chain_outputs_are_the_block_outputs(ctrl):
         expect[name] = getattr(a, name)
     for name in ("K_x", "K_r", "Theta", "K_d", "e_p", "V_p"):
         expect[name] = getattr(p, name)
-    import dataclasses
     assert set(expect) == {f.name for f in dataclasses.fields(co)}
     for name, val in expect.items():
         assert np.array_equal(np.asarray(getattr(co, name)), np.asarray(val), equal_nan=True), name

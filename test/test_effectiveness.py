@@ -81,12 +81,12 @@ def _hover(P, T=6.0):
 def test_nominal_lambda_variant_by_config_lifts_short(vp):
     """All-ones effectiveness = the paper's nominal Lambda. Four of eight rotors at 0.8 lift 0.9 of what
     it believes, so in the held hover (real lift = m g) the raw observer reads a lift bias of
-    m g (1/0.9 - 1) = 1.04 N, which the tare removes; the vehicle sags ~5 cm before the MRAC has
+    m g (1/0.9 - 1) = 1.04 N, which the tare (bias_freeze_time 9.5 s) removes; the vehicle sags ~5 cm before the MRAC has
     absorbed it. The default model reads none (test_chain.py::test_hover_holds_position)."""
     P = load_chain_params("config/vehicle.yaml", "config/control.yaml", "aa")
-    P = ChainParams(vehicle=P.vehicle, observer=P.observer, fa=P.fa, aa=P.aa, position=P.position,
-                    attitude=P.attitude, rotor_model=RotorModelParams(effectiveness=(1.0,) * 8),
-                    controller="aa")
+    P = ChainParams(vehicle=P.vehicle, observer=with_overrides(P.observer, bias_freeze_time=9.5),
+                    fa=P.fa, aa=P.aa, position=P.position, attitude=P.attitude,
+                    rotor_model=RotorModelParams(effectiveness=(1.0,) * 8), controller="aa")
     w = hover_rotor_speeds(vp, nominal_lambda(vp))
     lift_nom = -(nominal_lambda(vp) @ (vp.k_f * w * w))[2]
     lift_real = -(geometry_effectiveness(vp) @ (vp.k_f * w * w))[2]

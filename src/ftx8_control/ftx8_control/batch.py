@@ -2,7 +2,8 @@
 
 Data flow per 1 ms step k (docs/architecture.md), identical to the lock-step graph:
 
-    x_k --measure--> Measurement(p_n, v_b, omega_b, q, w)      (what the simulator node publishes)
+    x_k --sensor--> y_k --measure--> Measurement(p_n, v_b, omega_b, q, w)   (what the simulator node
+                                                   publishes; ftx8_sim.sensor: y_k = x_k unless enabled)
     r_k = reference(t_k)                                         (quintic approach, then hold)
     chain_step: observer -> admittance (FA | AA) -> position MRAC -> attitude/allocation -> w_cmd_k
     x_{k+1} = plant.step(x_k, w_cmd_k, params, dt)
@@ -19,6 +20,7 @@ import time
 import numpy as np
 
 from ftx8_sim import plant as plant_mod
+from ftx8_sim import sensor as sensor_mod
 from ftx8_sim.metrics import compute_metrics
 from ftx8_sim.scenario import load_scenario
 
@@ -46,6 +48,9 @@ LOG_DOC = {
     "a_cmd": "m/s^2, position MRAC acceleration command in F_n (N, 3)",
     "omega": "rad/s, actual rotor speeds (N, 8)",
     "omega_cmd": "rad/s, commanded rotor speeds (N, 8)",
+    "p_meas": "m, measured position (sensor model; = p_n when it is off) (N, 3)",
+    "w_meas": "rad/s, measured rotor speeds (sensor model; = omega when it is off) (N, 8)",
+    "f_s_b": "N, force sensor: external force on the vehicle in F_b (sensor model; NaN when off) (N, 3)",
 }
 
 
@@ -67,7 +72,8 @@ def setup(case: str, controller: str, alpha: float | None = None, config_dir=Non
 
 
 def measure(x) -> "chain_mod.Measurement":
-    """What the simulator publishes of the state (odometry + rotor speeds)."""
+    """What the simulator publishes (odometry + rotor speeds) of a plant state or of the sensor
+    model's output (``ftx8_sim.sensor.SensorOutputs``: the same field names)."""
     return chain_mod.Measurement(x.t, x.p_n, x.v_b, x.omega_b, x.q, x.w)  # positional: field order t, p_n, v_b, omega_b, q, w
 
 
@@ -100,7 +106,17 @@ def run(case: str = "yb", controller: str = "aa", alpha: float | None = None, *,
     dt = sc.dt
     n = int(round(sc.t_end / dt)) + 1
     x = plant_mod.initial_state(pp, p_n0=sc.p_start, psi0=sc.psi0)
-    cs = chain_mod.chain_init(cp, measure(x), reference(0.0, sc))
+    sp = sensor_mod.load_sensor_params(sc.path("sim_file", plant_config_dir or config_dir))
+    ss = sensor_mod.sensor_init(sp)
+    nan3 = np.full(3, np.nan)
+
+    def sense(x):
+        nonlocal ss
+        f_e_b = plant_mod.outputs(x, pp).w_e_b[:3] if sp.enabled else None
+        ss, y = sensor_mod.sensor_step(ss, x, sp, f_e_b)
+        return y
+    y = sense(x)
+    cs = chain_mod.chain_init(cp, measure(y), reference(0.0, sc))
 
     keep = ("t", "p_n", "q_sp", "f_T_n", "xi", "a_n")
     T = {k: [] for k in (LOG_DOC if log else keep)}
@@ -112,7 +128,9 @@ def run(case: str = "yb", controller: str = "aa", alpha: float | None = None, *,
         if x.t != t:  # plant.step keeps t on the k*dt grid; anything else is a bug, not drift
             raise RuntimeError(f"plant clock {x.t!r} left the step grid at k = {k} (t = {t!r})")
         ref = reference(t, sc)
-        cs, co = chain_mod.chain_step(cs, measure(x), ref, cp, dt)
+        if k > 0:
+            y = sense(x)      # step 0's measurement was taken for chain_init
+        cs, co = chain_mod.chain_step(cs, measure(y), ref, cp, dt)
         T["t"].append(t)
         T["p_n"].append(x.p_n)
         T["q_sp"].append(co.q_sp)
@@ -137,6 +155,9 @@ def run(case: str = "yb", controller: str = "aa", alpha: float | None = None, *,
             T["a_cmd"].append(co.a_cmd)
             T["omega"].append(o.w)
             T["omega_cmd"].append(co.w_cmd)
+            T["p_meas"].append(y.p_n)
+            T["w_meas"].append(y.w)
+            T["f_s_b"].append(nan3 if y.f_s_b is None else y.f_s_b)
             if k == 0 and log_internals:
                 extra = {name: [] for name in _extra_fields(co)}
             for name, buf in extra.items():

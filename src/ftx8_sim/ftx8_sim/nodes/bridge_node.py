@@ -4,17 +4,14 @@ It proves the hardware-bridge boundary (docs/hardware_bridge.md): the same topic
 QoS and lock-step timing as ``ftx8_sim``, but the measurement it publishes at t_k is the plant state
 of ``latency_steps`` steps earlier plus Gaussian noise (seeded, so runs repeat): position
 ``noise_p`` m, velocity ``noise_v`` m/s, body rates ``noise_omega`` rad/s, rotor speeds
-``noise_w`` rad/s. The controller nodes run unchanged against it.
+``noise_w`` rad/s. The noise and the delay are the simulator's sensor model (``ftx8_sim.sensor``,
+the one the batch runner uses), switched on with these run parameters instead of sim.yaml's
+``sensor`` section. The controller nodes run unchanged against it.
 """
 from __future__ import annotations
 
-import collections
-import dataclasses
 import sys
 
-import numpy as np
-
-from ftx8_interfaces_py import conversions as cv
 from ftx8_interfaces_py import topics
 from ftx8_sim.nodes.common import run_nodes
 from ftx8_sim.nodes import sim_node
@@ -38,29 +35,17 @@ class BridgeNode(sim_node.SimNode):
         finally:
             sim_node.SIM_EXTRA.clear()
             sim_node.SIM_EXTRA.update(saved)
-        self.rng = np.random.default_rng(self.rp["seed"])
-        self.hist = collections.deque(maxlen=self.rp["latency_steps"] + 1)
         self.get_logger().info(f"stand-in bridge: latency {self.rp['latency_steps']} steps, noise "
                                f"p {self.rp['noise_p']} m, v {self.rp['noise_v']} m/s")
 
-    def _publish_step(self):
-        # the true state is advanced and logged as in the simulator; only the measurement differs
-        x = self.x
-        t = self.k * self.dt
-        if x.t != t:
-            self.x = x = dataclasses.replace(x, t=t)
-        self.hist.append(x)
-        super()._publish_step()
-
-    def odom_bytes(self, t_ns, x) -> bytes:
-        old, rp, rng = self.hist[0], self.rp, self.rng
-        return cv.odom_cdr(t_ns, (old.p_n + rng.normal(0, rp["noise_p"], 3)).tolist(), old.q.tolist(),
-                           (old.v_b + rng.normal(0, rp["noise_v"], 3)).tolist(),
-                           (old.omega_b + rng.normal(0, rp["noise_omega"], 3)).tolist())
-
-    def rotor_bytes(self, t_ns, x) -> bytes:
-        old = self.hist[0]
-        return cv.rotor_cdr(t_ns, np.clip(old.w + self.rng.normal(0, self.rp["noise_w"], 8), 0, None).tolist())
+    def make_sensor_params(self):
+        """The sensor model on, with the bridge's run parameters (no bias, no attitude noise)."""
+        from ftx8_sim.config import with_overrides
+        rp = self.rp
+        return with_overrides(super().make_sensor_params(), where=f"{topics.NODE_BRIDGE} run parameters",
+                              enabled=True, seed=rp["seed"], latency_steps=rp["latency_steps"],
+                              noise_p=rp["noise_p"], noise_v=rp["noise_v"], noise_omega=rp["noise_omega"],
+                              noise_w=rp["noise_w"])
 
 
 def main(args=None) -> None:

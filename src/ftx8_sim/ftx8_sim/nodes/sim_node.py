@@ -86,6 +86,12 @@ class SimNode(RecordableNode, Node):
         self.n = int(round(self.sc.t_end / self.dt)) + 1
         self.lockstep = rp["mode"] == "lockstep"
         self.x = plant.initial_state(self.pp, p_n0=self.sc.p_start, psi0=self.sc.psi0)
+        from ftx8_sim import sensor
+        self.sensor = sensor   # the batch runner's sensor model (ftx8_sim.sensor), same call per step
+        self.sensor_params = self.make_sensor_params()
+        declare_readonly(self, "sensor", self.sensor_params)
+        self.sensor_state = sensor.sensor_init(self.sensor_params)
+        self.y, self.y_k = None, -1
         self.k = 0
         vp = self.pp.vehicle if hasattr(self.pp, "vehicle") else None
         w_max = vp.w_max if vp is not None else 1e4
@@ -160,14 +166,22 @@ class SimNode(RecordableNode, Node):
         self.t_ns = t_ns
         if self.lockstep and self.k % self.rp["clock_every"] == 0:
             self.pub_clock.publish(cv.clock_cdr(t_ns))
-        self.meas_bytes = (self.odom_bytes(t_ns, x), self.rotor_bytes(t_ns, x))
+        if self.y_k != self.k:  # one sensor sample per step (a resend of step 0 must not draw again)
+            self.sensor_state, self.y = self.sensor.sensor_step(self.sensor_state, x, self.sensor_params)
+            self.y_k = self.k
+        y = self.y
+        self.meas_bytes = (self.odom_bytes(t_ns, y), self.rotor_bytes(t_ns, y))
         self.pub_odom.publish(self.meas_bytes[0])
         self.pub_w.publish(self.meas_bytes[1])
         self.t_pub = time.monotonic()
         self._truth(x, t, t_ns)
 
+    def make_sensor_params(self):
+        """The sensor model of sim.yaml in ``config_dir`` (the batch runner's; a bridge overrides it)."""
+        return self.sensor.load_sensor_params(self.sc.path("sim_file", self.rp["config_dir"] or None))
+
     def odom_bytes(self, t_ns, x) -> bytes:
-        """The odometry this node publishes of state ``x`` (a bridge overrides it)."""
+        """The odometry this node publishes of measurement ``x`` (sensor model output)."""
         return cv.odom_cdr(t_ns, x.p_n.tolist(), x.q.tolist(), x.v_b.tolist(), x.omega_b.tolist())
 
     def rotor_bytes(self, t_ns, x) -> bytes:
