@@ -170,29 +170,37 @@ def claims_md(results, notes: str = "") -> str:
 
 
 NOTES = """## Reading the FAILs and the ratios
-- **F_max**: the table above shows the paper's F_max / (alpha K_B xi_max) next to ours. For a beam tip
-  that obeys Table 2 and is pushed by the 3-s cosine ramp, the force follows alpha K_B xi to about 1 %,
-  so ours sits near 1 wherever the force peak is quasi-static. If the paper's column is far from 1 in
-  every run while its F_MA column agrees with ours, the paper's peak force and its Table 2 stiffness
-  are not consistent with a quasi-static tip (a force transient, or another beam model in its
-  Simscape set-up, would explain it); our F_max then follows Table 2 and differs from the paper's by
-  that same factor, while F_MA and xi_max agree.
-- **MAE_a, AA**: AA holds the setpoint on the 3-s filtered reference (the estimated force cancels,
-  paper-notes item 1), so its MAE_a is the position MRAC's rejection of the contact force. That depends
-  on choices the paper does not give: Q^p, Gamma_d, Gamma_Theta and the scaling of Phi (we normalise
-  Phi by m g). The paper's z_b MAE_a is several times smaller than its y_b one; with an unnormalised
-  Phi (f_z,b ~ -m g) the Theta adaptation on z is ~(m g)^2 times faster than on x, y, which would do
-  that. Measured (docs/beyond.md section 4): the z_b AA error sits in the force ramps (93 % of MAE_a)
-  and in p_n, not q_sp; it scales as one over the z integral gain Gamma_d + 1.21 Gamma_Theta, and
-  Gamma_Theta = 10 brings it to 1.4-2.0x the paper's with every claim holding, but the paper's value
-  needs about 37, and our z loop (0.15 s motor lag) goes unstable between 25 and 28 (1 Hz
-  oscillation during the approach, before any contact). So the gap is this integral rate, capped by
-  the loop's stability; how the paper's loop stays stable there is not found. Defaults unchanged.
-- **MAE_a at small alpha**: the paper's MAE_a falls much less than the force does between alpha = 1
-  and 0.25 (a floor near 0.5 mm, e.g. from sensor noise or unmodelled dynamics in its set-up); our
-  noise-free plant has no floor, so our small-alpha MAE_a is below the paper's.
+Every residual difference, with the measurement behind it (commands and numbers: docs/beyond.md).
+- **F_max** (0.61-0.71 of the paper's in eleven runs): the table above shows the paper's
+  F_max / (alpha K_B xi_max) = 1.50 +- 0.02 in all twelve runs; ours is 1.00 wherever the peak is the
+  quasi-static deformation peak (Table 2 tip, 3-s cosine ramp). Not an impact (docs/beyond.md
+  section 7): our first contact comes at approach speeds below 3.3 mm/s (the ramp starts at zero
+  speed), and an impact, set at first contact before FA and AA differ, could not make the paper's
+  FA/AA F_max ratio equal its FA/AA xi_max ratio (0.647 vs 0.648 at alpha = 1, y_b) as it does in
+  every alpha and case. The paper's peak force is 1.5 x its Table 2 stiffness times its peak
+  deformation; its F_MA agrees with ours. Default unchanged.
+- **z_b AA F_max at alpha = 0.75 and 1** (ours 0.2285 N in both): a switch-on peak at t = T1, the
+  vehicle 0.38 mm past the undeformed tip when the contact wrench starts (z_b approaches from the
+  penetrating side, paper-notes item 10), measured at 10.000 s with xi = 0; above it (alpha = 1.25)
+  the quasi-static peak wins again.
+- **MAE_a, z_b AA** (2.2-3.1x the paper's): AA holds the setpoint on the filtered reference (the
+  estimated force cancels, paper-notes item 1), so its MAE_a is the position MRAC's rejection of the
+  contact force; it scales as one over the integral gain (Gamma_d + 1.21 Gamma_Theta on z,
+  docs/beyond.md section 4). The paper's axes differ: its z_b MAE_a is 7x smaller than its y_b one at
+  alpha = 1, ours only 1.2x; our adaptation gains (not given by the paper) are the same on every axis.
+- **MAE_a, y_b AA** (0.45-0.47x at alpha = 1, 1.25): the other side of the same choice. Measured:
+  halving Gamma_d and Gamma_Theta raises y_b AA MAE_a at alpha = 1 from 0.434 to 0.665 mm, doubling
+  them lowers it to 0.258 mm (paper 0.966): the paper's y_b rejection is slower than ours, its z_b one
+  faster. With the nominal Lambda (effectiveness 1, the previous default) the 20 % weak y force made
+  it 0.54 mm; the known 0.8 (Section 2) removed that error.
+- **MAE_a at alpha = 0.25, y_b** (0.33x FA, 0.22x AA): the paper's MAE_a falls much less than the force
+  between alpha = 1 and 0.25 (a floor near 0.5-0.65 mm). Plausible sensor noise does not explain it
+  (docs/beyond.md section 6): with position 1 mm, velocity 5 mm/s, attitude 2 mrad, rates 5 mrad/s,
+  rotor speeds 2 rad/s and 3 ms latency, ours rises from 0.216 / 0.122 mm to 0.293 / 0.194 mm
+  (paper 0.646 / 0.551); four times that noise (4 mm position) is needed to reach 0.579 / 0.431 mm.
 - Other open choices that move the numbers (each value and its reason in `config/`): the observer
-  bandwidth K_F (FA transient), the lift-bias tare of the observer, the T_c definition (first to last
+  bandwidth K_F (FA transient; the observer's mean hold estimate is within 4.5 % of the truth in
+  every run, all of it its 1-s lag, test_observer_accuracy.py), the T_c definition (first to last
   sample above 1 mN in [T1, T1 + 2 T_ramp + T_hold]), the approach (quintic over T_approach), the
   compliance-adaptation gains (eq. 8 omits u), J, C_t, C_r and the inner-loop gains.
 """

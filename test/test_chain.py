@@ -1,7 +1,6 @@
 """The controller chain closed around the plant (no contact: t < T1) and around a pushed rigid body."""
-import math
-
 import dataclasses
+import math
 
 import numpy as np
 import pytest
