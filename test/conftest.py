@@ -1,8 +1,9 @@
 """Suite-wide fixtures and tiers.
 
-Tiers: a test marked ``graph`` (module ``pytestmark`` or per test) starts real rclpy / DDS; every
-other test is marked ``unit`` here, and the unit tier has no DDS: ``rclpy.init`` raises and
-``ROS_DOMAIN_ID`` is set to a value that rcl refuses, so a unit test that (directly or through a
+Tiers: a test marked ``graph`` (module ``pytestmark`` or per test) starts real rclpy / DDS; a test
+marked ``sim`` runs whole scenarios through the batch runner (seconds each); every other test is
+marked ``unit`` here. Neither unit nor sim tests have DDS: ``rclpy.init`` raises and
+``ROS_DOMAIN_ID`` is set to a value that rcl refuses, so such a test that (directly or through a
 script it starts) creates a ROS context fails instead of quietly joining a domain.
 
 Domain ids: ``ros_domain`` (one per test) and ``ros_domains`` (a session-wide factory, for module
@@ -28,7 +29,7 @@ def pytest_collection_modifyitems(config, items):
             # with pytest-xdist (--dist loadgroup): the graph tests run one after the other on one
             # worker, the unit tests on the others beside them
             item.add_marker(pytest.mark.xdist_group("graph"))
-        elif item.get_closest_marker("unit") is None:
+        elif item.get_closest_marker("unit") is None and item.get_closest_marker("sim") is None:
             item.add_marker(pytest.mark.unit)
 
 

@@ -50,6 +50,7 @@ def test_simulate_bad_input_is_a_clear_error(tmp_path):
     assert res.returncode == 2 and "does not exist" in res.stderr
 
 
+@pytest.mark.sim
 def test_reproduce_short_run_writes_everything(tmp_path):
     out = tmp_path / "out"
     res = _py(ROOT / "scripts" / "reproduce.py", "--out", out, "--t-end", "11.5")

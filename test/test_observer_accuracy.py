@@ -13,6 +13,8 @@ what is left, the model bias, is a fraction of a percent.
 Cost: twelve runs of 33 s of simulated time (the hold's end; the ramp down and the tail are not
 needed), about 4-6 s each on the 2-core development machine.
 """
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -22,8 +24,11 @@ from ftx8_sim.arm import ArmParams
 from ftx8_control.observer import ObserverParams
 from ftx8_sim.scenario import load_scenario
 
-ARM = load_section("config/sim.yaml", ArmParams, "arm", node="ftx8_sim")
-K_F = load_section("config/control.yaml", ObserverParams, "observer", node="observer").K_F
+pytestmark = pytest.mark.sim
+
+ROOT = Path(__file__).resolve().parents[1]
+ARM = load_section(ROOT / "config" / "sim.yaml", ArmParams, "arm", node="ftx8_sim")
+K_F = load_section(ROOT / "config" / "control.yaml", ObserverParams, "observer", node="observer").K_F
 T_A = ARM.T1 + ARM.T_ramp
 T_B = T_A + ARM.T_hold
 RUNS = [(case, ctrl, a) for case in ("yb", "zb") for ctrl in ("fa", "aa")
