@@ -174,3 +174,73 @@ def test_echo_live_once_and_field(ros_domain):
     finally:
         pub.kill()
         pub.wait()
+
+
+@pytest.mark.timeout(180)
+def test_step_locked_replay_puts_steps_in_stamp_order_and_waits_for_each(tmp_path, ros_domain):
+    """play.py --step-on: a bag whose recorder lagged (step k's /b logged after step k + 1's /a, as a
+    loaded recorder writes) is replayed stamp by stamp: a node that acknowledges stamp k on /ack only
+    once it has both /a and /b of stamp k receives every step complete and in order, and the player
+    never runs ahead of the acknowledgements (before the stamp-order fix this waited forever)."""
+    import threading
+
+    import rclpy
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+
+    n = 40
+    path = tmp_path / "lagged"
+    with BagWriter(path) as w:
+        w.add_topic("/a", "geometry_msgs/msg/WrenchStamped", [RELIABLE])
+        w.add_topic("/b", "geometry_msgs/msg/WrenchStamped", [RELIABLE])
+        for k in range(n):
+            for topic, log_k in (("/a", k), ("/b", k + 1)):  # /b of step k logged with step k + 1
+                m = WrenchStamped()
+                m.header.stamp.sec, m.header.stamp.nanosec = 100, k * 1_000_000
+                m.wrench.force.x = float(k)
+                w.write(topic, serialize_message(m), T0 + log_k * 1_000_000 + (topic == "/b"))
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=ros_domain)
+    node = rclpy.create_node("stepper", context=ctx)
+    got = {"/a": [], "/b": []}
+    ahead = []
+    ack = node.create_publisher(Clock, "/ack", QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    acked = [-1]
+
+    def on(topic):
+        def cb(m):
+            k = m.header.stamp.nanosec // 1_000_000
+            if k > acked[0] + 1:
+                ahead.append((topic, k))  # the player did not wait for the acknowledgement
+            got[topic].append(k)
+            if k in got["/a"] and k in got["/b"] and k > acked[0]:
+                acked[0] = k
+                c = Clock()
+                c.clock.sec, c.clock.nanosec = 100, k * 1_000_000
+                ack.publish(c)
+        return cb
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    node.create_subscription(WrenchStamped, "/a", on("/a"), qos)
+    node.create_subscription(WrenchStamped, "/b", on("/b"), qos)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    stop = threading.Event()
+    th = threading.Thread(target=lambda: [ex.spin_once(timeout_sec=0.05) for _ in iter(stop.is_set, True)],
+                          daemon=True)
+    th.start()
+    try:
+        r = subprocess.run([PY, str(ROOT / "scripts/play.py"), str(path), "--step-on", "/ack", "--step-timeout", "60",
+                            "--wait-subscribers", "60", "--delay", "0", "--stats"], env=_env(ros_domain),
+                           capture_output=True, text=True, timeout=170)
+    finally:
+        stop.set()
+        th.join(5)
+        node.destroy_node()
+        ex.shutdown()
+        ctx.try_shutdown()
+    assert r.returncode == 0, r.stderr
+    assert got["/a"][:n] == list(range(n)) and sorted(set(got["/b"])) == list(range(n)), got
+    assert acked[0] == n - 1 and not ahead, ahead

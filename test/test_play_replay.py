@@ -89,14 +89,16 @@ def test_replay_sim_topics_reproduces_estimate_and_setpoint(recorded_run, ros_do
     env = _env(ros_domain)
     out_bag = tmp / "replayed"
     procs = []
+    logs = {}
     try:
         rec = subprocess.Popen([PY, str(ROOT / "scripts/record.py"), tp.WRENCH_ESTIMATE, tp.SETPOINT_POSE,
                                 "--progress", "-o", str(out_bag)], env=env, stderr=subprocess.PIPE)
         procs.append(rec)
         assert wait_for_line(rec, "[record] writing", 30)  # subscribed to both (ftx8 topic map)
         for stage in ("observer", "admittance"):
+            logs[stage] = open(tmp / f"{stage}.log", "w")
             procs.append(subprocess.Popen([PY, "-m", "ftx8_control.nodes.stages", stage, *ros], env=env,
-                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+                                          stdout=logs[stage], stderr=subprocess.STDOUT))
         # --wait-subscribers: the nodes' subscriptions match the player; --step-on: step k + 1 goes out
         # once the recorder has written both outputs of step k, so a first step that the nodes send
         # before their publishers match the recorder stalls the replay (an error after 60 s) instead of
@@ -105,7 +107,11 @@ def test_replay_sim_topics_reproduces_estimate_and_setpoint(recorded_run, ros_do
                                tp.ROTOR_SPEED, tp.CLOCK, "--wait-subscribers", "60", "--delay", "0",
                                "--step-on", tp.RECORD_PROGRESS, "--step-timeout", "60", "--stats"],
                               env=env, capture_output=True, text=True, timeout=600)
-        assert play.returncode == 0, play.stderr
+        if play.returncode != 0:
+            for f in logs.values():
+                f.flush()
+            pytest.fail(f"play.py exit {play.returncode}: {play.stderr[-1500:]}\n" + "\n".join(
+                f"--- {name}:\n" + (tmp / f"{name}.log").read_text()[-2500:] for name in logs))
     finally:
         for p in reversed(procs):
             if p.poll() is None:

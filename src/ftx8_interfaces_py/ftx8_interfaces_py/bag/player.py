@@ -12,12 +12,16 @@ messages are published one stamp (header stamp, or a Clock's time) at a time, an
 waits until ``TOPIC`` has carried a stamp at least as new as the one just published: the nodes
 under test (or a recorder's ``/ftx8/record/progress``) acknowledge each step, so a replay into
 lock-step nodes gives the same result on any machine at any load, as the lock-step simulator does.
+Steps go out in stamp order, not log-time order: a recorder that lagged under load logs step k's
+last message after step k + 1's first (seen: a replay then waited forever for a step whose rotor
+speeds came later in the file), so the messages pass through a reorder buffer of ``REORDER_N``.
 A step not acknowledged within ``RESEND_S`` is published again with the same stamps (a lock-step
 node republishes its cached outputs on a repeated stamp, as for the simulator's resend): an output
 sent before its subscriber had matched is then delivered too.
 """
 from __future__ import annotations
 
+import heapq
 import multiprocessing as mp
 import queue
 import signal
@@ -80,6 +84,9 @@ def _reader_proc(path, topics, out, stop, loop: bool, batch=500):
 
 #: s (wall) a step-locked replay waits for an acknowledgement before publishing the step again
 RESEND_S = 1.0
+#: step-locked replay: messages held to put them in stamp order (a recorder trails by at most its
+#: 1000-sample queues per topic, launch.py --record holds the run at 250 steps behind)
+REORDER_N = 20000
 #: s: the last part of each wait is spent spinning, as a normal-priority sleep may overshoot
 SPIN_S = 0.0003
 
@@ -248,6 +255,22 @@ def play(bag_path, rate: float = 1.0, topics=None, loop: bool = False, clock_hz:
         first_due = None
         step_ns = None  # step-locked: the stamp being published, and its messages
         step_msgs = []
+        held, n_held, late_stamps = [], 0, [0]
+
+        def release(ns, _seq, topic, data):
+            """Step-locked: publish a message of stamp ns, first waiting for the previous stamp's ack."""
+            nonlocal step_ns, step_msgs, published
+            if step_ns is not None and ns > step_ns:
+                wait_ack(step_ns, step_msgs)  # the previous step has been acknowledged
+                step_msgs = []
+            elif step_ns is not None and ns < step_ns and not late_stamps[0]:
+                late_stamps[0] = 1
+                log(f"[play] a message stamped {ns} ns came more than {REORDER_N} messages after "
+                    f"stamp {step_ns} ns: published out of order (the nodes will call it stale)")
+            step_ns = ns if step_ns is None else max(step_ns, ns)
+            step_msgs.append((topic, data))
+            pubs[topic].publish(data)
+            published += 1
         items = iter(())
         while not stop.is_set():
             item = next(items, None)
@@ -268,12 +291,12 @@ def play(bag_path, rate: float = 1.0, topics=None, loop: bool = False, clock_hz:
             if step_on is not None:
                 get = stamps[topic]
                 ns = get(data) if get is not None else None
-                if ns is not None and step_ns is not None and ns > step_ns:
-                    wait_ack(step_ns, step_msgs)  # the previous step has been acknowledged
-                    step_msgs = []
-                if ns is not None:
-                    step_ns = ns if step_ns is None else max(step_ns, ns)
-                step_msgs.append((topic, data))
+                if ns is not None:  # into stamp order; unstamped messages go out as they come
+                    heapq.heappush(held, (ns, n_held, topic, data))
+                    n_held += 1
+                    if len(held) > REORDER_N:
+                        release(*heapq.heappop(held))
+                    continue
             elif not fast:
                 if clock_pub is not None:
                     while next_clock < due and not stop.is_set():
@@ -283,6 +306,8 @@ def play(bag_path, rate: float = 1.0, topics=None, loop: bool = False, clock_hz:
                 late.append(now - due)
             pubs[topic].publish(data)
             published += 1
+        while step_on is not None and held and not stop.is_set():
+            release(*heapq.heappop(held))
         if step_on is not None and step_ns is not None and not stop.is_set():
             wait_ack(step_ns, step_msgs)
         if clock_pub is not None and not fast and not stop.is_set():
