@@ -52,7 +52,7 @@ from .rotation import quat_mul
 
 __all__ = ["jacobian", "continuous_poles", "Mode", "modes", "Linearisation", "StatePacker",
            "hold_state", "linearise", "linearise_hold", "sweep", "onset", "non_neutral",
-           "hold_window", "NEUTRAL_S", "growth_rate", "simulated_growth", "POS_THETA_NAMES", "AA_THETA_NAMES"]
+           "hold_window", "NEUTRAL_S", "growth_rate", "simulated_growth", "perturbed_growth", "POS_THETA_NAMES", "AA_THETA_NAMES"]
 
 #: column names of the position MRAC's theta (3, 7): per axis
 POS_THETA_NAMES = ("Kx1", "Kx2", "Kr", "Theta1", "Theta2", "Theta3", "Kd")
@@ -504,3 +504,39 @@ def simulated_growth(case: str, controller: str, alpha: float | None, config_dir
     m = (t >= t0) & (t < t1)
     peak = float(np.max(np.abs(e[m]))) if np.all(np.isfinite(e[m])) else float("inf")
     return {"rate": growth_rate(t, e, t0, t1, bin_s), "peak": peak, "wall_s": rec["wall_s"]}
+
+
+def perturbed_growth(x_h, cs_h, sc, pp, cp, *, duration: float, dp_n=(0.0, 0.0, 1e-3), axis: int = 2,
+                     settle: float = 2.0, bin_s: float = 1.0) -> dict:
+    """Nonlinear check of a hold's stability with parameters ``cp``/``pp``: start from the hold state
+    (x_h, cs_h: e.g. the nominal run's, re-initialised with ``cp`` as in :func:`linearise`), displace
+    the vehicle by ``dp_n`` (m), run ``duration`` s of the hold through chain_step and plant.step (the
+    batch runner's steps, reference r(t_h), arm offset s(t) as the scenario gives it), and fit the growth
+    rate (1/s) of the tracking error p_n - x_ref,p on ``axis`` after ``settle`` s. The batch run itself
+    cannot test a hold whose gains make the hover before contact unstable: it diverges before T1.
+    Returns {"rate", "peak"}."""
+    from ftx8_control import batch
+    from ftx8_control import chain as chain_mod
+    from ftx8_control.reference import reference
+
+    dt = sc.dt
+    t_h = float(x_h.t)
+    (_, _), (c0, c1) = hold_window(sc, pp)
+    if not (c0 <= t_h and t_h + duration <= c1 + 1e-9):
+        raise ValueError(f"perturbed_growth: [{t_h}, {t_h + duration}] s must lie in the hold [{c0}, {c1}] s")
+    _, template = _initial(sc, pp, cp)
+    packer = StatePacker(x_h, cs_h, x_h.q)
+    x, cs = packer.unpack(packer.pack(x_h, cs_h), x_h, template)
+    x = dataclasses.replace(x, p_n=np.asarray(x.p_n, float) + np.asarray(dp_n, float))
+    n = int(round(duration / dt))
+    k0 = int(round(t_h / dt))
+    ts, es = [], []
+    for k in range(n):
+        t = (k0 + k) * dt
+        cs, co = chain_mod.chain_step(cs, batch.measure(x), reference(t, sc), cp, dt)
+        ts.append(t)
+        es.append(float(x.p_n[axis]) - float(co.x_ref_p[axis, 0]))
+        x = plant_mod.step(x, co.w_cmd, pp, dt)
+    ts, es = np.array(ts), np.array(es)
+    return {"rate": growth_rate(ts, es, t_h + settle, t_h + duration, bin_s),
+            "peak": float(np.max(np.abs(es[ts >= t_h + settle])))}
