@@ -65,6 +65,10 @@ def main(argv=None) -> int:
                     help="with --sweep: also run every value through the batch runner and measure the growth "
                          "rate of the tracking error in the operating point's phase (hover: [T_approach + 1, T1), "
                          "hold: [hold start + 5, hold end]), for the simulated onset")
+    ap.add_argument("--perturbed", action="store_true",
+                    help="with --sweep and a hold --t-hold: also run each value from the nominal hold state, "
+                         "displaced 1 mm along the axis, to the hold's end, and measure the growth rate "
+                         "(the batch run cannot reach a hold whose gains make the hover unstable)")
     ap.add_argument("--axis", default="z", choices=("x", "y", "z"), help="--simulate: tracking-error axis (default z)")
     ap.add_argument("--json", type=Path, help="write the results to this JSON file")
     args = ap.parse_args(argv)
@@ -80,19 +84,22 @@ def main(argv=None) -> int:
 
     if (args.sweep is None) != (args.values is None):
         return fail("--sweep and --values go together")
-    if args.simulate and args.sweep is None:
-        return fail("--simulate needs --sweep")
+    if (args.simulate or args.perturbed) and args.sweep is None:
+        return fail("--simulate and --perturbed need --sweep")
     if args.modes < 1:
         return fail(f"--modes = {args.modes}: must be >= 1")
     if not (0.0 < args.eps < 1e-2):
         return fail(f"--eps = {args.eps}: must lie in (0, 1e-2)")
     config_dir = args.config_dir or CONFIG_DIR
     try:
-        sc, pp, _ = L._setup(args.case, args.controller, args.alpha, config_dir)
+        sc, pp, _ = L.setup(args.case, args.controller, args.alpha, config_dir)
         (h0, h1), (c0, c1) = L.hold_window(sc, pp)
         if not (h0 <= args.t_hold < h1 or c0 <= args.t_hold <= c1):
             return fail(f"--t-hold = {args.t_hold}: must lie in the hover [{h0:g}, {h1:g}) s or the contact "
                         f"hold [{c0:g}, {c1:g}] s, where the reference and the arm offset are constant")
+        if args.perturbed and not c0 <= args.t_hold <= c1 - 5.0:
+            return fail(f"--perturbed: --t-hold = {args.t_hold} must lie in the contact hold [{c0:g}, {c1 - 5.0:g}] s "
+                        f"(5 s of hold left for the fit)")
         values = tuple(parse_value(v) for v in (args.values or ()))
     except (ConfigError, ValueError) as exc:
         return fail(exc)
@@ -128,7 +135,21 @@ def main(argv=None) -> int:
                         print(f"[sim {i + 1}/{len(values)}] {values[i]}: growth rate {g['rate']:+.4f} 1/s over "
                               f"[{win[0]:g}, {win[1]:g}) s, peak error {g['peak'] * 1e3:.3g} mm", flush=True)
                     result["sim_window"] = list(win)
-            result["sweep"] = _report_sweep(args.sweep, runs, sims)
+                perts = None
+                if args.perturbed:
+                    ax = "xyz".index(args.axis)
+                    dp = [0.0, 0.0, 0.0]
+                    dp[ax] = 1e-3
+                    x_h, cs_h = L.hold_state(args.case, args.controller, args.alpha, args.t_hold, config_dir)[:2]
+                    perts = []
+                    for i, d in enumerate(sorted(Path(tmp).glob("value_*"), key=lambda p: int(p.name[6:]))):
+                        sc_v, pp_v, cp_v = L.setup(args.case, args.controller, args.alpha, d)
+                        g = L.perturbed_growth(x_h, cs_h, sc_v, pp_v, cp_v, duration=c1 - args.t_hold,
+                                               dp_n=dp, axis=ax)
+                        perts.append(g)
+                        print(f"[perturbed {i + 1}/{len(values)}] {values[i]}: growth rate {g['rate']:+.4f} 1/s "
+                              f"over [{args.t_hold + 2:g}, {c1:g}] s", flush=True)
+            result["sweep"] = _report_sweep(args.sweep, runs, sims, perts)
     except (ConfigError, ValueError) as exc:
         return fail(exc)
     if args.json is not None:
@@ -154,13 +175,15 @@ def _report(lin, n_modes: int) -> None:
           f"({', '.join(lab for lab, _ in osc.top[:3])})")
 
 
-def _report_sweep(key: str, runs, sims=None) -> list[dict]:
+def _report_sweep(key: str, runs, sims=None, perts=None) -> list[dict]:
     from ftx8_sim import linearise as L
 
     name = key.split(".")[-1]
-    sim_h = " simulated growth (1/s) | peak error (mm) |" if sims else ""
+    sim_h = (" simulated growth (1/s) | peak error (mm) |" if sims else "") + \
+        (" perturbed-hold growth (1/s) |" if perts else "")
     print(f"\n| {name} | max Re s (1/s) | least stable mode: f (Hz), zeta, states | dominant oscillatory: "
-          f"Re s, f (Hz), zeta, states |{sim_h}\n|---|---|---|---|" + ("---|---|" if sims else ""))
+          f"Re s, f (Hz), zeta, states |{sim_h}\n|---|---|---|---|" + ("---|---|" if sims else "")
+          + ("---|" if perts else ""))
     rows = []
     for i, (v, lin) in enumerate(runs):
         nn = L.non_neutral(lin)
@@ -170,9 +193,11 @@ def _report_sweep(key: str, runs, sims=None) -> list[dict]:
         sto = ", ".join(lab for lab, _ in osc.top[:2])
         print(f"| {v} | {lin.max_sigma:+.4f} | {m0.freq_hz:.3f}, {m0.zeta:+.3f}, {st0} | "
               f"{osc.sigma:+.4f}, {osc.freq_hz:.3f}, {osc.zeta:+.3f}, {sto} |"
-              + (f" {sims[i]['rate']:+.4f} | {sims[i]['peak'] * 1e3:.3g} |" if sims else ""))
+              + (f" {sims[i]['rate']:+.4f} | {sims[i]['peak'] * 1e3:.3g} |" if sims else "")
+              + (f" {perts[i]['rate']:+.4f} |" if perts else ""))
         rows.append({"value": v, "max_re_s": lin.max_sigma, "least_stable": _mode_dict(m0),
-                     "dominant_oscillatory": _mode_dict(osc), **({"sim": sims[i]} if sims else {})})
+                     "dominant_oscillatory": _mode_dict(osc), **({"sim": sims[i]} if sims else {}),
+                     **({"perturbed": perts[i]} if perts else {})})
     nums = [(v, lin.max_sigma) for v, lin in runs if isinstance(v, (int, float)) and not isinstance(v, bool)]
     if len(nums) == len(runs) and len(nums) >= 2 and all(a[0] < b[0] for a, b in zip(nums, nums[1:])):
         on = L.onset([v for v, _ in nums], [s for _, s in nums])
@@ -184,6 +209,12 @@ def _report_sweep(key: str, runs, sims=None) -> list[dict]:
                                                            "no crossing in the swept range"))
             if on is not None and so is not None:
                 print(f"predicted / simulated = {on / so:.3f}")
+        if perts:
+            po = L.onset([v for v, _ in nums], [g["rate"] for g in perts])
+            print(f"perturbed-hold onset (growth rate = 0): " + (f"{name} = {po:.4g}" if po is not None else
+                                                                 "no crossing in the swept range"))
+            if on is not None and po is not None:
+                print(f"predicted / perturbed-hold = {on / po:.3f}")
     return rows
 
 

@@ -144,10 +144,13 @@ def test_script_help_and_bad_input(capsys):
     assert stability.main(["--t-hold", "11"]) == 2
     assert "--t-hold = 11.0" in capsys.readouterr().err
     assert stability.main(["--simulate"]) == 2
-    assert "--simulate needs --sweep" in capsys.readouterr().err
+    assert "--simulate and --perturbed need --sweep" in capsys.readouterr().err
     assert stability.main(["--sweep", "control.yaml:position.position.Gamma_Tht", "--values", "1"]) == 2
     assert "Gamma_Tht" in capsys.readouterr().err
     assert stability.main(["--sweep", "control.yaml:position.position.Gamma_Theta"]) == 2
+    assert stability.main(["--t-hold", "8", "--perturbed", "--sweep", "control.yaml:position.position.Gamma_Theta",
+                           "--values", "2"]) == 2
+    assert "--perturbed: --t-hold = 8.0 must lie in the contact hold" in capsys.readouterr().err
     with pytest.raises(SystemExit) as ex:
         stability.main(["--case", "xb"])
     assert ex.value.code == 2

@@ -17,7 +17,7 @@ pytestmark = pytest.mark.sim
 def test_perturbed_hold_decays_at_the_predicted_rate(tmp_path: Path):
     x, cs, sc, pp, cp = L.hold_state("zb", "aa", None, 20.0)
     d = override_config(CONFIG_DIR, tmp_path / "gt30", {"control.yaml:position.position.Gamma_Theta": 30.0})
-    sc2, pp2, cp2 = L._setup("zb", "aa", None, d)
+    sc2, pp2, cp2 = L.setup("zb", "aa", None, d)
     lin = L.linearise(x, cs, sc2, pp2, cp2)
     z = L.non_neutral(lin)[0]                       # the least stable non-neutral mode
     assert z.top[0][0] in ("plant.v_b_z", "plant.p_n_z") and z.sigma < 0.0

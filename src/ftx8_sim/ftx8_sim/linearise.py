@@ -51,7 +51,7 @@ from . import plant as plant_mod
 from .rotation import quat_mul
 
 __all__ = ["jacobian", "continuous_poles", "Mode", "modes", "Linearisation", "StatePacker",
-           "hold_state", "linearise", "linearise_hold", "sweep", "onset", "non_neutral",
+           "setup", "hold_state", "linearise", "linearise_hold", "sweep", "onset", "non_neutral",
            "hold_window", "NEUTRAL_S", "growth_rate", "simulated_growth", "perturbed_growth", "POS_THETA_NAMES", "AA_THETA_NAMES"]
 
 #: column names of the position MRAC's theta (3, 7): per axis
@@ -263,7 +263,9 @@ def _is_fa(adm) -> bool:
 
 
 # -------------------------------------------------------------------------------- the experiment
-def _setup(case, controller, alpha, config_dir):
+def setup(case, controller, alpha, config_dir):
+    """(scenario, plant params, chain params) as ``ftx8_control.batch.setup`` loads them; ValueError if
+    the sensor model is on (its noise and latency buffer are not part of the linearised state)."""
     from ftx8_control import batch
     from . import sensor as sensor_mod
 
@@ -297,7 +299,7 @@ def hold_state(case: str = "zb", controller: str = "aa", alpha: float | None = N
     from ftx8_control import chain as chain_mod
     from ftx8_control.reference import reference
 
-    sc, pp, cp = _setup(case, controller, alpha, config_dir)
+    sc, pp, cp = setup(case, controller, alpha, config_dir)
     if not (math.isfinite(t_hold) and 0.0 <= t_hold <= sc.t_end):
         raise ValueError(f"hold_state: t_hold = {t_hold!r} must lie in [0, t_end = {sc.t_end}] s")
     dt = sc.dt
@@ -404,7 +406,7 @@ def linearise_hold(case: str = "zb", controller: str = "aa", alpha: float | None
     x_h, cs_h, sc, pp, cp = hold_state(case, controller, alpha, t_hold,
                                        config_dir if op_config_dir is None else op_config_dir)
     if op_config_dir is not None and Path(op_config_dir) != Path(config_dir or ""):
-        sc, pp, cp = _setup(case, controller, alpha, config_dir)
+        sc, pp, cp = setup(case, controller, alpha, config_dir)
     return linearise(x_h, cs_h, sc, pp, cp, freeze=freeze, eps=eps)
 
 
@@ -450,7 +452,7 @@ def sweep(key: str, values: Sequence, case: str = "zb", controller: str = "aa", 
             x_h, cs_h, sc, pp, cp = hold_state(case, controller, alpha, t_hold, d)
         else:
             x_h, cs_h = op[0], op[1]
-            sc, pp, cp = _setup(case, controller, alpha, d)
+            sc, pp, cp = setup(case, controller, alpha, d)
         lin = linearise(x_h, cs_h, sc, pp, cp, freeze=freeze, eps=eps)
         out.append((v, lin))
         if progress is not None:
