@@ -185,9 +185,14 @@ Every residual difference, with the measurement behind it (commands and numbers:
   the quasi-static peak wins again.
 - **MAE_a, z_b AA** (2.2-3.1x the paper's): AA holds the setpoint on the filtered reference (the
   estimated force cancels, paper-notes item 1), so its MAE_a is the position MRAC's rejection of the
-  contact force; it scales as one over the integral gain (Gamma_d + 1.21 Gamma_Theta on z,
-  docs/beyond.md section 4). The paper's axes differ: its z_b MAE_a is 7x smaller than its y_b one at
-  alpha = 1, ours only 1.2x; our adaptation gains (not given by the paper) are the same on every axis.
+  contact force; it scales as one over the integral gain (Gamma_d + Gamma_Theta Phi_z^2 on z,
+  Phi_z^2 = 1.00 with the known effectiveness, docs/beyond.md section 4). The paper's axes differ: its
+  z_b MAE_a is 7x smaller than its y_b one at alpha = 1, ours only 1.2x; our adaptation gains (not
+  given by the paper) are the same on every axis. Closing it needs Gamma_Theta ~ 29, and the
+  linearised closed loop puts the onset at 22.1 in the hover before contact (batch run: 22.17) and
+  at 35.2 in the hold (docs/beyond.md section 8). The bound is the 0.15 s motor lag of Table 1.
+  Gamma_Theta = 15 keeps every claim and gives 1.2-1.8x the paper's; the default stays 2 until the
+  tables are re-run with it.
 - **MAE_a, y_b AA** (0.45-0.47x at alpha = 1, 1.25): the other side of the same choice. Measured:
   halving Gamma_d and Gamma_Theta raises y_b AA MAE_a at alpha = 1 from 0.434 to 0.665 mm, doubling
   them lowers it to 0.258 mm (paper 0.966): the paper's y_b rejection is slower than ours, its z_b one
