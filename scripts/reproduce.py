@@ -191,8 +191,8 @@ Every residual difference, with the measurement behind it (commands and numbers:
   given by the paper) are the same on every axis. Closing it needs Gamma_Theta ~ 29, and the
   linearised closed loop puts the onset at 22.1 in the hover before contact (batch run: 22.17) and
   at 35.2 in the hold (docs/beyond.md section 8). The bound is the 0.15 s motor lag of Table 1.
-  Gamma_Theta = 15 keeps every claim and gives 1.2-1.8x the paper's; the default stays 2 until the
-  tables are re-run with it.
+  Gamma_Theta = 15 keeps every claim and gives 1.2-1.8x the paper's. It is not the default: the
+  paper gives no Gamma_Theta, and these tables are of the default 2.
 - **MAE_a, y_b AA** (0.45-0.47x at alpha = 1, 1.25): the other side of the same choice. Measured:
   halving Gamma_d and Gamma_Theta raises y_b AA MAE_a at alpha = 1 from 0.434 to 0.665 mm, doubling
   them lowers it to 0.258 mm (paper 0.966): the paper's y_b rejection is slower than ours, its z_b one
