@@ -90,6 +90,16 @@ def hover():
     return L.hold_state("zb", "aa", None, 5.0)
 
 
+def test_hold_state_is_the_batch_runs_state(hover):
+    from ftx8_control import batch
+
+    x = hover[0]
+    _, log = batch.run("zb", "aa", None, log=True, t_end=5.0, log_internals=False)
+    assert log["t"][-1] == x.t == 5.0
+    np.testing.assert_array_equal(log["p_n"][-1], x.p_n)      # the same steps, bit for bit
+    np.testing.assert_array_equal(log["omega"][-1], x.w)
+
+
 def test_packer_round_trip_and_the_map_at_the_operating_point(hover):
     x, cs, sc, pp, cp = hover
     pk = L.StatePacker(x, cs, x.q)
