@@ -16,7 +16,11 @@ the states with the largest participation.
 read as YAML) and reports per value the largest Re s, the dominant oscillatory mode and, for numeric
 values, the interpolated stability onset (max Re s = 0). The operating point is the nominal hold
 (--config-dir) unless --own-hold. --freeze PATTERN holds state coordinates at their hold values
-(fnmatch on the printed labels, e.g. 'position.Theta*', 'position.K*').
+(fnmatch on the printed labels, e.g. 'position.Theta*', 'position.K*'). --simulate runs every
+value through the batch runner and fits the growth rate of the tracking error in the operating
+point's phase (the simulated onset beside the predicted one); --perturbed (hold only) starts each
+value from the nominal hold state displaced by 1 mm, for gains whose hover diverges before contact.
+Findings: docs/beyond.md section 8.
 Exit 0 on success, 2 on a bad key, value or argument.
 """
 from __future__ import annotations
