@@ -90,6 +90,7 @@ def hover():
     return L.hold_state("zb", "aa", None, 5.0)
 
 
+@pytest.mark.sim  # runs the batch runner to the operating point (seconds)
 def test_hold_state_is_the_batch_runs_state(hover):
     from ftx8_control import batch
 
@@ -100,6 +101,7 @@ def test_hold_state_is_the_batch_runs_state(hover):
     np.testing.assert_array_equal(log["omega"][-1], x.w)
 
 
+@pytest.mark.sim  # runs the batch runner to the operating point (seconds)
 def test_packer_round_trip_and_the_map_at_the_operating_point(hover):
     x, cs, sc, pp, cp = hover
     pk = L.StatePacker(x, cs, x.q)
@@ -112,6 +114,7 @@ def test_packer_round_trip_and_the_map_at_the_operating_point(hover):
     np.testing.assert_allclose(x2.q, x.q, atol=1e-15)
 
 
+@pytest.mark.sim  # runs the batch runner to the operating point (seconds)
 def test_closed_loop_linearisation_in_hover(hover):
     x, cs, sc, pp, cp = hover
     lin = L.linearise(x, cs, sc, pp, cp)
@@ -129,6 +132,7 @@ def test_closed_loop_linearisation_in_hover(hover):
         L.linearise(x, cs, sc, pp, cp, freeze=["position.nothing"])
 
 
+@pytest.mark.sim  # runs the batch runner to the operating point (seconds)
 def test_script_main_path_sweep(tmp_path, capsys):
     import stability
 
