@@ -1,5 +1,5 @@
 # Controller chain parameters (Section 3 of the paper), one entry per controller node.
-# ROS 2 layout; loaded strictly by ftx8_sim.config via ftx8_control.chain.load_chain_params
+# ROS 2 layout; loaded strictly by ftx8_interfaces_py.config via ftx8_control.chain.load_chain_params
 # (unknown/missing keys, wrong types and out-of-range values are errors). SI units.
 # Where the paper gives no value the comment says why this one.
 observer:

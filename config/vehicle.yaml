@@ -1,6 +1,6 @@
 # FT-X8 vehicle and rotors: Table 1 of the paper plus the quantities it does not give.
 # ROS 2 parameter-file layout; "/**" so every node (simulator, observer, position, attitude) reads
-# the same vehicle. Loaded strictly by ftx8_sim.config (unknown/missing keys, bad types and
+# the same vehicle. Loaded strictly by ftx8_interfaces_py.config (unknown/missing keys, bad types and
 # out-of-range values are errors). SI units; angles in degrees only where the name says _deg.
 /**:
   ros__parameters:

@@ -36,7 +36,7 @@ def _plant(vehicle_yaml: Path, sim_yaml: Path):
 def run(steps: int, controller: str, config_dir: Path) -> dict:
     from ftx8_control import admittance, attitude, observer, position
     from ftx8_control.chain import Measurement, Reference, chain_init, chain_step, load_chain_params
-    from ftx8_sim.vehicle import geometry_effectiveness, hover_rotor_speeds
+    from ftx8_control.vehicle import geometry_effectiveness, hover_rotor_speeds
 
     params = load_chain_params(config_dir / "vehicle.yaml", config_dir / "control.yaml", controller)
     vp = params.vehicle

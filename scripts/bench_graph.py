@@ -73,7 +73,7 @@ def main(argv=None) -> int:
     if not args.no_free:
         import numpy as np
 
-        from ftx8_control.batch import run
+        from ftx8_sim.batch import run
         with tempfile.TemporaryDirectory(prefix="ftx8_bench_free_") as tmp:
             log, rec = Path(tmp) / "f.npz", Path(tmp) / "f.json"
             r = subprocess.run(base + ["--mode", "free", "--single-process", "--log", str(log), "--json", str(rec)],

@@ -26,7 +26,7 @@ def main(argv=None) -> int:
     ap.add_argument("--t-end", type=float, default=None, help="scenario duration override (s)")
     args = ap.parse_args(argv)
 
-    from ftx8_control.batch import run
+    from ftx8_sim.batch import run
 
     ov = {} if args.t_end is None else {"t_end": args.t_end}
     for log in (False, True):

@@ -43,7 +43,7 @@ NODES = (
     ("position", ["-m", "ftx8_control.nodes.stages", "position"]),
     ("attitude", ["-m", "ftx8_control.nodes.stages", "attitude"]),
 )
-SINGLE = ("graph", ["-m", "ftx8_control.nodes.graph"])
+SINGLE = ("graph", ["-m", "ftx8_sim.nodes.graph"])
 
 
 def _pdeathsig():
@@ -55,19 +55,29 @@ def _pdeathsig():
 
 
 def write_run_params(path: Path, args, metrics_json: Path) -> None:
+    """The run file every node reads (``--params-file``), and beside it ``reference.yaml``: the
+    scenario's reference for the admittance node, so the controllers fly what the plant starts from."""
     import yaml
+
+    from ftx8_interfaces_py.config import to_dict
+    from ftx8_sim.scenario import load_scenario
+    sc = load_scenario(args.scenario, config_dir=args.config_dir)
+    ref_file = path.parent / "reference.yaml"
+    ref_file.write_text(yaml.safe_dump({"admittance": {"ros__parameters": {"reference": to_dict(sc.reference)}}}))
     tele = args.telemetry_every if args.telemetry_every is not None else (1 if args.record else 10)
-    common = dict(scenario=args.scenario, controller=args.controller, alpha=float(args.alpha),
-                  t_end=float(args.t_end or 0.0), config_dir=str(args.config_dir or ""), mode=args.mode,
+    common = dict(controller=args.controller, dt=float(sc.dt),
+                  config_dir=str(args.config_dir or ""), mode=args.mode,
                   use_sim_time=args.mode == "lockstep", telemetry_every=int(tele),
                   extra_subscribers=1 if args.record else 0)
     if args.hold_s is not None:
         common["hold_s"] = float(args.hold_s)
-    sim = dict(metrics_json=str(metrics_json), step_timeout_s=float(args.step_timeout),
+    sim = dict(scenario=args.scenario, alpha=float(args.alpha), t_end=float(args.t_end or 0.0),
+               metrics_json=str(metrics_json), step_timeout_s=float(args.step_timeout),
                log_npz=str(args.log.resolve()) if args.log else "",
                clock_every=int(args.clock_every if args.clock_every is not None else 1),
                recorder_max_lag=RECORDER_MAX_LAG if args.record else 0)
-    doc = {"/**": {"ros__parameters": common}, "ftx8_sim": {"ros__parameters": sim}}
+    doc = {"/**": {"ros__parameters": common}, "ftx8_sim": {"ros__parameters": sim},
+           "admittance": {"ros__parameters": {"reference_file": str(ref_file)}}}
     if args.bridge:
         doc["ftx8_bridge"] = {"ros__parameters": dict(sim)}
     path.write_text(yaml.safe_dump(doc))
@@ -231,7 +241,7 @@ def main(argv=None) -> int:
         if args.bridge:
             bridge = ("ftx8_bridge", ["-m", "ftx8_sim.nodes.bridge_node"])
             if args.single_process:
-                specs = [("graph", ["-m", "ftx8_control.nodes.graph", "--bridge"])]
+                specs = [("graph", ["-m", "ftx8_sim.nodes.graph", "--bridge"])]
             else:
                 specs = [bridge] + [s for s in NODES if s[0] != "ftx8_sim"]
         sys.stderr.write(f"ftx8 launch: {args.scenario} {args.controller} alpha={args.alpha:g} mode={args.mode} "

@@ -8,7 +8,7 @@
 A field may be a number, an array (one line per element) or a sub-message (one line per numeric
 leaf). Time is the header stamp if every plotted topic has a header (sim time in a lock-step run),
 else the receive (log) time; in seconds from the first message. ``--paper`` converts the run's topics into the log dict
-of ``scripts/simulate.py --log`` and calls ``ftx8_control.figures.paper_figures``; one bag holds one
+of ``scripts/simulate.py --log`` and calls ``ftx8_sim.figures.paper_figures``; one bag holds one
 run, so it draws the figures that run supports and names them.
 """
 import argparse
@@ -58,7 +58,7 @@ def plot_fields(bag_path, specs, out, x="auto", title=None) -> Path:
 def plot_paper(bag_path, out_dir, case=None, controller=None, alpha=None) -> tuple:
     """Figures of the run in ``bag_path``; case/controller/alpha default to the recorded node
     parameters (``/parameter_events``), then to the arm axis a_n (case), ``aa`` and 1."""
-    from ftx8_control.figures import paper_figures
+    from ftx8_sim.figures import paper_figures
     from ftx8_interfaces_py.bag import open_bag
     from ftx8_interfaces_py.bag.series import detect_case, run_log, run_params
     import numpy as np

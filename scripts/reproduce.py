@@ -37,7 +37,7 @@ def _one(job):
     case, ctrl, alpha, out_dir, overrides = job
     import numpy as np
 
-    from ftx8_control.batch import run
+    from ftx8_sim.batch import run
 
     keep_log = abs(alpha - 1.0) < 1e-12
     try:
@@ -123,7 +123,7 @@ def claims(results):
 
 def _beam_K(case: str) -> float:
     """Unscaled tip stiffness K_B along the case's interaction axis (Table 2, from config/sim.yaml)."""
-    from ftx8_sim.config import load_section
+    from ftx8_interfaces_py.config import load_section
     from ftx8_sim.plant import BeamParams
     from ftx8_sim.scenario import load_scenario
 
@@ -248,7 +248,7 @@ def main(argv=None) -> int:
 
     import numpy as np
 
-    from ftx8_control.figures import paper_figures
+    from ftx8_sim.figures import paper_figures
 
     runs = {}
     for f in sorted((out / "logs").glob("*.npz")):

@@ -26,8 +26,8 @@ def main(argv=None) -> int:
     ap.add_argument("--quiet", action="store_true", help="no progress line")
     args = ap.parse_args(argv)
 
-    from ftx8_control.batch import run
-    from ftx8_sim.config import ConfigError
+    from ftx8_sim.batch import run
+    from ftx8_interfaces_py.config import ConfigError
     from ftx8_sim.metrics import format_comparison, write_json_atomic
 
     for path in (args.json, args.log):

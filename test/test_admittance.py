@@ -6,8 +6,8 @@ import pytest
 
 from ftx8_control.admittance import (AAParams, AdmittanceInputs, FAParams, aa_ideal_gains, aa_init,
                                      aa_step, fa_gains, fa_init, fa_step)
-from ftx8_control.projection import BadInputError
-from ftx8_sim.config import ConfigError, load_section, with_overrides
+from ftx8_control.checks import BadInputError
+from ftx8_interfaces_py.config import ConfigError, load_section, with_overrides
 
 DT = 1e-3
 

@@ -4,9 +4,9 @@ import pytest
 
 from ftx8_control.allocation import allocation_init, allocation_step
 from ftx8_control.attitude import AttitudeParams
-from ftx8_control.projection import BadInputError
-from ftx8_sim.config import load_section
-from ftx8_sim.vehicle import VehicleParams, geometry_effectiveness, hover_rotor_speeds
+from ftx8_control.checks import BadInputError
+from ftx8_interfaces_py.config import load_section
+from ftx8_control.vehicle import VehicleParams, geometry_effectiveness, hover_rotor_speeds
 from ftx8_control.rotor_model import RotorModelParams, controller_lambda
 
 

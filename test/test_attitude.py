@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 from ftx8_control.attitude import AttitudeInputs, AttitudeParams, attitude_init, attitude_step
-from ftx8_control.projection import BadInputError
-from ftx8_sim.config import load_section
-from ftx8_sim.rotation import R_from_quat, euler_from_quat, quat_from_euler, quat_integrate
-from ftx8_sim.vehicle import VehicleParams, geometry_effectiveness, hover_rotor_speeds
+from ftx8_control.checks import BadInputError
+from ftx8_interfaces_py.config import load_section
+from ftx8_control.rotation import R_from_quat, euler_from_quat, quat_from_euler, quat_integrate
+from ftx8_control.vehicle import VehicleParams, geometry_effectiveness, hover_rotor_speeds
 from ftx8_control.rotor_model import RotorModelParams, controller_lambda
 
 #: the controllers' rotor model of config/vehicle.yaml (Lambda_c = Lambda diag(e), Section 2)

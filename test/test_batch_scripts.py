@@ -106,7 +106,7 @@ def test_bench_scenario_main_path_prints_real_time_factor():
 def test_log_without_internals_is_the_same_run_with_fewer_keys():
     """log_internals=False (reproduce.py) drops the adapted parameters and errors from the log only:
     the record and every logged key are identical to the full log's."""
-    from ftx8_control.batch import LOG_DOC, run
+    from ftx8_sim.batch import LOG_DOC, run
 
     rec_full, full = run("zb", "aa", 1.0, log=True, t_end=10.4)
     rec_lean, lean = run("zb", "aa", 1.0, log=True, log_internals=False, t_end=10.4)

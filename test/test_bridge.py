@@ -3,7 +3,7 @@ simulator; the controller nodes run unchanged and still fly the approach."""
 import numpy as np
 import pytest
 
-from ftx8_control.batch import run
+from ftx8_sim.batch import run
 from graph_helpers import run_launch
 
 pytestmark = pytest.mark.graph

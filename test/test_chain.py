@@ -7,11 +7,11 @@ import pytest
 
 from ftx8_control.chain import (ChainParams, Measurement, Reference, chain_init, chain_step,
                                 load_chain_params)
-from ftx8_control.projection import BadInputError
+from ftx8_control.checks import BadInputError
 from ftx8_sim import plant
-from ftx8_sim.config import with_overrides
-from ftx8_sim.rotation import R_from_quat, quat_integrate
-from ftx8_sim.vehicle import geometry_effectiveness, hover_rotor_speeds
+from ftx8_interfaces_py.config import with_overrides
+from ftx8_control.rotation import R_from_quat, quat_integrate
+from ftx8_control.vehicle import geometry_effectiveness, hover_rotor_speeds
 from ftx8_control.rotor_model import controller_lambda
 
 DT = 1e-3
@@ -168,7 +168,7 @@ def test_bench_script_help_and_main(capsys):
 
 
 def test_control_yaml_loaded_strictly(tmp_path):
-    from ftx8_sim.config import ConfigError
+    from ftx8_interfaces_py.config import ConfigError
     text = open("config/control.yaml").read()
     bad = tmp_path / "control.yaml"
     bad.write_text(text.replace("Gamma_d: 10.0", "Gamma_dd: 10.0"))
@@ -183,7 +183,7 @@ def test_control_yaml_loaded_strictly(tmp_path):
 
 def _moving_meas(k, w_h):
     """A measurement that changes every step (tilted, moving, rotating, unequal rotors)."""
-    from ftx8_sim.rotation import quat_from_euler
+    from ftx8_control.rotation import quat_from_euler
     t = k * DT
     return Measurement(t, np.array([0.1 * math.sin(t), -0.05, 0.02 * t]),
                        np.array([0.2, -0.1 * math.cos(3 * t), 0.05]),

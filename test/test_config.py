@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from ftx8_sim.config import ConfigError
+from ftx8_interfaces_py.config import ConfigError
 from ftx8_sim.plant import PlantParams, load_plant_params
 
 ROOT = Path(__file__).resolve().parents[1]

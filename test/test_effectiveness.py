@@ -6,8 +6,8 @@ import pytest
 from ftx8_control.chain import ChainParams, Measurement, Reference, chain_init, load_chain_params
 from ftx8_control.rotor_model import RotorModelParams, controller_lambda
 from ftx8_sim import plant
-from ftx8_sim.config import ConfigError, load_section, with_overrides
-from ftx8_sim.vehicle import (VehicleParams, geometry_effectiveness, hover_rotor_speeds, model_lambda,
+from ftx8_interfaces_py.config import ConfigError, load_section, with_overrides
+from ftx8_control.vehicle import (VehicleParams, geometry_effectiveness, hover_rotor_speeds, model_lambda,
                               nominal_lambda)
 
 Z4 = np.zeros(4)

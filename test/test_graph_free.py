@@ -18,7 +18,7 @@ import time
 import numpy as np
 import pytest
 
-from ftx8_control.batch import run
+from ftx8_sim.batch import run
 from graph_helpers import reap, start_launch, wait_children, wait_progress
 
 pytestmark = pytest.mark.graph

@@ -6,7 +6,7 @@ import pytest
 
 from ftx8_interfaces_py import conversions as cv
 from ftx8_interfaces_py import qos, timing, topics
-from ftx8_sim.rotation import quat_from_euler
+from ftx8_control.rotation import quat_from_euler
 
 
 def test_topic_table_types_resolve_to_standard_messages():

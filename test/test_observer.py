@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 from ftx8_control.observer import ObserverInputs, ObserverParams, observer_init, observer_step
-from ftx8_control.projection import BadInputError
-from ftx8_sim.config import load_section, with_overrides
-from ftx8_sim.rotation import quat_from_euler
-from ftx8_sim.vehicle import VehicleParams, hover_rotor_speeds
+from ftx8_control.checks import BadInputError
+from ftx8_interfaces_py.config import load_section, with_overrides
+from ftx8_control.rotation import quat_from_euler
+from ftx8_control.vehicle import VehicleParams, hover_rotor_speeds
 from ftx8_control.rotor_model import RotorModelParams, controller_lambda
 
 CFG = "config"

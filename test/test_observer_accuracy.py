@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ftx8_control import batch
-from ftx8_sim.config import load_section
+from ftx8_sim import batch
+from ftx8_interfaces_py.config import load_section
 from ftx8_sim.arm import ArmParams
 from ftx8_control.observer import ObserverParams
 from ftx8_sim.scenario import load_scenario

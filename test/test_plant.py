@@ -6,9 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ftx8_sim.config import with_overrides
+from ftx8_interfaces_py.config import with_overrides
 from ftx8_sim.plant import PlantInputError, initial_state, load_plant_params, outputs, step
-from ftx8_sim.rotation import R_from_quat
+from ftx8_control.rotation import R_from_quat
 
 ROOT = Path(__file__).resolve().parents[1]
 DT = 1e-3
@@ -161,7 +161,7 @@ def test_outputs_are_consistent(pp):
     np.testing.assert_allclose(o.R_nb, R_from_quat(x.q), atol=1e-15)
     np.testing.assert_allclose(o.v_n, o.R_nb @ x.v_b, atol=1e-15)
     phi, theta, psi = o.eta
-    from ftx8_sim.rotation import R_from_euler
+    from ftx8_control.rotation import R_from_euler
     np.testing.assert_allclose(R_from_euler(phi, theta, psi), o.R_nb, atol=1e-12)
     assert o.t == x.t and o.s == 0.0 and np.all(o.f_T_n == 0.0)
 

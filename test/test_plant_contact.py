@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ftx8_sim.config import with_overrides
+from ftx8_interfaces_py.config import with_overrides
 from ftx8_sim.plant import (arm_offset, contact_magnitude, initial_state, load_plant_params, outputs,
                             step)
-from ftx8_sim.rotation import R_from_euler, quat_from_euler
+from ftx8_control.rotation import R_from_euler, quat_from_euler
 
 ROOT = Path(__file__).resolve().parents[1]
 DT = 1e-3

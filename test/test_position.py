@@ -7,9 +7,9 @@ import pytest
 from ftx8_control.allocation import allocation_init, allocation_step
 from ftx8_control.attitude import AttitudeParams
 from ftx8_control.position import PositionInputs, PositionParams, position_init, position_step
-from ftx8_control.projection import BadInputError
-from ftx8_sim.config import ConfigError, load_section, with_overrides
-from ftx8_sim.vehicle import VehicleParams, hover_rotor_speeds
+from ftx8_control.checks import BadInputError
+from ftx8_interfaces_py.config import ConfigError, load_section, with_overrides
+from ftx8_control.vehicle import VehicleParams, hover_rotor_speeds
 from ftx8_control.rotor_model import RotorModelParams, controller_lambda
 
 DT = 1e-3
@@ -115,7 +115,7 @@ def test_nan_rejected_and_bounds_checked(env):
 
 def test_fast_position_step_equals_numpy_reference(env):
     from ftx8_control.position import position_step_numpy
-    from ftx8_sim.rotation import quat_from_euler
+    from ftx8_control.rotation import quat_from_euler
     vp, pp, _ = env
     rng = np.random.default_rng(5)
     s1 = position_init(pp, vp, np.array([0.1, 0.2, -0.3]), np.zeros(3), Q0, DT, Lam=controller_lambda(vp, RM))
@@ -137,7 +137,7 @@ def test_fast_position_step_equals_numpy_reference_with_projection_active(env):
     the face) and driven hard: the inline projection of the hot path equals euler_project of the
     vectorised reference."""
     from ftx8_control.position import position_step_numpy
-    from ftx8_sim.rotation import quat_from_euler
+    from ftx8_control.rotation import quat_from_euler
     vp, pp, _ = env
     rng = np.random.default_rng(8)
     s1 = position_init(pp, vp, np.zeros(3), np.zeros(3), Q0, DT, Lam=controller_lambda(vp, RM))

@@ -8,7 +8,7 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 from rclpy.parameter import Parameter  # noqa: E402
 
-from ftx8_control.batch import measure, setup  # noqa: E402
+from ftx8_sim.batch import measure, setup  # noqa: E402
 from ftx8_control.nodes.stages import PositionNode  # noqa: E402
 from ftx8_interfaces_py import conversions as cv, qos, timing, topics  # noqa: E402
 from ftx8_sim import plant  # noqa: E402

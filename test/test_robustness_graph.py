@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from ftx8_control import admittance as adm_mod
-from ftx8_control.batch import setup
+from ftx8_sim.batch import setup
 from ftx8_control.reference import reference_arrays
 from ftx8_interfaces_py import conversions as cv
 from ftx8_interfaces_py import qos, timing, topics

@@ -1,7 +1,7 @@
 """Scenario files load strictly and describe the paper's Section 4 cases."""
 import pytest
 
-from ftx8_sim.config import ConfigError
+from ftx8_interfaces_py.config import ConfigError
 from ftx8_sim.scenario import load_scenario
 
 

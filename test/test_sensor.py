@@ -3,9 +3,9 @@ in the batch runner and the simulator node (one implementation)."""
 import numpy as np
 import pytest
 
-from ftx8_control import batch
+from ftx8_sim import batch
 from ftx8_sim import plant
-from ftx8_sim.config import ConfigError, from_dict, to_dict, with_overrides
+from ftx8_interfaces_py.config import ConfigError, from_dict, to_dict, with_overrides
 from ftx8_sim.sensor import SensorParams, load_sensor_params, sensor_init, sensor_step
 
 SIM = "config/sim.yaml"
@@ -76,7 +76,7 @@ def test_noise_bias_latency_statistics_and_seed(pp):
 
 
 def _noisy_config(tmp_path, **values):
-    from ftx8_control.sweep import override_config
+    from ftx8_sim.sweep import override_config
     from ftx8_sim.scenario import CONFIG_DIR
     return override_config(CONFIG_DIR, tmp_path / "cfg",
                            {f"sim.yaml:ftx8_sim.sensor.{k}": v for k, v in values.items()})

@@ -1,4 +1,4 @@
-"""ftx8_control.sweep: config copies with overridden keys, plant-only overrides, and the CLI main path."""
+"""ftx8_sim.sweep: config copies with overridden keys, plant-only overrides, and the CLI main path."""
 import hashlib
 import json
 import math
@@ -8,13 +8,13 @@ from pathlib import Path
 
 import pytest
 
-from ftx8_control import batch
+from ftx8_sim import batch
 from ftx8_control.observer import ObserverParams
-from ftx8_control.sweep import (SweepSpec, effective_values, override_config, parse_key, parse_value,
+from ftx8_sim.sweep import (SweepSpec, effective_values, override_config, parse_key, parse_value,
                                 run_sweep, validate_config_dir)
-from ftx8_sim.config import ConfigError, load_section, load_yaml
+from ftx8_interfaces_py.config import ConfigError, load_section, load_yaml
 from ftx8_sim.scenario import CONFIG_DIR
-from ftx8_sim.vehicle import VehicleParams
+from ftx8_control.vehicle import VehicleParams
 
 ROOT = Path(__file__).resolve().parents[1]
 K_F = "control.yaml:observer.observer.K_F"

@@ -5,8 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ftx8_sim.config import load_section, with_overrides
-from ftx8_sim.vehicle import (VehicleParams, geometry_effectiveness, hover_rotor_speeds, nominal_lambda,
+from ftx8_interfaces_py.config import load_section, with_overrides
+from ftx8_control.vehicle import (VehicleParams, geometry_effectiveness, hover_rotor_speeds, nominal_lambda,
                               rotor_geometry)
 
 ROOT = Path(__file__).resolve().parents[1]

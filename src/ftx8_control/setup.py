@@ -2,6 +2,8 @@
 from setuptools import find_packages, setup
 
 PACKAGE = "ftx8_control"
+#: the repository's config/, relative to this file (installed as share/<package>/config)
+CONFIG = "../../config/"
 
 setup(
     name=PACKAGE,
@@ -10,10 +12,12 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),
+        # the controller nodes' default config (ftx8_interfaces_py.config.default_config_dir)
+        ("share/" + PACKAGE + "/config", [CONFIG + f for f in ("vehicle.yaml", "control.yaml", "reference.yaml")]),
     ],
     # rclpy and the message packages come from ROS (apt on a full install, the pinned
     # ros-* wheels in requirements.txt here), so they are not listed as pip requirements.
-    install_requires=["numpy", "scipy", "pyyaml", "ftx8_sim"],
+    install_requires=["ftx8_interfaces_py", "numpy", "scipy"],
     zip_safe=True,
     maintainer="ftx8 developers",
     maintainer_email="ftx8@example.org",
@@ -25,6 +29,6 @@ setup(
         "admittance_node = ftx8_control.nodes.stages:main_admittance",
         "position_node = ftx8_control.nodes.stages:main_position",
         "attitude_node = ftx8_control.nodes.stages:main_attitude",
-        "graph = ftx8_control.nodes.graph:main",
+        "graph = ftx8_sim.nodes.graph:main",
     ]},
 )

@@ -1,7 +1,11 @@
 """ament_python package ftx8_sim: builds with colcon on a ROS 2 Jazzy install and with pip."""
+import glob
+
 from setuptools import find_packages, setup
 
 PACKAGE = "ftx8_sim"
+#: the repository's config/, relative to this file (installed as share/<package>/config)
+CONFIG = "../../config/"
 
 setup(
     name=PACKAGE,
@@ -10,10 +14,13 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),
+        # the simulator's and the experiments' default config (ftx8_interfaces_py.config.default_config_dir)
+        ("share/" + PACKAGE + "/config", sorted(glob.glob(CONFIG + "*.yaml"))),
+        ("share/" + PACKAGE + "/config/scenarios", sorted(glob.glob(CONFIG + "scenarios/*.yaml"))),
     ],
     # rclpy and the message packages come from ROS (apt on a full install, the pinned
     # ros-* wheels in requirements.txt here), so they are not listed as pip requirements.
-    install_requires=["numpy", "scipy", "pyyaml"],
+    install_requires=["ftx8_interfaces_py", "ftx8_control", "numpy", "scipy", "pyyaml", "matplotlib"],
     zip_safe=True,
     maintainer="ftx8 developers",
     maintainer_email="ftx8@example.org",

@@ -41,9 +41,10 @@ from math import isfinite as _isfinite
 import numpy as np
 from scipy.linalg import expm, solve_continuous_lyapunov
 
-from ftx8_sim.config import ConfigError, param
+from ftx8_interfaces_py.config import ConfigError, param
 
-from .projection import ProjBox, check_finite, euler_project
+from .checks import check_finite
+from .projection import ProjBox, euler_project
 
 __all__ = ["FAParams", "AAParams", "AdmittanceInputs", "AdmittanceOutputs", "FAState", "AAState",
            "fa_init", "fa_step", "aa_init", "aa_step", "aa_step_numpy", "fa_gains", "second_order_zoh"]

@@ -24,10 +24,10 @@ from math import isfinite as _isfinite
 import numpy as np
 from scipy.optimize import lsq_linear
 
-from ftx8_sim.config import param
-from ftx8_sim.vehicle import VehicleParams
+from ftx8_interfaces_py.config import param
+from .vehicle import VehicleParams
 
-from .projection import check_finite
+from .checks import check_finite
 
 __all__ = ["AllocationParams", "AllocationState", "AllocationOutputs", "allocation_init",
            "allocation_step"]

@@ -24,11 +24,11 @@ from math import atan2 as _atan2, cos as _cos, isfinite as _isfinite, sin as _si
 
 import numpy as np
 
-from ftx8_sim.config import param
-from ftx8_sim.vehicle import VehicleParams
+from ftx8_interfaces_py.config import param
+from .vehicle import VehicleParams
 
 from .allocation import AllocationOutputs, AllocationParams, AllocationState, allocation_init, allocation_step
-from .projection import check_finite
+from .checks import check_finite
 
 __all__ = ["AttitudeParams", "AttitudeInputs", "AttitudeState", "AttitudeOutputs", "attitude_init",
            "attitude_step"]

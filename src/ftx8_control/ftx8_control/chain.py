@@ -25,8 +25,8 @@ from typing import Union
 
 import numpy as np
 
-from ftx8_sim.config import ConfigError, load_section, param
-from ftx8_sim.vehicle import VehicleParams
+from ftx8_interfaces_py.config import ConfigError, load_section, param
+from .vehicle import VehicleParams
 
 from .admittance import (AAParams, AAState, AdmittanceInputs, FAParams, FAState, aa_init, aa_step,
                          fa_init, fa_step)

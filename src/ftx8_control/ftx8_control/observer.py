@@ -34,11 +34,11 @@ from math import isfinite as _isfinite
 
 import numpy as np
 
-from ftx8_sim.config import ConfigError, param
-from ftx8_sim.rotation import R_from_quat
-from ftx8_sim.vehicle import VehicleParams
+from ftx8_interfaces_py.config import ConfigError, param
+from .rotation import R_from_quat
+from .vehicle import VehicleParams
 
-from .projection import check_finite
+from .checks import check_finite
 
 __all__ = ["ObserverParams", "ObserverInputs", "ObserverState", "ObserverOutputs",
            "observer_init", "observer_step", "rotor_wrench"]

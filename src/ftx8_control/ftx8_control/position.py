@@ -24,12 +24,13 @@ from math import isfinite as _isfinite
 
 import numpy as np
 
-from ftx8_sim.config import ConfigError, param
-from ftx8_sim.rotation import R_from_quat
-from ftx8_sim.vehicle import VehicleParams
+from ftx8_interfaces_py.config import ConfigError, param
+from .rotation import R_from_quat
+from .vehicle import VehicleParams
 
 from .admittance import _inner_band, _lyap, second_order_zoh
-from .projection import ProjBox, check_finite, euler_project
+from .checks import check_finite
+from .projection import ProjBox, euler_project
 
 __all__ = ["PositionParams", "PositionInputs", "PositionState", "PositionOutputs", "position_init",
            "position_step", "position_step_numpy", "position_ideal_gains"]

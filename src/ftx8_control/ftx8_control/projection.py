@@ -1,4 +1,4 @@
-"""Parameter projection for the adaptive laws and the shared bad-input check.
+"""Parameter projection for the adaptive laws (the bad-input check is in :mod:`ftx8_control.checks`).
 
 Lavretsky & Wise, *Robust and Adaptive Control* (2013), ch. 11: for a parameter theta with the
 convex function f(theta) of a bounded set, the projected update
@@ -22,26 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["BadInputError", "check_finite", "ProjBox", "proj", "euler_project"]
-
-
-class BadInputError(ValueError):
-    """A NaN or Inf reached a control block's entry; the message names the block and the input."""
-
-
-def check_finite(block: str, **arrays) -> None:
-    """Raise :class:`BadInputError` if any named input holds a NaN or Inf.
-
-    The blocks' hot paths do the cheap part themselves (one ``math.isfinite`` over the sum of
-    their inputs as Python floats: any NaN or Inf makes the sum non-finite) and call this only
-    when it fails, to name the offending input; a sum that merely overflowed passes here. The
-    init functions call it directly.
-    """
-    for name, value in arrays.items():
-        arr = np.asarray(value, dtype=float)
-        if not np.all(np.isfinite(arr)):
-            raise BadInputError(f"{block}: input {name!r} is not finite: {arr.tolist()}")
-    return
+__all__ = ["ProjBox", "proj", "euler_project"]
 
 
 class ProjBox:

@@ -7,15 +7,38 @@ We use a quintic (minimum-jerk) blend from p_start to p_T0 over T_approach, then
     r(t) = p_start + (p_T0 - p_start) sigma,
 
 which is C2 (r, r', r'' continuous, zero r', r'' at both ends), as the AA's nu_q needs r''
-(paper-notes item 6). Yaw is held at psi0. Numpy only.
+(paper-notes item 6). Yaw is held at psi0. The trajectory has its own parameters
+(:class:`ReferenceParams`, ``config/reference.yaml`` for the admittance node; a Section 4 scenario
+gives its own as ``ScenarioParams.reference``). Numpy only.
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import numpy as np
 
-__all__ = ["reference_arrays", "reference"]
+from ftx8_interfaces_py.config import load_section, param
+from ftx8_interfaces_py.topics import NODE_ADMITTANCE
+
+__all__ = ["ReferenceParams", "load_reference_params", "reference_arrays", "reference"]
+
+
+@dataclasses.dataclass(frozen=True)
+class ReferenceParams:
+    """The approach-and-hold reference r_q(t) of Section 3 (quintic blend, module doc). m, s, rad (NED)."""
+
+    p_start: tuple[float, ...] = param("m", "start of the approach r(0) (Sec. 4: the origin)", length=3)
+    p_T0: tuple[float, ...] = param("m", "target held after the approach (Sec. 4: the undeformed beam tip "
+                                         "[1 1 -1])", length=3)
+    T_approach: float = param("s", "duration of the quintic (minimum-jerk) approach", gt=0.0)
+    psi0: float = param("rad", "reference yaw r_psi, held", ge=-3.1416, le=3.1416)
+
+
+def load_reference_params(path) -> ReferenceParams:
+    """Section ``reference`` of the admittance node (``admittance: ros__parameters: reference``) in
+    ``path``, strictly."""
+    return load_section(path, ReferenceParams, "reference", node=NODE_ADMITTANCE)
 
 
 @functools.lru_cache(maxsize=64)
@@ -25,7 +48,8 @@ def _endpoints(p_start: tuple, p_T0: tuple) -> tuple[tuple[float, ...], tuple[fl
 
 
 def reference_arrays(t: float, sc) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(r, r_dot, r_ddot), each (4,) [x, y, z, psi] in F_n, for scenario ``sc`` at time ``t``."""
+    """(r, r_dot, r_ddot), each (4,) [x, y, z, psi] in F_n, at time ``t``, for ``sc`` a
+    :class:`ReferenceParams` (or anything with its four fields)."""
     T = sc.T_approach
     tau = min(max(t / T, 0.0), 1.0)
     if 0.0 < tau < 1.0:

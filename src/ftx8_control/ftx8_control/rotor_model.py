@@ -3,7 +3,7 @@ position MRAC's regressor and the allocation believe in.
 
 Section 2 models the coaxial pairs approximately "by assigning the lower rotors ... an
 effectiveness factor of 0.8"; the paper's Lambda is written for effectiveness 1 and zero rotor
-heights. The controllers here use ``Lambda_c = Lambda diag(e)`` (``ftx8_sim.vehicle.model_lambda``)
+heights. The controllers here use ``Lambda_c = Lambda diag(e)`` (``ftx8_control.vehicle.model_lambda``)
 with ``e`` from ``vehicle.yaml`` (``/**: rotor_model: effectiveness``, read by the controllers
 only; the plant uses ``vehicle.lower_effectiveness`` and the heights): by default the known 0.8 on
 the lower rotors 5-8, so the commanded force is the delivered force; eight ones give the paper's
@@ -18,8 +18,8 @@ import dataclasses
 
 import numpy as np
 
-from ftx8_sim.config import param
-from ftx8_sim.vehicle import VehicleParams, model_lambda
+from ftx8_interfaces_py.config import param
+from .vehicle import VehicleParams, model_lambda
 
 __all__ = ["RotorModelParams", "controller_lambda"]
 

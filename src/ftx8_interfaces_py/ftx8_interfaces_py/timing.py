@@ -2,7 +2,7 @@
 
 * Step times: in lock-step the simulator publishes step k at t_k = k dt, stamped with the integer
   nanoseconds ``round(t_k * 1e9)``; a node recovers k from the stamp (:func:`step_index`) and uses
-  ``t_k = k * dt``, exactly the float the batch runner uses (``ftx8_control.batch.run``).
+  ``t_k = k * dt``, exactly the float the batch runner uses (``ftx8_sim.batch.run``).
 * :class:`InputGuard`: every subscriber checks what it receives. A sample is *rejected* when it is
   not finite, has the wrong length, leaves its documented range, or is older than the last accepted
   one (stale or out of order). The node then *holds* the last good value for at most ``hold_s`` of

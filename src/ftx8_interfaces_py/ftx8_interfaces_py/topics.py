@@ -28,7 +28,7 @@ FRAME_NED = "ned"
 FRAME_BODY = "base_link_frd"
 FRAME_BEAM0 = "beam_tip0"
 FRAME_BEAM_TIP = "beam_tip"
-#: JointState names of the 8 rotors, in the numbering of ftx8_sim.vehicle (paper Lambda columns)
+#: JointState names of the 8 rotors, in the numbering of ftx8_control.vehicle (paper Lambda columns)
 ROTOR_NAMES = tuple(f"rotor_{i}" for i in range(1, 9))
 
 # -- topics ------------------------------------------------------------------------------------

@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from .config import param
+from ftx8_interfaces_py.config import param
 
 __all__ = ["ArmParams", "arm_offset"]
 

@@ -16,7 +16,7 @@ import dataclasses
 import numpy as np
 import scipy.linalg
 
-from .config import param
+from ftx8_interfaces_py.config import param
 
 __all__ = ["BeamParams", "BeamZOH", "beam_zoh", "beam_step", "beam_natural"]
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from .config import param
+from ftx8_interfaces_py.config import param
 
 __all__ = ["ContactParams", "contact_magnitude"]
 

@@ -15,7 +15,7 @@ Model (frames: F_n NED, F_b FRD at the CoM; attitude as a unit quaternion inside
   ``m (v_b' + omega_b x v_b) = m g R_n^b z_n - C_t v_b + f_b + f_e,b`` and
   ``J omega_b' + omega_b x J omega_b = -C_r omega_b + m_b + tau_e,b``.
 * Rotors, eq. (4): ``w_b = G (k_f w^2)`` with G from the real geometry
-  (:func:`ftx8_sim.vehicle.geometry_effectiveness`: upper rotors at -h_t, lower at +h_b, lower rotors
+  (:func:`ftx8_control.vehicle.geometry_effectiveness`: upper rotors at -h_t, lower at +h_b, lower rotors
   at 0.8 effectiveness in thrust and drag torque). Motor lag ``tau w' = w_cmd - w`` (Section 2),
   w_cmd and w held in [w_min, w_max].
 * Contact arm (Section 4): ``p_c,n = p_n + R_b^n (r_a,b + s(t) a_b)``,
@@ -59,10 +59,10 @@ import numpy as np
 
 from .arm import ArmParams, arm_offset
 from .beam import BeamParams, BeamZOH, beam_zoh
-from .config import ConfigError, load_section, param
+from ftx8_interfaces_py.config import ConfigError, load_section, param
 from .contact import ContactParams, contact_magnitude
-from .rotation import quat_from_euler
-from .vehicle import VehicleParams, geometry_effectiveness, hover_rotor_speeds
+from ftx8_control.rotation import quat_from_euler
+from ftx8_control.vehicle import VehicleParams, geometry_effectiveness, hover_rotor_speeds
 
 __all__ = ["BeamParams", "ContactParams", "ArmParams", "PlantSection", "PlantParams", "PlantState",
            "PlantOutputs", "PlantInputError", "load_plant_params", "initial_state", "step", "outputs",
@@ -311,7 +311,7 @@ def initial_state(params: PlantParams, p_n0=(0.0, 0.0, 0.0), psi0: float = 0.0, 
     """State at t = 0, at rest at ``p_n0`` with yaw ``psi0`` (rad), level, beam undeformed.
 
     ``w0`` None: the hover rotor speeds of the real geometry (zero net wrench with gravity,
-    :func:`ftx8_sim.vehicle.hover_rotor_speeds`); otherwise 8 speeds within [w_min, w_max].
+    :func:`ftx8_control.vehicle.hover_rotor_speeds`); otherwise 8 speeds within [w_min, w_max].
     """
     vp = params.vehicle
     p = np.array(_vec(p_n0, 3, "p_n0"), dtype=float)

@@ -9,12 +9,13 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from .config import ConfigError, load_section, with_overrides, param
+from ftx8_control.reference import ReferenceParams
+from ftx8_interfaces_py.config import ConfigError, default_config_dir, load_section, with_overrides, param
 
 __all__ = ["ScenarioParams", "load_scenario", "CASES", "CONFIG_DIR", "scenario_path"]
 
-#: the repository's config directory (src/ftx8_sim/ftx8_sim/ -> repo root / config)
-CONFIG_DIR = Path(__file__).resolve().parents[3] / "config"
+#: the default config directory: the repository's config/ (editable), share/ftx8_sim/config (installed)
+CONFIG_DIR = default_config_dir("ftx8_sim")
 CASES = ("yb", "zb")
 
 
@@ -46,6 +47,13 @@ class ScenarioParams:
             raise ConfigError(f"a_b = {list(self.a_b)} must be a unit vector (norm {n:.6g})")
         if self.T_approach >= self.T_arr:
             raise ConfigError(f"T_approach = {self.T_approach} must be < T_arr = {self.T_arr}")
+
+    @property
+    def reference(self) -> ReferenceParams:
+        """The controllers' reference r_q(t) for this run (``ftx8_control.reference``): the same
+        start, target, approach time and yaw the plant starts from and places the beam at."""
+        return ReferenceParams(p_start=self.p_start, p_T0=self.p_T0, T_approach=self.T_approach,
+                               psi0=self.psi0)
 
     def path(self, which: str, config_dir=None) -> Path:
         """Absolute path of ``vehicle_file``/``sim_file``/``control_file``."""

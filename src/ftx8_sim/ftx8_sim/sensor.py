@@ -2,7 +2,7 @@
 
 The paper's simulation feeds the controllers the true state (Section 4 names no sensor). This
 optional model turns the plant state x_k into the measurement the controllers get, for studies of
-noise, bias and delay. ONE implementation, called by the batch runner (``ftx8_control.batch``), the
+noise, bias and delay. ONE implementation, called by the batch runner (``ftx8_sim.batch``), the
 simulator node and the stand-in hardware bridge alike, so a lock-step graph run with the sensor on
 still equals the batch run.
 
@@ -32,8 +32,8 @@ import dataclasses
 
 import numpy as np
 
-from .config import load_section, param
-from .rotation import quat_mul
+from ftx8_interfaces_py.config import load_section, param
+from ftx8_control.rotation import quat_mul
 
 __all__ = ["SensorParams", "SensorState", "SensorOutputs", "load_sensor_params", "sensor_init", "sensor_step",
            "N_DRAWS"]

@@ -23,6 +23,7 @@ attitude       odom / setpoint     hover rotor speeds of the rotor model (block 
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import numpy as np
 from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, WrenchStamped
@@ -33,14 +34,16 @@ from std_msgs.msg import Float64MultiArray
 
 from ftx8_interfaces_py import conversions as cv
 from ftx8_interfaces_py import qos, timing, topics
-from ftx8_sim.nodes.common import (MATCH_WAIT_S, Flattener, RecordableNode, declare_readonly, declare_run_params, guarded,
+from ftx8_interfaces_py.config import default_config_dir
+from ftx8_interfaces_py.runtime import (MATCH_WAIT_S, Flattener, RecordableNode, declare_readonly, declare_run_params, guarded,
                                    run_nodes, unmatched_outputs)
 
 from .. import admittance as adm_mod
 from .. import attitude as att_mod
 from .. import observer as obs_mod
 from .. import position as pos_mod
-from ..reference import reference_arrays
+from ..chain import load_chain_params
+from ..reference import load_reference_params, reference_arrays
 
 __all__ = ["ObserverNode", "AdmittanceNode", "PositionNode", "AttitudeNode", "NODE_CLASSES", "main"]
 
@@ -58,17 +61,17 @@ class StageNode(RecordableNode, Node):
     """
 
     INPUTS: dict = {}          # topic -> (msg type, raw decoder, size, lo, hi)
+    EXTRA: dict = {}           # run parameters of this node besides runtime.RUN_PARAMS
     NAME = ""
 
     def __init__(self, name=None, **kw):
         super().__init__(name or self.NAME, **kw)
-        from ftx8_control.batch import setup
         self.stop_code = None
-        self.rp = rp = declare_run_params(self)
-        over = {"t_end": rp["t_end"]} if rp["t_end"] > 0 else {}
-        self.sc, self.pp, self.cp = setup(rp["scenario"], rp["controller"], rp["alpha"] or None,
-                                          rp["config_dir"] or None, **over)
-        self.dt = self.sc.dt
+        self.rp = rp = declare_run_params(self, self.EXTRA)
+        self.config_dir = Path(rp["config_dir"]) if rp["config_dir"] else default_config_dir("ftx8_control")
+        self.cp = load_chain_params(self.config_dir / "vehicle.yaml", self.config_dir / "control.yaml",
+                                    rp["controller"])
+        self.dt = rp["dt"]
         from ..rotor_model import controller_lambda
         self.Lam = controller_lambda(self.cp.vehicle, self.cp.rotor_model)   # as chain.chain_init
         self.lockstep = rp["mode"] == "lockstep"
@@ -253,10 +256,15 @@ class AdmittanceNode(StageNode):
     """Reference r_q(t) and the admittance, FA (eq. 5) or AA (Sec. 3.2) by parameter ``controller``."""
 
     NAME = topics.NODE_ADMITTANCE
+    EXTRA = {"reference_file": ("", "file of the reference r_q(t) (section reference, "
+                                    "ftx8_control.reference.ReferenceParams); empty = config_dir/reference.yaml",
+                                None)}
 
     def __init__(self, **kw):
         self.INPUTS = {topics.WRENCH_ESTIMATE: (WrenchStamped, cv.wrench4_from_cdr, 4, -1e3, 1e3)}
         super().__init__(**kw)
+        self.ref = load_reference_params(self.rp["reference_file"] or self.config_dir / "reference.yaml")
+        declare_readonly(self, "reference", self.ref)
         self.aa = self.rp["controller"] == "aa"
         declare_readonly(self, "aa" if self.aa else "fa", self.cp.aa if self.aa else self.cp.fa)  # as in control.yaml
         mk = self.create_publisher
@@ -278,9 +286,9 @@ class AdmittanceNode(StageNode):
         w_hat = vals[topics.WRENCH_ESTIMATE]
         if status[topics.WRENCH_ESTIMATE] == timing.FAILSAFE or w_hat is None:
             w_hat = np.zeros(4)
-        r, r_dot, r_ddot = reference_arrays(t, self.sc)
+        r, r_dot, r_ddot = reference_arrays(t, self.ref)
         if self.state is None:
-            r0, rd0, _ = reference_arrays(0.0, self.sc)
+            r0, rd0, _ = reference_arrays(0.0, self.ref)
             self.state = (adm_mod.aa_init(self.cp.aa, self.cp.fa, r0, rd0, self.dt) if self.aa
                           else adm_mod.fa_init(self.cp.fa, self.dt))
         inp = adm_mod.AdmittanceInputs(r, r_dot, r_ddot, w_hat)
@@ -339,7 +347,7 @@ class AttitudeNode(StageNode):
                        topics.SETPOINT_POSE: (PoseStamped, cv.pose4_from_cdr, 4, -P_MAX, P_MAX),
                        topics.ODOM: (Odometry, cv.odom_from_cdr, 13, ODOM_LO, ODOM_HI)}
         super().__init__(**kw)
-        from ftx8_sim.vehicle import hover_rotor_speeds
+        from ..vehicle import hover_rotor_speeds
         declare_readonly(self, "attitude", self.cp.attitude)
         declare_readonly(self, "rotor_model", self.cp.rotor_model)
         self.w_hover = hover_rotor_speeds(self.cp.vehicle, self.Lam)

@@ -3,7 +3,7 @@
 :func:`field_series` gives ``(t, values)`` for ``TOPIC:field.path`` (a scalar, an array or a nested
 message: every numeric leaf becomes a column). :func:`run_log` turns a recorded run of the ftx8 graph
 into the log dict of ``scripts/simulate.py --log`` (keys ``t, p_n, q_sp, r, f_T_n, xi, a_n, s,
-delta``), so ``ftx8_control.figures.paper_figures`` draws the same figures from a bag as from a batch
+delta``), so ``ftx8_sim.figures.paper_figures`` draws the same figures from a bag as from a batch
 run. Time is the message stamp (sim time on a lock-step run) where the message has a header, else
 the log time; both in seconds.
 """

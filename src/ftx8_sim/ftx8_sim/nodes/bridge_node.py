@@ -13,7 +13,7 @@ from __future__ import annotations
 import sys
 
 from ftx8_interfaces_py import topics
-from ftx8_sim.nodes.common import run_nodes
+from ftx8_interfaces_py.runtime import run_nodes
 from ftx8_sim.nodes import sim_node
 
 BRIDGE_EXTRA = {
@@ -40,7 +40,7 @@ class BridgeNode(sim_node.SimNode):
 
     def make_sensor_params(self):
         """The sensor model on, with the bridge's run parameters (no bias, no attitude noise)."""
-        from ftx8_sim.config import with_overrides
+        from ftx8_interfaces_py.config import with_overrides
         rp = self.rp
         return with_overrides(super().make_sensor_params(), where=f"{topics.NODE_BRIDGE} run parameters",
                               enabled=True, seed=rp["seed"], latency_steps=rp["latency_steps"],

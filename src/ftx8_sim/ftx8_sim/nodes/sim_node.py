@@ -35,7 +35,8 @@ from sensor_msgs.msg import JointState
 
 from ftx8_interfaces_py import conversions as cv
 from ftx8_interfaces_py import qos, timing, topics
-from ftx8_sim.nodes.common import (EXIT_FAILSAFE, EXIT_OK, EXIT_TIMEOUT, MATCH_WAIT_S, GraphStop,
+from ftx8_interfaces_py.config import ConfigError
+from ftx8_interfaces_py.runtime import (EXIT_FAILSAFE, EXIT_OK, EXIT_TIMEOUT, MATCH_WAIT_S, GraphStop,
                                    RecordableNode, declare_readonly, declare_run_params, guarded, run_nodes,
                                    unmatched_outputs)
 
@@ -48,6 +49,9 @@ HOLD_REPORT_S = 0.5
 CONTACT_STATE_LABELS = ("t", "s", "s_dot", "delta", "delta_dot", "a_n[0]", "a_n[1]", "a_n[2]")
 STATUS_LABELS = ("t", "k", "rtf", "done")
 SIM_EXTRA = {
+    "scenario": ("yb", "Section 4 case: yb or zb (config/scenarios/<case>.yaml)", ("yb", "zb")),
+    "alpha": (0.0, "beam scaling alpha (Tables 3, 4); 0 = the scenario file's value", (0.0, 10.0)),
+    "t_end": (0.0, "s, simulated duration; 0 = the scenario file's value", (0.0, 3600.0)),
     "step_timeout_s": (5.0, "s (wall), lock-step: stop and name the silent topic after this wait",
                        (0.01, 600.0)),
     "startup_timeout_s": (30.0, "s (wall), wait for the controller nodes to appear", (0.1, 600.0)),
@@ -74,7 +78,7 @@ SIM_EXTRA = {
 class SimNode(RecordableNode, Node):
     def __init__(self, name: str = topics.NODE_SIM, **kw):
         super().__init__(name, **kw)
-        from ftx8_control.batch import setup  # same loader as the batch runner
+        from ftx8_sim.batch import setup  # same loader as the batch runner
         from ftx8_sim import plant
         self.plant = plant
         self.stop_code = None
@@ -85,6 +89,9 @@ class SimNode(RecordableNode, Node):
                                       rp["config_dir"] or None, **over)
         declare_readonly(self, "scenario_params", self.sc)
         self.dt = self.sc.dt
+        if rp["dt"] != self.dt:  # the controllers step with the run parameter dt
+            raise ConfigError(f"node {self.get_name()}: run parameter dt = {rp['dt']} differs from the "
+                              f"scenario's dt = {self.dt}: give every node the scenario's dt")
         self.n = int(round(self.sc.t_end / self.dt)) + 1
         self.lockstep = rp["mode"] == "lockstep"
         self.x = plant.initial_state(self.pp, p_n0=self.sc.p_start, psi0=self.sc.psi0)

@@ -3,10 +3,10 @@ from __future__ import annotations
 
 import sys
 
-from ftx8_sim.nodes.common import run_nodes
+from ftx8_interfaces_py.runtime import run_nodes
 from ftx8_sim.nodes.sim_node import SimNode
 
-from .stages import NODE_CLASSES
+from ftx8_control.nodes.stages import NODE_CLASSES
 
 
 def main(args=None) -> None:

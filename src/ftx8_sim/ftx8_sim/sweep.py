@@ -7,7 +7,7 @@ F_max, F_MA, xi_max of Section 4.1) over a grid
 
     cases x controllers x alphas x values of one parameter
 
-through the batch runner (:func:`ftx8_control.batch.run`, the same step functions as the node graph),
+through the batch runner (:func:`ftx8_sim.batch.run`, the same step functions as the node graph),
 on a fork-based process pool.
 
 A parameter is named by a *key* ``<file>:<node>.<section>[.<sub>...].<name>[<i>]``, the file relative
@@ -21,7 +21,7 @@ implied, e.g.::
     scenarios/yb.yaml:/**.scenario.T_approach
 
 :func:`override_config` writes a full copy of a config directory with such keys changed: an unknown
-key is a :class:`~ftx8_sim.config.ConfigError` naming the file and the keys present (nothing is ever
+key is a :class:`~ftx8_interfaces_py.config.ConfigError` naming the file and the keys present (nothing is ever
 created), the other files are copied byte for byte, the edited line keeps its comment, and the
 result is loaded strictly (every scenario with its plant and chain files) before it is returned.
 
@@ -46,7 +46,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import yaml
 
-from ftx8_sim.config import ConfigError, _Loader, load_yaml
+from ftx8_interfaces_py.config import ConfigError, load_yaml, parse_yaml
 from ftx8_sim.scenario import CASES, CONFIG_DIR
 
 __all__ = ["OverrideKey", "parse_key", "parse_value", "override_config", "validate_config_dir",
@@ -98,7 +98,7 @@ def parse_value(text: str):
     """A command-line value read as YAML with the loaders' number rules (``2.6e6`` is a float):
     ``5`` -> 5, ``0.5`` -> 0.5, ``[1, 2, 3]`` -> list, ``true`` -> True; anything else stays a string."""
     try:
-        return yaml.load(text, Loader=_Loader)
+        return parse_yaml(text)
     except yaml.YAMLError as exc:
         raise ConfigError(f"value {text!r}: not a YAML scalar or list ({exc})") from None
 
@@ -205,7 +205,7 @@ def validate_config_dir(config_dir) -> None:
     from ftx8_sim.plant import load_plant_params
     from ftx8_sim.scenario import load_scenario
 
-    from .chain import load_chain_params
+    from ftx8_control.chain import load_chain_params
 
     config_dir = Path(config_dir)
     scen = sorted((config_dir / "scenarios").glob("*.yaml"))
@@ -280,10 +280,10 @@ def override_config(config_dir_src, out_dir, overrides: Mapping[str, Any], *, va
             cont[last] = new
             if text is not None:
                 text = _set_in_text(text, key.doc_path, _format_value(new))
-        if text is None or yaml.load(text, Loader=_Loader) != expected:
-            text = (f"# written by ftx8_control.sweep from {path_src} with {[k.text for k, _ in items]} "
+        if text is None or parse_yaml(text) != expected:
+            text = (f"# written by ftx8_sim.sweep from {path_src} with {[k.text for k, _ in items]} "
                     f"changed (comments not kept)\n" + yaml.safe_dump(expected, sort_keys=False))
-            if yaml.load(text, Loader=_Loader) != expected:  # pragma: no cover - PyYAML round trip
+            if parse_yaml(text) != expected:  # pragma: no cover - PyYAML round trip
                 raise ConfigError(f"{path_src}: could not write the overridden file faithfully")
         edits[fname] = text
     shutil.copytree(src, out, dirs_exist_ok=True, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
@@ -308,7 +308,7 @@ def _lookup(obj, names: Sequence[str]):
 
 def effective_values(key: str, sc, pp, cp) -> tuple[Any, Any]:
     """(value the plant uses, value the controllers use) for ``key``, read from the loaded parameter
-    objects of :func:`ftx8_control.batch.setup` (None where that side does not have it)."""
+    objects of :func:`ftx8_sim.batch.setup` (None where that side does not have it)."""
     k = parse_key(key)
     if k.path[0] == "scenario":
         v = _lookup(sc, k.path[1:])
@@ -406,7 +406,7 @@ def _run_one(job):
 
 def run_sweep(spec: SweepSpec, progress: Callable[[int, int, dict], None] | None = None) -> list[dict]:
     """Run the grid of ``spec``; returns one record per run in grid order (value, case, controller,
-    alpha). Each record is :func:`ftx8_control.batch.run`'s (case, controller, alpha, MAE_a, F_max,
+    alpha). Each record is :func:`ftx8_sim.batch.run`'s (case, controller, alpha, MAE_a, F_max,
     F_MA, xi_max, t_c, wall_s, sim_s) plus ``param`` (the key), ``value``, ``plant_only`` and, with a
     key, ``value_plant`` / ``value_chain`` (what the plant and the controllers loaded); a failed run
     has ``error`` instead of the metrics. ``progress(i, n, record)`` is called as runs finish.

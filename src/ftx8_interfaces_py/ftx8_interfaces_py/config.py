@@ -53,6 +53,8 @@ __all__ = [
     "load_section",
     "describe",
     "with_overrides",
+    "parse_yaml",
+    "default_config_dir",
 ]
 
 
@@ -152,6 +154,42 @@ def _from_mapping(cls, data: Mapping[str, Any], where: str):
     return obj
 
 
+def default_config_dir(package: str) -> Path:
+    """The directory of ``vehicle.yaml``, ``control.yaml``, ... that a node or a script reads by default.
+
+    Editable (the package imported from ``src/<package>/<package>/`` of a checkout): the
+    repository's ``config/``. Installed: ``share/<package>/config`` found through the ament package
+    index (``ament_index_python``, ``AMENT_PREFIX_PATH``), or under ``sys.prefix`` when the index does
+    not list the package (a plain pip install into a venv). Raises :class:`ConfigError` when none
+    exists.
+    """
+    import importlib.util
+    import sys
+    spec = importlib.util.find_spec(package)
+    if spec is not None and spec.origin is not None:
+        src = Path(spec.origin).resolve().parents[2]
+        if src.name == "src" and (src.parent / "config" / "vehicle.yaml").is_file():
+            return src.parent / "config"
+    tried = []
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+        try:
+            share = Path(get_package_share_directory(package)) / "config"
+            if share.is_dir():
+                return share
+            tried.append(str(share))
+        except PackageNotFoundError:
+            pass
+    except ImportError:
+        pass
+    share = Path(sys.prefix) / "share" / package / "config"
+    if share.is_dir():
+        return share
+    tried.append(str(share))
+    raise ConfigError(f"no config directory of {package}: not a source checkout and none installed "
+                      f"(tried {tried}); give config_dir")
+
+
 def from_dict(cls, data: Mapping[str, Any], where: str = "<dict>"):
     """Build dataclass ``cls`` from ``data`` strictly; ``where`` prefixes every error message."""
     if not isinstance(data, Mapping):
@@ -172,6 +210,12 @@ def to_dict(obj) -> dict:
     return out
 
 
+def parse_yaml(text: str):
+    """YAML text to Python values with the loader every ftx8 file is read with (``2.6e6`` is a
+    float, as ROS 2 reads it); a syntax error raises ``yaml.YAMLError``."""
+    return yaml.load(text, Loader=_Loader)
+
+
 def load_yaml(path) -> dict:
     """Read a YAML file; a missing file or a syntax error is a :class:`ConfigError` naming it."""
     path = Path(path)
@@ -180,7 +224,7 @@ def load_yaml(path) -> dict:
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read parameter file ({exc.strerror})") from None
     try:
-        doc = yaml.load(text, Loader=_Loader)
+        doc = parse_yaml(text)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: invalid YAML: {exc}") from None
     if not isinstance(doc, dict):

@@ -3,9 +3,12 @@
 Parameters
 ----------
 Every node declares the run-level parameters below with descriptions and ranges (``--ros-args
---params-file config/graph.yaml`` and the launcher's run file). The model parameters (vehicle,
-plant, controllers, scenario) are loaded strictly from the ROS-2-layout files in ``config_dir`` by
-the same loader as the batch runner (``ftx8_control.batch.setup``); the loaded values are then
+--params-file config/graph.yaml`` and the launcher's run file); a node adds its own (the
+simulator: scenario, alpha, t_end). The model parameters are loaded strictly from the
+ROS-2-layout files in ``config_dir`` (``ftx8_interfaces_py.config``): a controller node reads
+``vehicle.yaml`` and ``control.yaml`` (the admittance node also its reference,
+``reference.yaml``), the simulator its scenario with the files it names, through the batch
+runner's loader (``ftx8_sim.batch.setup``); the loaded values are then
 declared read-only on the node, with unit, meaning and bounds in the descriptor, so
 ``ros2 param describe`` shows what the node runs with. An invalid value of either kind stops the
 node at start-up with a message naming file, key, value and bound (exit code 2).
@@ -26,7 +29,7 @@ import traceback
 
 import numpy as np
 
-from ftx8_sim.config import ConfigError, describe, to_dict
+from ftx8_interfaces_py.config import ConfigError, describe, to_dict
 
 __all__ = ["RUN_PARAMS", "MATCH_WAIT_S", "DRAIN_S", "drain_recorded_writers", "RecordableNode", "ftx8_publishers",
            "unmatched_outputs", "raw_sim_clock", "declare_run_params", "declare_readonly", "flatten", "run_nodes", "GraphStop", "Flattener",
@@ -36,11 +39,12 @@ EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT, EXIT_FAILSAFE = 0, 1, 2, 3, 4
 
 #: run-level parameters of every node: name -> (default, description, (lo, hi) or choices)
 RUN_PARAMS = {
-    "scenario": ("yb", "Section 4 case: yb or zb (config/scenarios/<case>.yaml)", ("yb", "zb")),
     "controller": ("aa", "admittance: fa (eq. 5) or aa (Sec. 3.2)", ("fa", "aa")),
-    "alpha": (0.0, "beam scaling alpha (Tables 3, 4); 0 = the scenario file's value", (0.0, 10.0)),
-    "t_end": (0.0, "s, simulated duration; 0 = the scenario file's value", (0.0, 3600.0)),
-    "config_dir": ("", "directory of vehicle/sim/control/scenario files; empty = the repository's", None),
+    "dt": (0.001, "s, control period T_s = the simulator's step (Sec. 4: 1 ms); the simulator stops "
+                  "unless it equals its scenario's dt", (1e-5, 0.01)),
+    "config_dir": ("", "directory of the vehicle/control/reference (and sim/scenario) files; empty = "
+                       "the repository's config/ (editable install) or the installed share/<package>/config",
+                   None),
     "mode": ("lockstep", "lockstep (sim owns time, deterministic) or free (wall clock)",
              ("lockstep", "free")),
     "hold_s": (0.1, "s, how long a rejected/missing input is replaced by its last good value", (0.0, 10.0)),

@@ -24,8 +24,8 @@ from ftx8_sim import sensor as sensor_mod
 from ftx8_sim.metrics import compute_metrics
 from ftx8_sim.scenario import load_scenario
 
-from . import chain as chain_mod
-from .reference import reference
+from ftx8_control import chain as chain_mod
+from ftx8_control.reference import reference
 
 __all__ = ["setup", "measure", "run", "LOG_DOC"]
 
@@ -59,7 +59,7 @@ def setup(case: str, controller: str, alpha: float | None = None, config_dir=Non
     """(scenario, plant params, chain params) for one run, loaded strictly from ``config/``.
 
     ``plant_config_dir`` (default: ``config_dir``) is where the *plant* reads the scenario's vehicle
-    and sim files, so a plant-model error study (``ftx8_control.sweep``) can give the plant other
+    and sim files, so a plant-model error study (``ftx8_sim.sweep``) can give the plant other
     values than the controllers, which always read ``config_dir``.
     """
     sc = load_scenario(case, alpha=alpha, config_dir=config_dir, **overrides)
@@ -116,7 +116,8 @@ def run(case: str = "yb", controller: str = "aa", alpha: float | None = None, *,
         ss, y = sensor_mod.sensor_step(ss, x, sp, f_e_b)
         return y
     y = sense(x)
-    cs = chain_mod.chain_init(cp, measure(y), reference(0.0, sc))
+    ref_p = sc.reference  # the controllers' reference parameters of this scenario
+    cs = chain_mod.chain_init(cp, measure(y), reference(0.0, ref_p))
 
     keep = ("t", "p_n", "q_sp", "f_T_n", "xi", "a_n")
     T = {k: [] for k in (LOG_DOC if log else keep)}
@@ -127,7 +128,7 @@ def run(case: str = "yb", controller: str = "aa", alpha: float | None = None, *,
         t = k * dt
         if x.t != t:  # plant.step keeps t on the k*dt grid; anything else is a bug, not drift
             raise RuntimeError(f"plant clock {x.t!r} left the step grid at k = {k} (t = {t!r})")
-        ref = reference(t, sc)
+        ref = reference(t, ref_p)
         if k > 0:
             y = sense(x)      # step 0's measurement was taken for chain_init
         cs, co = chain_mod.chain_step(cs, measure(y), ref, cp, dt)

@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from .config import ConfigError, param
+from ftx8_interfaces_py.config import ConfigError, param
 
 __all__ = ["VehicleParams", "nominal_lambda", "model_lambda", "rotor_geometry", "geometry_effectiveness",
            "hover_rotor_speeds", "ROTOR_XY_SIGN", "ROTOR_SPIN", "ROTOR_UPPER"]
