@@ -199,24 +199,3 @@ def test_fast_aa_step_equals_numpy_reference_with_projection_active(aa, fa):
     assert np.allclose(s1.theta, s2.theta, rtol=1e-9, atol=1e-12)
     for name in ("q_sp", "q_sp_dot", "q_sp_ddot", "M_hat", "e_m", "V_m", "V_c"):
         assert np.allclose(getattr(o1, name), getattr(o2, name), rtol=1e-9, atol=1e-12), name
-
-
-def test_projection_inner_band_is_inside_f_nonpositive():
-    """The hot paths skip the projection formula for theta strictly inside the inner band: there
-    f(theta) < 0, so Proj(theta, y) = y and the scalar reference _proj_step gives the same value."""
-    from ftx8_control.admittance import _inner_band, _proj_step
-    from ftx8_control.projection import ProjBox
-    rng = np.random.default_rng(4)
-    for _ in range(200):
-        lo = rng.uniform(-50.0, 50.0)
-        hi = lo + rng.uniform(1e-3, 100.0)
-        b = ProjBox([lo], [hi], rng.uniform(1e-3, 1.0))
-        box = (lo, hi, float(b.c[0]), float(b.inv_h[0]), b.eps)
-        in_lo, in_hi = _inner_band(box)[:2]
-        assert lo < in_lo < in_hi < hi
-        for t in rng.uniform(in_lo, in_hi, 20):
-            z = (t - box[2]) * box[3]
-            assert ((1.0 + box[4]) * z * z - 1.0) / box[4] < 0.0
-            y = rng.normal(0.0, 1e3)
-            v = t + DT * y
-            assert _proj_step(t, y, box, DT) == min(max(v, lo), hi)

@@ -26,7 +26,7 @@ adaptive filter is advanced as x_{k+1} = Phi x_k + Gamma_r r_k + Gamma_u delta_k
 x' = A_ref x + B_ref r + [0, delta] is the filter rewritten around the reference model (delta = 0
 at the ideal gains K1* = K_hat - M_hat w'^2, K2* = C_hat - 2 zeta w' M_hat, Kr* = M_hat w'^2,
 Kd* = 0): exact in the matched case, so e^m stays zero there. The adaptive laws are forward Euler
-through the projection operator plus a clamp (:mod:`.projection`), which keeps every gain inside
+through the projection operator plus a clamp (:mod:`.mrac`), which keeps every gain inside
 its box and M_hat, C_hat, K_hat, b_hat > 0 whatever the input. Positions enter the regressors
 relative to the initial reference r(0) (task-relative coordinates; the filter is translation
 invariant, so this changes no response, only the scale of the regressor).
@@ -39,12 +39,11 @@ import dataclasses
 from math import isfinite as _isfinite
 
 import numpy as np
-from scipy.linalg import expm, solve_continuous_lyapunov
 
 from ftx8_interfaces_py.config import ConfigError, param
 
 from .checks import check_finite
-from .projection import ProjBox, euler_project
+from .mrac import ProjBox, euler_project, inner_band, lyap, proj_euler, second_order_zoh, sigma_and_quad
 
 __all__ = ["FAParams", "AAParams", "AdmittanceInputs", "AdmittanceOutputs", "FAState", "AAState",
            "fa_init", "fa_step", "aa_init", "aa_step", "aa_step_numpy", "fa_gains", "second_order_zoh"]
@@ -141,34 +140,6 @@ class AdmittanceOutputs:
     e_m: np.ndarray     # (4, 2)
     V_m: np.ndarray     # (4,)
     V_c: np.ndarray     # (4,)
-
-
-def second_order_zoh(w: np.ndarray, zeta: np.ndarray, dt: float):
-    """Exact ZOH of x' = [[0, 1], [-w^2, -2 zeta w]] x + [0, 1] u per channel.
-
-    Returns Phi (n, 2, 2) and Gamma (n, 2) (the input column for a unit input on x2).
-    """
-    n = len(w)
-    Phi = np.empty((n, 2, 2))
-    Gam = np.empty((n, 2))
-    for i in range(n):
-        A = np.array([[0.0, 1.0], [-w[i] ** 2, -2.0 * zeta[i] * w[i]]])
-        big = np.zeros((3, 3))
-        big[:2, :2] = A
-        big[1, 2] = 1.0
-        E = expm(big * dt)
-        Phi[i] = E[:2, :2]
-        Gam[i] = E[:2, 2]
-    return Phi, Gam
-
-
-def _lyap(w: np.ndarray, zeta: np.ndarray, Qd) -> np.ndarray:
-    """P (n, 2, 2) solving P A + A^T P = -Q for each channel's A = [[0,1],[-w^2,-2 zeta w]]."""
-    out = np.empty((len(w), 2, 2))
-    for i in range(len(w)):
-        A = np.array([[0.0, 1.0], [-w[i] ** 2, -2.0 * zeta[i] * w[i]]])
-        out[i] = solve_continuous_lyapunov(A.T, -np.diag(Qd))
-    return out
 
 
 def _check_inputs(block, inp: AdmittanceInputs):
@@ -307,32 +278,20 @@ class _FastAA(list):
     ``box[j][i]`` is the (lo, hi, c, inv_h, eps) tuple of parameter row j, channel i; ``flat_box``
     holds the same for the row-major flat index 4 j + i, as (in_lo, in_hi, lo, hi, c, inv_h, eps)
     where (in_lo, in_hi) is a band strictly inside {f <= 0}: there Proj(theta, y) = y exactly and
-    the step skips the projection formula (same result, see :func:`_proj_step`).
+    the step skips the projection formula (same result, see :func:`.mrac.proj_euler`).
     """
 
     def __init__(self, rows, box):
         super().__init__(tuple(float(v) for v in r) for r in rows)
         self.box = [[tuple(float(v) for v in b) for b in row] for row in box]
-        self.flat_box = tuple(_inner_band(b) for row in self.box for b in row)
+        self.flat_box = tuple(inner_band(b) for row in self.box for b in row)
         n = len(self)
-        # per channel: (w^2, -w^2, 2 zeta w, 2 P01, 2 Pc01), each computed exactly as the step's
-        # expressions evaluate them left to right, so hoisting them changes no bit
-        self.derived = tuple((r[0] * r[0], -(r[0] * r[0]), 2.0 * r[1] * r[0], 2.0 * r[3], 2.0 * r[6])
-                             for r in self)
+        # per channel: (w^2, -w^2, 2 zeta w), each computed exactly as the step's expressions
+        # evaluate them left to right, so hoisting them changes no bit
+        self.derived = tuple((r[0] * r[0], -(r[0] * r[0]), 2.0 * r[1] * r[0]) for r in self)
         # per channel: the 7 inner-band boxes and the flat index 24 + 4 j + i of theta_j in the new state
         self.ch_box = tuple(tuple(self.flat_box[n * j + i] for j in range(7)) for i in range(n))
         self.ch_idx = tuple(tuple(6 * n + n * j + i for j in range(7)) for i in range(n))
-
-
-def _inner_band(box):
-    """(in_lo, in_hi, lo, hi, c, inv_h, eps): in_lo < theta < in_hi implies f(theta) < 0 in floats."""
-    lo, hi, cen, inv_h, eps = box
-    half = 0.99 / (inv_h * (1.0 + eps) ** 0.5)      # 1 % inside the f = 0 level: margin >> round-off
-    in_lo, in_hi = cen - half, cen + half
-    for t in (in_lo, in_hi):
-        z = (t - cen) * inv_h
-        assert ((1.0 + eps) * z * z - 1.0) / eps < 0.0
-    return (in_lo, in_hi, lo, hi, cen, inv_h, eps)
 
 
 def aa_ideal_gains(M_hat, C_hat, K_hat, w, zeta):
@@ -352,10 +311,10 @@ def aa_init(params: AAParams, fa: FAParams, r0, r_dot0, dt: float) -> AAState:
     zeta = np.array(params.ref_zeta, float)
     w = 4.0 / (zeta * np.array(params.ref_T_set, float))
     Phi_r, Gam_u = second_order_zoh(w, zeta, dt)
-    P = _lyap(w, zeta, params.Q)
+    P = lyap(w, zeta, params.Q)
     cw, cz, bs = (np.array(v, float) for v in (params.comp_omega, params.comp_zeta, params.b_star))
     Phi_c, Gam_c = second_order_zoh(cw, cz, dt)
-    Pc = _lyap(cw, cz, params.Q_c)
+    Pc = lyap(cw, cz, params.Q_c)
     names = {"K1": params.K1_bounds, "K2": params.K2_bounds, "Kr": params.Kr_bounds,
              "Kd": params.Kd_bounds, "a1": params.a1_bounds, "a0": params.a0_bounds,
              "b": params.b_bounds}
@@ -420,7 +379,7 @@ def aa_step(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: floa
     for i, cst, dv, thi, bxi, ixi in zip(range(4), k, k.derived, th, k.ch_box, k.ch_idx):
         (w, zeta, P00, P01, P11, Pc00, Pc01, Pc11, F00, F01, F10, F11, R0, R1, U0, U1, C00, C01,
          C10, C11, M0, M1, a1s, a0s, bs) = cst
-        w2, nw2, tzw, tP01, tPc01 = dv
+        w2, nw2, tzw = dv
         K1, K2, Kr, Kd, a1, a0, b = thi
         oi = o_l[i]
         rr, rd, rdd, f = r_l[i] - oi, rd_l[i], rdd_l[i], f_l[i]
@@ -435,16 +394,15 @@ def aa_step(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: floa
         delta = qdd - (nw2 * q - tzw * qd + w2 * rr)
         xr1, xr2 = xr1_l[i], xr2_l[i]
         e1, e2 = q - xr1, qd - xr2
-        sigma = (P01 * e1 + P11 * e2) * b
+        sigma, V_e = sigma_and_quad(P00, P01, P11, e1, e2)
+        sigma *= b
         xm1, xm2 = xm1_l[i], xm2_l[i]
         c1, c2 = ec - xm1, ecd - xm2
-        sigma_c = Pc01 * c1 + Pc11 * c2
+        sigma_c, vc = sigma_and_quad(Pc00, Pc01, Pc11, c1, c2)
         d1 = K1 - (K_hat - M_hat * w2)
         d2 = K2 - (C_hat - tzw * M_hat)
         d3 = Kr - M_hat * w2
-        out[20 + i] = (P00 * e1 * e1 + tP01 * e1 * e2 + P11 * e2 * e2 + d1 * d1 * iG1
-                       + d2 * d2 * iG2 + d3 * d3 * iGr + Kd * Kd * iGd)
-        vc = Pc00 * c1 * c1 + tPc01 * c1 * c2 + Pc11 * c2 * c2
+        out[20 + i] = V_e + d1 * d1 * iG1 + d2 * d2 * iG2 + d3 * d3 * iGr + Kd * Kd * iGd
         if Ga1 > 0.0:
             vc += (a1 - a1s) ** 2 / Ga1
         if Ga0 > 0.0:
@@ -462,18 +420,11 @@ def aa_step(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: floa
         out[4 + i] = qdd
         out[8 + i], out[12 + i], out[16 + i] = M_hat, C_hat, K_hat
         out[28 + 2 * i], out[29 + 2 * i] = e1, e2
-        # adaptive laws: forward Euler through Proj, then the clamp (inline _proj_step)
+        # adaptive laws (module doc): one forward Euler step through Proj each, then the clamp
         for t, y, bx, ix in zip(thi, (nG1 * q * sigma, nG2 * qd * sigma, nGr * rr * sigma, Gd * sigma,
                                       Ga1 * ecd * sigma_c, Ga0 * ec * sigma_c, nGb * f * sigma_c),
                                 bxi, ixi):
-            if not bx[0] < t < bx[1]:
-                _, _, lo, hi, cen, inv_h, eps = bx
-                z = (t - cen) * inv_h
-                fz = ((1.0 + eps) * z * z - 1.0) / eps
-                if fz > 0.0 and y * z > 0.0:
-                    y *= 1.0 - (fz if fz < 1.0 else 1.0)
-            v = t + dt * y
-            ns[ix] = bx[2] if v < bx[2] else (bx[3] if v > bx[3] else v)
+            ns[ix] = proj_euler(t, y, bx, dt)
     nb = np.array(ns, float)
     # positional construction in field order (half the cost of keywords):
     # AAState(consts, origin, x1, x2, xr1, xr2, xm1, xm2, theta)
@@ -486,17 +437,6 @@ def aa_step(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: floa
     res = AdmittanceOutputs(ob[0:4], s.x2, ob[4:8], T[0], T[1], T[2], T[3], T[4], T[5], T[6], ob[8:12],
                             ob[12:16], ob[16:20], ob[28:36].reshape(4, 2), ob[20:24], ob[24:28])
     return new, res
-
-
-def _proj_step(theta: float, y: float, box, dt: float) -> float:
-    """Scalar :func:`.projection.euler_project` (same formula): Euler step through Proj, then clamp."""
-    lo, hi, cen, inv_h, eps = box
-    z = (theta - cen) * inv_h
-    fz = ((1.0 + eps) * z * z - 1.0) / eps
-    if fz > 0.0 and y * z > 0.0:
-        y *= 1.0 - (fz if fz < 1.0 else 1.0)
-    v = theta + dt * y
-    return lo if v < lo else (hi if v > hi else v)
 
 
 def aa_step_numpy(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: float):

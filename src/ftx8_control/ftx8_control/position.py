@@ -28,9 +28,8 @@ from ftx8_interfaces_py.config import ConfigError, param
 from .rotation import R_from_quat
 from .vehicle import VehicleParams
 
-from .admittance import _inner_band, _lyap, second_order_zoh
 from .checks import check_finite
-from .projection import ProjBox, euler_project
+from .mrac import ProjBox, euler_project, inner_band, lyap, proj_euler, second_order_zoh, sigma_and_quad
 
 __all__ = ["PositionParams", "PositionInputs", "PositionState", "PositionOutputs", "position_init",
            "position_step", "position_step_numpy", "position_ideal_gains"]
@@ -130,7 +129,7 @@ class _FastPos:
     Kx_star: tuple
     ax: tuple      # P00, P01, P11, Phi_r (4), Gamma_r (2): identical for the three axes
     box: list
-    flat_box: tuple = ()   # row-major (3, 7) of admittance._inner_band tuples
+    flat_box: tuple = ()   # row-major (3, 7) of mrac.inner_band tuples
     ax_box: tuple = ()     # the same per axis: 3 tuples of 7
 
 
@@ -144,7 +143,7 @@ def position_init(params: PositionParams, vehicle: VehicleParams, p_n0, v_b0, q0
     zeta = np.full(3, params.zeta)
     w = np.full(3, 4.0 / (params.zeta * params.T_set))
     Phi_r, Gam = second_order_zoh(w, zeta, dt)
-    P = _lyap(w, zeta, params.Q)
+    P = lyap(w, zeta, params.Q)
     Kx_s, Kr_s = position_ideal_gains(params)
     pb = (params.Kx1_bounds, params.Kx2_bounds, params.Kr_bounds, params.Theta_bounds,
           params.Theta_bounds, params.Theta_bounds, params.Kd_bounds)
@@ -154,7 +153,7 @@ def position_init(params: PositionParams, vehicle: VehicleParams, p_n0, v_b0, q0
                   params.Gamma_Theta, params.Gamma_Theta, params.Gamma_d])
     box_f = [[(float(box.lo[i, j]), float(box.hi[i, j]), float(box.c[i, j]), float(box.inv_h[i, j]),
                box.eps) for j in range(7)] for i in range(3)]
-    flat_box = tuple(_inner_band(b) for row in box_f for b in row)
+    flat_box = tuple(inner_band(b) for row in box_f for b in row)
     c = _PosConsts(Phi_r=Phi_r, Gam_r=Gam * (w * w)[:, None], P=P, P00=P[:, 0, 0].copy(),
                    P01=P[:, 0, 1].copy(), P11=P[:, 1, 1].copy(),
                    Lam_f=np.asarray(Lam, float)[:3] * (vehicle.k_f / (vehicle.mass * vehicle.g)),
@@ -208,7 +207,6 @@ def position_step(state: PositionState, inputs: PositionInputs, params: Position
     ns = []                             # new theta (3 x 7, row-major), then x_ref (3 x 2)
     xr_n = [0.0] * 6
     P00, P01, P11, F00, F01, F10, F11, R0, R1 = k.ax
-    tP01 = 2.0 * P01
     for i, Ri, ti, bxi in zip(range(3), R, th, k.ax_box):
         oi = o_l[i]
         x1 = p_l[i] - oi
@@ -220,8 +218,7 @@ def position_step(state: PositionState, inputs: PositionInputs, params: Position
         r1, r2 = xr[2 * i], xr[2 * i + 1]
         e1, e2 = x1 - r1, x2 - r2
         out[3 + 2 * i], out[4 + 2 * i] = e1, e2
-        sigma = P01 * e1 + P11 * e2
-        V = P00 * e1 * e1 + tP01 * e1 * e2 + P11 * e2 * e2
+        sigma, V = sigma_and_quad(P00, P01, P11, e1, e2)
         if gx0 > 0:
             V += (t0 - kx0) ** 2 / gx0
         if gx1 > 0:
@@ -233,17 +230,10 @@ def position_step(state: PositionState, inputs: PositionInputs, params: Position
         out[21 + 2 * i], out[22 + 2 * i] = r1 + oi, r2
         xr_n[2 * i] = F00 * r1 + F01 * r2 + R0 * qsp
         xr_n[2 * i + 1] = F10 * r1 + F11 * r2 + R1 * qsp
-        # adaptive laws: forward Euler through Proj, then the clamp (inline admittance._proj_step)
+        # adaptive laws (eq. 14): one forward Euler step through Proj each, then the clamp
         for t, y, bx in zip(ti, (g0 * x1 * sigma, g1 * x2 * sigma, g2 * qsp * sigma, g3 * ph0 * sigma,
                                  g4 * ph1 * sigma, g5 * ph2 * sigma, g6 * 1.0 * sigma), bxi):
-            if not bx[0] < t < bx[1]:
-                _, _, lo, hi, cen, inv_h, eps = bx
-                z = (t - cen) * inv_h
-                fz = ((1.0 + eps) * z * z - 1.0) / eps
-                if fz > 0.0 and y * z > 0.0:
-                    y *= 1.0 - (fz if fz < 1.0 else 1.0)
-            v = t + dt * y
-            ns.append(bx[2] if v < bx[2] else (bx[3] if v > bx[3] else v))
+            ns.append(proj_euler(t, y, bx, dt))
     nb = np.array(ns + xr_n, float)
     # positional construction in field order (half the cost of keywords):
     # PositionState(consts, origin, xr, theta)
