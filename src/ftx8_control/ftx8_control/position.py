@@ -25,7 +25,7 @@ from math import isfinite as _isfinite
 import numpy as np
 
 from ftx8_interfaces_py.config import ConfigError, param
-from .rotation import R_from_quat
+from .rotation import R9_from_quat, R_from_quat
 from .vehicle import VehicleParams
 
 from .checks import check_finite
@@ -189,10 +189,8 @@ def position_step(state: PositionState, inputs: PositionInputs, params: Position
                      w=inputs.w)
     c, s = state.consts, state
     k = c.fast
-    w_, x_, y_, z_ = q_l
-    R = ((1 - 2 * (y_ * y_ + z_ * z_), 2 * (x_ * y_ - w_ * z_), 2 * (x_ * z_ + w_ * y_)),
-         (2 * (x_ * y_ + w_ * z_), 1 - 2 * (x_ * x_ + z_ * z_), 2 * (y_ * z_ - w_ * x_)),
-         (2 * (x_ * z_ - w_ * y_), 2 * (y_ * z_ + w_ * x_), 1 - 2 * (x_ * x_ + y_ * y_)))
+    R9 = R9_from_quat(*q_l)
+    R = (R9[0:3], R9[3:6], R9[6:9])
     w = inputs.w
     fb0, fb1, fb2 = c.Lam_f.dot(w * w).tolist()     # ndarray.dot: same BLAS call as @, cheaper
     vb0, vb1, vb2 = vb

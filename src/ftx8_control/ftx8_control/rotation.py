@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-__all__ = ["R_from_euler", "euler_from_R", "quat_from_R", "R_from_quat", "quat_from_euler",
+__all__ = ["R_from_euler", "euler_from_R", "quat_from_R", "R9_from_quat", "R_from_quat", "quat_from_euler",
            "euler_from_quat", "quat_mul", "quat_integrate", "T_inv"]
 
 
@@ -45,13 +45,20 @@ def quat_from_euler(phi: float, theta: float, psi: float) -> np.ndarray:
     ])
 
 
+def R9_from_quat(qw: float, qx: float, qy: float, qz: float) -> tuple:
+    """R_b^n of a unit quaternion (w, x, y, z) as 9 floats, row-major: the one quaternion-to-R
+    formula of ftx8 (the plant's and the controllers' hot paths take it as floats)."""
+    xx, yy, zz = qx * qx, qy * qy, qz * qz
+    xy, xz, yz = qx * qy, qx * qz, qy * qz
+    wx_, wy_, wz_ = qw * qx, qw * qy, qw * qz
+    return (1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz_), 2.0 * (xz + wy_),
+            2.0 * (xy + wz_), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx_),
+            2.0 * (xz - wy_), 2.0 * (yz + wx_), 1.0 - 2.0 * (xx + yy))
+
+
 def R_from_quat(q) -> np.ndarray:
-    w, x, y, z = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    """R_b^n (3, 3) of a unit quaternion (w, x, y, z): :func:`R9_from_quat` as a matrix."""
+    return np.array(R9_from_quat(*(float(v) for v in q))).reshape(3, 3)
 
 
 def quat_from_R(R: np.ndarray) -> np.ndarray:

@@ -61,7 +61,7 @@ from .arm import ArmParams, arm_offset
 from .beam import BeamParams, BeamZOH, beam_zoh
 from ftx8_interfaces_py.config import ConfigError, load_section, param
 from .contact import ContactParams, contact_magnitude
-from ftx8_control.rotation import quat_from_euler
+from ftx8_control.rotation import R9_from_quat as _R9, quat_from_euler
 from ftx8_control.vehicle import VehicleParams, geometry_effectiveness, hover_rotor_speeds
 
 __all__ = ["BeamParams", "ContactParams", "ArmParams", "PlantSection", "PlantParams", "PlantState",
@@ -355,16 +355,6 @@ def _solve_end_force(P0: float, D1: float, R0: float, E1: float, cp: ContactPara
         else:
             lo = mid
     return 0.5 * (lo + hi)
-
-
-def _R9(qw: float, qx: float, qy: float, qz: float) -> tuple:
-    """R_b^n of a unit quaternion as 9 floats, row-major (the one scalar formula of this module)."""
-    xx, yy, zz = qx * qx, qy * qy, qz * qz
-    xy, xz, yz = qx * qy, qx * qz, qy * qz
-    wx_, wy_, wz_ = qw * qx, qw * qy, qw * qz
-    return (1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz_), 2.0 * (xz + wy_),
-            2.0 * (xy + wz_), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx_),
-            2.0 * (xz - wy_), 2.0 * (yz + wx_), 1.0 - 2.0 * (xx + yy))
 
 
 def _R9_cached(d, qw: float, qx: float, qy: float, qz: float) -> tuple:
