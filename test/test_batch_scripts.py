@@ -68,25 +68,25 @@ def test_reproduce_short_run_writes_everything(tmp_path):
 
 
 def test_claims_on_known_results():
-    import reproduce
+    from ftx8_sim import reproduction
     from ftx8_sim.metrics import PAPER
 
     # the paper's own numbers satisfy every claim and every closeness check
     results = [dict(case=c, controller=k, alpha=a, t_c=[10.0, 36.0], **v) for (c, k, a), v in PAPER.items()]
-    rows = reproduce.claims(results)
+    rows = reproduction.claims(results)
     assert rows and all(s == "PASS" for _, s, _ in rows), [r for r in rows if r[1] != "PASS"]
     # swap FA and AA MAE for one case: exactly that claim fails
     bad = [dict(r) for r in results]
     for r in bad:
         if r["case"] == "yb" and r["alpha"] == 1.0:
             r["MAE_a"] = PAPER[("yb", "fa" if r["controller"] == "aa" else "aa", 1.0)]["MAE_a"]
-    failed = [c for c, s, _ in reproduce.claims(bad) if s == "FAIL"]
+    failed = [c for c, s, _ in reproduction.claims(bad) if s == "FAIL"]
     assert "y_b, alpha 1: AA gives lower MAE_a than FA" in failed
     assert any("within a factor 2" not in c and "lower MAE_a" in c for c in failed)
     # a force above 0.4 N fails the 0.4 N claim but not the 12 N one
     big = [dict(r) for r in results]
     big[0]["F_max"] = 0.5
-    status = {c: s for c, s, _ in reproduce.claims(big)}
+    status = {c: s for c, s, _ in reproduction.claims(big)}
     assert status["every peak force below F_max,c = 12 N"] == "PASS"
     assert status["every peak force below 0.4 N (as in the paper: <= 0.394 / 0.397 N)"] == "FAIL"
     assert math.isclose(results[0]["F_max"], PAPER[(results[0]["case"], results[0]["controller"],
