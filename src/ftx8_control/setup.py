@@ -29,6 +29,5 @@ setup(
         "admittance_node = ftx8_control.nodes.stages:main_admittance",
         "position_node = ftx8_control.nodes.stages:main_position",
         "attitude_node = ftx8_control.nodes.stages:main_attitude",
-        "graph = ftx8_sim.nodes.graph:main",
     ]},
 )

@@ -30,5 +30,6 @@ setup(
         # NODE_ENTRY_POINTS (node executables, e.g. "name = ftx8_sim.nodes.module:main")
         "ftx8_sim_node = ftx8_sim.nodes.sim_node:main",
         "ftx8_bridge_node = ftx8_sim.nodes.bridge_node:main",
+        "graph = ftx8_sim.nodes.graph:main",
     ]},
 )
