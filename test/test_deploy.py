@@ -60,14 +60,14 @@ def _env(venv: Path, domain: int) -> dict:
                 PATH=f"{venv / 'bin'}:{os.environ['PATH']}")
 
 
-def test_installed_without_the_simulator(control_only):
+def test_installed_without_the_simulator(control_only, ros_domain):
     py = control_only / "bin" / "python"
     code = ("import importlib.util, ftx8_control, ftx8_interfaces_py\n"
             "from ftx8_interfaces_py.config import default_config_dir\n"
             "print(importlib.util.find_spec('ftx8_sim') is None, ftx8_control.__file__, "
             "default_config_dir('ftx8_control'))")
     r = subprocess.run([str(py), "-c", code], capture_output=True, text=True, timeout=120,
-                       env=_env(control_only, 0))
+                       env=_env(control_only, ros_domain))
     assert r.returncode == 0, r.stderr[-3000:]
     no_sim, mod, cfg = r.stdout.split()
     assert no_sim == "True"

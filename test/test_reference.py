@@ -33,3 +33,20 @@ def test_derivatives_match_finite_differences_and_are_continuous():
     speeds = [np.linalg.norm(reference_arrays(t, sc)[1][:3]) for t in np.linspace(0, sc.T_approach, 601)]
     dist = np.linalg.norm(np.subtract(sc.p_T0, sc.p_start))
     assert max(speeds) == pytest.approx(15 / 8 * dist / sc.T_approach, rel=1e-4)
+
+
+def test_reference_yaml_is_the_scenarios_reference():
+    """The admittance node's own reference (config/reference.yaml, what it flies without a
+    scenario) is the Section 4 one both scenarios give it (ScenarioParams.reference), and the
+    trajectory depends only on those four parameters."""
+    from ftx8_control.reference import ReferenceParams, load_reference_params
+    from ftx8_interfaces_py.config import default_config_dir
+
+    own = load_reference_params(default_config_dir("ftx8_control") / "reference.yaml")
+    assert isinstance(own, ReferenceParams)
+    for case in ("yb", "zb"):
+        sc = load_scenario(case)
+        assert sc.reference == own
+        for t in (0.0, 1.3, 2.9, 5.0):
+            for a, b in zip(reference_arrays(t, sc), reference_arrays(t, own)):
+                assert np.array_equal(a, b)
