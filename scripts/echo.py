@@ -95,7 +95,9 @@ def echo_live(args) -> int:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("topic", help="topic name, e.g. /ftx8/odom")
+    ap.add_argument("topic", help="topic name, e.g. /ftx8/odom, or relative (odom: resolved in --namespace)")
+    ap.add_argument("--namespace", default="ftx8", metavar="NS",
+                    help="namespace a relative topic name is resolved in (default ftx8, as launch.py)")
     ap.add_argument("--bag", metavar="BAG", help="read from this bag instead of the live graph")
     ap.add_argument("--once", action="store_true", help="print one message and exit")
     ap.add_argument("--field", metavar="a.b.c", help="print only this field (e.g. pose.position.x, velocity[0])")
@@ -104,6 +106,9 @@ def main(argv=None) -> int:
                     help="live: seconds to wait for the topic to appear (default 10)")
     args = ap.parse_args(argv)
     from ftx8_interfaces_py.bag import BagError, FieldError, MsgDefError
+    from ftx8_interfaces_py.topics import in_namespace
+    if not args.topic.startswith("/"):
+        args.topic = in_namespace(args.topic, args.namespace)
     try:
         return echo_bag(args) if args.bag else echo_live(args)
     except (BagError, FieldError, MsgDefError) as exc:

@@ -76,10 +76,11 @@ def write_run_params(path: Path, args, metrics_json: Path) -> None:
                log_npz=str(args.log.resolve()) if args.log else "",
                clock_every=int(args.clock_every if args.clock_every is not None else 1),
                recorder_max_lag=RECORDER_MAX_LAG if args.record else 0)
-    doc = {"/**": {"ros__parameters": common}, "ftx8_sim": {"ros__parameters": sim},
-           "admittance": {"ros__parameters": {"reference_file": str(ref_file)}}}
+    # "/**/<node>": the node in any namespace (a plain "<node>" key matches it only in "/")
+    doc = {"/**": {"ros__parameters": common}, "/**/ftx8_sim": {"ros__parameters": sim},
+           "/**/admittance": {"ros__parameters": {"reference_file": str(ref_file)}}}
     if args.bridge:
-        doc["ftx8_bridge"] = {"ros__parameters": dict(sim)}
+        doc["/**/ftx8_bridge"] = {"ros__parameters": dict(sim)}
     path.write_text(yaml.safe_dump(doc))
 
 
@@ -167,8 +168,12 @@ def parse(argv=None):
     ap.add_argument("--bridge", action="store_true",
                     help="replace the simulator by the stand-in hardware bridge (latency + noise)")
     ap.add_argument("--log", type=Path, help="write the metric time series (t, p_n, q_sp, f_T_n, xi, a_n) .npz")
+    ap.add_argument("--namespace", default="ftx8", metavar="NS",
+                    help="ROS namespace of every node and topic (default ftx8: /ftx8/odom, ...); /clock stays global")
     ap.add_argument("--quiet", action="store_true", help="no node output except errors and the result")
     args = ap.parse_args(argv)
+    if not all(part.isidentifier() for part in args.namespace.strip("/").split("/")):
+        ap.error(f"--namespace {args.namespace!r}: expected names of letters, digits and _ separated by /")
     if not 0 < args.alpha <= 10:
         ap.error(f"--alpha {args.alpha}: must be in (0, 10]")
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
@@ -237,6 +242,7 @@ def main(argv=None) -> int:
         graph = ROOT / "config" / "graph.yaml"
         if graph.exists():
             ros = ["--ros-args", "--params-file", str(graph), "--params-file", str(params)]
+        ros += ["-r", f"__ns:=/{args.namespace.strip('/')}"]  # the nodes' topic names are relative
         specs = [SINGLE] if args.single_process else list(NODES)
         if args.bridge:
             bridge = ("ftx8_bridge", ["-m", "ftx8_sim.nodes.bridge_node"])
@@ -252,7 +258,7 @@ def main(argv=None) -> int:
         try:
             if args.record:
                 rec = Child("record", [str(ROOT / "scripts" / "record.py"), "--all", "--progress", "-o",
-                                       str(args.record)],
+                                       str(args.record), "--namespace", args.namespace],
                             env, out)
                 children.append(rec)
                 # start the nodes only once the recorder subscribes, or the bag misses the first steps

@@ -93,7 +93,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("bag", help="bag directory or .mcap file")
-    ap.add_argument("series", nargs="*", metavar="TOPIC:field.path", help="what to plot")
+    ap.add_argument("series", nargs="*", metavar="TOPIC:field.path",
+                    help="what to plot; a relative TOPIC (odom:...) is resolved in --namespace")
+    ap.add_argument("--namespace", default="ftx8", metavar="NS",
+                    help="namespace relative TOPIC names are resolved in (default ftx8, as launch.py)")
     ap.add_argument("-o", "--output", required=True, help="PNG file (or directory with --paper)")
     ap.add_argument("--paper", action="store_true", help="draw the paper's Figures 4-11 this run supports")
     ap.add_argument("--x", choices=("auto", "stamp", "log"), default="auto",
@@ -107,6 +110,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.paper == bool(args.series):
         ap.error("give either TOPIC:field.path series or --paper")
+    from ftx8_interfaces_py.topics import in_namespace
+    args.series = [s if s.startswith("/") or ":" not in s else in_namespace(s.partition(":")[0], args.namespace)
+                   + ":" + s.partition(":")[2] for s in args.series]
     from ftx8_interfaces_py.bag import BagError, FieldError, MsgDefError
     try:
         if args.paper:

@@ -28,6 +28,9 @@ def main(argv=None) -> int:
     ap.add_argument("--progress", action="store_true",
                     help="publish /ftx8/record/progress (the oldest of the newest stamps written per "
                          "ftx8 topic), which the lock-step simulator waits on (launch.py --record)")
+    ap.add_argument("--namespace", default="ftx8", metavar="NS",
+                    help="the graph's namespace (launch.py --namespace, default ftx8): relative TOPIC names, "
+                         "the ftx8 topics --all waits for and the --progress topic are resolved in it")
     args = ap.parse_args(argv)
     if not args.topics and not args.all:
         ap.error("name at least one TOPIC or use --all")
@@ -35,7 +38,7 @@ def main(argv=None) -> int:
     from ftx8_interfaces_py.bag.writer import BagWriteError
     try:
         return run_recorder(args.output, args.topics, args.all, args.exclude, not args.source_timestamps,
-                            args.max_duration, progress=args.progress)
+                            args.max_duration, progress=args.progress, namespace=args.namespace)
     except BagWriteError as exc:
         print(f"record.py: error: {exc}", file=sys.stderr)
         return 2

@@ -91,7 +91,8 @@ def test_controller_nodes_hover_on_a_bridge_written_here(control_only, ros_domai
     scripts = {n: shutil.which(n, path=str(control_only / "bin")) for n in NODES}
     assert all(scripts.values()), scripts
     env = _env(control_only, ros_domain)
-    procs = [subprocess.Popen([scripts[n], "--ros-args", "-p", "mode:=lockstep", "-p", f"dt:={DT}"],
+    procs = [subprocess.Popen([scripts[n], "--ros-args", "-r", f"__ns:={topics.NAMESPACE}", "-p", "mode:=lockstep",
+                               "-p", f"dt:={DT}"],
                               env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                               start_new_session=True) for n in NODES]
     rclpy.init(domain_id=ros_domain)

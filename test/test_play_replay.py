@@ -85,7 +85,7 @@ def test_replay_sim_topics_reproduces_estimate_and_setpoint(recorded_run, ros_do
     params.write_text(yaml.safe_dump({"/**": {"ros__parameters": dict(
         scenario="yb", controller="aa", alpha=1.0, t_end=T_END, config_dir="", mode="lockstep",
         use_sim_time=True)}}))
-    ros = ["--ros-args", "--params-file", str(params)]
+    ros = ["--ros-args", "--params-file", str(params), "-r", f"__ns:={tp.NAMESPACE}"]  # the bag's names
     env = _env(ros_domain)
     out_bag = tmp / "replayed"
     procs = []

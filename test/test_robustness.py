@@ -21,7 +21,7 @@ pytestmark = pytest.mark.graph
 def graph(ros_domain):
     rclpy.init(domain_id=ros_domain)
     from rclpy.executors import SingleThreadedExecutor
-    node = PositionNode(parameter_overrides=[Parameter("hold_s", value=0.005)])
+    node = PositionNode(parameter_overrides=[Parameter("hold_s", value=0.005)], namespace=topics.NAMESPACE)
     drv = rclpy.create_node("robustness_driver")
     from geometry_msgs.msg import AccelStamped, PoseStamped
     from nav_msgs.msg import Odometry

@@ -54,9 +54,11 @@ def test_lockstep_graph_bad_wrench_estimate_held_then_failsafe_then_recovers(ros
     nodes = []
     try:
         over = [Parameter("t_end", value=t_end), Parameter("hold_s", value=HOLD)]
-        sim = SimNode(parameter_overrides=over)
-        adm = AdmittanceNode(parameter_overrides=over)
-        nodes = [sim, adm, PositionNode(parameter_overrides=over), AttitudeNode(parameter_overrides=over)]
+        ns = topics.NAMESPACE  # the rogue node below publishes the absolute /ftx8/... names
+        sim = SimNode(parameter_overrides=over, namespace=ns)
+        adm = AdmittanceNode(parameter_overrides=over, namespace=ns)
+        nodes = [sim, adm, PositionNode(parameter_overrides=over, namespace=ns),
+                 AttitudeNode(parameter_overrides=over, namespace=ns)]
         rogue = rclpy.create_node("observer")
         nodes.append(rogue)
         pub = rogue.create_publisher(WrenchStamped, topics.WRENCH_ESTIMATE, qos.CONTROL)

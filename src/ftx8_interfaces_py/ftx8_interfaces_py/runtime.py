@@ -68,7 +68,12 @@ MATCH_WAIT_S = 30.0
 class RecordableNode:
     """Mixin for the graph's nodes (before ``rclpy.node.Node`` in the bases): with the run parameter
     ``extra_subscribers`` > 0 (a recorder listens) every publisher gets ``qos.recorded_writer`` of
-    its profile, so a recorder that falls behind under load loses nothing (see ftx8_interfaces_py.qos)."""
+    its profile, so a recorder that falls behind under load loses nothing (see ftx8_interfaces_py.qos).
+
+    Namespaces: publishers and subscriptions are created with relative names (``topics.relative``:
+    ``/ftx8/odom`` -> ``odom``), resolved in the node's namespace: ``--ros-args -r __ns:=/ftx8`` (what
+    ``launch.py`` passes by default) gives the names of ``topics``, ``__ns:=/uav1`` moves every topic
+    of the node but /clock."""
 
     @property
     def recorded(self) -> bool:
@@ -77,16 +82,22 @@ class RecordableNode:
         return bool(rp) and rp.get("extra_subscribers", 0) > 0
 
     def create_publisher(self, msg_type, topic, qos_profile, **kw):
+        from ftx8_interfaces_py import topics
         if self.recorded and not isinstance(qos_profile, int):
             from ftx8_interfaces_py import qos
             qos_profile = qos.recorded_writer(qos_profile)
-        return super().create_publisher(msg_type, topic, qos_profile, **kw)
+        return super().create_publisher(msg_type, topics.relative(topic), qos_profile, **kw)
+
+    def create_subscription(self, msg_type, topic, callback, qos_profile, **kw):
+        from ftx8_interfaces_py import topics
+        return super().create_subscription(msg_type, topics.relative(topic), callback, qos_profile, **kw)
 
 
 def ftx8_publishers(node) -> list:
     """The node's publishers on the graph's topics (``topics.TOPIC_TYPES``; not /rosout etc.)."""
     from ftx8_interfaces_py import topics
-    return [p for p in node.publishers if p.topic_name in topics.TOPIC_TYPES]
+    ns = node.get_namespace()
+    return [p for p in node.publishers if topics.canonical(p.topic_name, ns) in topics.TOPIC_TYPES]
 
 
 def unmatched_outputs(node, extra: int) -> list[str]:
@@ -103,7 +114,7 @@ def unmatched_outputs(node, extra: int) -> list[str]:
         tp = pub.topic_name
         want = node.count_subscribers(tp)
         if extra > 0:
-            want = max(want, topics.GRAPH_SUBSCRIBERS.get(tp, 0) + extra)
+            want = max(want, topics.GRAPH_SUBSCRIBERS.get(topics.canonical(tp, node.get_namespace()), 0) + extra)
         if pub.get_subscription_count() < want:
             short.append(tp)
     return short

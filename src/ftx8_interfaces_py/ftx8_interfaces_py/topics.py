@@ -20,7 +20,7 @@ __all__ = [
     "OBSERVER_STATE", "ADMITTANCE_STATE", "POSITION_STATE", "ATTITUDE_STATE", "SIM_STATUS",
     "NODE_SIM", "NODE_OBSERVER", "NODE_ADMITTANCE", "NODE_POSITION", "NODE_ATTITUDE", "NODE_BRIDGE",
     "CONTROL_NODES", "LOCKSTEP_CHAIN", "GRAPH_SUBSCRIBERS", "TOPIC_TYPES", "ALL_TOPICS",
-    "RECORD_PROGRESS", "STAMPED_TOPICS",
+    "RECORD_PROGRESS", "STAMPED_TOPICS", "NAMESPACE", "relative", "in_namespace", "canonical",
 ]
 
 # -- frames ------------------------------------------------------------------------------------
@@ -123,3 +123,37 @@ STAMPED_TOPICS = tuple(t for t, ty in TOPIC_TYPES.items() if ty != "std_msgs/msg
 #: recorder that cannot keep up slows the run instead of losing messages. Not part of ALL_TOPICS
 #: (not recorded; a flow-control signal, not data).
 RECORD_PROGRESS = "/ftx8/record/progress"
+
+
+# -- namespaces --------------------------------------------------------------------------------
+#: the graph's default namespace (``launch.py --namespace``, default ftx8). The names above are the
+#: graph's topics resolved in it; the nodes use them relative (:func:`relative`), so ``--ros-args -r
+#: __ns:=/uav1`` (``launch.py --namespace uav1``) moves the whole graph. /clock stays global. A node
+#: started without ``__ns`` is in ``/``: give it ``-r __ns:=/ftx8`` to join the default graph.
+NAMESPACE = "/ftx8"
+
+
+def relative(name: str) -> str:
+    """The name a node creates its publisher or subscription with: ``/ftx8/odom`` -> ``odom``,
+    resolved by ROS in the node's namespace; any other name (``/clock``, relative ones) unchanged."""
+    prefix = NAMESPACE + "/"
+    return name[len(prefix):] if name.startswith(prefix) else name
+
+
+def in_namespace(name: str, namespace: str = NAMESPACE) -> str:
+    """``name`` (one of the names above, or relative, e.g. ``odom``) resolved in ``namespace``
+    (``uav1`` or ``/uav1``): ``/uav1/odom``. Other absolute names (``/clock``) are unchanged."""
+    ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
+    rel = relative(name)
+    return rel if rel.startswith("/") else f"{ns}/{rel}"
+
+
+def canonical(name: str, namespace: str) -> str:
+    """Inverse of :func:`in_namespace`: a name resolved in ``namespace`` as the graph's default
+    name above (``/uav1/odom`` in ``/uav1`` -> ``/ftx8/odom``), the key of TOPIC_TYPES etc."""
+    ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
+    if ns and name.startswith(ns + "/"):
+        return f"{NAMESPACE}/{name[len(ns) + 1:]}"
+    if not ns and name.startswith("/") and f"{NAMESPACE}{name}" in TOPIC_TYPES:
+        return f"{NAMESPACE}{name}"
+    return name

@@ -161,11 +161,13 @@ class Recorder:
 
 
 def run_recorder(bag_dir, topics=(), all_topics=False, exclude=None, events=True,
-                 max_duration=None, node_name="ftx8_recorder", progress=False) -> int:
+                 max_duration=None, node_name="ftx8_recorder", progress=False, namespace=None) -> int:
     """Record until SIGINT/SIGTERM (or ``max_duration`` s), close the bag properly; returns 0.
 
     On the stop signal the messages already queued are still written (until 0.5 s pass without
-    one, at most 30 s: a starved recorder with a backlog drains it instead of dropping its tail). ``progress``: publish ``topics.RECORD_PROGRESS`` (see there)."""
+    one, at most 30 s: a starved recorder with a backlog drains it instead of dropping its tail). ``progress``: publish ``topics.RECORD_PROGRESS`` (see there).
+    ``namespace``: the graph's (default ``topics.NAMESPACE``): the ftx8 topics expected, and the
+    progress topic, are resolved in it (``topics.in_namespace``); relative ``topics`` too."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
     stop = threading.Event()
@@ -190,10 +192,14 @@ def run_recorder(bag_dir, topics=(), all_topics=False, exclude=None, events=True
             executor = SingleThreadedExecutor()
         executor.add_node(node)
         from .. import topics as ftx8_topics
-        expected = {t: ty for t, ty in ftx8_topics.TOPIC_TYPES.items() if all_topics or t in set(topics)}
+        ns = ftx8_topics.NAMESPACE if namespace is None else namespace
+        topics = [ftx8_topics.in_namespace(t, ns) for t in topics]
+        in_ns = {ftx8_topics.in_namespace(t, ns): ty for t, ty in ftx8_topics.TOPIC_TYPES.items()}
+        expected = {t: ty for t, ty in in_ns.items() if all_topics or t in set(topics)}
+        stamped = {ftx8_topics.in_namespace(t, ns) for t in ftx8_topics.STAMPED_TOPICS}
         rec = Recorder(node, writer, topics, all_topics, exclude, events, expected=expected,
-                       progress=(ftx8_topics.RECORD_PROGRESS,
-                                 [t for t in ftx8_topics.STAMPED_TOPICS if t in expected]) if progress else None)
+                       progress=(ftx8_topics.in_namespace(ftx8_topics.RECORD_PROGRESS, ns),
+                                 [t for t in in_ns if t in stamped and t in expected]) if progress else None)
         rec.discover()
         print(f"[record] writing {writer.path}", file=sys.stderr, flush=True)
         t_end = None if max_duration is None else time.monotonic() + max_duration

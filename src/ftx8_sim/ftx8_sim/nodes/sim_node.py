@@ -371,9 +371,9 @@ class SimNode(RecordableNode, Node):
         for tp, subs in topics.GRAPH_SUBSCRIBERS.items():
             pubs = 0 if tp in (topics.ODOM, topics.ROTOR_SPEED) else 1
             subs += extra
-            if self.count_subscribers(tp) < subs:
-                return f"{tp} has {self.count_subscribers(tp)} of {subs} subscribers"
-            if self.count_publishers(tp) < pubs:
+            if self.count_subscribers(topics.relative(tp)) < subs:
+                return f"{tp} has {self.count_subscribers(topics.relative(tp))} of {subs} subscribers"
+            if self.count_publishers(topics.relative(tp)) < pubs:
                 return f"{tp} has no publisher"
         return ""
 
@@ -442,7 +442,7 @@ class SimNode(RecordableNode, Node):
             raise GraphStop(EXIT_TIMEOUT,
                             f"lock-step timeout at t = {self.k * self.dt:.3f} s (step {self.k}): no message "
                             f"on {tp} (from node '{node}') for {waited:.1f} s; publishers on it: "
-                            f"{self.count_publishers(tp)}; stopping")
+                            f"{self.count_publishers(topics.relative(tp))}; stopping")
 
     def _free_tick(self):
         """Free-running: advance the plant to the wall clock (zero-order hold of the latest good
