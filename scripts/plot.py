@@ -8,7 +8,7 @@
 A field may be a number, an array (one line per element) or a sub-message (one line per numeric
 leaf). Time is the header stamp if every plotted topic has a header (sim time in a lock-step run),
 else the receive (log) time; in seconds from the first message. ``--paper`` converts the run's topics into the log dict
-of ``scripts/simulate.py --log`` and calls ``ftx8_control.figures.paper_figures``; one bag holds one
+of ``scripts/simulate.py --log`` and calls ``ftx8_sim.figures.paper_figures``; one bag holds one
 run, so it draws the figures that run supports and names them.
 """
 import argparse
@@ -58,7 +58,7 @@ def plot_fields(bag_path, specs, out, x="auto", title=None) -> Path:
 def plot_paper(bag_path, out_dir, case=None, controller=None, alpha=None) -> tuple:
     """Figures of the run in ``bag_path``; case/controller/alpha default to the recorded node
     parameters (``/parameter_events``), then to the arm axis a_n (case), ``aa`` and 1."""
-    from ftx8_control.figures import paper_figures
+    from ftx8_sim.figures import paper_figures
     from ftx8_interfaces_py.bag import open_bag
     from ftx8_interfaces_py.bag.series import detect_case, run_log, run_params
     import numpy as np
@@ -93,7 +93,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("bag", help="bag directory or .mcap file")
-    ap.add_argument("series", nargs="*", metavar="TOPIC:field.path", help="what to plot")
+    ap.add_argument("series", nargs="*", metavar="TOPIC:field.path",
+                    help="what to plot; a relative TOPIC (odom:...) is resolved in --namespace")
+    ap.add_argument("--namespace", default="ftx8", metavar="NS",
+                    help="namespace relative TOPIC names are resolved in (default ftx8, as launch.py)")
     ap.add_argument("-o", "--output", required=True, help="PNG file (or directory with --paper)")
     ap.add_argument("--paper", action="store_true", help="draw the paper's Figures 4-11 this run supports")
     ap.add_argument("--x", choices=("auto", "stamp", "log"), default="auto",
@@ -107,6 +110,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.paper == bool(args.series):
         ap.error("give either TOPIC:field.path series or --paper")
+    from ftx8_interfaces_py.topics import in_namespace
+    args.series = [s if s.startswith("/") or ":" not in s else in_namespace(s.partition(":")[0], args.namespace)
+                   + ":" + s.partition(":")[2] for s in args.series]
     from ftx8_interfaces_py.bag import BagError, FieldError, MsgDefError
     try:
         if args.paper:

@@ -92,7 +92,7 @@ def hover():
 
 @pytest.mark.sim  # runs the batch runner to the operating point (seconds)
 def test_hold_state_is_the_batch_runs_state(hover):
-    from ftx8_control import batch
+    from ftx8_sim import batch
 
     x = hover[0]
     _, log = batch.run("zb", "aa", None, log=True, t_end=5.0, log_internals=False)

@@ -2,7 +2,7 @@
 
 The paper proves each layer stable on its own (the admittance MRAC, the position MRAC) and leaves
 the coupled loop as future work. This module linearises the *whole* discrete closed loop, the
-map the batch runner iterates every 1 ms (``ftx8_control.batch``)::
+map the batch runner iterates every 1 ms (``ftx8_sim.batch``)::
 
     x_{k+1} = F(x_k):   meas = measure(x_k),  r = reference(t_h)
                         chain_step: observer -> admittance (FA | AA) -> position MRAC -> attitude/allocation
@@ -48,7 +48,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from . import plant as plant_mod
-from .rotation import quat_mul
+from ftx8_control.rotation import quat_mul
 
 __all__ = ["jacobian", "continuous_poles", "Mode", "modes", "Linearisation", "StatePacker",
            "setup", "hold_state", "linearise", "linearise_hold", "sweep", "onset", "non_neutral",
@@ -264,9 +264,9 @@ def _is_fa(adm) -> bool:
 
 # -------------------------------------------------------------------------------- the experiment
 def setup(case, controller, alpha, config_dir):
-    """(scenario, plant params, chain params) as ``ftx8_control.batch.setup`` loads them; ValueError if
+    """(scenario, plant params, chain params) as ``ftx8_sim.batch.setup`` loads them; ValueError if
     the sensor model is on (its noise and latency buffer are not part of the linearised state)."""
-    from ftx8_control import batch
+    from . import batch
     from . import sensor as sensor_mod
 
     sc, pp, cp = batch.setup(case, controller, alpha, config_dir)
@@ -279,7 +279,7 @@ def setup(case, controller, alpha, config_dir):
 
 def _initial(sc, pp, cp):
     """(x0, cs0) exactly as batch.run starts (sensor off: the measurement is the state)."""
-    from ftx8_control import batch
+    from . import batch
     from ftx8_control import chain as chain_mod
     from ftx8_control.reference import reference
 
@@ -295,7 +295,7 @@ def hold_state(case: str = "zb", controller: str = "aa", alpha: float | None = N
     The loop is batch.run's (measure, reference, chain_step, plant.step, on the same k dt grid) with
     the sensor model off; ``x.t`` is the hold time k_h dt.
     """
-    from ftx8_control import batch
+    from . import batch
     from ftx8_control import chain as chain_mod
     from ftx8_control.reference import reference
 
@@ -364,7 +364,7 @@ def linearise(x_h, cs_h, sc, pp, cp, *, freeze: Sequence[str] = (), eps: float =
     ``chain_init(cp, ...)`` as batch.run starts) and the hold's dynamic fields copied into it, so the
     blocks' precomputed constants are those of ``cp``.
     """
-    from ftx8_control import batch
+    from . import batch
     from ftx8_control import chain as chain_mod
     from ftx8_control.reference import reference
 
@@ -430,16 +430,16 @@ def hold_window(sc, pp) -> tuple[tuple[float, float], tuple[float, float]]:
 def sweep(key: str, values: Sequence, case: str = "zb", controller: str = "aa", alpha: float | None = None,
           t_hold: float = 23.0, config_dir=None, *, work_dir, freeze: Sequence[str] = (), own_hold: bool = False,
           eps: float = 1e-7, progress=None) -> list[tuple[object, Linearisation]]:
-    """Linearise the loop for every value of one config key (``ftx8_control.sweep`` key syntax).
+    """Linearise the loop for every value of one config key (``ftx8_sim.sweep`` key syntax).
 
-    Each value gets a config copy (``ftx8_control.sweep.override_config`` into ``work_dir/value_<i>``).
+    Each value gets a config copy (``ftx8_sim.sweep.override_config`` into ``work_dir/value_<i>``).
     The operating point is the hold state of ``config_dir`` (the nominal run) unless ``own_hold``: a
     gain sweep then asks how the *same* hold responds to other gains, which also works beyond the
     onset, where a simulation of its own would diverge before reaching the hold. (The integrators'
     equilibria do not depend on their gains; with ``own_hold`` each value runs its own scenario.)
     Returns [(value, Linearisation)].
     """
-    from ftx8_control.sweep import override_config
+    from .sweep import override_config
     from ftx8_sim.scenario import CONFIG_DIR
 
     base = Path(config_dir) if config_dir is not None else CONFIG_DIR
@@ -493,11 +493,11 @@ def growth_rate(t, e, t0: float, t1: float, bin_s: float = 1.0) -> float:
 
 def simulated_growth(case: str, controller: str, alpha: float | None, config_dir, window: tuple[float, float],
                      axis: int = 2, bin_s: float = 1.0) -> dict:
-    """Run the scenario with the batch runner (``ftx8_control.batch.run``, logged, up to the window's
+    """Run the scenario with the batch runner (``ftx8_sim.batch.run``, logged, up to the window's
     end) and measure the growth rate of the position MRAC tracking error p_n - x_ref,p on ``axis``
     (0, 1, 2 = x, y, z of F_n) over ``window`` (s). Returns {"rate", "peak", "wall_s"}: rate in 1/s
     (comparable with Re s of the linearisation), peak = max |e| in the window (m)."""
-    from ftx8_control import batch
+    from . import batch
 
     t0, t1 = window
     rec, log = batch.run(case, controller, alpha, log=True, config_dir=config_dir, t_end=float(t1))
@@ -517,7 +517,7 @@ def perturbed_growth(x_h, cs_h, sc, pp, cp, *, duration: float, dp_n=(0.0, 0.0, 
     rate (1/s) of the tracking error p_n - x_ref,p on ``axis`` after ``settle`` s. The batch run itself
     cannot test a hold whose gains make the hover before contact unstable: it diverges before T1.
     Returns {"rate", "peak"}."""
-    from ftx8_control import batch
+    from . import batch
     from ftx8_control import chain as chain_mod
     from ftx8_control.reference import reference
 
