@@ -13,7 +13,7 @@ set -uo pipefail
 usage() { sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//'; }
 
 n=""; busy=0; keep=0; branch=main
-repo="$(cd "$(dirname "$0")/.." && git rev-parse --show-toplevel)"
+repo=""
 while [ $# -gt 0 ]; do
     case "$1" in
         --busy) busy=1 ;;
@@ -27,13 +27,19 @@ while [ $# -gt 0 ]; do
     shift
 done
 [ -n "$n" ] || { echo "ci_soak.sh: error: give N, the number of runs" >&2; usage >&2; exit 2; }
+[ -n "$repo" ] || repo="$(cd "$(dirname "$0")/.." && git rev-parse --show-toplevel)"
 git -C "$repo" rev-parse --verify -q "$branch" >/dev/null || {
     echo "ci_soak.sh: error: $repo has no branch '$branch'" >&2; exit 2; }
 
 dir="${SOAK_DIR:-$(mktemp -d /tmp/ftx8-soak.XXXX)}"
 mkdir -p "$dir"
-busy_pid=""
-cleanup() { [ -n "$busy_pid" ] && kill "$busy_pid" 2>/dev/null; }
+busy_pid=""; run_pid=""
+cleanup() {
+    [ -n "$busy_pid" ] && kill "$busy_pid" 2>/dev/null
+    # the running .ci/run is in its own session: stop all of it (make, pytest, its workers, nodes)
+    [ -n "$run_pid" ] && kill -TERM -- "-$run_pid" 2>/dev/null && sleep 2 && kill -KILL -- "-$run_pid" 2>/dev/null
+    true
+}
 trap cleanup EXIT
 trap 'echo "ci_soak.sh: interrupted" >&2; exit 130' INT TERM
 if [ "$busy" = 1 ]; then
@@ -48,8 +54,11 @@ for i in $(seq 1 "$n"); do
     rm -rf "$clone"
     git clone -q --branch "$branch" "$repo" "$clone"
     t0=$(date +%s.%N)
-    (cd "$clone" && .ci/run) > "$dir/run-$i.log" 2>&1
+    (cd "$clone" && exec setsid .ci/run) > "$dir/run-$i.log" 2>&1 &
+    run_pid=$!
+    wait "$run_pid"
     rc=$?
+    run_pid=""
     t=$(awk -v a="$(date +%s.%N)" -v b="$t0" 'BEGIN { printf "%.1f", a - b }')
     times+=("$t")
     summary="$(grep -E '^[0-9]+ (passed|failed)|^=+ .*(passed|failed).* in ' "$dir/run-$i.log" | tail -1)"
