@@ -26,6 +26,7 @@ LAYERS = {"ftx8_interfaces_py": 0, "ftx8_control": 1, "ftx8_sim": 2}
 THIRD_PARTY = {
     "numpy": ("python3-numpy", "numpy"),
     "scipy": ("python3-scipy", "scipy"),
+    "numba": ("python3-numba", "numba"),
     "yaml": ("python3-yaml", "pyyaml"),
     "matplotlib": ("python3-matplotlib", "matplotlib"),
     "mcap": ("python3-mcap", "mcap"),

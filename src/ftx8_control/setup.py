@@ -17,7 +17,7 @@ setup(
     ],
     # rclpy and the message packages come from ROS (apt on a full install, the pinned
     # ros-* wheels in requirements.txt here), so they are not listed as pip requirements.
-    install_requires=["ftx8_interfaces_py", "numpy", "scipy"],
+    install_requires=["ftx8_interfaces_py", "numpy", "scipy", "numba"],
     zip_safe=True,
     maintainer="ftx8 developers",
     maintainer_email="ftx8@example.org",

@@ -9,6 +9,8 @@ import math
 
 import numpy as np
 
+from .jit import njit
+
 __all__ = ["R_from_euler", "euler_from_R", "quat_from_R", "R9_from_quat", "R_from_quat", "quat_from_euler",
            "euler_from_quat", "quat_mul", "quat_integrate", "T_inv"]
 
@@ -45,6 +47,7 @@ def quat_from_euler(phi: float, theta: float, psi: float) -> np.ndarray:
     ])
 
 
+@njit
 def R9_from_quat(qw: float, qx: float, qy: float, qz: float) -> tuple:
     """R_b^n of a unit quaternion (w, x, y, z) as 9 floats, row-major: the one quaternion-to-R
     formula of ftx8 (the plant's and the controllers' hot paths take it as floats)."""

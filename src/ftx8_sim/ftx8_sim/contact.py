@@ -11,15 +11,16 @@ The paper enforces F_max,c "by saturating the penetration at delta_max"; that al
 the damping term b_c delta' (paper-notes item 12), so the total is clamped to [0, F_max,c] too.
 The law is passive: with F >= 0 and the potential of the saturated spring, the power dissipated,
 (F - k_c min(delta, delta_max)) delta', is never negative (see test_plant_contact.py).
-Pure Python (math only); no rclpy.
+Compiled with numba (:mod:`ftx8_control.jit`); no rclpy.
 """
 from __future__ import annotations
 
 import dataclasses
 
+from ftx8_control.jit import njit
 from ftx8_interfaces_py.config import param
 
-__all__ = ["ContactParams", "contact_magnitude"]
+__all__ = ["ContactParams", "contact_magnitude", "contact_law"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -37,11 +38,19 @@ def contact_magnitude(pen: float, pen_rate: float, cp: ContactParams) -> float:
 
     ``pen`` = a_n . d_p (m, negative when separated), ``pen_rate`` = a_n . d_v (m/s). Returns 0 when
     separated, otherwise ``clamp(k_c min(pen, delta_max) + b_c pen_rate, 0, F_max_c)``. Inputs must be
-    finite (the plant checks its state and inputs on entry).
+    finite (the plant checks its state and inputs on entry). (:func:`contact_law` with the fields of
+    ``cp``: the compiled plant calls that.)
     """
+    return contact_law(float(pen), float(pen_rate), cp.k_c, cp.b_c, cp.delta_max, cp.F_max_c)
+
+
+@njit
+def contact_law(pen: float, pen_rate: float, k_c: float, b_c: float, delta_max: float,
+                F_max_c: float) -> float:
+    """Eq. (9) with its limits over plain floats (compiled; see :func:`contact_magnitude`)."""
     if pen <= 0.0:
         return 0.0
-    f = cp.k_c * (pen if pen < cp.delta_max else cp.delta_max) + cp.b_c * pen_rate
+    f = k_c * (pen if pen < delta_max else delta_max) + b_c * pen_rate
     if f <= 0.0:
         return 0.0
-    return f if f < cp.F_max_c else cp.F_max_c
+    return f if f < F_max_c else F_max_c

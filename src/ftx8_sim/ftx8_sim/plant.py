@@ -41,14 +41,14 @@ Integration (one call of :func:`step` = ``substeps`` equal sub-steps h = dt / su
 * rigid body: explicit midpoint (second order) for omega_b and the drag, quaternion update with the
   mean body rate, force rotated with the mean of the start and end attitude, trapezoidal position.
 
-Cost: plain Python floats in the hot path (numpy on 3- and 8-vectors costs ~1 us per operation here),
-the rotor matvec unrolled once per parameter set, one array allocation per returned state. Measured
-with ``scripts/bench_plant.py`` on the 2-core project machine: about 25 us per 1 ms step in free
-flight and 31 us in contact; ``outputs()`` about 18 us.
+Compiled (numba, :mod:`ftx8_control.jit`): :func:`step` and :func:`outputs` are thin Python shells
+over :func:`plant_step_kernel` and :func:`plant_outputs_kernel`, which the fused batch loop
+(``ftx8_sim.batch``) calls directly; one contact geometry (:func:`_arm_geometry`) serves the step,
+the outputs and the contact truth. Figures: ``scripts/bench_plant.py`` (README).
 
 Bad input: a non-finite or mis-shaped ``w_cmd``, a non-finite state or a bad ``dt`` raises
 :class:`PlantInputError` (a ValueError) at entry; nothing non-finite is propagated.
-numpy/scipy only; importing this module does not import rclpy.
+numpy/scipy/numba only; importing this module does not import rclpy.
 """
 from __future__ import annotations
 
@@ -57,11 +57,12 @@ import math
 
 import numpy as np
 
-from .arm import ArmParams, arm_offset
+from .arm import ArmParams, arm_offset, arm_profile
 from .beam import BeamParams, BeamZOH, beam_zoh
 from ftx8_interfaces_py.config import ConfigError, load_section, param
-from .contact import ContactParams, contact_magnitude
-from ftx8_control.rotation import R9_from_quat as _R9, quat_from_euler
+from .contact import ContactParams, contact_law, contact_magnitude
+from ftx8_control.jit import njit
+from ftx8_control.rotation import R9_from_quat, quat_from_euler
 from ftx8_control.vehicle import VehicleParams, geometry_effectiveness, hover_rotor_speeds
 
 __all__ = ["BeamParams", "ContactParams", "ArmParams", "PlantSection", "PlantParams", "PlantState",
@@ -145,34 +146,19 @@ class PlantParams:
         return self._derived.G.copy()
 
 
-def _make_rotor_fn(Gk: np.ndarray):
-    """Unrolled motor-lag and mean-wrench update for the hot path (numpy on 8 elements costs ~1 us/op).
-
-    ``rotors(w, wc, E, c1x2, c2) -> (w_new, wrench)``: exact lag ``w_new = wc + E (w - wc)`` and the
-    rotor wrench ``Gk @ mean(w(t)^2)`` over the sub-step (``Gk = k_f G``, eq. 4) with the mean square
-    ``wc (wc + c1x2 d) + c2 d^2``, d = w - wc. Generated once per PlantParams from Gk's exact values
-    (zero entries skipped), so it computes the same numbers as the matrix product.
-    """
-    lines = ["def rotors(w, wc, E, A, B):",
-             "    " + ", ".join(f"w{i}" for i in range(8)) + " = w",
-             "    " + ", ".join(f"c{i}" for i in range(8)) + " = wc"]
-    for i in range(8):
-        lines.append(f"    d{i} = w{i} - c{i}")
-        lines.append(f"    f{i} = c{i} * (c{i} + A * d{i}) + B * d{i} * d{i}")
-    rows = []
-    for r in range(6):
-        terms = [f"{float(Gk[r, i])!r} * f{i}" for i in range(8) if Gk[r, i] != 0.0]
-        rows.append(" + ".join(terms) if terms else "0.0")
-    lines.append("    return [" + ", ".join(f"c{i} + E * d{i}" for i in range(8)) + "], (" + ", ".join(rows) + ")")
-    ns: dict = {}
-    exec(compile("\n".join(lines), "<ftx8_sim.plant rotors>", "exec"), ns)  # noqa: S102 (own code)
-    return ns["rotors"]
+# ---- constants of the compiled step: one float64 vector K (indices below), beam rows, rotor matrix
+(_E, _C1X2, _C2, _M, _G, _IM, _H, _H2, _HH2, _HH4M, _H2M, _T1, _TRAMP, _THOLD, _SSTAR, _KC, _BC,
+ _DMAX, _FMAX, _WMIN, _WMAX, _ABR, _NSUB) = range(23)
+_J, _IJ, _CT, _CR, _AB, _RXA, _PT0, _RA = (23 + 3 * i for i in range(8))
+_NK = 47
 
 
 class _StepCoeffs:
-    """Sub-step-dependent constants, computed once per (params, h)."""
+    """Sub-step-dependent constants, computed once per (params, h): ``K`` (scalars and 3-vectors
+    at the ``_*`` indices), ``B`` (3, 8) beam rows [Phi00 Phi01 Phi10 Phi11, Q0 Q1, H0 H1] (Q: the
+    share of the start force of the ramp, H: of its end force) and ``Gk`` (6, 8) = k_f G of eq. (4)."""
 
-    __slots__ = ("h", "E", "c1x2", "c2", "zoh", "hh2m", "hm", "consts")
+    __slots__ = ("h", "E", "c1x2", "c2", "zoh", "K", "B", "Gk")
 
     def __init__(self, p: PlantParams, h: float):
         vp = p.vehicle
@@ -183,21 +169,28 @@ class _StepCoeffs:
         self.c1x2 = 2.0 * tau * (1.0 - self.E) / h
         self.c2 = tau * (1.0 - self.E * self.E) / (2.0 * h)
         self.zoh: BeamZOH = beam_zoh(p.beam, p.alpha, h)
-        self.hh2m = h * h / (2.0 * vp.mass)
-        self.hm = h / vp.mass
         d = p._derived
         z = self.zoh
-        # everything step() needs, unpacked in one statement (attribute loads cost ~40 ns each)
-        ramp = [(g0 - g1, v0 - v1) for (g0, v0), (g1, v1) in zip(z.gam, z.gam1)]  # share of F at start
-        self.consts = (self.E, self.c1x2, self.c2, *z.phi[0], *z.phi[1], *z.phi[2], *ramp[0], *ramp[1],
-                       *ramp[2], *z.gam1[0], *z.gam1[1], *z.gam1[2], d.m, d.g, 1.0 / d.m, *d.J,
-                       *(1.0 / j for j in d.J), *d.Ct, *d.Cr,
-                       *d.a_b, *d.rxa, d.abr, *d.p_T0, d.T1, p.arm, p.contact, d.rotors, 0.5 * h,
-                       0.5 * h * h, 0.5 * self.hh2m, 0.5 * self.hm)
+        hh2m = h * h / (2.0 * vp.mass)
+        hm = h / vp.mass
+        K = np.zeros(_NK)
+        K[[_E, _C1X2, _C2, _M, _G, _IM, _H, _H2, _HH2, _HH4M, _H2M]] = (
+            self.E, self.c1x2, self.c2, d.m, d.g, 1.0 / d.m, h, 0.5 * h, 0.5 * h * h, 0.5 * hh2m, 0.5 * hm)
+        arm, cp = p.arm, p.contact
+        K[[_T1, _TRAMP, _THOLD, _SSTAR, _KC, _BC, _DMAX, _FMAX]] = (
+            arm.T1, arm.T_ramp, arm.T_hold, arm.s_star, cp.k_c, cp.b_c, cp.delta_max, cp.F_max_c)
+        K[[_WMIN, _WMAX, _ABR, _NSUB]] = (d.w_min, d.w_max, d.abr, p.substeps)
+        for i, v in ((_J, d.J), (_IJ, tuple(1.0 / j for j in d.J)), (_CT, d.Ct), (_CR, d.Cr),
+                     (_AB, d.a_b), (_RXA, d.rxa), (_PT0, d.p_T0), (_RA, d.r_a_b)):
+            K[i:i + 3] = v
+        self.K = K
+        self.B = np.array([[*z.phi[i], z.gam[i][0] - z.gam1[i][0], z.gam[i][1] - z.gam1[i][1],
+                            *z.gam1[i]] for i in range(3)])
+        self.Gk = np.ascontiguousarray(d.Gk, dtype=float)
 
 
 class _Derived:
-    """Constants of the hot path as plain floats (computed once per PlantParams)."""
+    """Constants of the plant computed once per PlantParams."""
 
     def __init__(self, p: PlantParams):
         vp = p.vehicle
@@ -217,8 +210,6 @@ class _Derived:
         self.rxa = (ra[1] * ab[2] - ra[2] * ab[1], ra[2] * ab[0] - ra[0] * ab[2], ra[0] * ab[1] - ra[1] * ab[0])
         self.p_T0 = p.p_T0
         self.T1 = p.arm.T1
-        self.rotors = _make_rotor_fn(self.Gk)
-        self.last_R = None  # (q, R) of the last state step() returned; a pure cache (see step)
         self._cache: dict[float, _StepCoeffs] = {}
 
     def coeffs(self, p: PlantParams, h: float) -> _StepCoeffs:
@@ -328,41 +319,321 @@ def initial_state(params: PlantParams, p_n0=(0.0, 0.0, 0.0), psi0: float = 0.0, 
                       omega_b=np.zeros(3), w=w.copy(), xi=np.zeros(3), xi_dot=np.zeros(3))
 
 
-def _solve_end_force(P0: float, D1: float, R0: float, E1: float, cp: ContactParams) -> float:
+# ------------------------------------------------------------------ compiled kernels (one source)
+@njit
+def _mv(R, v):
+    """R v for R a row-major 9-tuple (:func:`ftx8_control.rotation.R9_from_quat`) and v a 3-tuple."""
+    return (R[0] * v[0] + R[1] * v[1] + R[2] * v[2],
+            R[3] * v[0] + R[4] * v[1] + R[5] * v[2],
+            R[6] * v[0] + R[7] * v[1] + R[8] * v[2])
+
+
+@njit
+def _mtv(R, v):
+    """R^T v (R a row-major 9-tuple)."""
+    return (R[0] * v[0] + R[3] * v[1] + R[6] * v[2],
+            R[1] * v[0] + R[4] * v[1] + R[7] * v[2],
+            R[2] * v[0] + R[5] * v[1] + R[8] * v[2])
+
+
+@njit
+def _dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@njit
+def _put(out, i, v):
+    """out[i:i + len(v)] = v for a tuple v."""
+    for j in range(len(v)):
+        out[i + j] = v[j]
+
+
+@njit
+def _v3(K, i):
+    return (K[i], K[i + 1], K[i + 2])
+
+
+@njit
+def _arm_geometry(R, p_n, v_b, omega_b, K):
+    """The one contact geometry of Section 4 / eq. (9): ``(a_n, d, d')`` with a_n = R_b^n a_b and
+
+        d  = a_n . (p_n - p_T0,n) + a_b . r_a,b        (= a_n . (p_c,n - p_T0,n - s a_n))
+        d' = a_b . v_b + omega_b . (r_a,b x a_b)        (= a_n . (v_c,n - s' a_n)),
+
+    so that the penetration and its rate are ``delta = d + s - a_n . xi`` and
+    ``delta' = d' + s' - a_n . xi'`` (p_c,n = p_n + R (r_a,b + s a_b), p_T,n = p_T0,n + xi).
+    """
+    a_b = _v3(K, _AB)
+    a_n = _mv(R, a_b)
+    d = (a_n[0] * (p_n[0] - K[_PT0]) + a_n[1] * (p_n[1] - K[_PT0 + 1]) + a_n[2] * (p_n[2] - K[_PT0 + 2])
+         + K[_ABR])
+    dd = (a_b[0] * v_b[0] + a_b[1] * v_b[1] + a_b[2] * v_b[2]
+          + omega_b[0] * K[_RXA] + omega_b[1] * K[_RXA + 1] + omega_b[2] * K[_RXA + 2])
+    return a_n, d, dd
+
+
+@njit
+def _arm(t, K):
+    return arm_profile(t, K[_T1], K[_TRAMP], K[_THOLD], K[_SSTAR])
+
+
+@njit
+def _eq9(pen, rate, K):
+    return contact_law(pen, rate, K[_KC], K[_BC], K[_DMAX], K[_FMAX])
+
+
+@njit
+def _solve_end_force(P0, D1, R0, E1, K):
     """Contact force F1 at the end of a sub-step, implicit: ``F1 = g(P0 + D1 F1, R0 + E1 F1)``.
 
-    g is eq. (9) with limits (:func:`contact_magnitude`); P0, R0 are the end-of-step penetration and
-    rate without F1 and D1, E1 <= 0 their sensitivities to it (beam and vehicle give way). g is then
-    non-increasing in F1, so the residual F1 - g is strictly increasing: one root, found exactly by
-    checking the linear pieces of g (bisection only when the root sits at g's jump at delta = 0+).
+    g is eq. (9) with limits (:func:`ftx8_sim.contact.contact_law`); P0, R0 are the end-of-step
+    penetration and rate without F1 and D1, E1 <= 0 their sensitivities to it (beam and vehicle give
+    way). g is then non-increasing in F1, so the residual F1 - g is strictly increasing: one root,
+    found exactly by checking the linear pieces of g (bisection only when the root sits at g's jump
+    at delta = 0+).
     """
-    if contact_magnitude(P0, R0, cp) == 0.0:  # g is largest at F1 = 0
+    if _eq9(P0, R0, K) == 0.0:  # g is largest at F1 = 0
         return 0.0
-    k, b, dmax, Fmax = cp.k_c, cp.b_c, cp.delta_max, cp.F_max_c
+    k, b, dmax, Fmax = K[_KC], K[_BC], K[_DMAX], K[_FMAX]
     F1 = (k * P0 + b * R0) / (1.0 - k * D1 - b * E1)  # spring unsaturated, force within limits
     if 0.0 <= F1 <= Fmax and 0.0 < P0 + D1 * F1 <= dmax:
         return F1
     F1 = (k * dmax + b * R0) / (1.0 - b * E1)  # penetration saturated at delta_max
     if 0.0 <= F1 <= Fmax and P0 + D1 * F1 > dmax:
         return F1
-    if contact_magnitude(P0 + D1 * Fmax, R0 + E1 * Fmax, cp) >= Fmax:  # total clamped at F_max,c
+    if _eq9(P0 + D1 * Fmax, R0 + E1 * Fmax, K) >= Fmax:  # total clamped at F_max,c
         return Fmax
     lo, hi = 0.0, Fmax
     for _ in range(60):
         mid = 0.5 * (lo + hi)
-        if mid - contact_magnitude(P0 + D1 * mid, R0 + E1 * mid, cp) > 0.0:
+        if mid - _eq9(P0 + D1 * mid, R0 + E1 * mid, K) > 0.0:
             hi = mid
         else:
             lo = mid
     return 0.5 * (lo + hi)
 
 
-def _R9_cached(d, qw: float, qx: float, qy: float, qz: float) -> tuple:
-    """:func:`_R9`, reusing the R that step() stored for the quaternion it returned (same floats)."""
-    last = d.last_R
-    if last is not None and last[0] == (qw, qx, qy, qz):
-        return last[1]
-    return _R9(qw, qx, qy, qz)
+@njit
+def _rotors(w, wc, E, A, Bc, Gk, w_new):
+    """Motor lag and rotor wrench over a sub-step, eq. (4): exact lag ``w_new = wc + E (w - wc)``
+    written into ``w_new``; returns ``Gk mean(w(t)^2)`` (6-tuple), the mean square
+    ``wc (wc + A d) + Bc d^2`` with d = w - wc (A = c1x2, Bc = c2; with E = A = Bc = 0 and wc = w
+    this is the wrench of the held speeds w)."""
+    f = np.empty(8)
+    for i in range(8):
+        d = w[i] - wc[i]
+        f[i] = wc[i] * (wc[i] + A * d) + Bc * d * d
+        w_new[i] = wc[i] + E * d
+    u = np.zeros(6)
+    for r in range(6):
+        acc = 0.0
+        for i in range(8):
+            g = Gk[r, i]
+            if g != 0.0:
+                acc += g * f[i]
+        u[r] = acc
+    return (u[0], u[1], u[2]), (u[3], u[4], u[5])
+
+
+@njit
+def _clip8(x, lo, hi):
+    out = np.empty(8)
+    for i in range(8):
+        v = x[i]
+        out[i] = lo if v < lo else (hi if v > hi else v)
+    return out
+
+
+@njit
+def plant_step_kernel(t0, p_n, v_b, q, omega_b, w, xi, xi_dot, w_cmd, dt, K, B, Gk, out):
+    """:func:`step` over arrays: writes the new state into ``out`` (28: p_n v_b q omega_b w xi
+    xi_dot, t) and returns True, or returns False (``out`` untouched) when an input is not finite.
+
+    One sub-step (h = dt / substeps) of the module doc's scheme: motor lag and mean rotor wrench,
+    contact eq. (9) at both ends of the sub-step with the beam's exact response to the force ramp,
+    explicit midpoint for eqs. (2)-(3), quaternion update with the mean body rate.
+    """
+    tot = t0 + dt
+    for a in (p_n, v_b, q, omega_b, xi, xi_dot):
+        for i in range(a.shape[0]):
+            tot += a[i]
+    for i in range(8):
+        tot += w[i] + w_cmd[i]
+    if not math.isfinite(tot):
+        return False
+    n = int(K[_NSUB])
+    h = dt / n
+    E, c1x2, c2 = K[_E], K[_C1X2], K[_C2]
+    g, im, T1 = K[_G], K[_IM], K[_T1]
+    J, iJ, Ct, Cr = _v3(K, _J), _v3(K, _IJ), _v3(K, _CT), _v3(K, _CR)
+    a_b, rxa = _v3(K, _AB), _v3(K, _RXA)
+    h2, hh2, hh4m, h2m = K[_H2], K[_HH2], K[_HH4M], K[_H2M]
+    wc = _clip8(w_cmd, K[_WMIN], K[_WMAX])
+    wk = _clip8(w, K[_WMIN], K[_WMAX])
+    t = t0
+    p = (p_n[0], p_n[1], p_n[2])
+    v = (v_b[0], v_b[1], v_b[2])
+    qq = (q[0], q[1], q[2], q[3])
+    om = (omega_b[0], omega_b[1], omega_b[2])
+    x = (xi[0], xi[1], xi[2])
+    u = (xi_dot[0], xi_dot[1], xi_dot[2])
+    R = R9_from_quat(qq[0], qq[1], qq[2], qq[3])
+    for _ in range(n):
+        # --- motors (exact first-order lag) and the mean rotor wrench over the sub-step, eq. (4)
+        f_b, m_b = _rotors(wk, wc, E, c1x2, c2, Gk, wk)
+        # --- contact along a_n = R a_b, eq. (9): force F0 at the start, F1 (implicit) at the end
+        a_n, dpa, va = _arm_geometry(R, p, v, om, K)
+        xf = (B[0, 0] * x[0] + B[0, 1] * u[0], B[1, 0] * x[1] + B[1, 1] * u[1], B[2, 0] * x[2] + B[2, 1] * u[2])
+        uf = (B[0, 2] * x[0] + B[0, 3] * u[0], B[1, 2] * x[1] + B[1, 3] * u[1], B[2, 2] * x[2] + B[2, 3] * u[2])
+        t_end = t + h
+        if t_end <= T1:
+            Fm = 0.0
+            x, u = xf, uf
+        else:
+            if t >= T1:
+                s0, sd0 = _arm(t, K)
+                F0 = _eq9(dpa + s0 - _dot(a_n, x), va + sd0 - _dot(a_n, u), K)
+            else:
+                F0 = 0.0
+            s1, sd1 = _arm(t_end, K)
+            a2 = (a_n[0] * a_n[0], a_n[1] * a_n[1], a_n[2] * a_n[2])
+            # vehicle acceleration along a_n without the contact force (a_n . R x = a_b . x)
+            acc = g * a_n[2] + (a_b[0] * (f_b[0] - Ct[0] * v[0]) + a_b[1] * (f_b[1] - Ct[1] * v[1])
+                                + a_b[2] * (f_b[2] - Ct[2] * v[2])) * im
+            # end-of-sub-step penetration P0 + D1 F1 and rate R0 + E1 F1: the beam sees the force ramp
+            # F0 -> F1 (first-order hold), the vehicle its mean (F0 + F1) / 2
+            P0 = (dpa + s1 + h * _dot(a_b, v) + hh2 * acc - hh4m * F0 - _dot(a_n, xf)
+                  - F0 * (a2[0] * B[0, 4] + a2[1] * B[1, 4] + a2[2] * B[2, 4]))
+            R0 = (va + sd1 + h * acc - h2m * F0 - _dot(a_n, uf)
+                  - F0 * (a2[0] * B[0, 5] + a2[1] * B[1, 5] + a2[2] * B[2, 5]))
+            D1 = -(a2[0] * B[0, 6] + a2[1] * B[1, 6] + a2[2] * B[2, 6]) - hh4m
+            E1 = -(a2[0] * B[0, 7] + a2[1] * B[1, 7] + a2[2] * B[2, 7]) - h2m
+            F1 = _solve_end_force(P0, D1, R0, E1, K)
+            Fm = 0.5 * (F0 + F1)
+            # --- beam tip: exact step with f_T,n = a_n (F0 -> F1) over the sub-step
+            f0 = (F0 * a_n[0], F0 * a_n[1], F0 * a_n[2])
+            f1 = (F1 * a_n[0], F1 * a_n[1], F1 * a_n[2])
+            x = (xf[0] + B[0, 4] * f0[0] + B[0, 6] * f1[0], xf[1] + B[1, 4] * f0[1] + B[1, 6] * f1[1],
+                 xf[2] + B[2, 4] * f0[2] + B[2, 6] * f1[2])
+            u = (uf[0] + B[0, 5] * f0[0] + B[0, 7] * f1[0], uf[1] + B[1, 5] * f0[1] + B[1, 7] * f1[1],
+                 uf[2] + B[2, 5] * f0[2] + B[2, 7] * f1[2])
+        # --- vehicle: body force/moment without drag; f_e,b = -Fm a_b, tau_e,b = -Fm (r_a,b x a_b)
+        F = (f_b[0] - Fm * a_b[0], f_b[1] - Fm * a_b[1], f_b[2] - Fm * a_b[2])
+        M = (m_b[0] - Fm * rxa[0], m_b[1] - Fm * rxa[1], m_b[2] - Fm * rxa[2])
+        # rotation, eq. (3): J omega' = M - C_r omega - omega x J omega, explicit midpoint
+        ox, oy, oz = om
+        mx_ = ox + h2 * (M[0] - Cr[0] * ox - (J[2] - J[1]) * oy * oz) * iJ[0]
+        my_ = oy + h2 * (M[1] - Cr[1] * oy - (J[0] - J[2]) * oz * ox) * iJ[1]
+        mz_ = oz + h2 * (M[2] - Cr[2] * oz - (J[1] - J[0]) * ox * oy) * iJ[2]
+        on = (ox + h * (M[0] - Cr[0] * mx_ - (J[2] - J[1]) * my_ * mz_) * iJ[0],
+              oy + h * (M[1] - Cr[1] * my_ - (J[0] - J[2]) * mz_ * mx_) * iJ[1],
+              oz + h * (M[2] - Cr[2] * mz_ - (J[1] - J[0]) * mx_ * my_) * iJ[2])
+        # attitude: q <- q (x) exp(theta / 2), theta = h (omega + omega+) / 2
+        th = (h2 * (ox + on[0]), h2 * (oy + on[1]), h2 * (oz + on[2]))
+        ang = math.sqrt(th[0] * th[0] + th[1] * th[1] + th[2] * th[2])
+        if ang < 1e-9:
+            cw, sk = 1.0 - ang * ang / 8.0, 0.5
+        else:
+            cw, sk = math.cos(0.5 * ang), math.sin(0.5 * ang) / ang
+        dx, dy, dz = sk * th[0], sk * th[1], sk * th[2]
+        qw, qx, qy, qz = qq
+        nq = (qw * cw - qx * dx - qy * dy - qz * dz, qw * dx + qx * cw + qy * dz - qz * dy,
+              qw * dy - qx * dz + qy * cw + qz * dx, qw * dz + qx * dy - qy * dx + qz * cw)
+        inv = 1.0 / math.sqrt(nq[0] * nq[0] + nq[1] * nq[1] + nq[2] * nq[2] + nq[3] * nq[3])
+        qq = (nq[0] * inv, nq[1] * inv, nq[2] * inv, nq[3] * inv)
+        S = R9_from_quat(qq[0], qq[1], qq[2], qq[3])
+        # translation, eqs. (1)-(2): drag at the midpoint body velocity (explicit midpoint in F_b)
+        vx, vy, vz = v
+        bx = vx + h2 * ((F[0] - Ct[0] * vx) * im + g * R[6] - (oy * vz - oz * vy))
+        by = vy + h2 * ((F[1] - Ct[1] * vy) * im + g * R[7] - (oz * vx - ox * vz))
+        bz = vz + h2 * ((F[2] - Ct[2] * vz) * im + g * R[8] - (ox * vy - oy * vx))
+        F = (F[0] - Ct[0] * bx, F[1] - Ct[1] * by, F[2] - Ct[2] * bz)
+        hm2 = h2 * im  # h * mean(R, R+) F / m
+        Rm = (R[0] + S[0], R[1] + S[1], R[2] + S[2], R[3] + S[3], R[4] + S[4], R[5] + S[5],
+              R[6] + S[6], R[7] + S[7], R[8] + S[8])
+        aF = _mv(Rm, F)
+        a = (hm2 * aF[0], hm2 * aF[1], hm2 * aF[2] + h * g)
+        v_n = _mv(R, v)
+        p = (p[0] + (h * v_n[0] + h2 * a[0]), p[1] + (h * v_n[1] + h2 * a[1]), p[2] + (h * v_n[2] + h2 * a[2]))
+        v = _mtv(S, (v_n[0] + a[0], v_n[1] + a[1], v_n[2] + a[2]))  # v_b+ = R+^T v_n+
+        om = on
+        R = S
+        t = t_end
+    # keep the clock on the dt grid (t = k dt exactly when it started there)
+    k = np.rint(t0 / dt)
+    if abs(t0 - k * dt) <= 1e-9 * max(1.0, abs(t0)):
+        t = (k + 1.0) * dt
+    else:
+        t = t0 + dt
+    _put(out, 0, p)
+    _put(out, 3, v)
+    _put(out, 6, qq)
+    _put(out, 10, om)
+    out[13:21] = wk
+    _put(out, 21, x)
+    _put(out, 24, u)
+    out[27] = t
+    return True
+
+
+@njit
+def plant_outputs_kernel(t, p_n, v_b, q, omega_b, w, xi, xi_dot, K, Gk, out):
+    """:func:`outputs` over arrays, into ``out`` (59): p_n v_n v_b eta R_nb(9) omega_b f_T_n w_e_b(6)
+    a_n p_c_n xi xi_dot w w_b(6) delta delta_dot s s_dot (the layout of :data:`_OUT`)."""
+    R = R9_from_quat(q[0], q[1], q[2], q[3])
+    p = (p_n[0], p_n[1], p_n[2])
+    v = (v_b[0], v_b[1], v_b[2])
+    om = (omega_b[0], omega_b[1], omega_b[2])
+    x = (xi[0], xi[1], xi[2])
+    u = (xi_dot[0], xi_dot[1], xi_dot[2])
+    a_n, d, dd = _arm_geometry(R, p, v, om, K)
+    s, sd = _arm(t, K)
+    pen = d + s - _dot(a_n, x)
+    rate = dd + sd - _dot(a_n, u)
+    F = _eq9(pen, rate, K) if t >= K[_T1] else 0.0
+    a_b, rxa = _v3(K, _AB), _v3(K, _RXA)
+    r_c = (K[_RA] + s * a_b[0], K[_RA + 1] + s * a_b[1], K[_RA + 2] + s * a_b[2])
+    Rrc = _mv(R, r_c)
+    _put(out, 0, p)
+    _put(out, 3, _mv(R, v))
+    _put(out, 6, v)
+    out[9] = math.atan2(R[7], R[8])
+    out[10] = -math.asin(max(-1.0, min(1.0, R[6])))
+    out[11] = math.atan2(R[3], R[0])
+    _put(out, 12, R)
+    _put(out, 21, om)
+    _put(out, 24, (F * a_n[0], F * a_n[1], F * a_n[2]))
+    _put(out, 27, (-F * a_b[0], -F * a_b[1], -F * a_b[2], -F * rxa[0], -F * rxa[1], -F * rxa[2]))
+    _put(out, 33, a_n)
+    _put(out, 36, (p[0] + Rrc[0], p[1] + Rrc[1], p[2] + Rrc[2]))
+    _put(out, 39, x)
+    _put(out, 42, u)
+    out[45:53] = w
+    # w_b by the same eq. (4) as step(), with w held: mean of w^2 = w^2
+    f_b, m_b = _rotors(w, w, 0.0, 0.0, 0.0, Gk, np.empty(8))
+    _put(out, 53, f_b)
+    _put(out, 56, m_b)
+    out[59] = pen if pen > 0.0 else 0.0
+    out[60] = rate if pen > 0.0 else 0.0
+    out[61] = s
+    out[62] = sd
+    return out
+
+
+_NOUT = 63
+
+
+# ------------------------------------------------------------------ Python API (what the nodes call)
+def _arr(x, n: int, name: str) -> np.ndarray:
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,):
+        return x
+    try:
+        a = np.asarray(x, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise PlantInputError(f"{name}: expected {n} numbers, got {x!r}") from None
+    if a.shape != (n,):
+        raise PlantInputError(f"{name}: expected {n} values, got {a.size}")
+    return a
 
 
 def step(state: PlantState, w_cmd, params: PlantParams, dt: float) -> PlantState:
@@ -370,7 +641,8 @@ def step(state: PlantState, w_cmd, params: PlantParams, dt: float) -> PlantState
 
     Fixed-step and deterministic (no randomness, no state outside the arguments; sub-steps
     ``params.substeps``). w_cmd is clamped to [w_min, w_max]. The clock stays on the dt grid: when
-    ``state.t`` is k dt, the new time is exactly (k + 1) dt. See the module docstring for the scheme.
+    ``state.t`` is k dt, the new time is exactly (k + 1) dt. See the module docstring for the scheme
+    (compiled: :func:`plant_step_kernel`).
     """
     try:
         dt = float(dt)
@@ -378,240 +650,41 @@ def step(state: PlantState, w_cmd, params: PlantParams, dt: float) -> PlantState
         raise PlantInputError(f"step: dt = {dt!r} must be a finite number > 0") from None
     if not (math.isfinite(dt) and dt > 0.0):
         raise PlantInputError(f"step: dt = {dt!r} must be a finite number > 0")
-    d: _Derived = params._derived
-    try:  # fast path: arrays of the right length
-        wc = w_cmd.tolist()
-        t = float(state.t)
-        px, py, pz = state.p_n.tolist()
-        vx, vy, vz = state.v_b.tolist()
-        qw, qx, qy, qz = state.q.tolist()
-        ox, oy, oz = state.omega_b.tolist()
-        w = state.w.tolist()
-        x0, x1, x2 = state.xi.tolist()
-        u0, u1, u2 = state.xi_dot.tolist()
-        if len(wc) != 8 or len(w) != 8:
-            raise ValueError
-    except (AttributeError, ValueError, TypeError):  # sequences, or a wrong length: clear message
-        wc = _vec(w_cmd, 8, "w_cmd")
-        t = float(state.t)
-        px, py, pz = _vec(state.p_n, 3, "p_n")
-        vx, vy, vz = _vec(state.v_b, 3, "v_b")
-        qw, qx, qy, qz = _vec(state.q, 4, "q")
-        ox, oy, oz = _vec(state.omega_b, 3, "omega_b")
-        w = _vec(state.w, 8, "w")
-        x0, x1, x2 = _vec(state.xi, 3, "xi")
-        u0, u1, u2 = _vec(state.xi_dot, 3, "xi_dot")
-    if not math.isfinite(t + px + py + pz + vx + vy + vz + qw + qx + qy + qz + ox + oy + oz + x0 + x1 + x2
-                         + u0 + u1 + u2 + sum(w) + sum(wc)):  # one test for all (any NaN/Inf spoils the sum)
-        if not math.isfinite(sum(wc)):
-            raise PlantInputError(f"step: w_cmd = {wc!r} contains NaN or Inf")
+    c = params._derived.coeffs(params, dt / params.substeps)
+    K = c.K
+    wc = _arr(w_cmd, 8, "w_cmd")
+    buf = np.empty(28)
+    if not plant_step_kernel(float(state.t), _arr(state.p_n, 3, "p_n"), _arr(state.v_b, 3, "v_b"),
+                             _arr(state.q, 4, "q"), _arr(state.omega_b, 3, "omega_b"), _arr(state.w, 8, "w"),
+                             _arr(state.xi, 3, "xi"), _arr(state.xi_dot, 3, "xi_dot"), wc, dt, K, c.B,
+                             c.Gk, buf):
+        if not np.all(np.isfinite(wc)):
+            raise PlantInputError(f"step: w_cmd = {wc.tolist()!r} contains NaN or Inf")
         raise PlantInputError(f"step: state contains NaN or Inf: {state!r}")
-    lo, hi = d.w_min, d.w_max
-    if min(wc) < lo or max(wc) > hi:
-        wc = [lo if x < lo else (hi if x > hi else x) for x in wc]
-    if min(w) < lo or max(w) > hi:
-        w = [lo if x < lo else (hi if x > hi else x) for x in w]
+    return PlantState(float(buf[27]), buf[0:3], buf[3:6], buf[6:10], buf[10:13], buf[13:21], buf[21:24],
+                      buf[24:27])
 
-    n = params.substeps
-    h = dt / n
-    c = d.coeffs(params, h)
-    (E, c1x2, c2, P00, P01, P02, P03, P10, P11, P12, P13, P20, P21, P22, P23, Q00, Q01, Q10, Q11, Q20,
-     Q21, H00, H01, H10, H11, H20, H21, m, g, im, Jx, Jy, Jz, iJx, iJy, iJz, ctx, cty, ctz, crx, cry, crz,
-     abx, aby, abz, sx, sy, sz, abr, pTx, pTy, pTz, T1, arm, cp, rotors, h2, hh2, hh4m, h2m) = c.consts
 
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _R9_cached(d, qw, qx, qy, qz)
-
-    for i_sub in range(n):
-        if i_sub:  # attitude at the start of the sub-step: R = R_b^n(q), from the previous sub-step
-            r00, r01, r02, r10, r11, r12, r20, r21, r22 = s00, s01, s02, s10, s11, s12, s20, s21, s22
-
-        # --- motors (exact first-order lag) and the mean rotor wrench over the sub-step, eq. (4)
-        w, (fbx, fby, fbz, mbx, mby, mbz) = rotors(w, wc, E, c1x2, c2)
-
-        # --- contact along a_n = R a_b, eq. (9): force F0 at the start, F1 (implicit) at the end
-        anx = r00 * abx + r01 * aby + r02 * abz
-        any_ = r10 * abx + r11 * aby + r12 * abz
-        anz = r20 * abx + r21 * aby + r22 * abz
-        xf0, uf0 = P00 * x0 + P01 * u0, P02 * x0 + P03 * u0  # free beam response
-        xf1, uf1 = P10 * x1 + P11 * u1, P12 * x1 + P13 * u1
-        xf2, uf2 = P20 * x2 + P21 * u2, P22 * x2 + P23 * u2
-        t_end = t + h
-        if t_end <= T1:
-            Fm = 0.0
-            x0, u0, x1, u1, x2, u2 = xf0, uf0, xf1, uf1, xf2, uf2
-        else:
-            va = abx * vx + aby * vy + abz * vz + ox * sx + oy * sy + oz * sz  # a_n . (v_c,n - s' a_n)
-            dpa = anx * (px - pTx) + any_ * (py - pTy) + anz * (pz - pTz) + abr  # a_n . (p_c - p_T0 - s a_n)
-            if t >= T1:
-                s0, sd0 = arm_offset(t, arm)
-                F0 = contact_magnitude(dpa + s0 - (anx * x0 + any_ * x1 + anz * x2),
-                                       va + sd0 - (anx * u0 + any_ * u1 + anz * u2), cp)
-            else:
-                F0 = 0.0
-            s1, sd1 = arm_offset(t_end, arm)
-            a2x, a2y, a2z = anx * anx, any_ * any_, anz * anz
-            # vehicle acceleration along a_n without the contact force (a_n . R x = a_b . x)
-            acc = g * anz + (abx * (fbx - ctx * vx) + aby * (fby - cty * vy) + abz * (fbz - ctz * vz)) * im
-            # end-of-sub-step penetration P0 + D1 F1 and rate R0 + E1 F1: the beam sees the force ramp
-            # F0 -> F1 (first-order hold), the vehicle its mean (F0 + F1) / 2
-            P0 = (dpa + s1 + h * (abx * vx + aby * vy + abz * vz) + hh2 * acc - hh4m * F0
-                  - (anx * xf0 + any_ * xf1 + anz * xf2)
-                  - F0 * (a2x * Q00 + a2y * Q10 + a2z * Q20))
-            R0 = (va + sd1 + h * acc - h2m * F0 - (anx * uf0 + any_ * uf1 + anz * uf2)
-                  - F0 * (a2x * Q01 + a2y * Q11 + a2z * Q21))
-            D1 = -(a2x * H00 + a2y * H10 + a2z * H20) - hh4m
-            E1 = -(a2x * H01 + a2y * H11 + a2z * H21) - h2m
-            F1 = _solve_end_force(P0, D1, R0, E1, cp)
-            Fm = 0.5 * (F0 + F1)
-            # --- beam tip: exact step with f_T,n = a_n (F0 -> F1) over the sub-step
-            f0x, f0y, f0z = F0 * anx, F0 * any_, F0 * anz
-            f1x, f1y, f1z = F1 * anx, F1 * any_, F1 * anz
-            x0, u0 = xf0 + Q00 * f0x + H00 * f1x, uf0 + Q01 * f0x + H01 * f1x
-            x1, u1 = xf1 + Q10 * f0y + H10 * f1y, uf1 + Q11 * f0y + H11 * f1y
-            x2, u2 = xf2 + Q20 * f0z + H20 * f1z, uf2 + Q21 * f0z + H21 * f1z
-
-        # --- vehicle: body force/moment without drag; f_e,b = -Fm a_b, tau_e,b = -Fm (r_a,b x a_b)
-        Fx, Fy, Fz = fbx - Fm * abx, fby - Fm * aby, fbz - Fm * abz
-        Mx, My, Mz = mbx - Fm * sx, mby - Fm * sy, mbz - Fm * sz
-        # rotation, eq. (3): explicit midpoint
-        mx_ = ox + h2 * (Mx - crx * ox - (Jz - Jy) * oy * oz) * iJx
-        my_ = oy + h2 * (My - cry * oy - (Jx - Jz) * oz * ox) * iJy
-        mz_ = oz + h2 * (Mz - crz * oz - (Jy - Jx) * ox * oy) * iJz
-        nox = ox + h * (Mx - crx * mx_ - (Jz - Jy) * my_ * mz_) * iJx
-        noy = oy + h * (My - cry * my_ - (Jx - Jz) * mz_ * mx_) * iJy
-        noz = oz + h * (Mz - crz * mz_ - (Jy - Jx) * mx_ * my_) * iJz
-        # attitude: q <- q (x) exp(theta / 2), theta = h (omega + omega+) / 2
-        tx, ty, tz = h2 * (ox + nox), h2 * (oy + noy), h2 * (oz + noz)
-        ang = math.sqrt(tx * tx + ty * ty + tz * tz)
-        if ang < 1e-9:
-            cw, sk = 1.0 - ang * ang / 8.0, 0.5
-        else:
-            cw, sk = math.cos(0.5 * ang), math.sin(0.5 * ang) / ang
-        dx, dy, dz = sk * tx, sk * ty, sk * tz
-        nqw = qw * cw - qx * dx - qy * dy - qz * dz
-        nqx = qw * dx + qx * cw + qy * dz - qz * dy
-        nqy = qw * dy - qx * dz + qy * cw + qz * dx
-        nqz = qw * dz + qx * dy - qy * dx + qz * cw
-        inv = 1.0 / math.sqrt(nqw * nqw + nqx * nqx + nqy * nqy + nqz * nqz)
-        qw, qx, qy, qz = nqw * inv, nqx * inv, nqy * inv, nqz * inv
-        s00, s01, s02, s10, s11, s12, s20, s21, s22 = _R9(qw, qx, qy, qz)
-        # translation, eqs. (1)-(2): drag at the midpoint body velocity (explicit midpoint in F_b)
-        bx = vx + h2 * ((Fx - ctx * vx) * im + g * r20 - (oy * vz - oz * vy))
-        by = vy + h2 * ((Fy - cty * vy) * im + g * r21 - (oz * vx - ox * vz))
-        bz = vz + h2 * ((Fz - ctz * vz) * im + g * r22 - (ox * vy - oy * vx))
-        Fx, Fy, Fz = Fx - ctx * bx, Fy - cty * by, Fz - ctz * bz
-        hm2 = h2 * im  # h * mean(R, R+) F / m
-        ax = hm2 * ((r00 + s00) * Fx + (r01 + s01) * Fy + (r02 + s02) * Fz)
-        ay = hm2 * ((r10 + s10) * Fx + (r11 + s11) * Fy + (r12 + s12) * Fz)
-        az = hm2 * ((r20 + s20) * Fx + (r21 + s21) * Fy + (r22 + s22) * Fz) + h * g
-        vnx = r00 * vx + r01 * vy + r02 * vz
-        vny = r10 * vx + r11 * vy + r12 * vz
-        vnz = r20 * vx + r21 * vy + r22 * vz
-        px += h * vnx + h2 * ax
-        py += h * vny + h2 * ay
-        pz += h * vnz + h2 * az
-        vnx, vny, vnz = vnx + ax, vny + ay, vnz + az
-        vx = s00 * vnx + s10 * vny + s20 * vnz  # v_b+ = R+^T v_n+
-        vy = s01 * vnx + s11 * vny + s21 * vnz
-        vz = s02 * vnx + s12 * vny + s22 * vnz
-        ox, oy, oz = nox, noy, noz
-        t = t_end
-
-    # keep the clock on the dt grid (t = k dt exactly when it started there)
-    k = round(float(state.t) / dt)
-    t = (k + 1) * dt if abs(float(state.t) - k * dt) <= 1e-9 * max(1.0, abs(state.t)) else float(state.t) + dt
-    d.last_R = ((qw, qx, qy, qz), (s00, s01, s02, s10, s11, s12, s20, s21, s22))
-    buf = np.array([px, py, pz, vx, vy, vz, qw, qx, qy, qz, ox, oy, oz, *w, x0, x1, x2, u0, u1, u2])
-    return PlantState(t, buf[0:3], buf[3:6], buf[6:10], buf[10:13], buf[13:21], buf[21:24], buf[24:27])
+def _outputs_buf(state: PlantState, params: PlantParams) -> np.ndarray:
+    d: _Derived = params._derived
+    c = d.coeffs(params, 1e-3)   # only the h-independent constants of K are used
+    return plant_outputs_kernel(float(state.t), _arr(state.p_n, 3, "p_n"), _arr(state.v_b, 3, "v_b"),
+                                _arr(state.q, 4, "q"), _arr(state.omega_b, 3, "omega_b"), _arr(state.w, 8, "w"),
+                                _arr(state.xi, 3, "xi"), _arr(state.xi_dot, 3, "xi_dot"), c.K, c.Gk,
+                                np.empty(_NOUT))
 
 
 def outputs(state: PlantState, params: PlantParams) -> PlantOutputs:
-    """Observable quantities of ``state`` (see :class:`PlantOutputs`); contact force by eq. (9)."""
-    d: _Derived = params._derived
-    t = float(state.t)
-    try:
-        px, py, pz = state.p_n.tolist()
-        vx, vy, vz = state.v_b.tolist()
-        qw, qx, qy, qz = state.q.tolist()
-        ox, oy, oz = state.omega_b.tolist()
-        w = state.w.tolist()
-        x0, x1, x2 = state.xi.tolist()
-        u0, u1, u2 = state.xi_dot.tolist()
-        if len(w) != 8:
-            raise ValueError
-    except (AttributeError, ValueError, TypeError):
-        px, py, pz = _vec(state.p_n, 3, "p_n")
-        vx, vy, vz = _vec(state.v_b, 3, "v_b")
-        qw, qx, qy, qz = _vec(state.q, 4, "q")
-        ox, oy, oz = _vec(state.omega_b, 3, "omega_b")
-        w = _vec(state.w, 8, "w")
-        x0, x1, x2 = _vec(state.xi, 3, "xi")
-        u0, u1, u2 = _vec(state.xi_dot, 3, "xi_dot")
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _R9_cached(d, qw, qx, qy, qz)
-    theta = -math.asin(max(-1.0, min(1.0, r20)))
-    phi = math.atan2(r21, r22)
-    psi = math.atan2(r10, r00)
-    abx, aby, abz = d.a_b
-    rax, ray, raz = d.r_a_b
-    sx, sy, sz = d.rxa
-    anx = r00 * abx + r01 * aby + r02 * abz
-    any_ = r10 * abx + r11 * aby + r12 * abz
-    anz = r20 * abx + r21 * aby + r22 * abz
-    s, sd = arm_offset(t, params.arm)
-    rcx, rcy, rcz = rax + s * abx, ray + s * aby, raz + s * abz
-    pcx = px + r00 * rcx + r01 * rcy + r02 * rcz
-    pcy = py + r10 * rcx + r11 * rcy + r12 * rcz
-    pcz = pz + r20 * rcx + r21 * rcy + r22 * rcz
-    pTx, pTy, pTz = d.p_T0
-    pen = anx * (pcx - pTx - x0) + any_ * (pcy - pTy - x1) + anz * (pcz - pTz - x2)
-    rate = (abx * vx + aby * vy + abz * vz + ox * sx + oy * sy + oz * sz + sd
-            - (anx * u0 + any_ * u1 + anz * u2))
-    F = contact_magnitude(pen, rate, params.contact) if t >= d.T1 else 0.0
-    delta = pen if pen > 0.0 else 0.0
-    delta_dot = rate if pen > 0.0 else 0.0
-    buf = np.array([
-        px, py, pz,
-        r00 * vx + r01 * vy + r02 * vz, r10 * vx + r11 * vy + r12 * vz, r20 * vx + r21 * vy + r22 * vz,
-        vx, vy, vz, phi, theta, psi,
-        r00, r01, r02, r10, r11, r12, r20, r21, r22,
-        ox, oy, oz,
-        F * anx, F * any_, F * anz,
-        -F * abx, -F * aby, -F * abz, -F * sx, -F * sy, -F * sz,
-        anx, any_, anz, pcx, pcy, pcz, x0, x1, x2, u0, u1, u2, *w, *d.rotors(w, w, 0.0, 0.0, 0.0)[1]])
-    # positional, in field order: t p_n v_n v_b eta R_nb omega_b w w_b f_T_n w_e_b delta delta_dot s s_dot
-    # a_n p_c_n xi xi_dot (w_b by the same unrolled eq. (4) as step(), with w held: mean of w^2 = w^2)
-    return PlantOutputs(t, buf[0:3], buf[3:6], buf[6:9], buf[9:12], buf[12:21].reshape(3, 3), buf[21:24],
-                        buf[45:53], buf[53:59], buf[24:27], buf[27:33], delta, delta_dot, s, sd,
-                        buf[33:36], buf[36:39], buf[39:42], buf[42:45])
+    """Observable quantities of ``state`` (see :class:`PlantOutputs`); contact force by eq. (9)
+    (compiled: :func:`plant_outputs_kernel`)."""
+    b = _outputs_buf(state, params)
+    return PlantOutputs(float(state.t), b[0:3], b[3:6], b[6:9], b[9:12], b[12:21].reshape(3, 3), b[21:24],
+                        b[45:53], b[53:59], b[24:27], b[27:33], float(b[59]), float(b[60]), float(b[61]),
+                        float(b[62]), b[33:36], b[36:39], b[39:42], b[42:45])
 
 
 def contact_truth(state: PlantState, params: PlantParams) -> tuple[np.ndarray, np.ndarray]:
-    """``(f_T_n, a_n)`` of :func:`outputs` alone, for loops that need only the contact truth per step.
-
-    Same numbers as ``outputs(state, params).f_T_n`` and ``.a_n`` at a fraction of the cost (the batch
-    metrics need p_n and xi, which are state fields, plus these two).
-    """
-    d: _Derived = params._derived
-    t = float(state.t)
-    px, py, pz = _vec(state.p_n, 3, "p_n")
-    vx, vy, vz = _vec(state.v_b, 3, "v_b")
-    qw, qx, qy, qz = _vec(state.q, 4, "q")
-    ox, oy, oz = _vec(state.omega_b, 3, "omega_b")
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _R9_cached(d, qw, qx, qy, qz)
-    abx, aby, abz = d.a_b
-    anx = r00 * abx + r01 * aby + r02 * abz
-    any_ = r10 * abx + r11 * aby + r12 * abz
-    anz = r20 * abx + r21 * aby + r22 * abz
-    F = 0.0
-    if t >= d.T1:
-        x0, x1, x2 = _vec(state.xi, 3, "xi")
-        u0, u1, u2 = _vec(state.xi_dot, 3, "xi_dot")
-        sx, sy, sz = d.rxa
-        pTx, pTy, pTz = d.p_T0
-        s, sd = arm_offset(t, params.arm)
-        pen = anx * (px - pTx - x0) + any_ * (py - pTy - x1) + anz * (pz - pTz - x2) + d.abr + s
-        rate = (abx * vx + aby * vy + abz * vz + ox * sx + oy * sy + oz * sz + sd
-                - (anx * u0 + any_ * u1 + anz * u2))
-        F = contact_magnitude(pen, rate, params.contact)
-    buf = np.array([F * anx, F * any_, F * anz, anx, any_, anz])
-    return buf[0:3], buf[3:6]
+    """``(f_T_n, a_n)`` of :func:`outputs` alone, for loops that need only the contact truth per step
+    (the same kernel: the same numbers)."""
+    b = _outputs_buf(state, params)
+    return b[24:27], b[33:36]
