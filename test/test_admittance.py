@@ -148,54 +148,46 @@ def test_aa_bounds_must_contain_ideal(aa, fa):
     assert np.allclose(Kr, 16.0 / 9.0) and np.allclose(K1, 4.0 - 16.0 / 9.0)
 
 
-def test_fast_aa_step_equals_numpy_reference(aa, fa):
-    """The plain-float hot path and the vectorised reference implement the same arithmetic."""
-    from ftx8_control.admittance import aa_step_numpy
-    s1 = aa_init(aa, fa, np.array([1.0, 1.0, -1.0, 0.2]), np.zeros(4), DT)
-    s2 = aa_init(aa, fa, np.array([1.0, 1.0, -1.0, 0.2]), np.zeros(4), DT)
-    rng = np.random.default_rng(3)
-    for k in range(3000):
-        r, rd, rdd = _ref(k * DT)
-        inp = _inp(r + np.array([1.0, 1.0, -1.0, 0.2]), rd, rdd, f=rng.normal(0.0, 20.0, 4))
-        s1, o1 = aa_step(s1, inp, aa, DT)
-        s2, o2 = aa_step_numpy(s2, inp, aa, DT)
-    assert np.allclose(s1.theta, s2.theta, rtol=1e-9, atol=1e-12)
-    for name in ("q_sp", "q_sp_dot", "q_sp_ddot", "M_hat", "e_m", "V_m", "V_c"):
-        assert np.allclose(getattr(o1, name), getattr(o2, name), rtol=1e-9, atol=1e-12), name
-
-
 def _outer_band_fraction(theta, box):
     """Share of the parameters where the projection formula acts (f(theta) > 0)."""
     z = (theta - box.c) * box.inv_h
     return float(np.mean((1.0 + box.eps) * z * z - 1.0 > 0.0))
 
 
-def test_fast_aa_step_equals_numpy_reference_with_projection_active(aa, fa):
+def test_aa_step_projection_active_is_proj_euler_per_element(aa, fa):
     """Every gain started in the outer band of its box (f > 0), one channel's just outside its box
-    (the clamp puts it on the face), all driven by a large force: the inline projection of the hot
-    path (inner-band shortcut, formula, clamp) equals the vectorised euler_project of the reference."""
-    from ftx8_control.admittance import aa_step_numpy
+    (the clamp puts it on the face), all driven by a large force: each new gain is mrac.proj_euler
+    (inner-band shortcut, formula, clamp) of the old one with the adaptive law's rate (module doc)."""
+    from ftx8_control.mrac import proj_euler
     s1 = aa_init(aa, fa, np.zeros(4), np.zeros(4), DT)
-    s2 = aa_init(aa, fa, np.zeros(4), np.zeros(4), DT)
     box = s1.consts.box
     start = np.where(np.arange(7)[:, None] % 2 == 0, box.lo + 0.02 * (box.hi - box.lo),
                      box.hi - 0.02 * (box.hi - box.lo)) * np.ones((1, 4))
     start[:, 3] = np.where(np.arange(7) % 2 == 0, box.lo[:, 3] - 0.1, box.hi[:, 3] + 0.1)
     s1.theta[:] = start
-    s2.theta[:] = start
     assert _outer_band_fraction(s1.theta, box) == 1.0
     rng = np.random.default_rng(11)
     active = []
+    G = np.array([-aa.Gamma_1, -aa.Gamma_2, -aa.Gamma_r, aa.Gamma_d, aa.Gamma_a1, aa.Gamma_a0, -aa.Gamma_b])
     for k in range(2000):
         r, rd, rdd = _ref(k * DT)
         inp = _inp(r, rd, rdd, f=rng.normal(0.0, 40.0, 4))
+        old = s1
         s1, o1 = aa_step(s1, inp, aa, DT)
-        s2, o2 = aa_step_numpy(s2, inp, aa, DT)
+        # the laws' rates from the step's own outputs (Sec. 3.2): sigma = (P01 e1 + P11 e2) b, ...
+        c = old.consts
+        e1, e2 = o1.e_m[:, 0], o1.e_m[:, 1]
+        rr = inp.r - old.origin
+        sigma = (c.P01 * e1 + c.P11 * e2) * old.theta[6]
+        ec, ecd = old.x1 - rr, old.x2 - inp.r_dot
+        sc = c.Pc[:, 0, 1] * (ec - old.xm1) + c.Pc[:, 1, 1] * (ecd - old.xm2)
+        rates = G[:, None] * np.array([old.x1 * sigma, old.x2 * sigma, rr * sigma, sigma, ecd * sc,
+                                       ec * sc, inp.w_hat * sc])
+        want = np.array([[proj_euler(old.theta[j, i], rates[j, i], box.bands[4 * j + i], DT)
+                          for i in range(4)] for j in range(7)])
+        assert np.allclose(s1.theta, want, rtol=1e-12, atol=1e-12 * (box.hi - box.lo))
         if k == 0:      # clamped onto the faces
             assert np.array_equal(s1.theta[:, 3], np.where(np.arange(7) % 2 == 0, box.lo[:, 3],
                                                            box.hi[:, 3]))
         active.append(_outer_band_fraction(s1.theta, box))
     assert min(active) > 0.1      # the formula acted on part of the gains at every step
-    assert np.allclose(s1.theta, s2.theta, rtol=1e-9, atol=1e-12)
-    for name in ("q_sp", "q_sp_dot", "q_sp_ddot", "M_hat", "e_m", "V_m", "V_c"):
-        assert np.allclose(getattr(o1, name), getattr(o2, name), rtol=1e-9, atol=1e-12), name

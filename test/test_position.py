@@ -113,54 +113,37 @@ def test_nan_rejected_and_bounds_checked(env):
         with_overrides(pp, Kr_bounds=[20.0, 40.0])            # K_r* = 16 outside
 
 
-def test_fast_position_step_equals_numpy_reference(env):
-    from ftx8_control.position import position_step_numpy
-    from ftx8_control.rotation import quat_from_euler
-    vp, pp, _ = env
-    rng = np.random.default_rng(5)
-    s1 = position_init(pp, vp, np.array([0.1, 0.2, -0.3]), np.zeros(3), Q0, DT, Lam=controller_lambda(vp, RM))
-    s2 = position_init(pp, vp, np.array([0.1, 0.2, -0.3]), np.zeros(3), Q0, DT, Lam=controller_lambda(vp, RM))
-    w = hover_rotor_speeds(vp, controller_lambda(vp, RM))
-    for k in range(2000):
-        q = quat_from_euler(*rng.normal(0.0, 0.1, 3))
-        inp = PositionInputs(rng.normal(0.0, 1.0, 3), rng.normal(0.0, 1.0, 3), rng.normal(0.0, 1.0, 3),
-                             q, w * rng.uniform(0.8, 1.2, 8))
-        s1, o1 = position_step(s1, inp, pp, DT)
-        s2, o2 = position_step_numpy(s2, inp, pp, DT)
-    assert np.allclose(s1.theta, s2.theta, rtol=1e-9, atol=1e-12)
-    for name in ("a_cmd", "e_p", "V_p", "Phi", "x_ref"):
-        assert np.allclose(getattr(o1, name), getattr(o2, name), rtol=1e-9, atol=1e-12), name
-
-
-def test_fast_position_step_equals_numpy_reference_with_projection_active(env):
+def test_position_step_projection_active_is_proj_euler_per_element(env):
     """Gains started in the outer band of their boxes (one axis just outside: the clamp puts it on
-    the face) and driven hard: the inline projection of the hot path equals euler_project of the
-    vectorised reference."""
-    from ftx8_control.position import position_step_numpy
-    from ftx8_control.rotation import quat_from_euler
+    the face) and driven hard: each new gain is mrac.proj_euler of the old one with the rate of
+    eq. (14)'s laws computed from the step's own outputs (regressor, tracking error)."""
+    from ftx8_control.mrac import proj_euler
+    from ftx8_control.rotation import R_from_quat, quat_from_euler
     vp, pp, _ = env
     rng = np.random.default_rng(8)
     s1 = position_init(pp, vp, np.zeros(3), np.zeros(3), Q0, DT, Lam=controller_lambda(vp, RM))
-    s2 = position_init(pp, vp, np.zeros(3), np.zeros(3), Q0, DT, Lam=controller_lambda(vp, RM))
     box = s1.consts.box
     start = np.where(np.arange(7)[None, :] % 2 == 0, box.lo + 0.02 * (box.hi - box.lo),
                      box.hi - 0.02 * (box.hi - box.lo))
     start[2] = np.where(np.arange(7) % 2 == 0, box.lo[2] - 0.1, box.hi[2] + 0.1)
     s1.theta[:] = start
-    s2.theta[:] = start
     w = hover_rotor_speeds(vp, controller_lambda(vp, RM))
     outer = []
     for k in range(2000):
         q = quat_from_euler(*rng.normal(0.0, 0.1, 3))
         inp = PositionInputs(rng.normal(0.0, 3.0, 3), rng.normal(0.0, 3.0, 3), rng.normal(0.0, 3.0, 3),
                              q, w * rng.uniform(0.8, 1.2, 8))
+        old = s1
         s1, o1 = position_step(s1, inp, pp, DT)
-        s2, o2 = position_step_numpy(s2, inp, pp, DT)
+        c = old.consts
+        sigma = c.P01 * o1.e_p[:, 0] + c.P11 * o1.e_p[:, 1]
+        reg = np.column_stack([inp.p_n - old.origin, R_from_quat(q) @ inp.v_b, inp.q_sp - old.origin,
+                               o1.Phi, np.ones(3)])
+        want = np.array([[proj_euler(old.theta[i, j], c.G[j] * reg[i, j] * sigma[i], box.bands[7 * i + j], DT)
+                          for j in range(7)] for i in range(3)])
+        assert np.allclose(s1.theta, want, rtol=1e-12, atol=1e-12 * (box.hi - box.lo))
         if k == 0:      # clamped onto the faces
             assert np.array_equal(s1.theta[2], np.where(np.arange(7) % 2 == 0, box.lo[2], box.hi[2]))
         z = (s1.theta - box.c) * box.inv_h
         outer.append(np.mean((1.0 + box.eps) * z * z > 1.0))
     assert min(outer) > 0.1       # the formula acted on part of the gains at every step
-    assert np.allclose(s1.theta, s2.theta, rtol=1e-9, atol=1e-12)
-    for name in ("a_cmd", "e_p", "V_p", "Phi", "x_ref"):
-        assert np.allclose(getattr(o1, name), getattr(o2, name), rtol=1e-9, atol=1e-12), name

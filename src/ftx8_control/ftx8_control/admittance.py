@@ -31,22 +31,25 @@ its box and M_hat, C_hat, K_hat, b_hat > 0 whatever the input. Positions enter t
 relative to the initial reference r(0) (task-relative coordinates; the filter is translation
 invariant, so this changes no response, only the scale of the regressor).
 
-Numpy/scipy only; no rclpy.
+Init with numpy/scipy; the step kernels are compiled (:mod:`.jit`, one source: ``NUMBA_DISABLE_JIT=1``
+runs them interpreted). No rclpy.
 """
 from __future__ import annotations
 
 import dataclasses
-from math import isfinite as _isfinite
+import math
 
 import numpy as np
 
 from ftx8_interfaces_py.config import ConfigError, param
 
 from .checks import check_finite
-from .mrac import ProjBox, euler_project, inner_band, lyap, proj_euler, second_order_zoh, sigma_and_quad
+from .jit import cached_vector, njit
+from .mrac import ProjBox, inner_band, lyap, proj_euler, second_order_zoh, sigma_and_quad
 
 __all__ = ["FAParams", "AAParams", "AdmittanceInputs", "AdmittanceOutputs", "FAState", "AAState",
-           "fa_init", "fa_step", "aa_init", "aa_step", "aa_step_numpy", "fa_gains", "second_order_zoh"]
+           "fa_init", "fa_step", "fa_kernel", "aa_init", "aa_step", "aa_kernel", "fa_gains",
+           "second_order_zoh"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -146,13 +149,6 @@ def _check_inputs(block, inp: AdmittanceInputs):
     check_finite(block, r=inp.r, r_dot=inp.r_dot, r_ddot=inp.r_ddot, w_hat=inp.w_hat)
 
 
-def _pair(a, b):
-    out = np.empty((len(a), 2))
-    out[:, 0] = a
-    out[:, 1] = b
-    return out
-
-
 _NAN4 = np.full(4, np.nan)
 _NAN42 = np.full((4, 2), np.nan)
 
@@ -181,33 +177,41 @@ def fa_init(params: FAParams, dt: float) -> FAState:
     return st
 
 
+@njit
+def fa_kernel(rows, e, e_dot, r, r_dot, r_ddot, f_hat, out):
+    """Eq. (5) per channel over arrays, into ``out`` (20): q_sp, q_sp', q_sp'' at t_k, then the
+    filter state e, e' at t_{k+1}: ``e+ = Phi00 e + Phi01 e' + Gam0 f``, ``e'+ = Phi10 e + Phi11 e' +
+    Gam1 f``, ``e'' = (f - C e' - K e) / M``. ``rows`` (4, 9): Phi00 Phi01 Phi10 Phi11 Gam0 Gam1 M C K.
+    Returns False (``out`` untouched) when an input is not finite."""
+    tot = 0.0
+    for i in range(4):
+        tot += r[i] + r_dot[i] + r_ddot[i] + f_hat[i]
+    if not math.isfinite(tot):
+        return False
+    for i in range(4):
+        P00, P01, P10, P11, G0, G1, M, C, K = (rows[i, 0], rows[i, 1], rows[i, 2], rows[i, 3], rows[i, 4],
+                                               rows[i, 5], rows[i, 6], rows[i, 7], rows[i, 8])
+        ei, edi, f = e[i], e_dot[i], f_hat[i]
+        out[i] = r[i] + ei
+        out[4 + i] = r_dot[i] + edi
+        out[8 + i] = r_ddot[i] + (f - C * edi - K * ei) / M
+        out[12 + i] = P00 * ei + P01 * edi + G0 * f
+        out[16 + i] = P10 * ei + P11 * edi + G1 * f
+    return True
+
+
 def fa_step(state: FAState, inputs: AdmittanceInputs, params: FAParams, dt: float):
     """Eq. (5): outputs the setpoint at t_k, advances the filter to t_{k+1} (exact ZOH on f_hat).
 
-    Plain floats per channel (the same IEEE operations as the numpy form
-    ``e_n = Phi00 e + Phi01 e' + Gam0 f`` ...); the entry check is one ``math.isfinite`` over the
-    sum of every input.
+    Compiled (:func:`fa_kernel`); the outputs and the new state are views of one fresh array.
     """
-    r_l = inputs.r.tolist()
-    rd_l, rdd_l, f_l = inputs.r_dot.tolist(), inputs.r_ddot.tolist(), inputs.w_hat.tolist()
-    if not _isfinite(sum(r_l) + sum(rd_l) + sum(rdd_l) + sum(f_l)):
-        _check_inputs("fa_admittance", inputs)
     k = state.fast
     if k is None:
         k = _fa_fast(state)
     rows, a1, a0, b = k
-    e_l, ed_l = state.e.tolist(), state.e_dot.tolist()
-    out = [0.0] * 20    # q_sp, q_sp_dot, q_sp_ddot, new e, new e_dot
-    for i in range(4):
-        P00, P01, P10, P11, G0, G1, M, C, K = rows[i]
-        e, ed, f = e_l[i], ed_l[i], f_l[i]
-        out[i] = r_l[i] + e
-        out[4 + i] = rd_l[i] + ed
-        out[8 + i] = rdd_l[i] + (f - C * ed - K * e) / M
-        out[12 + i] = P00 * e + P01 * ed + G0 * f
-        out[16 + i] = P10 * e + P11 * ed + G1 * f
-    ob = np.array(out, float)
-    # positional construction in field order (half the cost of keywords):
+    ob = np.empty(20)
+    if not fa_kernel(rows, state.e, state.e_dot, inputs.r, inputs.r_dot, inputs.r_ddot, inputs.w_hat, ob):
+        _check_inputs("fa_admittance", inputs)
     # FAState(e, e_dot, Phi, Gam, M, C, K, fast)
     new = FAState(ob[12:16], ob[16:20], state.Phi, state.Gam, state.M, state.C, state.K, k)
     # AdmittanceOutputs(q_sp, q_sp_dot, q_sp_ddot, K_q1, K_q2, K_qr, K_qd, a1, a0, b, M_hat, C_hat,
@@ -219,10 +223,10 @@ def fa_step(state: FAState, inputs: AdmittanceInputs, params: FAParams, dt: floa
 
 
 def _fa_fast(state: FAState):
-    """(per-channel float tuples, a1 = C/M, a0 = K/M, b = 1/M): the constants of :func:`fa_step`."""
+    """(rows (4, 9), a1 = C/M, a0 = K/M, b = 1/M): the constants of :func:`fa_kernel`."""
     P, G = state.Phi, state.Gam
-    rows = [tuple(float(v) for v in (P[i, 0, 0], P[i, 0, 1], P[i, 1, 0], P[i, 1, 1], G[i, 0], G[i, 1],
-                                     state.M[i], state.C[i], state.K[i])) for i in range(len(state.M))]
+    rows = np.array([[P[i, 0, 0], P[i, 0, 1], P[i, 1, 0], P[i, 1, 1], G[i, 0], G[i, 1], state.M[i],
+                      state.C[i], state.K[i]] for i in range(len(state.M))], float)
     return rows, state.C / state.M, state.K / state.M, 1.0 / state.M
 
 
@@ -272,26 +276,18 @@ class AAState:
 AA_ROWS = ("K1", "K2", "Kr", "Kd", "a1", "a0", "b")
 
 
-class _FastAA(list):
-    """Per-channel constants as floats (list of 4 tuples) plus the projection boxes.
+class _FastAA:
+    """What :func:`aa_kernel` takes, per channel: ``rows`` (4, 25) = w, zeta, P00 P01 P11, Pc00 Pc01
+    Pc11, Phi_r (4), Gamma_r (2, incl. w^2), Gamma_u (2), Phi_c (4), Gamma_c (2, incl. b*), a1*, a0*,
+    b*; ``bands`` (4, 7, 7): the :func:`.mrac.inner_band` of parameter row j of channel i."""
 
-    ``box[j][i]`` is the (lo, hi, c, inv_h, eps) tuple of parameter row j, channel i; ``flat_box``
-    holds the same for the row-major flat index 4 j + i, as (in_lo, in_hi, lo, hi, c, inv_h, eps)
-    where (in_lo, in_hi) is a band strictly inside {f <= 0}: there Proj(theta, y) = y exactly and
-    the step skips the projection formula (same result, see :func:`.mrac.proj_euler`).
-    """
+    __slots__ = ("rows", "bands")
 
     def __init__(self, rows, box):
-        super().__init__(tuple(float(v) for v in r) for r in rows)
-        self.box = [[tuple(float(v) for v in b) for b in row] for row in box]
-        self.flat_box = tuple(inner_band(b) for row in self.box for b in row)
-        n = len(self)
-        # per channel: (w^2, -w^2, 2 zeta w), each computed exactly as the step's expressions
-        # evaluate them left to right, so hoisting them changes no bit
-        self.derived = tuple((r[0] * r[0], -(r[0] * r[0]), 2.0 * r[1] * r[0]) for r in self)
-        # per channel: the 7 inner-band boxes and the flat index 24 + 4 j + i of theta_j in the new state
-        self.ch_box = tuple(tuple(self.flat_box[n * j + i] for j in range(7)) for i in range(n))
-        self.ch_idx = tuple(tuple(6 * n + n * j + i for j in range(7)) for i in range(n))
+        self.rows = np.array(rows, float)
+        n = len(self.rows)
+        flat = [[inner_band(tuple(float(v) for v in b)) for b in row] for row in box]   # [j][i]
+        self.bands = np.array([[flat[j][i] for j in range(7)] for i in range(n)], float)
 
 
 def aa_ideal_gains(M_hat, C_hat, K_hat, w, zeta):
@@ -349,146 +345,105 @@ def aa_init(params: AAParams, fa: FAParams, r0, r_dot0, dt: float) -> AAState:
                    theta=np.array([K1, K2, Kr, Kd, a1, a0, b]))
 
 
-def aa_step(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: float):
-    """One AA sample (module doc). Outputs at t_k, state advanced to t_{k+1}.
+def _aa_gains(p: AAParams) -> np.ndarray:
+    return np.array([p.Gamma_1, p.Gamma_2, p.Gamma_r, p.Gamma_d, p.Gamma_a1, p.Gamma_a0, p.Gamma_b], float)
 
-    Plain Python floats per channel (numpy costs ~1 us per operation on 4-vectors); the same
-    arithmetic as :func:`aa_step_numpy`, which the tests compare it with. The entry check is one
-    ``math.isfinite`` over the sum of every input; the outputs and the new state are each views of
-    one fresh array per step (never shared with another step).
-    """
-    r_l = inputs.r.tolist()
-    rd_l, rdd_l, f_l = inputs.r_dot.tolist(), inputs.r_ddot.tolist(), inputs.w_hat.tolist()
-    if not _isfinite(sum(r_l) + sum(rd_l) + sum(rdd_l) + sum(f_l)):
-        _check_inputs("aa_admittance", inputs)
-    c = state.consts
-    s = state
-    k = c.fast
-    o_l = s.origin.tolist()
-    th = s.theta.T.tolist()                 # per channel [K1, K2, Kr, Kd, a1, a0, b]
-    x1_l, x2_l, xr1_l, xr2_l = s.x1.tolist(), s.x2.tolist(), s.xr1.tolist(), s.xr2.tolist()
-    xm1_l, xm2_l = s.xm1.tolist(), s.xm2.tolist()
-    G1, G2, Gr_, Gd, Ga1, Ga0, Gb = params.Gamma_1, params.Gamma_2, params.Gamma_r, params.Gamma_d, \
-        params.Gamma_a1, params.Gamma_a0, params.Gamma_b
+
+@njit
+def aa_kernel(rows, bands, G, origin, x1, x2, xr1, xr2, xm1, xm2, theta, r, r_dot, r_ddot, f_hat, dt, out):
+    """One AA sample over arrays (module doc), into ``out`` (120): the new state x1, x2, xr1, xr2,
+    xm1, xm2 (4 each), theta (7 x 4, row-major) at 0..51, then the outputs at t_k: q_sp, q_sp',
+    q_sp'' (4 each), theta (28, the gains used), M_hat, C_hat, K_hat (4 each), e_m (4 x 2), V_m, V_c.
+    ``G`` = the seven adaptation gains Gamma_1, Gamma_2, Gamma_r, Gamma_d, Gamma_a1, Gamma_a0,
+    Gamma_b. Returns False (``out`` untouched) when an input is not finite."""
+    tot = 0.0
+    for i in range(4):
+        tot += r[i] + r_dot[i] + r_ddot[i] + f_hat[i]
+    if not math.isfinite(tot):
+        return False
+    G1, G2, Gr_, Gd, Ga1, Ga0, Gb = G[0], G[1], G[2], G[3], G[4], G[5], G[6]
     iG1, iG2, iGr, iGd = 1.0 / G1, 1.0 / G2, 1.0 / Gr_, 1.0 / Gd
-    nG1, nG2, nGr, nGb = -G1, -G2, -Gr_, -Gb
-    # out: q_sp, q_sp_ddot, M_hat, C_hat, K_hat, V_m, V_c (4 each), e_m (4 x 2)
-    out = [0.0] * 36
-    # new state: x1, x2, xr1, xr2, xm1, xm2 (4 each), theta (7 x 4, row-major)
-    ns = [0.0] * 52
-    for i, cst, dv, thi, bxi, ixi in zip(range(4), k, k.derived, th, k.ch_box, k.ch_idx):
-        (w, zeta, P00, P01, P11, Pc00, Pc01, Pc11, F00, F01, F10, F11, R0, R1, U0, U1, C00, C01,
-         C10, C11, M0, M1, a1s, a0s, bs) = cst
-        w2, nw2, tzw = dv
-        K1, K2, Kr, Kd, a1, a0, b = thi
-        oi = o_l[i]
-        rr, rd, rdd, f = r_l[i] - oi, rd_l[i], rdd_l[i], f_l[i]
-        q, qd = x1_l[i], x2_l[i]
+    for i in range(4):
+        c = rows[i]
+        w, zeta, P00, P01, P11, Pc00, Pc01, Pc11 = c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]
+        F00, F01, F10, F11, R0, R1, U0, U1 = c[8], c[9], c[10], c[11], c[12], c[13], c[14], c[15]
+        C00, C01, C10, C11, M0, M1, a1s, a0s, bs = c[16], c[17], c[18], c[19], c[20], c[21], c[22], c[23], c[24]
+        w2 = w * w
+        nw2 = -(w * w)
+        tzw = 2.0 * zeta * w
+        K1, K2, Kr, Kd, a1, a0, b = (theta[0, i], theta[1, i], theta[2, i], theta[3, i], theta[4, i],
+                                     theta[5, i], theta[6, i])
+        oi = origin[i]
+        rr, rd, rdd, f = r[i] - oi, r_dot[i], r_ddot[i], f_hat[i]
+        q, qd = x1[i], x2[i]
+        # the hats of the compliance parameters: M = 1/b, C = a1/b, K = a0/b (eq. 8)
         M_hat = 1.0 / b
         C_hat = a1 * M_hat
         K_hat = a0 * M_hat
         ec, ecd = q - rr, qd - rd
+        # direct-MRAC input with the known matched term nu (module doc)
         nu = f + M_hat * rdd + C_hat * rd + K_hat * rr
         u = K1 * q + K2 * qd + Kr * rr - nu - Kd
         qdd = (u + nu - C_hat * qd - K_hat * q) * b
         delta = qdd - (nw2 * q - tzw * qd + w2 * rr)
-        xr1, xr2 = xr1_l[i], xr2_l[i]
-        e1, e2 = q - xr1, qd - xr2
+        e1, e2 = q - xr1[i], qd - xr2[i]
         sigma, V_e = sigma_and_quad(P00, P01, P11, e1, e2)
         sigma *= b
-        xm1, xm2 = xm1_l[i], xm2_l[i]
-        c1, c2 = ec - xm1, ecd - xm2
+        c1, c2 = ec - xm1[i], ecd - xm2[i]
         sigma_c, vc = sigma_and_quad(Pc00, Pc01, Pc11, c1, c2)
+        # Lyapunov values with the ideal gains of the current hats / the compliance model
         d1 = K1 - (K_hat - M_hat * w2)
         d2 = K2 - (C_hat - tzw * M_hat)
         d3 = Kr - M_hat * w2
-        out[20 + i] = V_e + d1 * d1 * iG1 + d2 * d2 * iG2 + d3 * d3 * iGr + Kd * Kd * iGd
+        out[112 + i] = V_e + d1 * d1 * iG1 + d2 * d2 * iG2 + d3 * d3 * iGr + Kd * Kd * iGd
         if Ga1 > 0.0:
-            vc += (a1 - a1s) ** 2 / Ga1
+            vc += (a1 - a1s) * (a1 - a1s) / Ga1
         if Ga0 > 0.0:
-            vc += (a0 - a0s) ** 2 / Ga0
+            vc += (a0 - a0s) * (a0 - a0s) / Ga0
         if Gb > 0.0:
-            vc += (b - bs) ** 2 / Gb
-        out[24 + i] = vc
-        ns[i] = F00 * q + F01 * qd + R0 * rr + U0 * delta
-        ns[4 + i] = F10 * q + F11 * qd + R1 * rr + U1 * delta
-        ns[8 + i] = F00 * xr1 + F01 * xr2 + R0 * rr
-        ns[12 + i] = F10 * xr1 + F11 * xr2 + R1 * rr
-        ns[16 + i] = C00 * xm1 + C01 * xm2 + M0 * f
-        ns[20 + i] = C10 * xm1 + C11 * xm2 + M1 * f
-        out[i] = q + oi
-        out[4 + i] = qdd
-        out[8 + i], out[12 + i], out[16 + i] = M_hat, C_hat, K_hat
-        out[28 + 2 * i], out[29 + 2 * i] = e1, e2
+            vc += (b - bs) * (b - bs) / Gb
+        out[116 + i] = vc
+        # advance: filter around the reference model, both reference models exactly
+        out[i] = F00 * q + F01 * qd + R0 * rr + U0 * delta
+        out[4 + i] = F10 * q + F11 * qd + R1 * rr + U1 * delta
+        out[8 + i] = F00 * xr1[i] + F01 * xr2[i] + R0 * rr
+        out[12 + i] = F10 * xr1[i] + F11 * xr2[i] + R1 * rr
+        out[16 + i] = C00 * xm1[i] + C01 * xm2[i] + M0 * f
+        out[20 + i] = C10 * xm1[i] + C11 * xm2[i] + M1 * f
+        out[52 + i] = q + oi
+        out[56 + i] = qd
+        out[60 + i] = qdd
+        out[92 + i], out[96 + i], out[100 + i] = M_hat, C_hat, K_hat
+        out[104 + 2 * i], out[105 + 2 * i] = e1, e2
         # adaptive laws (module doc): one forward Euler step through Proj each, then the clamp
-        for t, y, bx, ix in zip(thi, (nG1 * q * sigma, nG2 * qd * sigma, nGr * rr * sigma, Gd * sigma,
-                                      Ga1 * ecd * sigma_c, Ga0 * ec * sigma_c, nGb * f * sigma_c),
-                                bxi, ixi):
-            ns[ix] = proj_euler(t, y, bx, dt)
-    nb = np.array(ns, float)
-    # positional construction in field order (half the cost of keywords):
+        rates = ((-G1) * q * sigma, (-G2) * qd * sigma, (-Gr_) * rr * sigma, Gd * sigma,
+                 Ga1 * ecd * sigma_c, Ga0 * ec * sigma_c, (-Gb) * f * sigma_c)
+        for j in range(7):
+            out[64 + 4 * j + i] = theta[j, i]
+            out[24 + 4 * j + i] = proj_euler(theta[j, i], rates[j], bands[i, j], dt)
+    return True
+
+
+def aa_step(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: float):
+    """One AA sample (module doc). Outputs at t_k, state advanced to t_{k+1}.
+
+    Compiled (:func:`aa_kernel`); the outputs and the new state are views of one fresh array per
+    step (never shared with another step).
+    """
+    c = state.consts
+    s = state
+    k = c.fast
+    nb = np.empty(120)
+    if not aa_kernel(k.rows, k.bands, cached_vector(params, _aa_gains), s.origin, s.x1, s.x2, s.xr1, s.xr2,
+                     s.xm1, s.xm2, s.theta, inputs.r, inputs.r_dot, inputs.r_ddot, inputs.w_hat, float(dt), nb):
+        _check_inputs("aa_admittance", inputs)
     # AAState(consts, origin, x1, x2, xr1, xr2, xm1, xm2, theta)
     new = AAState(c, s.origin, nb[0:4], nb[4:8], nb[8:12], nb[12:16], nb[16:20], nb[20:24],
                   nb[24:52].reshape(7, 4))
-    T = s.theta                             # outputs: the gains used at t_k (row views)
-    ob = np.array(out, float)
+    T = nb[64:92].reshape(7, 4)             # outputs: the gains used at t_k
     # AdmittanceOutputs(q_sp, q_sp_dot, q_sp_ddot, K_q1, K_q2, K_qr, K_qd, a1, a0, b, M_hat, C_hat,
     # K_hat, e_m, V_m, V_c)
-    res = AdmittanceOutputs(ob[0:4], s.x2, ob[4:8], T[0], T[1], T[2], T[3], T[4], T[5], T[6], ob[8:12],
-                            ob[12:16], ob[16:20], ob[28:36].reshape(4, 2), ob[20:24], ob[24:28])
+    res = AdmittanceOutputs(nb[52:56], nb[56:60], nb[60:64], T[0], T[1], T[2], T[3], T[4], T[5], T[6],
+                            nb[92:96], nb[96:100], nb[100:104], nb[104:112].reshape(4, 2), nb[112:116],
+                            nb[116:120])
     return new, res
-
-
-def aa_step_numpy(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: float):
-    """Vectorised numpy reference of :func:`aa_step` (identical arithmetic; slower on 4 channels)."""
-    _check_inputs("aa_admittance", inputs)
-    c = state.consts
-    s = state
-    rr = inputs.r - s.origin
-    rd, rdd, f = inputs.r_dot, inputs.r_ddot, inputs.w_hat
-    th = s.theta
-    K1, K2, Kr, Kd, a1, a0, b = th
-    M_hat = 1.0 / b
-    C_hat = a1 * M_hat
-    K_hat = a0 * M_hat
-    q, qd = s.x1, s.x2
-    ec, ecd = q - rr, qd - rd
-    nu = f + M_hat * rdd + C_hat * rd + K_hat * rr
-    u = K1 * q + K2 * qd + Kr * rr - nu - Kd
-    qdd = (u + nu - C_hat * qd - K_hat * q) * b          # = r'' + (f + u - C e' - K e) / M
-    w2 = c.w * c.w
-    delta = qdd - (-w2 * q - 2.0 * c.zeta * c.w * qd + w2 * rr)
-    em1, em2 = q - s.xr1, qd - s.xr2
-    sigma = (c.P01 * em1 + c.P11 * em2) * b
-    ecm1, ecm2 = ec - s.xm1, ecd - s.xm2
-    sigma_c = c.Pc[:, 0, 1] * ecm1 + c.Pc[:, 1, 1] * ecm2
-    # Lyapunov functions with the ideal values of the current hats / of the compliance model
-    K1s, K2s, Krs, _ = aa_ideal_gains(M_hat, C_hat, K_hat, c.w, c.zeta)
-    P = c.P
-    V_m = (P[:, 0, 0] * em1 * em1 + 2.0 * P[:, 0, 1] * em1 * em2 + P[:, 1, 1] * em2 * em2
-           + (K1 - K1s) ** 2 / params.Gamma_1 + (K2 - K2s) ** 2 / params.Gamma_2
-           + (Kr - Krs) ** 2 / params.Gamma_r + Kd ** 2 / params.Gamma_d)
-    Pc = c.Pc
-    V_c = Pc[:, 0, 0] * ecm1 * ecm1 + 2.0 * Pc[:, 0, 1] * ecm1 * ecm2 + Pc[:, 1, 1] * ecm2 * ecm2
-    for g, val, star in ((params.Gamma_a1, a1, c.a1_star), (params.Gamma_a0, a0, c.a0_star),
-                         (params.Gamma_b, b, c.b_star)):
-        if g > 0.0:
-            V_c = V_c + (val - star) ** 2 / g
-    # advance: filter (around the reference model), reference models exactly, laws by Euler + Proj
-    Pr, Gr, Gu = c.Phi_r, c.Gam_r, c.Gam_u
-    x1n = Pr[:, 0, 0] * q + Pr[:, 0, 1] * qd + Gr[:, 0] * rr + Gu[:, 0] * delta
-    x2n = Pr[:, 1, 0] * q + Pr[:, 1, 1] * qd + Gr[:, 1] * rr + Gu[:, 1] * delta
-    xr1n = Pr[:, 0, 0] * s.xr1 + Pr[:, 0, 1] * s.xr2 + Gr[:, 0] * rr
-    xr2n = Pr[:, 1, 0] * s.xr1 + Pr[:, 1, 1] * s.xr2 + Gr[:, 1] * rr
-    Pm, Gm = c.Phi_c, c.Gam_c
-    xm1n = Pm[:, 0, 0] * s.xm1 + Pm[:, 0, 1] * s.xm2 + Gm[:, 0] * f
-    xm2n = Pm[:, 1, 0] * s.xm1 + Pm[:, 1, 1] * s.xm2 + Gm[:, 1] * f
-    rates = c.G * np.array([q * sigma, qd * sigma, rr * sigma, sigma, ecd * sigma_c, ec * sigma_c,
-                            f * sigma_c])
-    theta_n = euler_project(s.theta, rates, c.box, dt)
-    new = AAState(consts=c, origin=s.origin, x1=x1n, x2=x2n, xr1=xr1n, xr2=xr2n, xm1=xm1n, xm2=xm2n,
-                  theta=theta_n)
-    out = AdmittanceOutputs(q_sp=q + s.origin, q_sp_dot=qd, q_sp_ddot=qdd, K_q1=K1, K_q2=K2,
-                            K_qr=Kr, K_qd=Kd, a1=a1, a0=a0, b=b, M_hat=M_hat, C_hat=C_hat,
-                            K_hat=K_hat, e_m=_pair(em1, em2), V_m=V_m, V_c=V_c)
-    return new, out

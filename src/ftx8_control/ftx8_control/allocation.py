@@ -7,24 +7,25 @@ default; never the real rotor heights). Feasible set: f_min <= f_i <= f_max with
 1. Fast path: the minimum-norm solution f = Lambda^+ u. If it lies in the box it reproduces u
    exactly and is returned.
 2. Otherwise (pseudo-inverse out of the box): bounded least squares over all eight thrusts
-   (scipy ``lsq_linear``, BVLS), min || W (Lambda f - u) ||^2 s.t. f in the box, which uses the
+   (:func:`bvls`, Stark and Parker's BVLS as scipy's ``lsq_linear`` implements it, written for the
+   compiled code), min || W (Lambda f - u) ||^2 s.t. f in the box, which uses the
    two-dimensional null space of Lambda. A feasible u is still reproduced exactly. If u is not
    feasible the error is distributed by priority weights (documented degradation order, weights in
    ``AllocationParams``): first roll/pitch moments and vertical thrust (keep attitude and stay
    airborne), then the yaw moment, last the horizontal forces f_x, f_y.
 
 w_cmd,i = sqrt(f_cmd,i / k_f) (Section 2). Never NaN, never a negative thrust.
-Numpy/scipy only; no rclpy.
+Compiled (:mod:`.jit`; numpy's lstsq inside, no scipy); no rclpy.
 """
 from __future__ import annotations
 
 import dataclasses
-from math import isfinite as _isfinite
+import math
 
 import numpy as np
-from scipy.optimize import lsq_linear
 
 from ftx8_interfaces_py.config import param
+from .jit import njit
 from .vehicle import VehicleParams
 
 from .checks import check_finite
@@ -64,35 +65,190 @@ class AllocationOutputs:
 
 def allocation_init(params: AllocationParams, vehicle: VehicleParams, *, Lam: np.ndarray) -> AllocationState:
     """Static allocator for the controllers' rotor model ``Lam`` = Lambda_c (6, 8), Section 2."""
-    Lam = np.asarray(Lam, float)
-    W = np.array(params.weights)
-    return AllocationState(Lam=Lam, Lam_pinv=np.linalg.pinv(Lam), WLam=W[:, None] * Lam, W=W,
+    Lam = np.ascontiguousarray(Lam, dtype=float)
+    W = np.array(params.weights, float)
+    return AllocationState(Lam=Lam, Lam_pinv=np.ascontiguousarray(np.linalg.pinv(Lam)),
+                           WLam=np.ascontiguousarray(W[:, None] * Lam), W=W,
                            f_min=vehicle.f_min, f_max=vehicle.f_max, k_f=vehicle.k_f)
+
+
+@njit
+def _lstsq_cols(A, b, cols, n_free):
+    """Least-squares solution (minimum norm, LAPACK gelsd) of A[:, cols[:n_free]] z = b."""
+    m = A.shape[0]
+    if n_free == 0:
+        return np.empty(0)
+    Af = np.empty((m, n_free))
+    for j in range(n_free):
+        for i in range(m):
+            Af[i, j] = A[i, cols[j]]
+    return np.linalg.lstsq(Af, b, rcond=-1.0)[0]
+
+
+@njit
+def _kkt(g, on_bound):
+    worst = 0.0
+    for i in range(g.shape[0]):
+        v = abs(g[i]) if on_bound[i] == 0 else g[i] * on_bound[i]
+        if v > worst:
+            worst = v
+    return worst
+
+
+@njit
+def bvls(A, b, lo, hi, tol):
+    """Bounded-variable least squares, min ||A x - b||^2 s.t. lo <= x <= hi (scalar bounds), by the
+    algorithm of Stark and Parker (1995) as scipy's ``lsq_linear(method="bvls")`` implements it
+    (same initialisation from the clipped unconstrained solution, same loops A and B, same tests):
+    written for the compiled core, where scipy cannot be called."""
+    m, n = A.shape
+    x = np.linalg.lstsq(A, b, rcond=-1.0)[0]
+    inside = True
+    for i in range(n):
+        if x[i] < lo or x[i] > hi:
+            inside = False
+    if inside:
+        return x
+    on_bound = np.zeros(n)
+    for i in range(n):
+        if x[i] <= lo:
+            x[i] = lo
+            on_bound[i] = -1.0
+        elif x[i] >= hi:
+            x[i] = hi
+            on_bound[i] = 1.0
+    free = np.empty(n, np.int64)
+    # initialisation: least squares on the free variables until it is feasible there
+    nf = 0
+    for i in range(n):
+        if on_bound[i] == 0.0:
+            free[nf] = i
+            nf += 1
+    iteration = 0
+    while nf > 0:
+        iteration += 1
+        bf = b.copy()
+        for i in range(n):
+            if on_bound[i] != 0.0:
+                for r in range(m):
+                    bf[r] -= A[r, i] * x[i]
+        z = _lstsq_cols(A, bf, free, nf)
+        keep = 0
+        for j in range(nf):
+            i = free[j]
+            if z[j] < lo:
+                x[i] = lo
+                on_bound[i] = -1.0
+            elif z[j] > hi:
+                x[i] = hi
+                on_bound[i] = 1.0
+            else:
+                x[i] = z[j]
+                free[keep] = i
+                keep += 1
+        if keep == nf:
+            break
+        nf = keep
+    r = A.dot(x) - b
+    cost = 0.5 * np.dot(r, r)
+    g = A.T.dot(r)
+    max_iter = n + iteration
+    optimality = _kkt(g, on_bound)
+    for _ in range(iteration, max_iter):           # loop A
+        if optimality < tol:
+            break
+        gb = g * on_bound
+        on_bound[np.argmax(gb)] = 0.0
+        while True:                                # loop B
+            nf = 0
+            for i in range(n):
+                if on_bound[i] == 0.0:
+                    free[nf] = i
+                    nf += 1
+            bf = b.copy()
+            for i in range(n):
+                if on_bound[i] != 0.0:
+                    for rr in range(m):
+                        bf[rr] -= A[rr, i] * x[i]
+            z = _lstsq_cols(A, bf, free, nf)
+            # step towards z as far as the box allows; the first variable to hit a face leaves
+            best, ib, side = np.inf, -1, 0.0
+            for j in range(nf):     # lower-bound violations first, then upper (scipy's order)
+                xi = x[free[j]]
+                if z[j] < lo:
+                    a = (lo - xi) / (z[j] - xi)
+                    if a < best:
+                        best, ib, side = a, j, -1.0
+            for j in range(nf):
+                xi = x[free[j]]
+                if z[j] > hi:
+                    a = (hi - xi) / (z[j] - xi)
+                    if a < best:
+                        best, ib, side = a, j, 1.0
+            if ib >= 0:
+                for j in range(nf):
+                    i = free[j]
+                    x[i] = x[i] * (1.0 - best) + best * z[j]
+                on_bound[free[ib]] = side
+            else:
+                for j in range(nf):
+                    x[free[j]] = z[j]
+                break
+        r = A.dot(x) - b
+        cost_new = 0.5 * np.dot(r, r)
+        stop = cost - cost_new < tol * cost
+        cost = cost_new
+        g = A.T.dot(r)
+        optimality = _kkt(g, on_bound)
+        if stop:
+            break
+    return x
+
+
+@njit
+def allocation_kernel(Lam, Lam_pinv, WLam, W, lo, hi, k_f, tol, u, out):
+    """Allocate u (6) into ``out`` (23): f_r_cmd (8), w_cmd (8), u_b_alloc = Lambda f (6), saturated
+    (1.0 / 0.0); thrust box [lo, hi] = [f_min, f_max], fast-path tolerance ``tol``. Returns False
+    (``out`` untouched) when u is not finite."""
+    tot = 0.0
+    for i in range(6):
+        tot += u[i]
+    if not math.isfinite(tot):
+        return False
+    f = np.zeros(8)
+    for i in range(8):
+        acc = 0.0
+        for j in range(6):
+            acc += Lam_pinv[i, j] * u[j]
+        f[i] = acc
+    f_lo, f_hi = f.min(), f.max()
+    saturated = 0.0
+    if f_lo < lo - tol or f_hi > hi + tol:
+        saturated = 1.0
+        f = bvls(WLam, W * u, lo, hi, 1e-12)
+    for i in range(8):
+        v = f[i]
+        v = lo if v < lo else (hi if v > hi else v)
+        out[i] = v
+        out[8 + i] = math.sqrt(v / k_f)
+    for r in range(6):
+        acc = 0.0
+        for i in range(8):
+            acc += Lam[r, i] * out[i]
+        out[16 + r] = acc
+    out[22] = saturated
+    return True
 
 
 def allocation_step(state: AllocationState, u_b_cmd: np.ndarray, params: AllocationParams, dt: float = 0.0):
     """Allocate u_b_cmd (6: f_b N, m_b N m, F_b). The allocator is static: state is returned unchanged.
 
-    Hot path: one ``math.isfinite`` over the sum of u as the entry check, the box test on Python
-    floats, and the clip only when a thrust is outside the box (same values as always clipping).
+    Compiled (:func:`allocation_kernel`, its fallback :func:`bvls`).
     """
-    u_b_cmd = np.asarray(u_b_cmd, dtype=float)
-    if not _isfinite(sum(u_b_cmd.tolist())):
-        check_finite("allocation", u_b_cmd=u_b_cmd)
+    u = np.asarray(u_b_cmd, dtype=float)
+    out = np.empty(23)
     s = state
-    f = s.Lam_pinv.dot(u_b_cmd)     # ndarray.dot: the same BLAS call as @, half the overhead
-    fl = f.tolist()
-    lo, hi = s.f_min, s.f_max
-    f_lo, f_hi = min(fl), max(fl)
-    saturated = False
-    if f_lo < lo - params.tol or f_hi > hi + params.tol:
-        saturated = True
-        res = lsq_linear(s.WLam, s.W * u_b_cmd, bounds=(lo, hi), method="bvls", tol=1e-12)
-        f = res.x
-        f_lo, f_hi = lo - 1.0, hi       # clip below as before
-    if f_lo < lo or f_hi > hi:          # (inside the box the clip is the identity: skipped)
-        f = np.clip(f, lo, hi)
-    w_cmd = f / s.k_f
-    np.sqrt(w_cmd, out=w_cmd)
-    # AllocationOutputs(f_r_cmd, w_cmd, u_b_alloc, saturated), positional (cheaper than keywords)
-    return state, AllocationOutputs(f, w_cmd, s.Lam.dot(f), saturated)
+    if not allocation_kernel(s.Lam, s.Lam_pinv, s.WLam, s.W, s.f_min, s.f_max, s.k_f, params.tol, u, out):
+        check_finite("allocation", u_b_cmd=u)
+    # AllocationOutputs(f_r_cmd, w_cmd, u_b_alloc, saturated)
+    return state, AllocationOutputs(out[0:8], out[8:16], out[16:22], bool(out[22]))

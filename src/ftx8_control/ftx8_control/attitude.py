@@ -15,16 +15,17 @@ command goes straight to the body force:
                   derivative on the measurement through a first-order filter, integral clamped.
 
 The stage then calls the allocator (:mod:`.allocation`) to get rotor thrusts and speed commands.
-Numpy only; no rclpy.
+Compiled (:mod:`.jit`, one source: ``NUMBA_DISABLE_JIT=1`` runs it interpreted); no rclpy.
 """
 from __future__ import annotations
 
 import dataclasses
-from math import atan2 as _atan2, cos as _cos, isfinite as _isfinite, sin as _sin
+import math
 
 import numpy as np
 
 from ftx8_interfaces_py.config import param
+from .jit import njit
 from .vehicle import VehicleParams
 
 from .allocation import AllocationOutputs, AllocationParams, AllocationState, allocation_init, allocation_step
@@ -64,7 +65,7 @@ class _AttConsts:
     g: float
     J: np.ndarray
     Jl: tuple
-    gains: tuple     # per axis (att_P, rate_P, rate_I, rate_D, rate_int_limit, rate_max)
+    gains: np.ndarray   # (3, 6) per axis: att_P, rate_P, rate_I, rate_D, rate_int_limit, rate_max
 
 
 @dataclasses.dataclass(slots=True)
@@ -87,66 +88,73 @@ def attitude_init(params: AttitudeParams, vehicle: VehicleParams, omega_b0, *, L
     """Cascade at rest; ``Lam`` = Lambda_c (6, 8), the controllers' rotor model for the allocation."""
     check_finite("attitude_init", omega_b0=omega_b0)
     c = _AttConsts(mass=vehicle.mass, g=vehicle.g, J=np.array(vehicle.J), Jl=tuple(vehicle.J),
-                   gains=tuple(zip(params.att_P, params.rate_P, params.rate_I, params.rate_D,
-                                   params.rate_int_limit, params.rate_max)))
+                   gains=np.array([params.att_P, params.rate_P, params.rate_I, params.rate_D,
+                                   params.rate_int_limit, params.rate_max], float).T.copy())
     return AttitudeState(consts=c, alloc=allocation_init(params.allocation, vehicle, Lam=Lam),
                          integ=np.zeros(3), omega_prev=np.array(omega_b0, float),
                          omega_dot_f=np.zeros(3))
 
 
-def attitude_step(state: AttitudeState, inputs: AttitudeInputs, params: AttitudeParams, dt: float):
-    """Body wrench from (a_cmd, psi_sp), then allocation (module doc). Returns (state, outputs).
-
-    Plain floats; the entry check is one ``math.isfinite`` over the sum of every input.
-    """
-    q_l = inputs.q.tolist()
-    om = inputs.omega_b.tolist()
-    a_l = inputs.a_cmd.tolist()
-    psi_sp = inputs.psi_sp
-    if not _isfinite(psi_sp + sum(q_l) + sum(om) + sum(a_l)):
-        check_finite("attitude", a_cmd=inputs.a_cmd, psi_sp=psi_sp, q=inputs.q,
-                     omega_b=inputs.omega_b)
-    c, s = state.consts, state
-    w, x, y, z = q_l
-    ax, ay, az = a_l
+@njit
+def attitude_kernel(m, g, J, gains, d_tau, integ, omega_prev, omega_dot_f, a_cmd, psi_sp, q, omega_b, dt, out):
+    """Body wrench from (a_cmd, psi_sp) (module doc) into ``out`` (18): u_b_cmd (6), omega_sp,
+    then the new integ, omega_prev, omega_dot_f (3 each). ``gains`` (3, 6) per axis: att_P, rate_P,
+    rate_I, rate_D, rate_int_limit, rate_max; ``d_tau`` the D filter's time constant. Returns False
+    (``out`` untouched) when an input is not finite."""
+    tot = psi_sp + q[0] + q[1] + q[2] + q[3]
+    for i in range(3):
+        tot += omega_b[i] + a_cmd[i]
+    if not math.isfinite(tot):
+        return False
+    w, x, y, z = q[0], q[1], q[2], q[3]
     # level frame with the current heading: R_level = Rz(psi), psi from q (ZYX)
-    psi = _atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    cp, sp = _cos(psi), _sin(psi)
-    m = c.mass
-    az = az - c.g
+    psi = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    cp, sp = math.cos(psi), math.sin(psi)
+    ax, ay, az = a_cmd[0], a_cmd[1], a_cmd[2] - g
     # q_e = conj(q) (x) q_sp with q_sp = (cos(psi_sp/2), 0, 0, sin(psi_sp/2))
-    ch, sh = _cos(0.5 * psi_sp), _sin(0.5 * psi_sp)
+    ch, sh = math.cos(0.5 * psi_sp), math.sin(0.5 * psi_sp)
     ew = w * ch + z * sh
     sgn = 2.0 if ew >= 0.0 else -2.0
     ev = (-x * ch - y * sh, x * sh - y * ch, w * sh - z * ch)
-    g = c.gains
-    integ = s.integ.tolist()
-    om_prev = s.omega_prev.tolist()
-    wdf = s.omega_dot_f.tolist()
-    kf = dt / (params.d_filter_tau + dt)
-    J = c.Jl
-    omega_sp = [0.0] * 3
-    m_b = [0.0] * 3
+    kf = dt / (d_tau + dt)
+    # body force f_b,cmd = m R_z(psi)^T (a_cmd - g z_n)
+    out[0] = m * (cp * ax + sp * ay)
+    out[1] = m * (-sp * ax + cp * ay)
+    out[2] = m * az
+    om = omega_b
+    Jw = (J[0] * om[0], J[1] * om[1], J[2] * om[2])
+    wxJw = (om[1] * Jw[2] - om[2] * Jw[1], om[2] * Jw[0] - om[0] * Jw[2], om[0] * Jw[1] - om[1] * Jw[0])
     for i in range(3):
-        kp_att, kp, ki, kd, lim, rmax = g[i]
+        kp_att, kp, ki, kd, lim, rmax = gains[i, 0], gains[i, 1], gains[i, 2], gains[i, 3], gains[i, 4], gains[i, 5]
+        # attitude P: w_sp = 2 K_att sgn(q_e,w) vec(q_e), clamped
         wsp = sgn * kp_att * ev[i]
         wsp = -rmax if wsp < -rmax else (rmax if wsp > rmax else wsp)
-        omega_sp[i] = wsp
+        out[6 + i] = wsp
+        # rate PID: m_b = J (K_p e + K_i int e - K_d w'_f) + w x J w
         e = wsp - om[i]
         v = integ[i] + dt * ki * e
-        integ[i] = -lim if v < -lim else (lim if v > lim else v)
-        wdf[i] += kf * ((om[i] - om_prev[i]) / dt - wdf[i])
-        m_b[i] = J[i] * (kp * e + integ[i] - kd * wdf[i])
-    Jw = (J[0] * om[0], J[1] * om[1], J[2] * om[2])
-    m_b[0] += om[1] * Jw[2] - om[2] * Jw[1]
-    m_b[1] += om[2] * Jw[0] - om[0] * Jw[2]
-    m_b[2] += om[0] * Jw[1] - om[1] * Jw[0]
-    # one fresh array per step: u_b_cmd (6), omega_sp, integ, omega_prev, omega_dot_f (3 each)
-    buf = np.array([m * (cp * ax + sp * ay), m * (-sp * ax + cp * ay), m * az, m_b[0], m_b[1], m_b[2],
-                    *omega_sp, *integ, *om, *wdf], float)
+        I = -lim if v < -lim else (lim if v > lim else v)
+        wdf = omega_dot_f[i] + kf * ((om[i] - omega_prev[i]) / dt - omega_dot_f[i])
+        out[9 + i] = I
+        out[12 + i] = om[i]
+        out[15 + i] = wdf
+        out[3 + i] = J[i] * (kp * e + I - kd * wdf) + wxJw[i]
+    return True
+
+
+def attitude_step(state: AttitudeState, inputs: AttitudeInputs, params: AttitudeParams, dt: float):
+    """Body wrench from (a_cmd, psi_sp), then allocation (module doc). Returns (state, outputs).
+
+    Compiled (:func:`attitude_kernel`, then :func:`.allocation.allocation_kernel`).
+    """
+    c, s = state.consts, state
+    buf = np.empty(18)
+    if not attitude_kernel(c.mass, c.g, c.J, c.gains, params.d_filter_tau, s.integ, s.omega_prev, s.omega_dot_f,
+                           inputs.a_cmd, float(inputs.psi_sp), inputs.q, inputs.omega_b, float(dt), buf):
+        check_finite("attitude", a_cmd=inputs.a_cmd, psi_sp=inputs.psi_sp, q=inputs.q,
+                     omega_b=inputs.omega_b)
     u = buf[0:6]
     alloc_state, aout = allocation_step(s.alloc, u, params.allocation, dt)
-    # positional construction in field order (half the cost of keywords):
     # AttitudeState(consts, alloc, integ, omega_prev, omega_dot_f), AttitudeOutputs(u_b_cmd, omega_sp, alloc)
     new = AttitudeState(c, alloc_state, buf[9:12], buf[12:15], buf[15:18])
     return new, AttitudeOutputs(u, buf[6:9], aout)

@@ -21,7 +21,7 @@ import os
 
 import numba
 
-__all__ = ["njit", "JIT_ENABLED"]
+__all__ = ["njit", "JIT_ENABLED", "cached_vector"]
 
 #: False when NUMBA_DISABLE_JIT=1 (the same source runs interpreted)
 JIT_ENABLED = os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0")
@@ -33,3 +33,15 @@ def njit(fn=None, **kw):
     if fn is None:
         return lambda f: numba.njit(**kw)(f)
     return numba.njit(**kw)(fn)
+
+
+def cached_vector(obj, build):
+    """``build(obj)`` (a float64 array of a frozen parameter dataclass's values, what a kernel
+    takes), computed once and kept on ``obj`` (a new object, e.g. from ``dataclasses.replace``,
+    gets its own). The blocks' step functions call this with the ``params`` they are given."""
+    key = "_jit_" + build.__name__
+    v = obj.__dict__.get(key)
+    if v is None:
+        v = build(obj)
+        object.__setattr__(obj, key, v)
+    return v

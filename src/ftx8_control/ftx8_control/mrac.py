@@ -27,12 +27,15 @@ which is 0 at c +- h / sqrt(1 + eps) and 1 at the box faces. For a scalar the fo
 Euler step through Proj, then a clamp to the box (forward Euler can overshoot the face by O(dt);
 no effect inside). :func:`euler_project` applies the same step to every element of an array.
 
-Numpy/scipy only.
+Numpy/scipy at init; the per-step pieces (:func:`sigma_and_quad`, :func:`proj_euler`) are compiled
+(:mod:`.jit`).
 """
 from __future__ import annotations
 
 import numpy as np
 from scipy.linalg import expm, solve_continuous_lyapunov
+
+from .jit import njit
 
 __all__ = ["ProjBox", "inner_band", "proj_euler", "euler_project", "second_order_zoh", "lyap",
            "sigma_and_quad"]
@@ -66,6 +69,7 @@ def lyap(w: np.ndarray, zeta: np.ndarray, Qd) -> np.ndarray:
     return out
 
 
+@njit
 def sigma_and_quad(P00: float, P01: float, P11: float, e1: float, e2: float) -> tuple[float, float]:
     """(sigma, e^T P e) of one channel's error e = (e1, e2): sigma = e^T P [0, 1]^T = P01 e1 + P11 e2
     (the adaptive laws' common factor, Sec. 3.2 sigma_q and sigma^c, Sec. 3.3 sigma_p) and the
@@ -105,12 +109,14 @@ def inner_band(box):
     return (in_lo, in_hi, lo, hi, cen, inv_h, eps)
 
 
-def proj_euler(theta: float, y: float, band: tuple, dt: float) -> float:
+@njit
+def proj_euler(theta: float, y: float, band, dt: float) -> float:
     """One step of an adaptive law theta' = y: theta + dt Proj(theta, y), clamped to [lo, hi]
-    (module doc). ``band`` is :func:`inner_band` of the parameter's box."""
+    (module doc). ``band`` is :func:`inner_band` of the parameter's box (a 7-tuple, or a row of
+    the (.., 7) band arrays the compiled blocks keep)."""
     if not band[0] < theta < band[1]:
-        _, _, lo, hi, cen, inv_h, eps = band
-        z = (theta - cen) * inv_h
+        z = (theta - band[4]) * band[5]
+        eps = band[6]
         fz = ((1.0 + eps) * z * z - 1.0) / eps
         if fz > 0.0 and y * z > 0.0:
             y *= 1.0 - (fz if fz < 1.0 else 1.0)
@@ -120,6 +126,6 @@ def proj_euler(theta: float, y: float, band: tuple, dt: float) -> float:
 
 def euler_project(theta: np.ndarray, rate: np.ndarray, box: ProjBox, dt: float) -> np.ndarray:
     """:func:`proj_euler` on every element: theta + dt Proj(theta, rate), clamped to the box."""
-    out = [proj_euler(t, y, b, dt) for t, y, b in zip(np.ravel(theta).tolist(), np.ravel(rate).tolist(),
-                                                       box.bands)]
+    out = [proj_euler(t, y, np.array(b), dt) for t, y, b in zip(np.ravel(theta).tolist(),
+                                                                 np.ravel(rate).tolist(), box.bands)]
     return np.array(out, dtype=float).reshape(np.shape(theta))

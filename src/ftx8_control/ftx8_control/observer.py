@@ -25,17 +25,18 @@ while t < bias_freeze_time a bias b follows the raw estimate through a first-ord
 constant ``bias_tau`` and is frozen afterwards; the output is raw - b (continuous at the freeze).
 ``bias_freeze_time = 0`` gives the raw observer.
 
-Numpy only; no rclpy.
+Compiled with numba (:mod:`.jit`, one source: ``NUMBA_DISABLE_JIT=1`` runs it interpreted); no rclpy.
 """
 from __future__ import annotations
 
 import dataclasses
-from math import isfinite as _isfinite
+import math
 
 import numpy as np
 
 from ftx8_interfaces_py.config import ConfigError, param
-from .rotation import R_from_quat
+from .jit import cached_vector, njit
+from .rotation import R9_from_quat
 from .vehicle import VehicleParams
 
 from .checks import check_finite
@@ -80,15 +81,12 @@ class _ObserverConsts:
     J: np.ndarray
     C_r: np.ndarray
     Lam_kf: np.ndarray    # Lambda_c * k_f (6, 8): w_b = Lam_kf @ w^2
-    mgz_l: tuple = ()
-    Ctl: tuple = ()
-    Jl: tuple = ()
-    Crl: tuple = ()
+    C: np.ndarray         # [m, m g, C_t, J, C_r]: what the kernel takes
 
 
 @dataclasses.dataclass(slots=True)
 class ObserverState:
-    """Observer integrals and estimates (3-float lists: the hot path is plain Python)."""
+    """Observer integrals and estimates (float64 arrays)."""
 
     consts: _ObserverConsts
     h0: np.ndarray          # m R_0 v_b,0 (3)
@@ -114,18 +112,42 @@ class ObserverOutputs:
 
 def rotor_wrench(Lam_kf: np.ndarray, w: np.ndarray) -> np.ndarray:
     """Body wrench [f_b; m_b] (6) of rotor speeds w (8): Lam_kf = Lambda_c k_f (Section 2)."""
-    return Lam_kf @ (w * w)
+    return _rotor_wrench(np.ascontiguousarray(Lam_kf, dtype=float), np.asarray(w, dtype=float))
 
 
-def _cross(a, b):
-    """a x b for 3-vectors (np.cross is ~20x slower on tiny arrays)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+@njit
+def _rotor_wrench(Lam_kf, w):
+    out = np.zeros(6)
+    for r in range(6):
+        acc = 0.0
+        for i in range(8):
+            acc += Lam_kf[r, i] * (w[i] * w[i])
+        out[r] = acc
+    return out
 
 
-def _known(c: _ObserverConsts, R, v_b, omega_b, wrench_b):
-    known_f = c.mgz + R @ (wrench_b[:3] - c.C_t * v_b)
-    known_t = wrench_b[3:] - c.C_r * omega_b - _cross(omega_b, c.J * omega_b)
-    return known_f, known_t
+@njit
+def _known_terms(R, v_b, omega_b, wb, C):
+    """Known terms of the momentum balance at one sample (module doc): the force
+    ``m g z_n + R (f_b - C_t v_b)`` (F_n) and the moment ``m_b - C_r w - w x J w`` (F_b).
+    ``C`` = [m, m g, C_t (3), J (3), C_r (3)]; R row-major 9-tuple; wb the rotor wrench (6)."""
+    fd0, fd1, fd2 = wb[0] - C[2] * v_b[0], wb[1] - C[3] * v_b[1], wb[2] - C[4] * v_b[2]
+    o0, o1, o2 = omega_b[0], omega_b[1], omega_b[2]
+    Jw0, Jw1, Jw2 = C[5] * o0, C[6] * o1, C[7] * o2
+    kf = (0.0 + R[0] * fd0 + R[1] * fd1 + R[2] * fd2,
+          0.0 + R[3] * fd0 + R[4] * fd1 + R[5] * fd2,
+          C[1] + R[6] * fd0 + R[7] * fd1 + R[8] * fd2)
+    kt = (wb[3] - C[8] * o0 - (o1 * Jw2 - o2 * Jw1), wb[4] - C[9] * o1 - (o2 * Jw0 - o0 * Jw2),
+          wb[5] - C[10] * o2 - (o0 * Jw1 - o1 * Jw0))
+    return kf, kt
+
+
+def _consts_vector(vehicle: VehicleParams) -> np.ndarray:
+    return np.array([vehicle.mass, vehicle.mass * vehicle.g, *vehicle.C_t, *vehicle.J, *vehicle.C_r], float)
+
+
+def _params_vector(p: ObserverParams) -> np.ndarray:
+    return np.array([p.K_F, p.K_tau, p.bias_freeze_time, p.bias_tau], float)
 
 
 def observer_init(params: ObserverParams, vehicle: VehicleParams, inputs: ObserverInputs, *,
@@ -138,78 +160,81 @@ def observer_init(params: ObserverParams, vehicle: VehicleParams, inputs: Observ
     c = _ObserverConsts(
         mass=vehicle.mass, mgz=np.array([0.0, 0.0, vehicle.mass * vehicle.g]),
         C_t=np.array(vehicle.C_t), J=np.array(vehicle.J), C_r=np.array(vehicle.C_r),
-        Lam_kf=np.asarray(Lam, float) * vehicle.k_f, mgz_l=(0.0, 0.0, vehicle.mass * vehicle.g),
-        Ctl=tuple(vehicle.C_t), Jl=tuple(vehicle.J), Crl=tuple(vehicle.C_r))
-    R = R_from_quat(inputs.q)
+        Lam_kf=np.ascontiguousarray(np.asarray(Lam, float) * vehicle.k_f), C=_consts_vector(vehicle))
+    q = np.asarray(inputs.q, float)
+    R = R9_from_quat(q[0], q[1], q[2], q[3])
     v_b = np.asarray(inputs.v_b, float)
     om = np.asarray(inputs.omega_b, float)
-    wb = rotor_wrench(c.Lam_kf, np.asarray(inputs.w, float))
-    kf, kt = _known(c, R, v_b, om, wb)
-    return ObserverState(consts=c, h0=(c.mass * (R @ v_b)).tolist(), L0=(c.J * om).tolist(),
-                         I_f=[0.0] * 3, I_t=[0.0] * 3, f_hat=[0.0] * 3, tau_hat=[0.0] * 3,
-                         known_f=kf.tolist(), known_t=kt.tolist(), bias=[0.0] * 4)
+    wb = _rotor_wrench(c.Lam_kf, np.asarray(inputs.w, float))
+    kf, kt = _known_terms(R, v_b, om, wb, c.C)
+    Rm = np.array(R).reshape(3, 3)
+    z3 = np.zeros(3)
+    return ObserverState(consts=c, h0=c.mass * (Rm @ v_b), L0=c.J * om, I_f=z3.copy(), I_t=z3.copy(),
+                         f_hat=z3.copy(), tau_hat=z3.copy(), known_f=np.array(kf), known_t=np.array(kt),
+                         bias=np.zeros(4))
+
+
+@njit
+def observer_kernel(C, Lam_kf, P, h0, L0, I_f, I_t, f_hat, tau_hat, known_f, known_t, bias,
+                    t, v_b, omega_b, q, w, dt, out):
+    """One observer sample over arrays (module doc equations), into ``out`` (39): new I_f, I_t,
+    f_hat, tau_hat, known_f, known_t (3 each), bias (4), then w_hat (4), w_hat_raw (4), tau_hat (3),
+    rotor wrench (6). ``C`` see :func:`_known_terms`; ``P`` = [K_F, K_tau, bias_freeze_time,
+    bias_tau]. Returns False (``out`` untouched) when an input is not finite."""
+    tot = t + q[0] + q[1] + q[2] + q[3]
+    for i in range(3):
+        tot += v_b[i] + omega_b[i]
+    for i in range(8):
+        tot += w[i]
+    if not math.isfinite(tot):
+        return False
+    m = C[0]
+    KF, Kt = P[0], P[1]
+    R = R9_from_quat(q[0], q[1], q[2], q[3])
+    wb = _rotor_wrench(Lam_kf, w)
+    # integrals of the known terms of the previous sample plus the previous estimate
+    for i in range(3):
+        out[i] = I_f[i] + dt * (known_f[i] + f_hat[i])
+        out[3 + i] = I_t[i] + dt * (known_t[i] + tau_hat[i])
+    v_n = (R[0] * v_b[0] + R[1] * v_b[1] + R[2] * v_b[2], R[3] * v_b[0] + R[4] * v_b[1] + R[5] * v_b[2],
+           R[6] * v_b[0] + R[7] * v_b[1] + R[8] * v_b[2])
+    for i in range(3):
+        out[6 + i] = KF * (m * v_n[i] - h0[i] - out[i])                       # f_hat = K_F (p - p_0 - I_f)
+        out[9 + i] = Kt * (C[5 + i] * omega_b[i] - L0[i] - out[3 + i])        # tau_hat = K_tau (L - L_0 - I_t)
+    kf, kt = _known_terms(R, v_b, omega_b, wb, C)
+    for i in range(3):
+        out[12 + i] = kf[i]
+        out[15 + i] = kt[i]
+    raw3 = R[6] * out[9] + R[7] * out[10] + R[8] * out[11]                    # m_psi = z_n^T R tau_hat
+    raw = (out[6], out[7], out[8], raw3)
+    a = dt / (P[3] + dt)
+    track = t < P[2]
+    for i in range(4):
+        b = bias[i] + a * (raw[i] - bias[i]) if track else bias[i]
+        out[18 + i] = b
+        out[22 + i] = raw[i] - b
+        out[26 + i] = raw[i]
+    for i in range(3):
+        out[30 + i] = out[9 + i]
+    for i in range(6):
+        out[33 + i] = wb[i]
+    return True
 
 
 def observer_step(state: ObserverState, inputs: ObserverInputs, params: ObserverParams, dt: float):
     """One observer sample (module doc equations). Returns (state, ObserverOutputs).
 
-    Plain floats on the hot path (numpy costs ~1 us per operation on 3-vectors here); the entry
-    check is one ``math.isfinite`` over the sum of every input (a NaN or Inf anywhere makes it
-    non-finite), the per-input message only when it fails.
+    Compiled (:func:`observer_kernel`); the outputs and the new state are views of one fresh
+    array per step (never shared with another step).
     """
-    q_l = inputs.q.tolist()
-    v = inputs.v_b.tolist()
-    om = inputs.omega_b.tolist()
-    t = inputs.t
-    if not _isfinite(t + sum(q_l) + sum(v) + sum(om) + sum(inputs.w.tolist())):
-        check_finite("observer", t=t, v_b=inputs.v_b, omega_b=inputs.omega_b, q=inputs.q,
-                     w=inputs.w)
     c = state.consts
-    qw, qx, qy, qz = q_l
-    R0 = (1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy))
-    R1 = (2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx))
-    R2 = (2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy))
-    w = inputs.w
-    wb_arr = c.Lam_kf.dot(w * w)     # ndarray.dot: the same BLAS call as @, half the overhead
-    wb0, wb1, wb2, wb3, wb4, wb5 = wb_arr.tolist()
-    m = c.mass
-    Ct0, Ct1, Ct2 = c.Ctl
-    J0, J1, J2 = c.Jl
-    Cr0, Cr1, Cr2 = c.Crl
-    g0, g1, g2 = c.mgz_l
-    KF, Kt = params.K_F, params.K_tau
-    kf0, kf1, kf2 = state.known_f
-    kt0, kt1, kt2 = state.known_t
-    fh0, fh1, fh2 = state.f_hat
-    th0, th1, th2 = state.tau_hat
-    h0, h1, h2 = state.h0
-    L0, L1, L2 = state.L0
-    If0, If1, If2 = state.I_f
-    It0, It1, It2 = state.I_t
-    v0, v1, v2 = v
-    o0, o1, o2 = om
-    Jw0, Jw1, Jw2 = J0 * o0, J1 * o1, J2 * o2
-    fd0, fd1, fd2 = wb0 - Ct0 * v0, wb1 - Ct1 * v1, wb2 - Ct2 * v2
-    I_f = [If0 + dt * (kf0 + fh0), If1 + dt * (kf1 + fh1), If2 + dt * (kf2 + fh2)]
-    I_t = [It0 + dt * (kt0 + th0), It1 + dt * (kt1 + th1), It2 + dt * (kt2 + th2)]
-    f_hat = [KF * (m * (R0[0] * v0 + R0[1] * v1 + R0[2] * v2) - h0 - I_f[0]),
-             KF * (m * (R1[0] * v0 + R1[1] * v1 + R1[2] * v2) - h1 - I_f[1]),
-             KF * (m * (R2[0] * v0 + R2[1] * v1 + R2[2] * v2) - h2 - I_f[2])]
-    tau_hat = [Kt * (Jw0 - L0 - I_t[0]), Kt * (Jw1 - L1 - I_t[1]), Kt * (Jw2 - L2 - I_t[2])]
-    known_f = [g0 + R0[0] * fd0 + R0[1] * fd1 + R0[2] * fd2,
-               g1 + R1[0] * fd0 + R1[1] * fd1 + R1[2] * fd2,
-               g2 + R2[0] * fd0 + R2[1] * fd1 + R2[2] * fd2]
-    known_t = [wb3 - Cr0 * o0 - (o1 * Jw2 - o2 * Jw1), wb4 - Cr1 * o1 - (o2 * Jw0 - o0 * Jw2),
-               wb5 - Cr2 * o2 - (o0 * Jw1 - o1 * Jw0)]
-    raw = [f_hat[0], f_hat[1], f_hat[2], R2[0] * tau_hat[0] + R2[1] * tau_hat[1] + R2[2] * tau_hat[2]]
-    bias = state.bias
-    if t < params.bias_freeze_time:
-        a = dt / (params.bias_tau + dt)
-        bias = [bias[0] + a * (raw[0] - bias[0]), bias[1] + a * (raw[1] - bias[1]),
-                bias[2] + a * (raw[2] - bias[2]), bias[3] + a * (raw[3] - bias[3])]
-    # positional construction, in field order (half the cost of keywords)
-    new = ObserverState(c, state.h0, state.L0, I_f, I_t, f_hat, tau_hat, known_f, known_t, bias)
-    # one fresh array per step, the outputs are views of it (never shared with another step)
-    b0, b1, b2, b3 = bias
-    buf = np.array([raw[0] - b0, raw[1] - b1, raw[2] - b2, raw[3] - b3, *raw, *tau_hat], float)
-    return new, ObserverOutputs(buf[0:4], buf[4:8], buf[8:11], wb_arr)
+    s = state
+    b = np.empty(39)
+    if not observer_kernel(c.C, c.Lam_kf, cached_vector(params, _params_vector), s.h0, s.L0, s.I_f, s.I_t,
+                           s.f_hat, s.tau_hat, s.known_f, s.known_t, s.bias, float(inputs.t), inputs.v_b,
+                           inputs.omega_b, inputs.q, inputs.w, float(dt), b):
+        check_finite("observer", t=inputs.t, v_b=inputs.v_b, omega_b=inputs.omega_b, q=inputs.q,
+                     w=inputs.w)
+    # positional construction, in field order
+    new = ObserverState(c, s.h0, s.L0, b[0:3], b[3:6], b[6:9], b[9:12], b[12:15], b[15:18], b[18:22])
+    return new, ObserverOutputs(b[22:26], b[26:30], b[30:33], b[33:39])

@@ -15,24 +15,26 @@ position p_n(0), a translation that changes no response, only the regressor's sc
 * V^p = e^T P e + K~_x^T G_x^-1 K~_x + K~_r^2 / G_r: the part of the paper's V^p computable without
   the unknown Theta*, d_q (tests that know them add the rest).
 
-The reference model is discretised exactly (ZOH on q_sp). Numpy/scipy only; no rclpy.
+The reference model is discretised exactly (ZOH on q_sp). Init with numpy/scipy; the step kernel is
+compiled (:mod:`.jit`, one source: ``NUMBA_DISABLE_JIT=1`` runs it interpreted). No rclpy.
 """
 from __future__ import annotations
 
 import dataclasses
-from math import isfinite as _isfinite
+import math
 
 import numpy as np
 
 from ftx8_interfaces_py.config import ConfigError, param
+from .jit import cached_vector, njit
 from .rotation import R9_from_quat, R_from_quat
 from .vehicle import VehicleParams
 
 from .checks import check_finite
-from .mrac import ProjBox, euler_project, inner_band, lyap, proj_euler, second_order_zoh, sigma_and_quad
+from .mrac import ProjBox, inner_band, lyap, proj_euler, second_order_zoh, sigma_and_quad
 
 __all__ = ["PositionParams", "PositionInputs", "PositionState", "PositionOutputs", "position_init",
-           "position_step", "position_step_numpy", "position_ideal_gains"]
+           "position_step", "position_kernel", "position_ideal_gains"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -125,12 +127,12 @@ class PositionOutputs:
 
 @dataclasses.dataclass(frozen=True)
 class _FastPos:
-    G: tuple
-    Kx_star: tuple
-    ax: tuple      # P00, P01, P11, Phi_r (4), Gamma_r (2): identical for the three axes
-    box: list
-    flat_box: tuple = ()   # row-major (3, 7) of mrac.inner_band tuples
-    ax_box: tuple = ()     # the same per axis: 3 tuples of 7
+    """What :func:`position_kernel` takes (float64 arrays)."""
+
+    G: np.ndarray
+    Kx_star: np.ndarray    # K_x* (2), K_r*
+    ax: np.ndarray         # P00, P01, P11, Phi_r (4), Gamma_r (2): identical for the three axes
+    bands: np.ndarray      # (3, 7, 7): mrac.inner_band of each element's box
 
 
 def position_init(params: PositionParams, vehicle: VehicleParams, p_n0, v_b0, q0, dt: float, *,
@@ -158,11 +160,10 @@ def position_init(params: PositionParams, vehicle: VehicleParams, p_n0, v_b0, q0
                    P01=P[:, 0, 1].copy(), P11=P[:, 1, 1].copy(),
                    Lam_f=np.asarray(Lam, float)[:3] * (vehicle.k_f / (vehicle.mass * vehicle.g)),
                    Kx_star=Kx_s, Kr_star=Kr_s, box=box, G=G, fast=_FastPos(
-                       G=tuple(float(g) for g in G), Kx_star=(float(Kx_s[0]), float(Kx_s[1]), float(Kr_s)),
-                       ax=tuple(float(v) for v in (P[0, 0, 0], P[0, 0, 1], P[0, 1, 1], *Phi_r[0].ravel(),
-                                                   *(Gam[0] * w[0] ** 2))),
-                       box=box_f, flat_box=flat_box,
-                       ax_box=tuple(flat_box[7 * i:7 * i + 7] for i in range(3))))
+                       G=np.array(G, float), Kx_star=np.array([Kx_s[0], Kx_s[1], Kr_s], float),
+                       ax=np.array([P[0, 0, 0], P[0, 0, 1], P[0, 1, 1], *Phi_r[0].ravel(),
+                                    *(Gam[0] * w[0] ** 2)], float),
+                       bands=np.array(flat_box, float).reshape(3, 7, 7)))
     p0 = np.asarray(p_n0, float)
     v_n0 = R_from_quat(q0) @ np.asarray(v_b0, float)
     xr = np.stack([np.zeros(3), v_n0], axis=1)
@@ -172,119 +173,86 @@ def position_init(params: PositionParams, vehicle: VehicleParams, p_n0, v_b0, q0
     return PositionState(consts=c, origin=p0.copy(), xr=xr, theta=theta)
 
 
+def _pos_gains(p: PositionParams) -> np.ndarray:
+    return np.array([p.Gamma_x[0], p.Gamma_x[1], p.Gamma_r], float)
+
+
+@njit
+def position_kernel(ax, G, K_star, bands, Lam_f, gx, origin, xr, theta, q_sp, p_n, v_b, q, w, dt, out):
+    """One MRAC sample over arrays (module doc), into ``out`` (75): new theta (3 x 7) and x_ref
+    (3 x 2) at 0..26, then a_cmd (3), e_p (3 x 2), V_p (3), Phi (3 x 3), x_ref at t_k (3 x 2, origin
+    added), theta used (3 x 7). ``ax`` = P00 P01 P11, Phi_r (4), Gamma_r (2) (the same for the
+    three axes); ``G`` the signed adaptation gains of theta's columns; ``K_star`` = K_x* (2), K_r*;
+    ``bands`` (3, 7, 7) the inner bands of the boxes; ``gx`` = Gamma_x (2), Gamma_r. Returns False
+    (``out`` untouched) when an input is not finite."""
+    tot = q[0] + q[1] + q[2] + q[3]
+    for i in range(3):
+        tot += v_b[i] + p_n[i] + q_sp[i]
+    for i in range(8):
+        tot += w[i]
+    if not math.isfinite(tot):
+        return False
+    R = R9_from_quat(q[0], q[1], q[2], q[3])
+    # f_b / (m g) of the measured rotor speeds through the controllers' rotor model
+    fb = np.zeros(3)
+    for r in range(3):
+        acc = 0.0
+        for j in range(8):
+            acc += Lam_f[r, j] * (w[j] * w[j])
+        fb[r] = acc
+    P00, P01, P11, F00, F01, F10, F11, R0, R1 = ax[0], ax[1], ax[2], ax[3], ax[4], ax[5], ax[6], ax[7], ax[8]
+    kx0, kx1, krs = K_star[0], K_star[1], K_star[2]
+    gx0, gx1, gr = gx[0], gx[1], gx[2]
+    for i in range(3):
+        oi = origin[i]
+        Ri = (R[3 * i], R[3 * i + 1], R[3 * i + 2])
+        x1 = p_n[i] - oi
+        x2 = Ri[0] * v_b[0] + Ri[1] * v_b[1] + Ri[2] * v_b[2]        # i_q^T R_b^n v_b
+        qsp = q_sp[i] - oi
+        ph = (Ri[0] * fb[0], Ri[1] * fb[1], Ri[2] * fb[2])            # regressor Phi_q
+        t = theta[i]
+        # u^p = K_x^T x_q + K_r q_sp - Theta^T Phi_q - K_d
+        out[27 + i] = t[0] * x1 + t[1] * x2 + t[2] * qsp - (t[3] * ph[0] + t[4] * ph[1] + t[5] * ph[2]) - t[6]
+        r1, r2 = xr[i, 0], xr[i, 1]
+        e1, e2 = x1 - r1, x2 - r2
+        out[30 + 2 * i], out[31 + 2 * i] = e1, e2
+        sigma, V = sigma_and_quad(P00, P01, P11, e1, e2)
+        if gx0 > 0:
+            V += (t[0] - kx0) * (t[0] - kx0) / gx0
+        if gx1 > 0:
+            V += (t[1] - kx1) * (t[1] - kx1) / gx1
+        if gr > 0:
+            V += (t[2] - krs) * (t[2] - krs) / gr
+        out[36 + i] = V
+        out[39 + 3 * i], out[40 + 3 * i], out[41 + 3 * i] = ph[0], ph[1], ph[2]
+        out[48 + 2 * i], out[49 + 2 * i] = r1 + oi, r2
+        out[21 + 2 * i] = F00 * r1 + F01 * r2 + R0 * qsp
+        out[22 + 2 * i] = F10 * r1 + F11 * r2 + R1 * qsp
+        # adaptive laws (eq. 14): one forward Euler step through Proj each, then the clamp
+        rates = (G[0] * x1 * sigma, G[1] * x2 * sigma, G[2] * qsp * sigma, G[3] * ph[0] * sigma,
+                 G[4] * ph[1] * sigma, G[5] * ph[2] * sigma, G[6] * 1.0 * sigma)
+        for j in range(7):
+            out[54 + 7 * i + j] = t[j]
+            out[7 * i + j] = proj_euler(t[j], rates[j], bands[i, j], dt)
+    return True
+
+
 def position_step(state: PositionState, inputs: PositionInputs, params: PositionParams, dt: float):
     """One MRAC sample (module doc). a_cmd at t_k; reference model and gains advanced to t_{k+1}.
 
-    Plain Python floats per axis (numpy costs ~1 us per operation on 3-vectors); same arithmetic
-    as :func:`position_step_numpy`, which the tests compare it with. The entry check is one
-    ``math.isfinite`` over the sum of every input; outputs and new state are views of one fresh
-    array per step.
+    Compiled (:func:`position_kernel`); outputs and new state are views of one fresh array per step.
     """
-    q_l = inputs.q.tolist()
-    vb = inputs.v_b.tolist()
-    p_l = inputs.p_n.tolist()
-    qs_l = inputs.q_sp.tolist()
-    if not _isfinite(sum(q_l) + sum(vb) + sum(p_l) + sum(qs_l) + sum(inputs.w.tolist())):
-        check_finite("position", q_sp=inputs.q_sp, p_n=inputs.p_n, v_b=inputs.v_b, q=inputs.q,
-                     w=inputs.w)
     c, s = state.consts, state
     k = c.fast
-    R9 = R9_from_quat(*q_l)
-    R = (R9[0:3], R9[3:6], R9[6:9])
-    w = inputs.w
-    fb0, fb1, fb2 = c.Lam_f.dot(w * w).tolist()     # ndarray.dot: same BLAS call as @, cheaper
-    vb0, vb1, vb2 = vb
-    o_l = s.origin.tolist()
-    xr = s.xr.ravel().tolist()
-    th = s.theta.tolist()               # per axis [K_x1, K_x2, K_r, Theta_1..3, K_d]
-    g0, g1, g2, g3, g4, g5, g6 = k.G
-    gx0, gx1, gr = params.Gamma_x[0], params.Gamma_x[1], params.Gamma_r
-    kx0, kx1, krs = k.Kx_star
-    # out: a_cmd (3), e_p (3 x 2), V_p (3), Phi (3 x 3), x_ref (3 x 2)
-    out = [0.0] * 27
-    ns = []                             # new theta (3 x 7, row-major), then x_ref (3 x 2)
-    xr_n = [0.0] * 6
-    P00, P01, P11, F00, F01, F10, F11, R0, R1 = k.ax
-    for i, Ri, ti, bxi in zip(range(3), R, th, k.ax_box):
-        oi = o_l[i]
-        x1 = p_l[i] - oi
-        x2 = Ri[0] * vb0 + Ri[1] * vb1 + Ri[2] * vb2
-        qsp = qs_l[i] - oi
-        ph0, ph1, ph2 = Ri[0] * fb0, Ri[1] * fb1, Ri[2] * fb2
-        t0, t1, t2, t3, t4, t5, t6 = ti
-        out[i] = t0 * x1 + t1 * x2 + t2 * qsp - (t3 * ph0 + t4 * ph1 + t5 * ph2) - t6
-        r1, r2 = xr[2 * i], xr[2 * i + 1]
-        e1, e2 = x1 - r1, x2 - r2
-        out[3 + 2 * i], out[4 + 2 * i] = e1, e2
-        sigma, V = sigma_and_quad(P00, P01, P11, e1, e2)
-        if gx0 > 0:
-            V += (t0 - kx0) ** 2 / gx0
-        if gx1 > 0:
-            V += (t1 - kx1) ** 2 / gx1
-        if gr > 0:
-            V += (t2 - krs) ** 2 / gr
-        out[9 + i] = V
-        out[12 + 3 * i], out[13 + 3 * i], out[14 + 3 * i] = ph0, ph1, ph2
-        out[21 + 2 * i], out[22 + 2 * i] = r1 + oi, r2
-        xr_n[2 * i] = F00 * r1 + F01 * r2 + R0 * qsp
-        xr_n[2 * i + 1] = F10 * r1 + F11 * r2 + R1 * qsp
-        # adaptive laws (eq. 14): one forward Euler step through Proj each, then the clamp
-        for t, y, bx in zip(ti, (g0 * x1 * sigma, g1 * x2 * sigma, g2 * qsp * sigma, g3 * ph0 * sigma,
-                                 g4 * ph1 * sigma, g5 * ph2 * sigma, g6 * 1.0 * sigma), bxi):
-            ns.append(proj_euler(t, y, bx, dt))
-    nb = np.array(ns + xr_n, float)
-    # positional construction in field order (half the cost of keywords):
+    nb = np.empty(75)
+    if not position_kernel(k.ax, k.G, k.Kx_star, k.bands, c.Lam_f, cached_vector(params, _pos_gains), s.origin,
+                           s.xr, s.theta, inputs.q_sp, inputs.p_n, inputs.v_b, inputs.q, inputs.w, float(dt), nb):
+        check_finite("position", q_sp=inputs.q_sp, p_n=inputs.p_n, v_b=inputs.v_b, q=inputs.q,
+                     w=inputs.w)
     # PositionState(consts, origin, xr, theta)
     new = PositionState(c, s.origin, nb[21:27].reshape(3, 2), nb[0:21].reshape(3, 7))
-    T = s.theta
-    ob = np.array(out, float)
+    T = nb[54:75].reshape(3, 7)
     # PositionOutputs(a_cmd, x_ref, e_p, V_p, K_x, K_r, Theta, K_d, Phi)
-    res = PositionOutputs(ob[0:3], ob[21:27].reshape(3, 2), ob[3:9].reshape(3, 2), ob[9:12], T[:, 0:2],
-                          T[:, 2], T[:, 3:6], T[:, 6], ob[12:21].reshape(3, 3))
+    res = PositionOutputs(nb[27:30], nb[48:54].reshape(3, 2), nb[30:36].reshape(3, 2), nb[36:39], T[:, 0:2],
+                          T[:, 2], T[:, 3:6], T[:, 6], nb[39:48].reshape(3, 3))
     return new, res
-
-
-def position_step_numpy(state: PositionState, inputs: PositionInputs, params: PositionParams, dt: float):
-    """Vectorised numpy reference of :func:`position_step` (identical arithmetic)."""
-    check_finite("position", q_sp=inputs.q_sp, p_n=inputs.p_n, v_b=inputs.v_b, q=inputs.q, w=inputs.w)
-    c, s = state.consts, state
-    R = R_from_quat(inputs.q)
-    x1 = inputs.p_n - s.origin
-    x2 = R @ inputs.v_b
-    qsp = inputs.q_sp - s.origin
-    Phi = R * (c.Lam_f @ (inputs.w * inputs.w))[None, :]      # Phi[q, j] = R[q, j] f_b[j] / (m g)
-    th = s.theta
-    a_cmd = (th[:, 0] * x1 + th[:, 1] * x2 + th[:, 2] * qsp - (th[:, 3:6] * Phi).sum(axis=1)
-             - th[:, 6])
-    xr = s.xr
-    e1, e2 = x1 - xr[:, 0], x2 - xr[:, 1]
-    P = c.P
-    sigma = c.P01 * e1 + c.P11 * e2
-    gx = params.Gamma_x
-    V = c.P00 * e1 * e1 + 2.0 * c.P01 * e1 * e2 + c.P11 * e2 * e2
-    if gx[0] > 0:
-        V = V + (th[:, 0] - c.Kx_star[0]) ** 2 / gx[0]
-    if gx[1] > 0:
-        V = V + (th[:, 1] - c.Kx_star[1]) ** 2 / gx[1]
-    if params.Gamma_r > 0:
-        V = V + (th[:, 2] - c.Kr_star) ** 2 / params.Gamma_r
-    Pr, Gr = c.Phi_r, c.Gam_r
-    xr_n = np.empty((3, 2))
-    xr_n[:, 0] = Pr[:, 0, 0] * xr[:, 0] + Pr[:, 0, 1] * xr[:, 1] + Gr[:, 0] * qsp
-    xr_n[:, 1] = Pr[:, 1, 0] * xr[:, 0] + Pr[:, 1, 1] * xr[:, 1] + Gr[:, 1] * qsp
-    reg = np.empty((3, 7))
-    reg[:, 0] = x1
-    reg[:, 1] = x2
-    reg[:, 2] = qsp
-    reg[:, 3:6] = Phi
-    reg[:, 6] = 1.0
-    theta_n = euler_project(th, c.G * reg * sigma[:, None], c.box, dt)
-    new = PositionState(consts=c, origin=s.origin, xr=xr_n, theta=theta_n)
-    e_p = np.empty((3, 2))
-    e_p[:, 0] = e1
-    e_p[:, 1] = e2
-    x_ref = xr.copy()
-    x_ref[:, 0] += s.origin
-    out = PositionOutputs(a_cmd=a_cmd, x_ref=x_ref, e_p=e_p, V_p=V, K_x=th[:, 0:2], K_r=th[:, 2],
-                          Theta=th[:, 3:6], K_d=th[:, 6], Phi=Phi)
-    return new, out
