@@ -9,19 +9,20 @@ We use a quintic (minimum-jerk) blend from p_start to p_T0 over T_approach, then
 which is C2 (r, r', r'' continuous, zero r', r'' at both ends), as the AA's nu_q needs r''
 (paper-notes item 6). Yaw is held at psi0. The trajectory has its own parameters
 (:class:`ReferenceParams`, ``config/reference.yaml`` for the admittance node; a Section 4 scenario
-gives its own as ``ScenarioParams.reference``). Numpy only.
+gives its own as ``ScenarioParams.reference``). Compiled (:mod:`.jit`).
 """
 from __future__ import annotations
 
 import dataclasses
-import functools
 
 import numpy as np
 
 from ftx8_interfaces_py.config import load_section, param
+from .jit import cached_vector, njit
 from ftx8_interfaces_py.topics import NODE_ADMITTANCE
 
-__all__ = ["ReferenceParams", "load_reference_params", "reference_arrays", "reference"]
+__all__ = ["ReferenceParams", "load_reference_params", "reference_arrays", "reference", "reference_kernel",
+           "reference_vector"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -41,28 +42,46 @@ def load_reference_params(path) -> ReferenceParams:
     return load_section(path, ReferenceParams, "reference", node=NODE_ADMITTANCE)
 
 
-@functools.lru_cache(maxsize=64)
-def _endpoints(p_start: tuple, p_T0: tuple) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    p0 = tuple(float(v) for v in p_start)
-    return p0, tuple(float(b) - a for a, b in zip(p0, p_T0))
+def reference_vector(sc) -> np.ndarray:
+    """[T_approach, p_start (3), p_T0 - p_start (3), psi0]: what :func:`reference_kernel` takes, for
+    ``sc`` a :class:`ReferenceParams` (or anything with its four fields; cached on frozen ones)."""
+    def build(p):
+        p0 = [float(v) for v in p.p_start]
+        return np.array([float(p.T_approach), *p0, *(float(b) - a for a, b in zip(p0, p.p_T0)),
+                         float(p.psi0)])
+    try:
+        return cached_vector(sc, build)
+    except (AttributeError, TypeError):     # not a frozen dataclass: no cache
+        return build(sc)
+
+
+@njit
+def reference_kernel(t, RC, out):
+    """r, r', r'' (4 each: x, y, z, psi) at ``t`` into ``out`` (12); ``RC`` = :func:`reference_vector`.
+    The quintic blend of the module doc, sigma(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5."""
+    T = RC[0]
+    tau = min(max(t / T, 0.0), 1.0)
+    if 0.0 < tau < 1.0:
+        s = tau * tau * tau * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+        ds = 30.0 * tau * tau * ((1.0 - tau) * (1.0 - tau)) / T
+        dds = 60.0 * tau * (1.0 - 3.0 * tau + 2.0 * tau * tau) / (T * T)
+    else:
+        s, ds, dds = tau, 0.0, 0.0
+    for i in range(3):
+        out[i] = RC[1 + i] + RC[4 + i] * s
+        out[4 + i] = RC[4 + i] * ds
+        out[8 + i] = RC[4 + i] * dds
+    out[3] = RC[7]
+    out[7] = 0.0
+    out[11] = 0.0
+    return out
 
 
 def reference_arrays(t: float, sc) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(r, r_dot, r_ddot), each (4,) [x, y, z, psi] in F_n, at time ``t``, for ``sc`` a
-    :class:`ReferenceParams` (or anything with its four fields)."""
-    T = sc.T_approach
-    tau = min(max(t / T, 0.0), 1.0)
-    if 0.0 < tau < 1.0:
-        s = tau ** 3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
-        ds = 30.0 * tau * tau * (1.0 - tau) ** 2 / T
-        dds = 60.0 * tau * (1.0 - 3.0 * tau + 2.0 * tau * tau) / (T * T)
-    else:
-        s, ds, dds = tau, 0.0, 0.0
-    (x0, y0, z0), (dx, dy, dz) = _endpoints(sc.p_start, sc.p_T0)
-    r = np.array((x0 + dx * s, y0 + dy * s, z0 + dz * s, sc.psi0))
-    r_dot = np.array((dx * ds, dy * ds, dz * ds, 0.0))
-    r_ddot = np.array((dx * dds, dy * dds, dz * dds, 0.0))
-    return r, r_dot, r_ddot
+    :class:`ReferenceParams` (or anything with its four fields). Compiled: :func:`reference_kernel`."""
+    b = reference_kernel(float(t), reference_vector(sc), np.empty(12))
+    return b[0:4], b[4:8], b[8:12]
 
 
 def reference(t: float, sc):

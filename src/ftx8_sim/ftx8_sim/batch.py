@@ -10,6 +10,13 @@ Data flow per 1 ms step k (docs/architecture.md), identical to the lock-step gra
 
 The truth needed by the metrics (contact force, beam deformation, arm axis) is read from
 ``plant.outputs(x_k)`` at the same sample as the setpoint computed from x_k.
+
+Fused loop: with the sensor model off (the paper's simulation, the default), the whole scenario
+runs inside one compiled function (:func:`fused_steps`) that calls the same kernels the block step
+functions (and so the nodes) call, in the order above, and logs each step into a preallocated
+array; Python only sets up, calls it once per simulated second (progress) and cuts the log into
+named arrays. With the sensor model on, the loop runs in Python through ``sensor_step``,
+``chain_step`` and ``plant.step`` (the sensor's random stream is numpy's).
 """
 from __future__ import annotations
 
@@ -22,12 +29,19 @@ import numpy as np
 from ftx8_sim import plant as plant_mod
 from ftx8_sim import sensor as sensor_mod
 from ftx8_sim.metrics import compute_metrics
+from ftx8_sim.plant import plant_outputs_kernel, plant_step_kernel
 from ftx8_sim.scenario import load_scenario
 
 from ftx8_control import chain as chain_mod
-from ftx8_control.reference import reference
+from ftx8_control.admittance import _aa_gains, aa_kernel, fa_kernel
+from ftx8_control.allocation import allocation_kernel
+from ftx8_control.attitude import attitude_kernel
+from ftx8_control.jit import cached_vector, njit
+from ftx8_control.observer import _params_vector as _obs_params, observer_kernel
+from ftx8_control.position import _pos_gains, position_kernel
+from ftx8_control.reference import reference, reference_kernel, reference_vector
 
-__all__ = ["setup", "measure", "run", "LOG_DOC"]
+__all__ = ["setup", "measure", "run", "fused_steps", "LOG_DOC"]
 
 #: the --log time series (npz keys), documented in README
 LOG_DOC = {
@@ -92,6 +106,177 @@ def _extra_fields(out) -> list[str]:
     return names
 
 
+# ------------------------------------------------------------------------------ the fused loop
+# one row per step: every quantity a log can hold, at these offsets (the kernels' output layouts)
+_R_T, _R_X, _R_OUT, _R_REF, _R_OBS, _R_ADM, _R_POS, _R_ATT, _R_ALLOC, _ROW = (
+    0, 1, 28, 91, 103, 142, 210, 258, 267, 290)
+
+
+def _cols(start, shape, step=None):
+    n = int(np.prod(shape)) if shape else 1
+    return (list(range(start, start + n)) if step is None else step), shape
+
+
+def _theta_cols(base, rows, cols_of_row, width):
+    """Columns of theta[:, j] (j in cols_of_row) for a row-major (rows, width) theta at ``base``."""
+    return [base + width * i + j for i in range(rows) for j in cols_of_row]
+
+
+#: log key -> (row columns, per-sample shape)
+_LOG_COLS = {
+    "t": ([_R_T], ()),
+    "p_n": _cols(_R_X + 0, (3,)),
+    "v_n": _cols(_R_OUT + 3, (3,)),
+    "eta": _cols(_R_OUT + 9, (3,)),
+    "omega_b": _cols(_R_OUT + 21, (3,)),
+    "r": _cols(_R_REF, (4,)),
+    "q_sp": _cols(_R_ADM, (4,)),
+    "q_sp_dot": _cols(_R_ADM + 4, (4,)),
+    "w_hat": _cols(_R_OBS + 22, (4,)),
+    "f_T_n": _cols(_R_OUT + 24, (3,)),
+    "xi": _cols(_R_X + 21, (3,)),
+    "s": ([_R_OUT + 61], ()),
+    "delta": ([_R_OUT + 59], ()),
+    "a_n": _cols(_R_OUT + 33, (3,)),
+    "a_cmd": _cols(_R_POS, (3,)),
+    "omega": _cols(_R_OUT + 45, (8,)),
+    "omega_cmd": _cols(_R_ALLOC + 8, (8,)),
+    "p_meas": _cols(_R_X + 0, (3,)),          # the sensor model is off in the fused loop
+    "w_meas": _cols(_R_X + 13, (8,)),
+}
+_POS_TH = _R_POS + 27                      # theta (3 x 7) used at t_k
+#: ChainOutputs internals (the extra log keys) -> (row columns, per-sample shape)
+_EXTRA_COLS = {
+    "psi_sp": ([_R_ADM + 3], ()),
+    "u_b_cmd": _cols(_R_ATT, (6,)),
+    "f_r_cmd": _cols(_R_ALLOC, (8,)),
+    **{name: _cols(_R_ADM + 12 + 4 * j, (4,)) for j, name in enumerate(("K_q1", "K_q2", "K_qr", "K_qd",
+                                                                       "a1", "a0", "b"))},
+    "M_hat": _cols(_R_ADM + 40, (4,)),
+    "C_hat": _cols(_R_ADM + 44, (4,)),
+    "K_hat": _cols(_R_ADM + 48, (4,)),
+    "e_m": _cols(_R_ADM + 52, (4, 2)),
+    "V_m": _cols(_R_ADM + 60, (4,)),
+    "V_c": _cols(_R_ADM + 64, (4,)),
+    "K_x": (_theta_cols(_POS_TH, 3, (0, 1), 7), (3, 2)),
+    "K_r": (_theta_cols(_POS_TH, 3, (2,), 7), (3,)),
+    "Theta": (_theta_cols(_POS_TH, 3, (3, 4, 5), 7), (3, 3)),
+    "K_d": (_theta_cols(_POS_TH, 3, (6,), 7), (3,)),
+    "e_p": _cols(_R_POS + 3, (3, 2)),
+    "V_p": _cols(_R_POS + 9, (3,)),
+    "x_ref_p": _cols(_R_POS + 21, (3, 2)),
+    "w_hat_raw": _cols(_R_OBS + 26, (4,)),
+}
+_METRIC_KEYS = ("t", "p_n", "q_sp", "f_T_n", "xi", "a_n")
+
+
+@njit
+def fused_steps(k0, k1, n, dt, is_aa, RC, pK, pB, pGk, X, oC, oLam, oP, O, faR, FX, fa_extra, aaR, aaB,
+                aaG, A, pax, pG, pKs, pbands, pLam, pgx, P, aC, aJ, agains, T, Lam, Lpinv, WLam, W, alim,
+                cols, L):
+    """Steps k0 .. k1 - 1 of a scenario of n samples, compiled end to end: reference, observer,
+    admittance (AA if ``is_aa`` else FA), position MRAC, attitude/rate, allocation, plant outputs
+    and the plant step, each through its block's kernel; row k of ``L`` gets the step's quantities
+    at ``cols`` (layout ``_R_*``). The states X (plant, t at 27), O (observer), FX (FA) or A (AA),
+    P (position), T (attitude) are updated in place. Returns -1, or the step whose plant clock left
+    the k dt grid (a bug), or -2 - k when a kernel met a non-finite input at step k."""
+    ref = np.empty(12)
+    obuf = np.empty(39)
+    fbuf = np.empty(20)
+    abuf = np.empty(120)
+    pbuf = np.empty(75)
+    tbuf = np.empty(18)
+    lbuf = np.empty(23)
+    obs_out = np.empty(63)
+    xbuf = np.empty(28)
+    row = np.empty(_ROW)
+    adm = row[_R_ADM:_R_ADM + 68]
+    ncol = cols.shape[0]
+    for k in range(k0, k1):
+        t = k * dt
+        if X[27] != t:
+            return k
+        p_n, v_b, q, om, w = X[0:3], X[3:6], X[6:10], X[10:13], X[13:21]
+        reference_kernel(t, RC, ref)
+        r, rd, rdd = ref[0:4], ref[4:8], ref[8:12]
+        ok = observer_kernel(oC, oLam, oP, O[0:3], O[3:6], O[6:9], O[9:12], O[12:15], O[15:18], O[18:21],
+                             O[21:24], O[24:28], t, v_b, om, q, w, dt, obuf)
+        O[6:28] = obuf[0:22]
+        w_hat = obuf[22:26]
+        if is_aa:
+            ok &= aa_kernel(aaR, aaB, aaG, A[0:4], A[4:8], A[8:12], A[12:16], A[16:20], A[20:24], A[24:28],
+                            A[28:56].reshape(7, 4), r, rd, rdd, w_hat, dt, abuf)
+            A[4:56] = abuf[0:52]
+            adm[:] = abuf[52:120]
+        else:
+            ok &= fa_kernel(faR, FX[0:4], FX[4:8], r, rd, rdd, w_hat, fbuf)
+            FX[:] = fbuf[12:20]
+            adm[0:12] = fbuf[0:12]
+            adm[12:68] = fa_extra
+        ok &= position_kernel(pax, pG, pKs, pbands, pLam, pgx, P[0:3], P[3:9].reshape(3, 2),
+                              P[9:30].reshape(3, 7), adm[0:3], p_n, v_b, q, w, dt, pbuf)
+        P[3:9] = pbuf[21:27]
+        P[9:30] = pbuf[0:21]
+        ok &= attitude_kernel(aC[0], aC[1], aJ, agains, aC[2], T[0:3], T[3:6], T[6:9], pbuf[27:30], adm[3], q,
+                              om, dt, tbuf)
+        T[:] = tbuf[9:18]
+        ok &= allocation_kernel(Lam, Lpinv, WLam, W, alim[0], alim[1], alim[2], alim[3], tbuf[0:6], lbuf)
+        if not ok:
+            return -2 - k
+        plant_outputs_kernel(t, p_n, v_b, q, om, w, X[21:24], X[24:27], pK, pGk, obs_out)
+        row[_R_T] = t
+        row[_R_X:_R_X + 27] = X[0:27]
+        row[_R_OUT:_R_OUT + 63] = obs_out
+        row[_R_REF:_R_REF + 12] = ref
+        row[_R_OBS:_R_OBS + 39] = obuf
+        row[_R_POS:_R_POS + 48] = pbuf[27:75]
+        row[_R_ATT:_R_ATT + 9] = tbuf[0:9]
+        row[_R_ALLOC:_R_ALLOC + 23] = lbuf
+        for j in range(ncol):
+            L[k, j] = row[cols[j]]
+        if k < n - 1:
+            if not plant_step_kernel(X[27], p_n, v_b, q, om, w, X[21:24], X[24:27], lbuf[8:16], dt,
+                                               pK, pB, pGk, xbuf):
+                return -2 - k
+            X[:] = xbuf
+    return -1
+
+
+def _pack_fused(sc, pp, cp, x, cs):
+    """The constants and initial states of :func:`fused_steps` from a plant state and chain_init."""
+    dt = sc.dt
+    c = pp._derived.coeffs(pp, dt / pp.substeps)
+    X = np.concatenate([x.p_n, x.v_b, x.q, x.omega_b, x.w, x.xi, x.xi_dot, [x.t]]).astype(float)
+    ob = cs.observer
+    O = np.concatenate([ob.h0, ob.L0, ob.I_f, ob.I_t, ob.f_hat, ob.tau_hat, ob.known_f, ob.known_t, ob.bias])
+    is_aa = cp.controller == "aa"
+    adm = cs.admittance
+    if is_aa:
+        k = adm.consts.fast
+        A = np.concatenate([adm.origin, adm.x1, adm.x2, adm.xr1, adm.xr2, adm.xm1, adm.xm2, adm.theta.ravel()])
+        aa = (k.rows, k.bands, cached_vector(cp.aa, _aa_gains), A)
+        fa = (np.zeros((4, 9)), np.zeros(8), np.zeros(56))
+    else:
+        rows, a1, a0, b = adm.fast
+        nan4 = np.full(4, np.nan)
+        extra = np.concatenate([nan4, nan4, nan4, nan4, a1, a0, b, adm.M, adm.C, adm.K, np.full(8, np.nan),
+                                nan4, nan4])
+        fa = (rows, np.concatenate([adm.e, adm.e_dot]), extra)
+        aa = (np.zeros((4, 25)), np.zeros((4, 7, 7)), np.zeros(7), np.zeros(56))
+    po = cs.position
+    pk = po.consts.fast
+    P = np.concatenate([po.origin, po.xr.ravel(), po.theta.ravel()])
+    at = cs.attitude
+    al = at.alloc
+    T = np.concatenate([at.integ, at.omega_prev, at.omega_dot_f])
+    return (is_aa, reference_vector(sc.reference), c.K, c.B, c.Gk, X,
+            ob.consts.C, ob.consts.Lam_kf, cached_vector(cp.observer, _obs_params), O,
+            fa[0], fa[1], fa[2], aa[0], aa[1], aa[2], aa[3],
+            pk.ax, pk.G, pk.Kx_star, pk.bands, po.consts.Lam_f, cached_vector(cp.position, _pos_gains), P,
+            np.array([at.consts.mass, at.consts.g, cp.attitude.d_filter_tau]), at.consts.J, at.consts.gains, T,
+            al.Lam, al.Lam_pinv, al.WLam, al.W, np.array([al.f_min, al.f_max, al.k_f, cp.attitude.allocation.tol]))
+
+
 def run(case: str = "yb", controller: str = "aa", alpha: float | None = None, *, log: bool = False,
         config_dir=None, progress=None, plant_config_dir=None, log_internals: bool = True, **overrides):
     """Run one scenario. Returns ``(record, log_dict_or_None)``.
@@ -100,25 +285,73 @@ def run(case: str = "yb", controller: str = "aa", alpha: float | None = None, *,
     "sim_s"} (SI). ``overrides`` go to the scenario (e.g. ``t_end=14.0``). ``progress(t, t_end)`` is
     called about once per simulated second. ``plant_config_dir``: see :func:`setup`.
     ``log_internals=False`` leaves the adapted parameters, errors and Lyapunov values out of the log
-    (LOG_DOC's fixed keys only; about 1 s less per 40-s run, for callers that only plot those).
+    (LOG_DOC's fixed keys only). ``wall_s`` is the loop's wall time (set-up and compilation
+    excluded).
     """
     sc, pp, cp = setup(case, controller, alpha, config_dir, plant_config_dir=plant_config_dir, **overrides)
     dt = sc.dt
     n = int(round(sc.t_end / dt)) + 1
     x = plant_mod.initial_state(pp, p_n0=sc.p_start, psi0=sc.psi0)
     sp = sensor_mod.load_sensor_params(sc.path("sim_file", plant_config_dir or config_dir))
+    if sp.enabled:
+        arrays, wall = _run_with_sensor(sc, pp, cp, sp, x, n, log, log_internals, progress)
+    else:
+        cs = chain_mod.chain_init(cp, measure(x), reference(0.0, sc.reference))
+        keys = list(LOG_DOC) if log else list(_METRIC_KEYS)
+        spec = {k: _LOG_COLS[k] for k in keys if k in _LOG_COLS}
+        if log and log_internals:
+            spec.update(_EXTRA_COLS)
+        cols = np.array([c for cs_, _ in spec.values() for c in cs_], dtype=np.int64)
+        L = np.empty((n, len(cols)))
+        args = _pack_fused(sc, pp, cp, x, cs)
+        every = max(1, int(round(1.0 / dt)))
+        fused_steps(0, 0, n, dt, *args, cols, L)     # compiles or loads the cached code: not timed
+        wall0 = time.perf_counter()
+        for k0 in range(0, n, every):
+            k1 = min(n, k0 + every)
+            if progress is not None:
+                progress(k0 * dt, sc.t_end)
+            status = fused_steps(k0, k1, n, dt, *args, cols, L)
+            if status == -1:
+                continue
+            if status >= 0:
+                raise RuntimeError(f"plant clock {args[5][27]!r} left the step grid at k = {status}")
+            raise FloatingPointError(f"{sc.name} {controller}: a block met a non-finite input at step "
+                                     f"k = {-2 - status} (t = {(-2 - status) * dt:.3f} s)")
+        wall = time.perf_counter() - wall0
+        arrays = {}
+        j = 0
+        for key, (c_, shape) in spec.items():
+            arrays[key] = L[:, j:j + len(c_)].reshape((n, *shape)).copy()
+            j += len(c_)
+        if log:
+            arrays["f_s_b"] = np.full((n, 3), np.nan)
+    m = compute_metrics(arrays["t"], arrays["a_n"], arrays["p_n"], arrays["q_sp"], arrays["f_T_n"],
+                        arrays["xi"], pp.arm)
+    record = dict(case=sc.name, controller=controller, alpha=float(sc.alpha), **m,
+                  wall_s=float(wall), sim_s=float(sc.t_end))
+    for key in ("MAE_a", "F_max", "F_MA", "xi_max"):
+        if not math.isfinite(record[key]):
+            record[key] = float("nan")
+    if not log:
+        return record, None
+    return record, arrays
+
+
+def _run_with_sensor(sc, pp, cp, sp, x, n, log, log_internals, progress):
+    """The loop in Python (sensor model on): the same block step functions, one call per block."""
+    dt = sc.dt
     ss = sensor_mod.sensor_init(sp)
     nan3 = np.full(3, np.nan)
 
     def sense(x):
         nonlocal ss
-        f_e_b = plant_mod.outputs(x, pp).w_e_b[:3] if sp.enabled else None
+        f_e_b = plant_mod.outputs(x, pp).w_e_b[:3]
         ss, y = sensor_mod.sensor_step(ss, x, sp, f_e_b)
         return y
     y = sense(x)
     ref_p = sc.reference  # the controllers' reference parameters of this scenario
     cs = chain_mod.chain_init(cp, measure(y), reference(0.0, ref_p))
-
     keep = ("t", "p_n", "q_sp", "f_T_n", "xi", "a_n")
     T = {k: [] for k in (LOG_DOC if log else keep)}
     extra: dict[str, list] = {}
@@ -132,18 +365,13 @@ def run(case: str = "yb", controller: str = "aa", alpha: float | None = None, *,
         if k > 0:
             y = sense(x)      # step 0's measurement was taken for chain_init
         cs, co = chain_mod.chain_step(cs, measure(y), ref, cp, dt)
+        o = plant_mod.outputs(x, pp)
         T["t"].append(t)
         T["p_n"].append(x.p_n)
         T["q_sp"].append(co.q_sp)
         T["xi"].append(x.xi)
-        if log:
-            o = plant_mod.outputs(x, pp)
-            T["f_T_n"].append(o.f_T_n)
-            T["a_n"].append(o.a_n)
-        else:  # the metrics need only these two of the truth: about half the cost of outputs()
-            f_T_n, a_n = plant_mod.contact_truth(x, pp)
-            T["f_T_n"].append(f_T_n)
-            T["a_n"].append(a_n)
+        T["f_T_n"].append(o.f_T_n)
+        T["a_n"].append(o.a_n)
         if log:
             T["v_n"].append(o.v_n)
             T["eta"].append(o.eta)
@@ -168,16 +396,6 @@ def run(case: str = "yb", controller: str = "aa", alpha: float | None = None, *,
         if k < n - 1:
             x = plant_mod.step(x, co.w_cmd, pp, dt)
     wall = time.perf_counter() - wall0
-
     arrays = {k: np.array(v, dtype=float) for k, v in T.items()}
-    m = compute_metrics(arrays["t"], arrays["a_n"], arrays["p_n"], arrays["q_sp"], arrays["f_T_n"],
-                        arrays["xi"], pp.arm)
-    record = dict(case=sc.name, controller=controller, alpha=float(sc.alpha), **m,
-                  wall_s=float(wall), sim_s=float(sc.t_end))
-    for key in ("MAE_a", "F_max", "F_MA", "xi_max"):
-        if not math.isfinite(record[key]):
-            record[key] = float("nan")
-    if not log:
-        return record, None
     arrays.update({name: np.array(buf) for name, buf in extra.items()})
-    return record, arrays
+    return arrays, wall
