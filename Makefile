@@ -6,7 +6,10 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.ftx8-installed
 PKG_FILES := $(wildcard src/*/setup.py src/*/setup.cfg src/*/package.xml)
 
-.PHONY: setup run test test-fast bench reproduce clean
+JIT_STAMP := $(VENV)/.ftx8-jit
+SRC_PY := $(shell grep -rl --include='*.py' '@njit' src)
+
+.PHONY: setup jit run test test-fast bench reproduce clean
 
 $(STAMP): requirements.txt $(PKG_FILES)
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -21,10 +24,19 @@ $(STAMP): requirements.txt $(PKG_FILES)
 
 setup: $(STAMP)
 
+# The compiled numerical core (numba, cache=True): compiled once into src/**/__pycache__ whenever a
+# source file changed (the cache is cleared first: numba checks only the defining file of a
+# kernel), so test processes and nodes load machine code instead of compiling (scripts/warm_jit.py).
+$(JIT_STAMP): $(STAMP) $(SRC_PY)
+	$(PY) scripts/warm_jit.py
+	@touch $(JIT_STAMP)
+
+jit: $(JIT_STAMP)
+
 # Default scenario (y_b contact, adaptive admittance, alpha = 1) through the ROS 2 node graph,
 # recorded into a fresh bag folder; prints the metrics beside the paper's.
 RUN_BAG := bags/run-$(shell date +%Y%m%d-%H%M%S)
-run: $(STAMP)
+run: $(STAMP) $(JIT_STAMP)
 	@mkdir -p bags
 	@echo "recording this run into $(RUN_BAG)"
 	$(PY) scripts/launch.py --scenario yb --controller aa --alpha 1.0 --record $(RUN_BAG)
@@ -32,17 +44,18 @@ run: $(STAMP)
 
 # Everything: the unit tier spread over both cores, the graph tier (real DDS) in turn on one of them
 # beside it (test/conftest.py). test-fast: the unit tier only (no DDS).
-test: $(STAMP)
+test: $(STAMP) $(JIT_STAMP)
 	$(PY) -m pytest -q -n 2 --dist loadgroup test
 
-test-fast: $(STAMP)
+test-fast: $(STAMP) $(JIT_STAMP)
 	$(PY) -m pytest -q -n 2 -m unit test
 
-bench: $(STAMP)
+bench: $(STAMP) $(JIT_STAMP)
 	for b in scripts/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
-reproduce: $(STAMP)
+reproduce: $(STAMP) $(JIT_STAMP)
 	$(PY) scripts/reproduce.py --out results
 
 clean:
 	rm -rf $(VENV) results
+	find src -name '*.nbi' -o -name '*.nbc' | xargs rm -f

@@ -7,17 +7,21 @@ environment variable ``NUMBA_DISABLE_JIT=1`` numba returns the undecorated funct
 source runs interpreted (for debugging, and for ``test/test_jit.py``, which compares the two).
 
 Compiled code is cached next to each module (``__pycache__/*.nbi, *.nbc``; numba's
-``cache=True``), so a process loads the machine code instead of compiling it (about 2 ms per
-function against seconds). numba checks only the defining file's time stamp, not the files of the
-kernels it calls, so ``make`` clears and re-warms the cache whenever a source file changes
-(``scripts/warm_jit.py``, the Makefile's ``.venv/.ftx8-jit`` stamp).
+``cache=True``), so a process loads the machine code instead of compiling it (milliseconds per
+function against seconds). numba would check only the defining file of a kernel, not the files of
+the kernels it calls (the fused batch loop calls every block's), so :func:`njit` stamps each
+cache entry with a hash of every kernel source of its own package and of ftx8_control below it:
+any edit of any kernel invalidates the cache of every kernel that may call it. ``make`` compiles
+the cache once after a change (``scripts/warm_jit.py``, the ``.venv/.ftx8-jit`` stamp).
 
 Arithmetic: no ``fastmath`` (no re-association, no fused multiply-add contraction), so a kernel
 gives the IEEE results of the same expressions evaluated by CPython in the same order.
 """
 from __future__ import annotations
 
+import hashlib
 import os
+from pathlib import Path
 
 import numba
 
@@ -27,12 +31,42 @@ __all__ = ["njit", "JIT_ENABLED", "cached_vector"]
 JIT_ENABLED = os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0")
 
 
+_HERE = Path(__file__).resolve().parent
+_DIR_HASH: dict[Path, str] = {}
+
+
+def _kernel_sources_hash(d: Path) -> str:
+    """sha256 over the modules of package directory ``d`` that define kernels (name and text)."""
+    h = _DIR_HASH.get(d)
+    if h is None:
+        m = hashlib.sha256()
+        for f in sorted(d.glob("*.py")):
+            text = f.read_bytes()
+            if b"@njit" in text:
+                m.update(f.name.encode() + b"\0" + text)
+        h = _DIR_HASH[d] = m.hexdigest()
+    return h
+
+
+def _stamp(disp) -> None:
+    """Key the dispatcher's cache on every kernel source it may call (module doc)."""
+    cache_file = getattr(getattr(disp, "_cache", None), "_cache_file", None)
+    if cache_file is None:
+        return
+    d = Path(disp.py_func.__code__.co_filename).resolve().parent
+    cache_file._source_stamp = (_kernel_sources_hash(_HERE), _kernel_sources_hash(d))
+
+
 def njit(fn=None, **kw):
     """``numba.njit(cache=True, ...)``: usable bare (``@njit``) or with options (``@njit(inline=...)``)."""
     kw.setdefault("cache", True)
-    if fn is None:
-        return lambda f: numba.njit(**kw)(f)
-    return numba.njit(**kw)(fn)
+
+    def deco(f):
+        disp = numba.njit(**kw)(f)
+        if JIT_ENABLED:
+            _stamp(disp)
+        return disp
+    return deco if fn is None else deco(fn)
 
 
 def cached_vector(obj, build):
