@@ -6,11 +6,14 @@ Runs each block on a hover measurement, the chain on it, and the chain closed ar
 The machine is shared, so timings are noisy: ``--repeat N`` runs everything N times and keeps the
 lowest median of each line (the least disturbed run); the load average is printed beside it.
 
-    .venv/bin/python scripts/bench_control.py [--steps 3000] [--controller aa] [--repeat 3]
+    .venv/bin/python scripts/bench_control.py [--steps 3000] [--controller aa] [--repeat 3] [--before DIR]
+
+``--before DIR`` repeats the measurement on another checkout (scripts/benchlib.py) and prints both.
 """
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
@@ -97,17 +100,30 @@ def main(argv=None) -> int:
     ap.add_argument("--controller", choices=("fa", "aa"), default="aa")
     ap.add_argument("--config", type=Path, default=ROOT / "config", help="config directory")
     ap.add_argument("--repeat", type=int, default=1, help="runs; the lowest median is kept (default 1)")
+    ap.add_argument("--before", type=Path, help="also measure this checkout (e.g. a worktree of main) in a "
+                                                "child process and print both (scripts/benchlib.py)")
+    ap.add_argument("--json-figures", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     load0 = os.getloadavg()[0]
+    before = None
+    if a.before is not None:
+        from benchlib import child_figures
+        before = child_figures(Path(__file__), ["--steps", str(a.steps), "--controller", a.controller,
+                                                "--config", str(a.config), "--repeat", str(a.repeat)], a.before)
     timers = {}
     for _ in range(max(1, a.repeat)):
         for name, us in run(a.steps, a.controller, a.config).items():
             timers[name] = min(us, timers.get(name, float("inf")))
-    print(f"load average {load0:.2f} -> {os.getloadavg()[0]:.2f} (1 min), {os.cpu_count()} cpus")
-    for name, us in timers.items():
-        print(f"{name:24s} {us:8.1f} us/step (median of {a.steps}, best of {max(1, a.repeat)})")
+    if a.json_figures:
+        print(json.dumps(timers))
+        return 0
+    from benchlib import print_side_by_side
+    print(f"load average {load0:.2f} -> {os.getloadavg()[0]:.2f} (1 min), {os.cpu_count()} cpus; "
+          f"median of {a.steps} steps, best of {max(1, a.repeat)} runs, called from Python as a node does:")
+    print_side_by_side(before, timers, "us/step")
     if "chain+plant" in timers:
-        print(f"real-time factor at 1 ms: {1000.0 / timers['chain+plant']:.1f}x")
+        print(f"real-time factor at 1 ms (chain_step + plant.step from Python): {1000.0 / timers['chain+plant']:.1f}x"
+              f"; targets: each block < 3 us, chain + plant < 10 us")
     return 0
 
 

@@ -2,6 +2,7 @@
 """Real-time factor and per-step latency of the lock-step node graph, one process per node and one process.
 
     scripts/bench_graph.py [--scenario yb] [--controller aa] [--t-end S | --full] [--repeat N] [--no-free]
+        [--before DIR]
 
 Per-step latency = wall time from the simulator publishing step k's measurement to the rotor
 command of step k arriving (the whole controller chain plus transport), median and p99. Targets
@@ -46,6 +47,8 @@ def main(argv=None) -> int:
     ap.add_argument("--full", action="store_true", help="the full scenario (40 s)")
     ap.add_argument("--repeat", type=int, default=1, help="runs per mode; the median is printed too")
     ap.add_argument("--no-free", action="store_true", help="skip the free-running run")
+    ap.add_argument("--before", type=Path, help="also run the lock-step graph on this checkout (e.g. a worktree "
+                                                "of main), alternating with this one (scripts/benchlib.py)")
     args = ap.parse_args(argv)
     if args.repeat < 1:
         ap.error("--repeat must be >= 1")
@@ -57,19 +60,25 @@ def main(argv=None) -> int:
     r = subprocess.run([sys.executable, str(ROOT / "scripts" / "simulate.py"), "--scenario", args.scenario,
                         "--controller", args.controller, "--quiet", *t_end], capture_output=True, text=True)
     print(f"batch runner:        {r.stdout.strip().splitlines()[-1] if r.stdout.strip() else r.stderr[-300:]}")
+    from benchlib import tree_env
+    trees = [("", None)] if args.before is None else [("before ", args.before), ("after  ", None)]
     for label, extra in (("one process per node", []), ("single process", ["--single-process"])):
-        rtfs = []
+        rtfs = {tag: [] for tag, _ in trees}
         for i in range(args.repeat):
-            r = subprocess.run(base + extra, capture_output=True, text=True)  # the launcher claims a domain
-            m = re.search(r"real-time factor ([\d.]+); step latency median (\d+) us, p99 (\d+) us", r.stdout)
-            if r.returncode != 0 or not m:
-                print(f"{label}: FAILED (exit {r.returncode})\n{r.stderr[-2000:]}")
-                return 1
-            rtfs.append(float(m.group(1)))
-            print(f"{label:<20} real-time factor {rtfs[-1]:.3f}x; step latency median "
-                  f"{m.group(2)} us, p99 {m.group(3)} us")
+            for tag, tree in trees:             # before and after alternate: same machine state
+                r = subprocess.run(base + extra, capture_output=True, text=True,
+                                   env=tree_env(tree))  # the launcher claims a domain
+                m = re.search(r"real-time factor ([\d.]+); step latency median (\d+) us, p99 (\d+) us", r.stdout)
+                if r.returncode != 0 or not m:
+                    print(f"{tag}{label}: FAILED (exit {r.returncode})\n{r.stderr[-2000:]}")
+                    return 1
+                rtfs[tag].append(float(m.group(1)))
+                print(f"{tag}{label:<20} real-time factor {rtfs[tag][-1]:.3f}x; step latency median "
+                      f"{m.group(2)} us, p99 {m.group(3)} us")
         if args.repeat > 1:
-            print(f"{label:<20} median of {args.repeat}: {statistics.median(rtfs):.3f}x")
+            for tag, _ in trees:
+                print(f"{tag}{label:<20} median of {args.repeat}: {statistics.median(rtfs[tag]):.3f}x, "
+                      f"min {min(rtfs[tag]):.3f}x, max {max(rtfs[tag]):.3f}x")
     if not args.no_free:
         import numpy as np
 

@@ -5,13 +5,18 @@ Runs the plant in the hold phase of the Section 4 y_b case with the arm tip in c
 thrusts 1 N into the beam, so the contact path is exercised on every step), and in free flight
 before T1. Prints the median over ``--repeats`` runs of ``--steps`` steps each (and the minimum, the
 least disturbed run on a shared machine). The closed loop must run at 20x real time, so the plant
-should stay near 25 us per 1 ms step.
+is compiled (issue 11): target under 3 us per call from Python; the step kernel inside a compiled
+loop is printed too (what the fused batch loop pays).
 
-    .venv/bin/python scripts/bench_plant.py [--steps 3000] [--repeats 7] [--case yb|zb]
+    .venv/bin/python scripts/bench_plant.py [--steps 3000] [--repeats 7] [--case yb|zb] [--before DIR]
+
+``--before DIR`` repeats the measurement on another checkout (scripts/benchlib.py) and prints both.
 """
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import dataclasses
 import statistics
 import sys
@@ -74,23 +79,66 @@ def bench(case: str = "yb", steps: int = 3000, repeats: int = 7, dt: float = 1e-
     return res
 
 
+def compiled_loop_us(case: str = "yb", steps: int = 3000, repeats: int = 7, dt: float = 1e-3):
+    """Median cost (us) of the plant's step kernel inside a compiled loop (what the fused batch loop
+    pays per step), in contact; None for a tree without the kernel (the --before run)."""
+    try:
+        from ftx8_sim.plant import _plant_kernel_loop  # noqa: F401 (present only in the compiled core)
+    except ImportError:
+        return None
+    from ftx8_sim.plant import initial_state, load_plant_params
+    pp = load_plant_params(ROOT / "config" / "vehicle.yaml", ROOT / "config" / "sim.yaml",
+                           a_b=AXES[case], alpha=1.0, p_T0=(1.0, 1.0, -1.0))
+    x0 = initial_state(pp, p_n0=(1.0, 1.0 - pp.arm.s_star, -1.0))
+    t = round((pp.arm.T1 + pp.arm.T_ramp) / dt) * dt
+    c = pp._derived.coeffs(pp, dt / pp.substeps)
+    X = np.concatenate([x0.p_n, x0.v_b, x0.q, x0.omega_b, x0.w, x0.xi, x0.xi_dot, [t]])
+    _plant_kernel_loop(X.copy(), x0.w, dt, c.K, c.B, c.Gk, 10)
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        _plant_kernel_loop(X.copy(), x0.w, dt, c.K, c.B, c.Gk, steps)
+        out.append((time.perf_counter() - t0) / steps * 1e6)
+    return statistics.median(out)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=3000, help="steps per repeat (default 3000)")
     ap.add_argument("--repeats", type=int, default=7, help="repeats; the median is reported (default 7)")
     ap.add_argument("--case", choices=sorted(AXES), default="yb", help="contact-arm axis (default yb)")
+    ap.add_argument("--before", type=Path, help="also measure this checkout (e.g. a worktree of main) in a "
+                                                "child process and print both (scripts/benchlib.py)")
+    ap.add_argument("--json-figures", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.steps < 1 or a.repeats < 1:
         ap.error("--steps and --repeats must be >= 1")
+    before = None
+    if a.before is not None:
+        from benchlib import child_figures
+        before = child_figures(Path(__file__), ["--steps", str(a.steps), "--repeats", str(a.repeats),
+                                                "--case", a.case], a.before)
     res = bench(a.case, a.steps, a.repeats)
-    print(f"plant cost per 1 ms step, case {a.case}, {a.repeats} x {a.steps} steps (median / min, us):")
+    fig = {}
     for label, r in res.items():
-        print(f"  {label:8s} step {r['step'][0]:6.1f} / {r['step'][1]:5.1f}   outputs {r['outputs'][0]:6.1f} / "
-              f"{r['outputs'][1]:5.1f}   step+outputs {r['both'][0]:6.1f} / {r['both'][1]:5.1f}   "
+        fig[f"{label} step"] = r["step"][0]
+        fig[f"{label} outputs"] = r["outputs"][0]
+        fig[f"{label} step+outputs"] = r["both"][0]
+    loop = compiled_loop_us(a.case, a.steps, a.repeats)
+    if loop is not None:
+        fig["contact step, compiled loop"] = loop
+    if a.json_figures:
+        print(json.dumps(fig))
+        return 0
+    print(f"plant cost per 1 ms step, case {a.case}, {a.repeats} x {a.steps} steps (median, us; "
+          f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores):")
+    from benchlib import print_side_by_side
+    print_side_by_side(before, fig, "us")
+    for label, r in res.items():
+        print(f"  {label} min step {r['step'][1]:.2f} us, outputs {r['outputs'][1]:.2f} us "
               f"(in contact {100 * r['contact_fraction']:.0f}% of steps)")
     worst = res["contact"]["step"][0]
-    print(f"plant step: {worst:.1f} us per 1 ms step (median, in contact) -> {1000.0 / worst:.0f}x real time "
-          f"for the plant alone; target <= 25 us")
+    print(f"plant step: {worst:.2f} us per 1 ms step (median, in contact, called from Python; target < 3 us)")
     return 0
 
 

@@ -1,16 +1,20 @@
 #!/usr/bin/env python3
 """Benchmark issue 4: real-time factor of one scenario in one process, and the full reproduction.
 
-    scripts/bench_scenario.py [--no-reproduce] [--t-end T]
+    scripts/bench_scenario.py [--no-reproduce] [--t-end T] [--before DIR]
 
 Prints the wall time and real-time factor (simulated s / wall s) of the default scenario (y_b, AA,
 alpha = 1) through the batch runner, with and without the full log, and the wall time of
 `scripts/reproduce.py` (twelve runs, two worker processes). Targets: >= 20x real time for one
-scenario, < 60 s for the reproduction. Figures vary with machine load; compare within one run.
+scenario, < 60 s for the reproduction (issue 4); issue 11: >= 300x (``wall_s``), simulate.py
+under 2 s as a whole process with a warm cache, reproduction under 8 s. Figures vary with machine
+load; compare within one run (``--before DIR`` measures another checkout in the same run).
 """
 from __future__ import annotations
 
 import argparse
+import os
+import json
 import subprocess
 import sys
 import tempfile
@@ -20,33 +24,67 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def figures(t_end, reproduce: bool) -> dict:
+    from ftx8_sim.batch import run
+
+    ov = {} if t_end is None else {"t_end": t_end}
+    fig = {}
+    for log in (False, True):
+        rec, _ = run("yb", "aa", 1.0, log=log, **ov)
+        fig[f"scenario rtf (log={log})"] = rec["sim_s"] / rec["wall_s"]
+        fig[f"scenario wall_s (log={log})"] = rec["wall_s"]
+    cmd = [sys.executable, str(ROOT / "scripts" / "simulate.py"), "--quiet", *(["--t-end", str(t_end)] if t_end else [])]
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    fig["simulate.py process s"] = time.perf_counter() - t0
+    if r.returncode != 0:
+        raise SystemExit(r.stdout + r.stderr)
+    if reproduce:
+        with tempfile.TemporaryDirectory() as d:
+            t0 = time.perf_counter()
+            cmd = [sys.executable, str(ROOT / "scripts" / "reproduce.py"), "--out", d]
+            if t_end is not None:
+                cmd += ["--t-end", str(t_end)]
+            res = subprocess.run(cmd, capture_output=True, text=True)
+            fig["reproduction s (12 runs)"] = time.perf_counter() - t0
+            if res.returncode != 0:
+                raise SystemExit(res.stdout + res.stderr)
+    return fig
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--no-reproduce", action="store_true", help="skip the twelve-run reproduction")
     ap.add_argument("--t-end", type=float, default=None, help="scenario duration override (s)")
+    ap.add_argument("--before", type=Path, help="also measure this checkout (e.g. a worktree of main) in a "
+                                                "child process and print both (scripts/benchlib.py)")
+    ap.add_argument("--json-figures", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
-
-    from ftx8_sim.batch import run
-
-    ov = {} if args.t_end is None else {"t_end": args.t_end}
+    before = None
+    if args.before is not None:
+        from benchlib import child_figures
+        before = child_figures(Path(__file__), (["--no-reproduce"] if args.no_reproduce else [])
+                               + ([] if args.t_end is None else ["--t-end", str(args.t_end)]), args.before)
+    fig = figures(args.t_end, not args.no_reproduce)
+    if args.json_figures:
+        print(json.dumps(fig))
+        return 0
+    print(f"default scenario (yb, AA, alpha 1) through batch.run, simulate.py as a whole process (warm cache), "
+          f"and reproduce.py (12 runs, 2 processes); load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores:")
+    if before is None:
+        for k, v in fig.items():
+            print(f"  {k:<28} {v:9.2f}")
+    else:
+        print(f"  {'':<28} {'before':>9} {'after':>9}")
+        for k, v in fig.items():
+            b = before.get(k)
+            print(f"  {k:<28} {b if b is not None else float('nan'):9.2f} {v:9.2f}")
     for log in (False, True):
-        rec, _ = run("yb", "aa", 1.0, log=log, **ov)
-        rtf = rec["sim_s"] / rec["wall_s"]
-        print(f"scenario yb AA alpha 1 (log={log}): {rec['sim_s']:.1f} s simulated in {rec['wall_s']:.2f} s "
-              f"wall -> {rtf:.1f}x real time ({1e6 * rec['wall_s'] / (rec['sim_s'] * 1000):.1f} us per 1 ms step; "
-              f"target >= 20x)")
-    if not args.no_reproduce:
-        with tempfile.TemporaryDirectory() as d:
-            t0 = time.perf_counter()
-            cmd = [sys.executable, str(ROOT / "scripts" / "reproduce.py"), "--out", d]
-            if args.t_end is not None:
-                cmd += ["--t-end", str(args.t_end)]
-            res = subprocess.run(cmd, capture_output=True, text=True)
-            wall = time.perf_counter() - t0
-            if res.returncode != 0:
-                print(res.stdout + res.stderr)
-                return 1
-        print(f"full reproduction (12 runs, 2 processes): {wall:.1f} s wall (target < 60 s)")
+        wall = fig[f"scenario wall_s (log={log})"]
+        sim_s = wall * fig[f"scenario rtf (log={log})"]
+        print(f"scenario yb AA alpha 1 (log={log}): {sim_s:.1f} s simulated in {wall:.3f} s wall -> "
+              f"{sim_s / wall:.1f}x real time ({1e3 * wall / sim_s:.2f} us per 1 ms step; target >= 300x)")
+    print("targets: simulate.py < 2 s as a whole process (warm cache), reproduction < 8 s")
     return 0
 
 

@@ -688,3 +688,14 @@ def contact_truth(state: PlantState, params: PlantParams) -> tuple[np.ndarray, n
     (the same kernel: the same numbers)."""
     b = _outputs_buf(state, params)
     return b[24:27], b[33:36]
+
+
+@njit
+def _plant_kernel_loop(X, w_cmd, dt, K, B, Gk, steps):
+    """``steps`` plant steps inside compiled code (scripts/bench_plant.py: what the fused loop pays)."""
+    buf = np.empty(28)
+    for _ in range(steps):
+        plant_step_kernel(X[27], X[0:3], X[3:6], X[6:10], X[10:13], X[13:21], X[21:24], X[24:27], w_cmd, dt,
+                          K, B, Gk, buf)
+        X[:] = buf
+    return X
