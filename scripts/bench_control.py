@@ -21,6 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))   # scripts/benchlib.py, also under runpy
+from benchlib import add_before_args, child_figures, print_side_by_side  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -100,14 +103,11 @@ def main(argv=None) -> int:
     ap.add_argument("--controller", choices=("fa", "aa"), default="aa")
     ap.add_argument("--config", type=Path, default=ROOT / "config", help="config directory")
     ap.add_argument("--repeat", type=int, default=1, help="runs; the lowest median is kept (default 1)")
-    ap.add_argument("--before", type=Path, help="also measure this checkout (e.g. a worktree of main) in a "
-                                                "child process and print both (scripts/benchlib.py)")
-    ap.add_argument("--json-figures", action="store_true", help=argparse.SUPPRESS)
+    add_before_args(ap)
     a = ap.parse_args(argv)
     load0 = os.getloadavg()[0]
     before = None
     if a.before is not None:
-        from benchlib import child_figures
         before = child_figures(Path(__file__), ["--steps", str(a.steps), "--controller", a.controller,
                                                 "--config", str(a.config), "--repeat", str(a.repeat)], a.before)
     timers = {}
@@ -117,7 +117,6 @@ def main(argv=None) -> int:
     if a.json_figures:
         print(json.dumps(timers))
         return 0
-    from benchlib import print_side_by_side
     print(f"load average {load0:.2f} -> {os.getloadavg()[0]:.2f} (1 min), {os.cpu_count()} cpus; "
           f"median of {a.steps} steps, best of {max(1, a.repeat)} runs, called from Python as a node does:")
     print_side_by_side(before, timers, "us/step")

@@ -60,6 +60,7 @@ def main(argv=None) -> int:
     r = subprocess.run([sys.executable, str(ROOT / "scripts" / "simulate.py"), "--scenario", args.scenario,
                         "--controller", args.controller, "--quiet", *t_end], capture_output=True, text=True)
     print(f"batch runner:        {r.stdout.strip().splitlines()[-1] if r.stdout.strip() else r.stderr[-300:]}")
+    sys.path.insert(0, str(Path(__file__).resolve().parent))   # scripts/benchlib.py
     from benchlib import tree_env
     trees = [("", None)] if args.before is None else [("before ", args.before), ("after  ", None)]
     for label, extra in (("one process per node", []), ("single process", ["--single-process"])):

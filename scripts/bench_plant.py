@@ -25,6 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))   # scripts/benchlib.py, also under runpy
+from benchlib import add_before_args, child_figures, print_side_by_side  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 AXES = {"yb": (0.0, 1.0, 0.0), "zb": (0.0, 0.0, 1.0)}
 
@@ -107,15 +110,12 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=3000, help="steps per repeat (default 3000)")
     ap.add_argument("--repeats", type=int, default=7, help="repeats; the median is reported (default 7)")
     ap.add_argument("--case", choices=sorted(AXES), default="yb", help="contact-arm axis (default yb)")
-    ap.add_argument("--before", type=Path, help="also measure this checkout (e.g. a worktree of main) in a "
-                                                "child process and print both (scripts/benchlib.py)")
-    ap.add_argument("--json-figures", action="store_true", help=argparse.SUPPRESS)
+    add_before_args(ap)
     a = ap.parse_args(argv)
     if a.steps < 1 or a.repeats < 1:
         ap.error("--steps and --repeats must be >= 1")
     before = None
     if a.before is not None:
-        from benchlib import child_figures
         before = child_figures(Path(__file__), ["--steps", str(a.steps), "--repeats", str(a.repeats),
                                                 "--case", a.case], a.before)
     res = bench(a.case, a.steps, a.repeats)
@@ -132,7 +132,6 @@ def main(argv=None) -> int:
         return 0
     print(f"plant cost per 1 ms step, case {a.case}, {a.repeats} x {a.steps} steps (median, us; "
           f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores):")
-    from benchlib import print_side_by_side
     print_side_by_side(before, fig, "us")
     for label, r in res.items():
         print(f"  {label} min step {r['step'][1]:.2f} us, outputs {r['outputs'][1]:.2f} us "

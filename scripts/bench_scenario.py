@@ -21,6 +21,9 @@ import tempfile
 import time
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))   # scripts/benchlib.py, also under runpy
+from benchlib import add_before_args, child_figures, print_side_by_side  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -56,13 +59,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--no-reproduce", action="store_true", help="skip the twelve-run reproduction")
     ap.add_argument("--t-end", type=float, default=None, help="scenario duration override (s)")
-    ap.add_argument("--before", type=Path, help="also measure this checkout (e.g. a worktree of main) in a "
-                                                "child process and print both (scripts/benchlib.py)")
-    ap.add_argument("--json-figures", action="store_true", help=argparse.SUPPRESS)
+    add_before_args(ap)
     args = ap.parse_args(argv)
     before = None
     if args.before is not None:
-        from benchlib import child_figures
         before = child_figures(Path(__file__), (["--no-reproduce"] if args.no_reproduce else [])
                                + ([] if args.t_end is None else ["--t-end", str(args.t_end)]), args.before)
     fig = figures(args.t_end, not args.no_reproduce)

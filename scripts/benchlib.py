@@ -55,3 +55,11 @@ def print_side_by_side(before: dict | None, after: dict, unit: str, lower_is_bet
             continue
         ratio = b / v if lower_is_better else v / b
         print(f"  {k:<{width}}  {b:9.2f}  {v:9.2f}  {ratio:6.1f}x  ({unit})")
+
+
+def add_before_args(ap) -> None:
+    """``--before DIR`` (and the child's hidden ``--json-figures``) on a benchmark's parser."""
+    import argparse
+    ap.add_argument("--before", type=Path, help="also measure this checkout (e.g. a worktree of main) in a "
+                                                "child process and print both (scripts/benchlib.py)")
+    ap.add_argument("--json-figures", action="store_true", help=argparse.SUPPRESS)

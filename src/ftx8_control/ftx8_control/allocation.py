@@ -73,16 +73,27 @@ def allocation_init(params: AllocationParams, vehicle: VehicleParams, *, Lam: np
 
 
 @njit
-def _lstsq_cols(A, b, cols, n_free):
-    """Least-squares solution (minimum norm, LAPACK gelsd) of A[:, cols[:n_free]] z = b."""
-    m = A.shape[0]
-    if n_free == 0:
-        return np.empty(0)
-    Af = np.empty((m, n_free))
-    for j in range(n_free):
-        for i in range(m):
-            Af[i, j] = A[i, cols[j]]
-    return np.linalg.lstsq(Af, b, rcond=-1.0)[0]
+def _free_lstsq(A, b, x, on_bound, free):
+    """Least squares over the free variables (on_bound == 0), the others held at x: the free
+    indices go into ``free``; returns (z, their count), z minimising |A_free z - (b - A_bound x_bound)|
+    (minimum norm, LAPACK gelsd)."""
+    m, n = A.shape
+    nf = 0
+    bf = b.copy()
+    for i in range(n):
+        if on_bound[i] == 0.0:
+            free[nf] = i
+            nf += 1
+        else:
+            for r in range(m):
+                bf[r] -= A[r, i] * x[i]
+    if nf == 0:
+        return np.empty(0), 0
+    Af = np.empty((m, nf))
+    for j in range(nf):
+        for r in range(m):
+            Af[r, j] = A[r, free[j]]
+    return np.linalg.lstsq(Af, bf, rcond=-1.0)[0], nf
 
 
 @njit
@@ -119,36 +130,27 @@ def bvls(A, b, lo, hi, tol):
             on_bound[i] = 1.0
     free = np.empty(n, np.int64)
     # initialisation: least squares on the free variables until it is feasible there
-    nf = 0
-    for i in range(n):
-        if on_bound[i] == 0.0:
-            free[nf] = i
-            nf += 1
     iteration = 0
-    while nf > 0:
+    while True:
+        z, nf = _free_lstsq(A, b, x, on_bound, free)
+        if nf == 0:
+            break
         iteration += 1
-        bf = b.copy()
-        for i in range(n):
-            if on_bound[i] != 0.0:
-                for r in range(m):
-                    bf[r] -= A[r, i] * x[i]
-        z = _lstsq_cols(A, bf, free, nf)
-        keep = 0
+        violated = False
         for j in range(nf):
             i = free[j]
             if z[j] < lo:
                 x[i] = lo
                 on_bound[i] = -1.0
+                violated = True
             elif z[j] > hi:
                 x[i] = hi
                 on_bound[i] = 1.0
+                violated = True
             else:
                 x[i] = z[j]
-                free[keep] = i
-                keep += 1
-        if keep == nf:
+        if not violated:
             break
-        nf = keep
     r = A.dot(x) - b
     cost = 0.5 * np.dot(r, r)
     g = A.T.dot(r)
@@ -160,17 +162,7 @@ def bvls(A, b, lo, hi, tol):
         gb = g * on_bound
         on_bound[np.argmax(gb)] = 0.0
         while True:                                # loop B
-            nf = 0
-            for i in range(n):
-                if on_bound[i] == 0.0:
-                    free[nf] = i
-                    nf += 1
-            bf = b.copy()
-            for i in range(n):
-                if on_bound[i] != 0.0:
-                    for rr in range(m):
-                        bf[rr] -= A[rr, i] * x[i]
-            z = _lstsq_cols(A, bf, free, nf)
+            z, nf = _free_lstsq(A, b, x, on_bound, free)
             # step towards z as far as the box allows; the first variable to hit a face leaves
             best, ib, side = np.inf, -1, 0.0
             for j in range(nf):     # lower-bound violations first, then upper (scipy's order)

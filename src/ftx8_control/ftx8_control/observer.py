@@ -37,6 +37,7 @@ import numpy as np
 from ftx8_interfaces_py.config import ConfigError, param
 from .jit import cached_vector, njit
 from .rotation import R9_from_quat
+from .rotor_model import lambda_w2
 from .vehicle import VehicleParams
 
 from .checks import check_finite
@@ -112,18 +113,7 @@ class ObserverOutputs:
 
 def rotor_wrench(Lam_kf: np.ndarray, w: np.ndarray) -> np.ndarray:
     """Body wrench [f_b; m_b] (6) of rotor speeds w (8): Lam_kf = Lambda_c k_f (Section 2)."""
-    return _rotor_wrench(np.ascontiguousarray(Lam_kf, dtype=float), np.asarray(w, dtype=float))
-
-
-@njit
-def _rotor_wrench(Lam_kf, w):
-    out = np.zeros(6)
-    for r in range(6):
-        acc = 0.0
-        for i in range(8):
-            acc += Lam_kf[r, i] * (w[i] * w[i])
-        out[r] = acc
-    return out
+    return lambda_w2(np.ascontiguousarray(Lam_kf, dtype=float), np.asarray(w, dtype=float))
 
 
 @njit
@@ -165,7 +155,7 @@ def observer_init(params: ObserverParams, vehicle: VehicleParams, inputs: Observ
     R = R9_from_quat(q[0], q[1], q[2], q[3])
     v_b = np.asarray(inputs.v_b, float)
     om = np.asarray(inputs.omega_b, float)
-    wb = _rotor_wrench(c.Lam_kf, np.asarray(inputs.w, float))
+    wb = lambda_w2(c.Lam_kf, np.asarray(inputs.w, float))
     kf, kt = _known_terms(R, v_b, om, wb, c.C)
     Rm = np.array(R).reshape(3, 3)
     z3 = np.zeros(3)
@@ -191,7 +181,7 @@ def observer_kernel(C, Lam_kf, P, h0, L0, I_f, I_t, f_hat, tau_hat, known_f, kno
     m = C[0]
     KF, Kt = P[0], P[1]
     R = R9_from_quat(q[0], q[1], q[2], q[3])
-    wb = _rotor_wrench(Lam_kf, w)
+    wb = lambda_w2(Lam_kf, w)
     # integrals of the known terms of the previous sample plus the previous estimate
     for i in range(3):
         out[i] = I_f[i] + dt * (known_f[i] + f_hat[i])

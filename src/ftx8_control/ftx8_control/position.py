@@ -28,6 +28,7 @@ import numpy as np
 from ftx8_interfaces_py.config import ConfigError, param
 from .jit import cached_vector, njit
 from .rotation import R9_from_quat, R_from_quat
+from .rotor_model import lambda_w2
 from .vehicle import VehicleParams
 
 from .checks import check_finite
@@ -194,12 +195,7 @@ def position_kernel(ax, G, K_star, bands, Lam_f, gx, origin, xr, theta, q_sp, p_
         return False
     R = R9_from_quat(q[0], q[1], q[2], q[3])
     # f_b / (m g) of the measured rotor speeds through the controllers' rotor model
-    fb = np.zeros(3)
-    for r in range(3):
-        acc = 0.0
-        for j in range(8):
-            acc += Lam_f[r, j] * (w[j] * w[j])
-        fb[r] = acc
+    fb = lambda_w2(Lam_f, w)
     P00, P01, P11, F00, F01, F10, F11, R0, R1 = ax[0], ax[1], ax[2], ax[3], ax[4], ax[5], ax[6], ax[7], ax[8]
     kx0, kx1, krs = K_star[0], K_star[1], K_star[2]
     gx0, gx1, gr = gx[0], gx[1], gx[2]

@@ -10,7 +10,7 @@ the lower rotors 5-8, so the commanded force is the delivered force; eight ones 
 nominal Lambda (the comparison variant). The rotor heights h_t, h_b (force-to-moment coupling)
 stay unmodelled in every variant: the model error the MRAC and the attitude loop must absorb.
 
-Numpy only; no rclpy.
+Numpy (and :func:`lambda_w2`, compiled); no rclpy.
 """
 from __future__ import annotations
 
@@ -19,9 +19,10 @@ import dataclasses
 import numpy as np
 
 from ftx8_interfaces_py.config import param
+from .jit import njit
 from .vehicle import VehicleParams, model_lambda
 
-__all__ = ["RotorModelParams", "controller_lambda"]
+__all__ = ["RotorModelParams", "controller_lambda", "lambda_w2"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -37,3 +38,16 @@ class RotorModelParams:
 def controller_lambda(vehicle: VehicleParams, params: RotorModelParams) -> np.ndarray:
     """Lambda_c = Lambda diag(e) (6, 8), the one matrix every controller block uses: w_b = Lambda_c f_r."""
     return model_lambda(vehicle, params.effectiveness)
+
+
+@njit
+def lambda_w2(L, w):
+    """``L (w^2)``: the wrench (or its rows) of rotor speeds w (8) through a rotor model ``L`` (r, 8)
+    scaled by k_f (eq. 4 as the controllers write it); summed over the rotors in order."""
+    out = np.zeros(L.shape[0])
+    for r in range(L.shape[0]):
+        acc = 0.0
+        for i in range(L.shape[1]):
+            acc += L[r, i] * (w[i] * w[i])
+        out[r] = acc
+    return out
