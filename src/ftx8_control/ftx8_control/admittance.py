@@ -45,7 +45,7 @@ from ftx8_interfaces_py.config import ConfigError, param
 
 from .checks import check_finite
 from .jit import cached_vector, njit
-from .mrac import ProjBox, inner_band, lyap, proj_euler, second_order_zoh, sigma_and_quad
+from .mrac import ProjBox, inner_band, lyap, proj_step, second_order_zoh, sigma_and_quad
 
 __all__ = ["FAParams", "AAParams", "AdmittanceInputs", "AdmittanceOutputs", "FAState", "AAState",
            "fa_init", "fa_step", "fa_kernel", "aa_init", "aa_step", "aa_kernel", "fa_gains",
@@ -364,10 +364,12 @@ def aa_kernel(rows, bands, G, origin, x1, x2, xr1, xr2, xm1, xm2, theta, r, r_do
     G1, G2, Gr_, Gd, Ga1, Ga0, Gb = G[0], G[1], G[2], G[3], G[4], G[5], G[6]
     iG1, iG2, iGr, iGd = 1.0 / G1, 1.0 / G2, 1.0 / Gr_, 1.0 / Gd
     for i in range(4):
-        c = rows[i]
-        w, zeta, P00, P01, P11, Pc00, Pc01, Pc11 = c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]
-        F00, F01, F10, F11, R0, R1, U0, U1 = c[8], c[9], c[10], c[11], c[12], c[13], c[14], c[15]
-        C00, C01, C10, C11, M0, M1, a1s, a0s, bs = c[16], c[17], c[18], c[19], c[20], c[21], c[22], c[23], c[24]
+        w, zeta, P00, P01, P11, Pc00, Pc01, Pc11 = (rows[i, 0], rows[i, 1], rows[i, 2], rows[i, 3], rows[i, 4],
+                                                    rows[i, 5], rows[i, 6], rows[i, 7])
+        F00, F01, F10, F11, R0, R1, U0, U1 = (rows[i, 8], rows[i, 9], rows[i, 10], rows[i, 11], rows[i, 12],
+                                              rows[i, 13], rows[i, 14], rows[i, 15])
+        C00, C01, C10, C11, M0, M1, a1s, a0s, bs = (rows[i, 16], rows[i, 17], rows[i, 18], rows[i, 19], rows[i, 20],
+                                                    rows[i, 21], rows[i, 22], rows[i, 23], rows[i, 24])
         w2 = w * w
         nw2 = -(w * w)
         tzw = 2.0 * zeta * w
@@ -420,7 +422,8 @@ def aa_kernel(rows, bands, G, origin, x1, x2, xr1, xr2, xm1, xm2, theta, r, r_do
                  Ga1 * ecd * sigma_c, Ga0 * ec * sigma_c, (-Gb) * f * sigma_c)
         for j in range(7):
             out[64 + 4 * j + i] = theta[j, i]
-            out[24 + 4 * j + i] = proj_euler(theta[j, i], rates[j], bands[i, j], dt)
+            out[24 + 4 * j + i] = proj_step(theta[j, i], rates[j], bands[i, j, 0], bands[i, j, 1], bands[i, j, 2],
+                                            bands[i, j, 3], bands[i, j, 4], bands[i, j, 5], bands[i, j, 6], dt)
     return True
 
 

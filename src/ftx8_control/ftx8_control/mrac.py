@@ -37,7 +37,7 @@ from scipy.linalg import expm, solve_continuous_lyapunov
 
 from .jit import njit
 
-__all__ = ["ProjBox", "inner_band", "proj_euler", "euler_project", "second_order_zoh", "lyap",
+__all__ = ["ProjBox", "inner_band", "proj_euler", "proj_step", "euler_project", "second_order_zoh", "lyap",
            "sigma_and_quad"]
 
 
@@ -112,16 +112,21 @@ def inner_band(box):
 @njit
 def proj_euler(theta: float, y: float, band, dt: float) -> float:
     """One step of an adaptive law theta' = y: theta + dt Proj(theta, y), clamped to [lo, hi]
-    (module doc). ``band`` is :func:`inner_band` of the parameter's box (a 7-tuple, or a row of
-    the (.., 7) band arrays the compiled blocks keep)."""
-    if not band[0] < theta < band[1]:
-        z = (theta - band[4]) * band[5]
-        eps = band[6]
+    (module doc). ``band`` is :func:`inner_band` of the parameter's box (a 7-tuple or array)."""
+    return proj_step(theta, y, band[0], band[1], band[2], band[3], band[4], band[5], band[6], dt)
+
+
+@njit
+def proj_step(theta, y, in_lo, in_hi, lo, hi, cen, inv_h, eps, dt):
+    """:func:`proj_euler` with the band's seven values as scalars (what the compiled blocks call,
+    reading them from their (.., 7) band arrays)."""
+    if not in_lo < theta < in_hi:
+        z = (theta - cen) * inv_h
         fz = ((1.0 + eps) * z * z - 1.0) / eps
         if fz > 0.0 and y * z > 0.0:
             y *= 1.0 - (fz if fz < 1.0 else 1.0)
     v = theta + dt * y
-    return band[2] if v < band[2] else (band[3] if v > band[3] else v)
+    return lo if v < lo else (hi if v > hi else v)
 
 
 def euler_project(theta: np.ndarray, rate: np.ndarray, box: ProjBox, dt: float) -> np.ndarray:

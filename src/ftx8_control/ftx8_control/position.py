@@ -32,7 +32,7 @@ from .rotor_model import lambda_w2
 from .vehicle import VehicleParams
 
 from .checks import check_finite
-from .mrac import ProjBox, inner_band, lyap, proj_euler, second_order_zoh, sigma_and_quad
+from .mrac import ProjBox, inner_band, lyap, proj_step, second_order_zoh, sigma_and_quad
 
 __all__ = ["PositionParams", "PositionInputs", "PositionState", "PositionOutputs", "position_init",
            "position_step", "position_kernel", "position_ideal_gains"]
@@ -206,7 +206,7 @@ def position_kernel(ax, G, K_star, bands, Lam_f, gx, origin, xr, theta, q_sp, p_
         x2 = Ri[0] * v_b[0] + Ri[1] * v_b[1] + Ri[2] * v_b[2]        # i_q^T R_b^n v_b
         qsp = q_sp[i] - oi
         ph = (Ri[0] * fb[0], Ri[1] * fb[1], Ri[2] * fb[2])            # regressor Phi_q
-        t = theta[i]
+        t = (theta[i, 0], theta[i, 1], theta[i, 2], theta[i, 3], theta[i, 4], theta[i, 5], theta[i, 6])
         # u^p = K_x^T x_q + K_r q_sp - Theta^T Phi_q - K_d
         out[27 + i] = t[0] * x1 + t[1] * x2 + t[2] * qsp - (t[3] * ph[0] + t[4] * ph[1] + t[5] * ph[2]) - t[6]
         r1, r2 = xr[i, 0], xr[i, 1]
@@ -229,7 +229,8 @@ def position_kernel(ax, G, K_star, bands, Lam_f, gx, origin, xr, theta, q_sp, p_
                  G[4] * ph[1] * sigma, G[5] * ph[2] * sigma, G[6] * 1.0 * sigma)
         for j in range(7):
             out[54 + 7 * i + j] = t[j]
-            out[7 * i + j] = proj_euler(t[j], rates[j], bands[i, j], dt)
+            out[7 * i + j] = proj_step(t[j], rates[j], bands[i, j, 0], bands[i, j, 1], bands[i, j, 2], bands[i, j, 3],
+                                       bands[i, j, 4], bands[i, j, 5], bands[i, j, 6], dt)
     return True
 
 
