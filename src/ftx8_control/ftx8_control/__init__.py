@@ -1,1 +1,1 @@
-"""ftx8 controller chain: observer, admittance (FA, AA), MRAC position control, attitude/rate and allocation (numpy/scipy only, no rclpy)."""
+"""ftx8 controller chain: observer, admittance (FA, AA), MRAC position control, attitude/rate and allocation (numpy/scipy, compiled with numba; no rclpy)."""

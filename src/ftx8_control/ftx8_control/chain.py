@@ -4,19 +4,19 @@
 
 ``chain_step`` is nothing but the block step functions called with the inputs the ROS nodes get
 from their messages (measurement, reference, wrench estimate, setpoint, acceleration command), so
-the batch simulator, the nodes and the tests run the same code. Numpy/scipy only; no rclpy.
+the nodes and the tests run the same code (the batch runner calls the same kernels in one compiled
+loop, ``ftx8_sim.batch.fused_steps``). Numpy/scipy/numba; no rclpy.
 
 Each ``<block>_init`` precomputes from its parameters (exact discretisations for ``dt``, Lyapunov
 solutions, projection boxes, the attitude gains): after a parameter change, call the block's init
 again (a node's set-parameters callback should do so) rather than passing new params to ``step``.
 
-Cost (``scripts/bench_control.py``): about 145 us per 1 ms step with AA, 105 us with FA, on the
-2-core development machine; plus ~30 us for the plant. The blocks compute on Python floats
-(numpy costs ~1 us per call on 3- and 4-vectors), check their inputs with one ``math.isfinite``
-over the input sum, and return every array of a step as a view of one fresh buffer: outputs and
-states of step k are never written by step k + 1 (the batch runner keeps references to them),
-but the views of one step share memory, and a few constant arrays (FA gains, M_hat/C_hat/K_hat
-of FA, the NaN placeholders) are shared by all steps, so treat outputs as read-only.
+Cost (``scripts/bench_control.py``, README): each block is a compiled kernel behind its Python
+step function; the cost of a call from Python is the call and the dataclasses of array views it
+returns, not the arithmetic. Every array of a step is a view of one fresh buffer: outputs and
+states of step k are never written by step k + 1, but the views of one step share memory, and a
+few constant arrays (FA gains, M_hat/C_hat/K_hat of FA, the NaN placeholders) are shared by all
+steps, so treat outputs as read-only.
 """
 from __future__ import annotations
 
@@ -166,7 +166,7 @@ def chain_init(params: ChainParams, meas0: Measurement, ref0: Reference, dt: flo
 def chain_step(state: ChainState, meas: Measurement, ref: Reference, params: ChainParams, dt: float):
     """observer -> admittance -> position -> attitude/allocation, one 1 ms sample.
 
-    Every dataclass is built positionally, in field order (half the cost of keywords).
+    Every dataclass is built positionally, in field order.
     """
     if dt != state.dt:
         raise ValueError(f"chain_step: dt = {dt} differs from the dt = {state.dt} of chain_init")

@@ -16,8 +16,8 @@ class BadInputError(ValueError):
 def check_finite(block: str, **arrays) -> None:
     """Raise :class:`BadInputError` if any named input holds a NaN or Inf.
 
-    The blocks' hot paths do the cheap part themselves (one ``math.isfinite`` over the sum of
-    their inputs as Python floats: any NaN or Inf makes the sum non-finite) and call this only
+    The blocks' compiled kernels do the cheap part themselves (one ``math.isfinite`` over the sum
+    of their inputs: any NaN or Inf makes the sum non-finite) and the step function calls this only
     when it fails, to name the offending input; a sum that merely overflowed passes here. The
     init functions call it directly.
     """

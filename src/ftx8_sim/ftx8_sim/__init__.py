@@ -1,1 +1,1 @@
-"""FT-X8 plant: rigid body, rotors, contact arm, cantilever beam and contact (numpy/scipy only, no rclpy)."""
+"""FT-X8 plant: rigid body, rotors, contact arm, cantilever beam and contact (numpy/scipy, compiled with numba; no rclpy)."""
