@@ -249,7 +249,7 @@ class _AAConsts:
     b_star: np.ndarray
     box: ProjBox           # (7, 4) rows K1, K2, Kr, Kd, a1, a0, b
     G: np.ndarray          # (7, 1) signed adaptation gains of those rows
-    fast: tuple = ()       # per-channel float tuples for the plain-Python step
+    fast: object = None    # _FastAA: the arrays aa_kernel takes
 
 
 @dataclasses.dataclass(slots=True)

@@ -79,3 +79,15 @@ def cached_vector(obj, build):
         v = build(obj)
         object.__setattr__(obj, key, v)
     return v
+
+
+@njit
+def _runtime_ready(x: float) -> float:
+    """A trivial kernel, loaded at import: see below."""
+    return x + 1.0
+
+
+# numba sets up its compiler target (some 250 registries, ~0.5-1 s) at the first load or compile in
+# a process. Do it here, at import (a node's start-up), not in a node's first lock-step step, where
+# the simulator would wait for it (the cache holds this kernel after ``make``).
+_runtime_ready(0.0)

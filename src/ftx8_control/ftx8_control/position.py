@@ -97,7 +97,7 @@ class _PosConsts:
     Kr_star: float
     box: ProjBox           # (3, 7): per axis [K_x1, K_x2, K_r, Theta_1..3, K_d]
     G: np.ndarray          # (7,) signed adaptation gains of those columns
-    fast: object = None    # float constants for the plain-Python step
+    fast: object = None    # _FastPos: the arrays position_kernel takes
 
 
 @dataclasses.dataclass(slots=True)

@@ -1,7 +1,7 @@
 """Attitude helpers: ZYX Euler angles eta = (phi, theta, psi), R_nb (= R_b^n, body to NED), quaternions.
 
 Conventions (paper Section 2): R_b^n maps F_b (FRD) vectors into F_n (NED); R_n^b = (R_b^n)^T.
-Quaternions are (w, x, y, z), Hamilton, unit, and rotate body vectors into F_n. Numpy only.
+Quaternions are (w, x, y, z), Hamilton, unit, and rotate body vectors into F_n. Numpy; ``R9_from_quat`` compiled.
 """
 from __future__ import annotations
 

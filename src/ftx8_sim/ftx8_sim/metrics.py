@@ -11,7 +11,7 @@ Over the contact interval T_c = [t_c^-, t_c^+]:
 the last sample inside the prescribed-motion window [T1, T1 + 2 T_ramp + T_hold] at which the
 interaction-axis contact force |a_n^T f_T,n| exceeds ``F_THRESHOLD`` = 1 mN. If the force never
 exceeds it, T_c is empty and every metric is NaN (reported, not hidden). Integrals use the trapezoid
-rule on the samples in T_c. Numpy only.
+rule on the samples in T_c. Numpy; the per-sample loops compiled (numba, ``ftx8_control.jit``).
 """
 from __future__ import annotations
 
@@ -20,6 +20,8 @@ import math
 from pathlib import Path
 
 import numpy as np
+
+from ftx8_control.jit import njit
 
 __all__ = ["F_THRESHOLD", "contact_interval", "compute_metrics", "PAPER", "METRIC_KEYS", "RECORD_KEYS",
            "format_comparison", "write_json_atomic"]
@@ -47,15 +49,58 @@ def _contact_window(arm) -> tuple[float, float]:
     return arm.T1, arm.T1 + 2.0 * arm.T_ramp + arm.T_hold
 
 
+@njit
+def _axis_projections(a_n, p_n, q_sp, f_T_n, xi):
+    """Per sample: e_a = a_n^T (p_n - q_sp[:3]), f_a = a_n^T f_T,n, xi_a = a_n^T xi (Section 4.1)."""
+    n = a_n.shape[0]
+    e_a, f_a, xi_a = np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        e_a[i] = (a_n[i, 0] * (p_n[i, 0] - q_sp[i, 0]) + a_n[i, 1] * (p_n[i, 1] - q_sp[i, 1])
+                  + a_n[i, 2] * (p_n[i, 2] - q_sp[i, 2]))
+        f_a[i] = a_n[i, 0] * f_T_n[i, 0] + a_n[i, 1] * f_T_n[i, 1] + a_n[i, 2] * f_T_n[i, 2]
+        xi_a[i] = a_n[i, 0] * xi[i, 0] + a_n[i, 1] * xi[i, 1] + a_n[i, 2] * xi[i, 2]
+    return e_a, f_a, xi_a
+
+
+@njit
+def _interval(t, f_a, w0, w1, threshold):
+    """(i0, i1) of the first and last sample in [w0, w1] with |f_a| > threshold; (-1, -1) if none."""
+    i0, i1 = -1, -1
+    for i in range(t.shape[0]):
+        if t[i] >= w0 and t[i] <= w1 and abs(f_a[i]) > threshold:
+            if i0 < 0:
+                i0 = i
+            i1 = i
+    return i0, i1
+
+
+@njit
+def _mean_abs(x, t, i0, i1):
+    """1/|T_c| int_{T_c} |x| dt by the trapezoid rule on samples i0..i1 (|x[i0]| if T_c is one sample)."""
+    dur = t[i1] - t[i0]
+    if dur <= 0:
+        return abs(x[i0])
+    acc = 0.0
+    for i in range(i0, i1):
+        acc += 0.5 * (abs(x[i + 1]) + abs(x[i])) * (t[i + 1] - t[i])
+    return acc / dur
+
+
+@njit
+def _max_abs(x, i0, i1):
+    m = 0.0
+    for i in range(i0, i1 + 1):
+        v = abs(x[i])
+        if v > m:
+            m = v
+    return m
+
+
 def contact_interval(t, f_a, window: tuple[float, float], threshold: float = F_THRESHOLD):
     """(i0, i1) sample indices (inclusive) of T_c, or None when no sample exceeds ``threshold``."""
-    t = np.asarray(t, dtype=float)
-    f_a = np.abs(np.asarray(f_a, dtype=float))
-    inside = (t >= window[0]) & (t <= window[1]) & (f_a > threshold)
-    idx = np.flatnonzero(inside)
-    if idx.size == 0:
-        return None
-    return int(idx[0]), int(idx[-1])
+    i0, i1 = _interval(np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(f_a, dtype=float),
+                       float(window[0]), float(window[1]), float(threshold))
+    return None if i0 < 0 else (int(i0), int(i1))
 
 
 def compute_metrics(t, a_n, p_n, q_sp, f_T_n, xi, window, threshold: float = F_THRESHOLD) -> dict:
@@ -63,37 +108,28 @@ def compute_metrics(t, a_n, p_n, q_sp, f_T_n, xi, window, threshold: float = F_T
 
     Arrays: ``t`` (N,), ``a_n``, ``p_n``, ``f_T_n``, ``xi`` (N, 3), ``q_sp`` (N, 3 or 4; the first three
     are the translational setpoint). ``window`` is (T1, T1 + 2 T_ramp + T_hold) or an ArmParams.
+    The per-sample loops are compiled (:func:`_axis_projections`, :func:`_mean_abs`, ...).
     """
     if hasattr(window, "T1"):
         window = _contact_window(window)
-    t = np.asarray(t, dtype=float)
-    a_n = np.asarray(a_n, dtype=float)
-    for name, arr in (("a_n", a_n), ("p_n", p_n), ("f_T_n", f_T_n), ("xi", xi), ("q_sp", q_sp)):
-        if np.shape(arr)[0] != t.shape[0]:
-            raise ValueError(f"compute_metrics: {name} has {np.shape(arr)[0]} samples, t has {t.shape[0]}")
-    e_a = np.einsum("ij,ij->i", a_n, np.asarray(p_n, float) - np.asarray(q_sp, float)[:, :3])
-    f_a = np.einsum("ij,ij->i", a_n, np.asarray(f_T_n, float))
-    xi_a = np.einsum("ij,ij->i", a_n, np.asarray(xi, float))
+    arrs = {name: np.ascontiguousarray(v, dtype=float) for name, v in
+            (("t", t), ("a_n", a_n), ("p_n", p_n), ("q_sp", q_sp), ("f_T_n", f_T_n), ("xi", xi))}
+    t = arrs["t"]
+    for name in ("a_n", "p_n", "f_T_n", "xi", "q_sp"):
+        if arrs[name].shape[0] != t.shape[0]:
+            raise ValueError(f"compute_metrics: {name} has {arrs[name].shape[0]} samples, t has {t.shape[0]}")
+    e_a, f_a, xi_a = _axis_projections(arrs["a_n"], arrs["p_n"], arrs["q_sp"], arrs["f_T_n"], arrs["xi"])
     span = contact_interval(t, f_a, window, threshold)
     if span is None:
         nan = math.nan
         return dict(MAE_a=nan, F_max=nan, F_MA=nan, xi_max=nan, t_c=[nan, nan])
     i0, i1 = span
-    ts = t[i0:i1 + 1]
-    dur = ts[-1] - ts[0]
-
-    def mean_abs(x):
-        x = np.abs(x[i0:i1 + 1])
-        if dur <= 0:
-            return float(x[0])
-        return float(np.sum(0.5 * (x[1:] + x[:-1]) * np.diff(ts)) / dur)
-
     return dict(
-        MAE_a=mean_abs(e_a),
-        F_max=float(np.max(np.abs(f_a[i0:i1 + 1]))),
-        F_MA=mean_abs(f_a),
-        xi_max=float(np.max(np.abs(xi_a[i0:i1 + 1]))),
-        t_c=[float(ts[0]), float(ts[-1])],
+        MAE_a=float(_mean_abs(e_a, t, i0, i1)),
+        F_max=float(_max_abs(f_a, i0, i1)),
+        F_MA=float(_mean_abs(f_a, t, i0, i1)),
+        xi_max=float(_max_abs(xi_a, i0, i1)),
+        t_c=[float(t[i0]), float(t[i1])],
     )
 
 
