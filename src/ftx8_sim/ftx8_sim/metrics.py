@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["F_THRESHOLD", "contact_interval", "compute_metrics", "PAPER", "METRIC_KEYS", "RECORD_KEYS",
+__all__ = ["F_THRESHOLD", "contact_window", "contact_interval", "compute_metrics", "PAPER", "METRIC_KEYS", "RECORD_KEYS",
            "format_comparison", "write_json_atomic"]
 
 F_THRESHOLD = 1e-3  # N
@@ -43,7 +43,8 @@ for _case, _tab in (("yb", _T3), ("zb", _T4)):
         PAPER[(_case, "aa", _alpha)] = dict(zip(METRIC_KEYS, _aa))
 
 
-def _contact_window(arm) -> tuple[float, float]:
+def contact_window(arm) -> tuple[float, float]:
+    """The prescribed-motion window [T1, T1 + 2 T_ramp + T_hold] that contains T_c."""
     return arm.T1, arm.T1 + 2.0 * arm.T_ramp + arm.T_hold
 
 
@@ -65,7 +66,7 @@ def compute_metrics(t, a_n, p_n, q_sp, f_T_n, xi, window, threshold: float = F_T
     are the translational setpoint). ``window`` is (T1, T1 + 2 T_ramp + T_hold) or an ArmParams.
     """
     if hasattr(window, "T1"):
-        window = _contact_window(window)
+        window = contact_window(window)
     t = np.asarray(t, dtype=float)
     a_n = np.asarray(a_n, dtype=float)
     for name, arr in (("a_n", a_n), ("p_n", p_n), ("f_T_n", f_T_n), ("xi", xi), ("q_sp", q_sp)):

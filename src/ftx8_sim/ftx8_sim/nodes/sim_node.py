@@ -19,11 +19,15 @@ exit code 4 (failsafe: a plant cannot invent motor commands).
 
 At the end the metrics (``ftx8_sim.metrics.compute_metrics``, same samples as the batch runner) are
 written to ``metrics_json`` if set.
+
+The node is the plant and its publication; three pieces do the rest: the lock-step conductor
+(``lockstep.LockstepConductor``: when a step is complete, start-up resends, the timeout probe), the
+recorder flow control (``recorder_flow.RecorderFlow``) and the metric samples and run record
+(``run_record.RunRecord``).
 """
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import sys
 import time
@@ -39,13 +43,14 @@ from ftx8_interfaces_py.config import ConfigError
 from ftx8_interfaces_py.runtime import (EXIT_FAILSAFE, EXIT_OK, EXIT_TIMEOUT, MATCH_WAIT_S, GraphStop,
                                    RecordableNode, declare_readonly, declare_run_params, guarded, run_nodes,
                                    unmatched_outputs)
+from ftx8_sim.nodes.lockstep import LockstepConductor
+from ftx8_sim.nodes.recorder_flow import RecorderFlow
+from ftx8_sim.nodes.run_record import RunRecord
 
 __all__ = ["SimNode", "main"]
 
 #: free-running: most plant steps one timer tick may take to catch up with the wall clock
 MAX_CATCHUP = 50
-#: s (wall) a recorder hold lasts before the simulator says so (once per hold)
-HOLD_REPORT_S = 0.5
 CONTACT_STATE_LABELS = ("t", "s", "s_dot", "delta", "delta_dot", "a_n[0]", "a_n[1]", "a_n[2]")
 STATUS_LABELS = ("t", "k", "rtf", "done")
 SIM_EXTRA = {
@@ -128,33 +133,23 @@ class SimNode(RecordableNode, Node):
                                  raw=True)
         self.create_subscription(PoseStamped, topics.SETPOINT_POSE, guarded(self, self._on_sp), qos.CONTROL,
                                  raw=True)
-        # recorder flow control (lock-step): hold the next step ("step") or the end ("finish")
-        # every stamped topic carries the steps that are multiples of rec_every (telemetry and /clock
+        # recorder flow control (lock-step): hold the next step ("step") or the end ("finish").
+        # Every stamped topic carries the steps that are multiples of rec_every (telemetry and /clock
         # decimation), so the recorder's progress may trail by that much more than the allowed lag
-        self.rec_every = math.lcm(rp["telemetry_every"], rp["clock_every"])
-        lag = rp["recorder_max_lag"] if self.lockstep else 0
-        self.rec_lag_ns = timing.t_ns_of(lag + self.rec_every, self.dt) if lag else 0
-        self.rec_ns, self.t_rec, self.held, self.t_hold = -1, time.monotonic(), None, None
-        self.hold_reported = False
-        if self.rec_lag_ns:
+        self.flow = RecorderFlow(self.dt, math.lcm(rp["telemetry_every"], rp["clock_every"]),
+                                 rp["recorder_max_lag"] if self.lockstep else 0, rp["recorder_timeout_s"], log)
+        if self.flow.active:
             from rclpy.qos import QoSProfile, ReliabilityPolicy
             self.create_subscription(Clock, topics.RECORD_PROGRESS, guarded(self, self._on_rec_progress),
                                      QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE), raw=True)
-        # last stamp seen per chain topic; the intermediate ones (wrench estimate, accel_cmd) are only
-        # monitored after a lock-step timeout, by a probe (see _watchdog): no per-step cost
-        self.last = {tp: -1 for tp, _ in topics.LOCKSTEP_CHAIN}
-        self.monitors = None
-        self.probe_t0 = None
+        self.conductor = LockstepConductor(self, rp["step_timeout_s"], rp["probe_s"])
+        self.record = RunRecord(self.pp.arm, log_npz=rp["log_npz"], metrics_json=rp["metrics_json"])
         self.meas_bytes = ()
-        self.q_sp = {}          # t_ns -> q_sp (4)
         self.q_sp_last = np.full(4, np.nan)
-        self.cmd_at = None      # stamp of the command received for the current step
-        self.log_rows = {k: [] for k in ("t", "p_n", "q_sp", "f_T_n", "xi", "a_n")}
         self.latency = timing.RateMeter()
         self.started = False
         self.t_wall0 = None
         self.t_pub = None
-        self.resends = 0
         self.slips = 0
         self.t_ready = None
         self.t_boot = time.monotonic()
@@ -216,60 +211,38 @@ class SimNode(RecordableNode, Node):
 
     def _record(self, q_sp):
         p_n, xi, f_T_n, a_n = self.truth
-        R = self.log_rows
-        R["t"].append(self.k * self.dt)
-        R["p_n"].append(p_n)
-        R["q_sp"].append(q_sp)
-        R["f_T_n"].append(f_T_n)
-        R["xi"].append(xi)
-        R["a_n"].append(a_n)
+        self.record.add(self.k * self.dt, p_n, q_sp, f_T_n, xi, a_n)
 
     def _advance(self, w_cmd):
         """Record step k, step the plant with w_cmd, publish step k+1 (or finish)."""
         now = time.monotonic()
         if self.t_pub is not None:
             self.latency.add(now - self.t_pub)
-        self._record(self.q_sp.pop(self.t_ns, self.q_sp_last))
-        for old in [s for s in self.q_sp if s < self.t_ns]:
-            del self.q_sp[old]
+        self._record(self.conductor.take_setpoint(self.t_ns, self.q_sp_last))
         if self.k >= self.n - 1:
-            if self._recorder_behind("finish"):
-                self.held, self.t_hold = "finish", now
+            if self.flow.behind("finish", self.k):
+                self.flow.hold("finish")
                 return
             self._finish()
             return
         self.x = self.plant.step(self.x, w_cmd, self.pp, self.dt)
         self.k += 1
-        self.probe_t0 = None
+        self.conductor.stepped()
         t = self.k * self.dt
         if t >= self.next_progress:
             self._progress(t, done=False)
             self.next_progress += self.rp["progress_s"]
-        if self._recorder_behind("step"):
-            self.held, self.t_hold = "step", now
+        if self.flow.behind("step", self.k):
+            self.flow.hold("step")
             return
         self._publish_step()
 
-    def _recorder_behind(self, what: str) -> bool:
-        """Recorder flow control: is the recorder too far behind for the next step ('step': more
-        than recorder_max_lag steps) or for the end ('finish': it lacks the last step)?"""
-        if not self.rec_lag_ns:
-            return False
-        if what == "finish":  # the last step that every stamped topic carries
-            return self.rec_ns < timing.t_ns_of((self.k // self.rec_every) * self.rec_every, self.dt)
-        return timing.t_ns_of(self.k, self.dt) - self.rec_ns > self.rec_lag_ns
-
     def _on_rec_progress(self, data):
-        ns = cv.stamp_from_cdr(data)  # rosgraph_msgs/Clock: the stamp comes first, as in a Header
-        if ns > self.rec_ns:
-            self.rec_ns, self.t_rec = ns, time.monotonic()
-        held = self.held
-        if held is not None and not self._recorder_behind(held):
-            self.held, self.hold_reported = None, False
-            if held == "finish":
-                self._finish()
-            else:
-                self._publish_step()
+        released = self.flow.progress(data, self.k)
+        if released == "finish":
+            self._finish()
+        elif released == "step":
+            self._publish_step()
 
     def _progress(self, t, done):
         wall = time.monotonic() - (self.t_wall0 or time.monotonic())
@@ -279,24 +252,11 @@ class SimNode(RecordableNode, Node):
         print(f"PROGRESS t={t:.3f} t_end={self.sc.t_end:.3f} rtf={rtf:.3f}", flush=True)
 
     def _finish(self):
-        from ftx8_sim.metrics import compute_metrics
         wall = time.monotonic() - self.t_wall0
-        A = {k: np.array(v, dtype=float) for k, v in self.log_rows.items()}
-        m = compute_metrics(A["t"], A["a_n"], A["p_n"], A["q_sp"], A["f_T_n"], A["xi"], self.pp.arm)
-        rec = dict(case=self.sc.name, controller=self.rp["controller"], alpha=float(self.sc.alpha), **m,
-                   wall_s=float(wall), sim_s=float(self.sc.t_end))
-        for key in ("MAE_a", "F_max", "F_MA", "xi_max"):
-            if not math.isfinite(rec[key]):
-                rec[key] = float("nan")
-        rec["latency"] = self.latency.summary()
-        rec["rtf"] = self.sc.t_end / wall if wall > 0 else float("nan")
-        rec["mode"] = self.rp["mode"]
-        rec["slips"] = self.slips
-        if self.rp["log_npz"]:
-            np.savez(self.rp["log_npz"], **A)
-        if self.rp["metrics_json"]:
-            with open(self.rp["metrics_json"], "w") as fh:
-                json.dump(rec, fh, indent=1)
+        rec = self.record.finish(case=self.sc.name, controller=self.rp["controller"], alpha=float(self.sc.alpha),
+                                 wall_s=float(wall), sim_s=float(self.sc.t_end), latency=self.latency.summary(),
+                                 rtf=self.sc.t_end / wall if wall > 0 else float("nan"), mode=self.rp["mode"],
+                                 slips=self.slips)
         self._progress(self.k * self.dt, done=True)
         self.get_logger().info(f"done: {self.k + 1} steps in {wall:.2f} s wall (rtf {rec['rtf']:.3f}); "
                                f"step latency median {rec['latency']['median_us']:.0f} us, "
@@ -304,21 +264,6 @@ class SimNode(RecordableNode, Node):
         self.stop_code = EXIT_OK
 
     # -- callbacks ---------------------------------------------------------------------------------
-    def _monitor(self, topic):
-        def cb(data):
-            self.last[topic] = cv.stamp_from_cdr(data)
-        return cb
-
-    def _start_monitors(self):
-        if self.monitors is not None:
-            return
-        from geometry_msgs.msg import AccelStamped
-        self.monitors = [
-            self.create_subscription(WrenchStamped, topics.WRENCH_ESTIMATE,
-                                     guarded(self, self._monitor(topics.WRENCH_ESTIMATE)), qos.CONTROL, raw=True),
-            self.create_subscription(AccelStamped, topics.ACCEL_CMD, guarded(self, self._monitor(topics.ACCEL_CMD)),
-                                     qos.CONTROL, raw=True)]
-
     def _resend(self):
         """Republish step k's measurement (same stamp): nodes that computed it republish their outputs."""
         if self.meas_bytes:
@@ -330,10 +275,11 @@ class SimNode(RecordableNode, Node):
             t_ns, q4 = cv.pose4_from_cdr(data)
         except cv.CdrError:
             return  # the position and attitude nodes reject and log it; the metrics keep the last
-        self.last[topics.SETPOINT_POSE] = t_ns
+        if self.lockstep:
+            self.conductor.setpoint(t_ns, q4)
+        else:
+            self.conductor.last[topics.SETPOINT_POSE] = t_ns
         if all(map(math.isfinite, q4)):
-            if self.lockstep:
-                self.q_sp[t_ns] = q4
             self.q_sp_last = q4
         if self.lockstep and self.started:
             self._try_advance()
@@ -344,25 +290,23 @@ class SimNode(RecordableNode, Node):
         except cv.CdrError as exc:
             self.guard.reject(str(exc))
             return
-        self.last[topics.ROTOR_CMD] = t_ns
         if self.lockstep:
-            if not self.started or t_ns != self.t_ns:
+            if not self.conductor.command(t_ns, self.t_ns if self.started else None):
                 return  # a duplicate or an old step: the guard never sees it twice
             self.guard.offer(t_ns, w)
-            self.cmd_at = t_ns
             self._try_advance()
         else:
+            self.conductor.last[topics.ROTOR_CMD] = t_ns
             self.guard.offer(t_ns, w)
 
     def _try_advance(self):
-        if self.cmd_at != self.t_ns or self.t_ns not in self.q_sp and self.last[topics.SETPOINT_POSE] != self.t_ns:
+        if not self.conductor.complete(self.t_ns):
             return
         w_cmd, st = self.guard.get(self.t_ns)
         if st == timing.FAILSAFE:
             raise GraphStop(EXIT_FAILSAFE, f"failsafe: {topics.ROTOR_CMD} invalid for more than "
                                            f"{self.rp['hold_s']} s (last: {self.guard.last_reason}); "
                                            f"stopping the simulation at t = {self.k * self.dt:.3f} s")
-        self.cmd_at = None
         self._advance(w_cmd)
 
     def _graph_ready(self) -> str:
@@ -400,49 +344,11 @@ class SimNode(RecordableNode, Node):
             return
         if not self.lockstep:
             return
-        if self.held is not None:  # waiting for the recorder, not for the chain
-            silent = now - max(self.t_hold, self.t_rec)
-            if now - self.t_hold > HOLD_REPORT_S and not self.hold_reported:
-                self.hold_reported = True  # once per hold: a slow recorder slows the run, visibly
-                behind = (timing.t_ns_of(self.k, self.dt) - self.rec_ns) / timing.t_ns_of(1, self.dt)
-                self.get_logger().info(f"holding for the recorder at t = {self.k * self.dt:.3f} s "
-                                       f"({behind:.0f} steps behind, {self.held})")
-            if silent > self.rp["recorder_timeout_s"]:
-                behind = (timing.t_ns_of(self.k, self.dt) - self.rec_ns) / timing.t_ns_of(1, self.dt)
-                msg = (f"recorder {behind:.0f} steps behind and no progress on {topics.RECORD_PROGRESS} "
-                       f"for {silent:.1f} s")
-                if self.held == "finish":
-                    self.get_logger().warn(msg + "; finishing: the bag may lack the last steps")
-                    self.held = None
-                    self._finish()
-                    return
-                raise GraphStop(EXIT_TIMEOUT, msg + f" at t = {self.k * self.dt:.3f} s; stopping")
+        if self.flow.held is not None:  # waiting for the recorder, not for the chain
+            if self.flow.watchdog(now, self.k):
+                self._finish()
             return
-        waited = now - self.t_pub
-        if self.k == 0 and waited > 0.5 * (self.resends + 1) and self.resends < 10:
-            # discovery between two controller nodes may lag the simulator's view: resend step 0
-            self.resends += 1
-            self._publish_step()
-            return
-        if waited > self.rp["step_timeout_s"]:
-            # probe: monitor the chain and resend step k's measurement (a node republishes its cached
-            # outputs on a repeated stamp) for probe_s; then the first topic without t_k is silent
-            if self.probe_t0 is None:
-                self.probe_t0 = self.probe_sent = now
-                self._start_monitors()
-                self._resend()
-                return
-            if now - self.probe_t0 < self.rp["probe_s"]:
-                if now - self.probe_sent > 0.2:
-                    self.probe_sent = now
-                    self._resend()
-                return
-            silent = [(tp, node) for tp, node in topics.LOCKSTEP_CHAIN if self.last[tp] != self.t_ns]
-            tp, node = silent[0] if silent else (topics.ROTOR_CMD, topics.NODE_ATTITUDE)
-            raise GraphStop(EXIT_TIMEOUT,
-                            f"lock-step timeout at t = {self.k * self.dt:.3f} s (step {self.k}): no message "
-                            f"on {tp} (from node '{node}') for {waited:.1f} s; publishers on it: "
-                            f"{self.count_publishers(topics.relative(tp))}; stopping")
+        self.conductor.watchdog(now, self.k, self.t_ns, self.t_pub, self.dt, self._publish_step, self._resend)
 
     def _free_tick(self):
         """Free-running: advance the plant to the wall clock (zero-order hold of the latest good
