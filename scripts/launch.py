@@ -19,7 +19,17 @@ Rates: the per-step topics (measurement, estimate, setpoint pose, accel and roto
 setpoint twist/accel, ground truth) at 100 Hz unless --record (then every step, so a bag holds the
 whole story) or --telemetry-every N.
 
-Exit codes: 0 done; 1 a node failed (named); 2 bad arguments; 130/143 interrupted.
+Run integrity (ftx8_interfaces_py.integrity): before starting, the launcher joins the domain for a
+moment and refuses (exit 2) where an ftx8 graph already runs in the namespace; during the run every
+node stops the run (exit 5, named) when one of its inputs gets a second publisher. Each run has a
+run id (in the record and the nodes' logs).
+
+The record (--json, and the summary printed) says how clean the run was: ``failsafe_s``,
+``rejected`` (per topic), ``slips`` and ``status`` (``ok`` or what went wrong, ftx8_sim.run_status).
+
+Exit codes: 0 done and clean; 1 a node failed (named, with its exit code's meaning); 2 bad arguments
+or configuration (a node's configuration error is printed once); 3 the run completed but was not
+clean (the summary and the record's status say why); 130/143 interrupted.
 """
 from __future__ import annotations
 
@@ -65,7 +75,8 @@ def write_run_params(path: Path, args, metrics_json: Path) -> None:
     ref_file = path.parent / "reference.yaml"
     ref_file.write_text(yaml.safe_dump({"admittance": {"ros__parameters": {"reference": to_dict(sc.reference)}}}))
     tele = args.telemetry_every if args.telemetry_every is not None else (1 if args.record else 10)
-    common = dict(controller=args.controller, dt=float(sc.dt),
+    common = dict(controller=args.controller, dt=float(sc.dt), run_id=args.run_id,
+                  stats_dir=str(path.parent / "stats"),
                   config_dir=str(args.config_dir or ""), mode=args.mode,
                   use_sim_time=args.mode == "lockstep", telemetry_every=int(tele),
                   extra_subscribers=1 if args.record else 0)
@@ -187,6 +198,7 @@ def parse(argv=None):
 
 def main(argv=None) -> int:
     args = parse(argv)
+    args.run_id = f"{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}"
     claim = None  # held until the launcher exits: no other run or test suite takes this domain
     if args.domain_id is not None:
         domain = args.domain_id
@@ -211,8 +223,16 @@ def main(argv=None) -> int:
     state = {"progress": ""}
     lock = threading.Lock()
 
+    seen_config = set()
+
     def out(name, line):
         with lock:
+            if "invalid parameter, stopping:" in line:  # every process of the run says the same once
+                what = line.split("invalid parameter, stopping:", 1)[1].strip()
+                what = what.split(": ", 1)[1] if what.startswith("node ") and ": " in what else what
+                if what in seen_config:
+                    return
+                seen_config.add(what)
             if line.startswith("PROGRESS "):
                 kv = dict(p.split("=") for p in line.split()[1:])
                 msg = f"t = {float(kv['t']):7.2f} / {float(kv['t_end']):.2f} s   real-time factor {float(kv['rtf']):.3f}"
@@ -237,7 +257,14 @@ def main(argv=None) -> int:
         tmp = Path(tmp)
         metrics = tmp / "metrics.json"
         params = tmp / "run.yaml"
+        (tmp / "stats").mkdir()
         write_run_params(params, args, metrics)
+        others = existing_graph(env, args.namespace)
+        if others:
+            sys.stderr.write(f"launch.py: error: an ftx8 graph already runs on ROS_DOMAIN_ID={domain} in namespace "
+                             f"/{args.namespace.strip('/')} (nodes {others}); choose another --domain-id or "
+                             "--namespace, or stop it\n")
+            return 2
         ros = ["--ros-args", "--params-file", str(params)]
         graph = ROOT / "config" / "graph.yaml"
         if graph.exists():
@@ -252,7 +279,7 @@ def main(argv=None) -> int:
                 specs = [bridge] + [s for s in NODES if s[0] != "ftx8_sim"]
         sys.stderr.write(f"ftx8 launch: {args.scenario} {args.controller} alpha={args.alpha:g} mode={args.mode} "
                          f"{'1 process' if args.single_process else f'{len(specs)} processes'} "
-                         f"ROS_DOMAIN_ID={domain}\n")
+                         f"ROS_DOMAIN_ID={domain} run {args.run_id}\n")
         children = []
         rc = 0
         try:
@@ -288,9 +315,11 @@ def main(argv=None) -> int:
                 if failed:
                     c = failed[0]
                     code = c.proc.returncode
-                    how = f"signal {signal.Signals(-code).name}" if code < 0 else f"exit code {code}"
+                    from ftx8_interfaces_py.runtime import EXIT_CONFIG, EXIT_MEANING
+                    how = (f"signal {signal.Signals(-code).name}" if code < 0
+                           else f"exit code {code}" + (f": {EXIT_MEANING[code]}" if code in EXIT_MEANING else ""))
                     sys.stderr.write(f"\nftx8 launch: node '{c.name}' died ({how}); stopping the others\n")
-                    rc = 1
+                    rc = 2 if code == EXIT_CONFIG else 1
                     break
                 time.sleep(0.05)
         finally:
@@ -308,8 +337,18 @@ def main(argv=None) -> int:
             sys.stderr.write("ftx8 launch: the simulator wrote no metrics\n")
             return 1
         rec_all = json.loads(metrics.read_text())
+        stats = {p.stem: json.loads(p.read_text()) for p in sorted((tmp / "stats").glob("*.json"))}
     from ftx8_sim.metrics import RECORD_KEYS, format_comparison, write_json_atomic
+    from ftx8_sim import run_status
     record = {k: rec_all[k] for k in RECORD_KEYS}
+    record["run_id"] = args.run_id
+    record.update(run_status.merge_stats(stats))
+    expected = {s[0] for s in specs}
+    if args.single_process:
+        expected = {"ftx8_bridge" if args.bridge else "ftx8_sim", "observer", "admittance", "position", "attitude"}
+    record["status"] = run_status.status_of(record, missing=expected - set(stats))
+    for line in run_status.notes(record, rec_all.get("contact_window")):
+        print(line)
     print(format_comparison(record))
     lat = rec_all.get("latency", {})
     print(f"real-time factor {rec_all.get('rtf', float('nan')):.3f}; step latency median "
@@ -319,7 +358,18 @@ def main(argv=None) -> int:
     record.update({k: rec_all[k] for k in ("mode", "slips", "rtf", "latency") if k in rec_all})
     if args.json is not None:
         write_json_atomic(args.json, record)
-    return 0
+    return 0 if record["status"] == "ok" else run_status.EXIT_UNCLEAN
+
+
+def existing_graph(env, namespace: str) -> list:
+    """ftx8 graph nodes already in ``namespace`` on the run's domain (ftx8_interfaces_py.integrity)."""
+    p = subprocess.run([sys.executable, "-m", "ftx8_interfaces_py.integrity", namespace.strip("/"), "0.8"],
+                       env=env, capture_output=True, text=True, timeout=60, cwd=str(ROOT))
+    try:
+        return json.loads(p.stdout.strip().splitlines()[-1])
+    except (IndexError, ValueError):
+        sys.stderr.write(f"ftx8 launch: warning: could not look for another graph on the domain: {p.stderr[-300:]}\n")
+        return []
 
 
 if __name__ == "__main__":

@@ -4,7 +4,11 @@
     scripts/simulate.py --scenario {yb,zb} --controller {fa,aa} --alpha A [--json PATH] [--log PATH.npz]
 
 --json writes {"case", "controller", "alpha", "MAE_a", "F_max", "F_MA", "xi_max", "t_c", "wall_s",
-"sim_s"} (SI units); --log writes the time series (keys in README, "Batch log").
+"sim_s"} (SI units) and the integrity fields of every record (ftx8_sim.run_status): "failsafe_s",
+"rejected" and "slips" are 0 here (the batch runner has no transport, so nothing to reject) and
+"status" is "ok" unless the state diverged; --log writes the time series (keys in README, "Batch log").
+
+Exit codes: 0 done and clean; 2 bad arguments or configuration; 3 the run completed but was not clean.
 """
 from __future__ import annotations
 
@@ -48,6 +52,17 @@ def main(argv=None) -> int:
         return 2
     if not args.quiet:
         print(file=sys.stderr)
+    from ftx8_sim import run_status
+    from ftx8_sim.batch import setup
+    from ftx8_sim.metrics import contact_window
+    import math
+    record.update(failsafe_s=0.0, rejected={}, slips=0)
+    if log is not None and not all(math.isfinite(float(v)) for v in log["p_n"].ravel()):
+        record["diverged"] = True
+    record["status"] = run_status.status_of(record)
+    _sc, pp, _cp = setup(args.scenario, args.controller, args.alpha, args.config_dir, **overrides)
+    for line in run_status.notes(record, contact_window(pp.arm)):
+        print(line)
     print(format_comparison(record))
     print(f"wall {record['wall_s']:.2f} s for {record['sim_s']:.1f} s simulated "
           f"({record['sim_s'] / record['wall_s']:.1f}x real time)")
@@ -59,7 +74,7 @@ def main(argv=None) -> int:
         tmp = target.with_name(target.stem + ".tmp.npz")
         np.savez_compressed(tmp, **log)
         tmp.replace(target)
-    return 0
+    return 0 if record["status"] == "ok" else run_status.EXIT_UNCLEAN
 
 
 if __name__ == "__main__":

@@ -129,6 +129,7 @@ def test_conductor_completes_a_step_with_its_command_and_setpoint():
     t0, t1 = timing.t_ns_of(3, DT), timing.t_ns_of(4, DT)
     assert not c.command(t0 - 10, t0) and not c.complete(t0)   # an old stamp does not count
     assert c.command(t0, t0) and not c.complete(t0)            # no setpoint yet
+    assert not c.command(t0, t0)                               # a repeat (after a resend) is not new
     c.setpoint(t0 - 1, np.ones(4))
     c.setpoint(t0, np.full(4, 2.0))
     c.setpoint(t1, np.full(4, 3.0))

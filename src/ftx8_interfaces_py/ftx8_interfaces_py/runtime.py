@@ -18,7 +18,10 @@ Main loop
 ``run_nodes`` spins with ``spin_once`` (the EventsExecutor's ``spin`` ignores shutdown and SIGTERM in
 rclpy 7.1.6), never lets a callback exception escape (EventsExecutor would busy-loop), and returns
 the process exit code: 0 done or stopped by SIGINT/SIGTERM, 2 bad parameters, 3 lock-step timeout,
-4 failsafe stop, 1 any other error.
+4 failsafe stop, 5 integrity stop (a foreign publisher on an input, another graph on the domain), 1 any
+other error. At exit each node with a ``run_stats()`` method writes them (rejected inputs per topic,
+time in failsafe, slips) to ``<stats_dir>/<node>.json`` when the run parameter ``stats_dir`` is set;
+``launch.py`` merges them into the run's record.
 """
 from __future__ import annotations
 
@@ -33,9 +36,13 @@ from ftx8_interfaces_py.config import ConfigError, describe, to_dict
 
 __all__ = ["RUN_PARAMS", "MATCH_WAIT_S", "DRAIN_S", "drain_recorded_writers", "RecordableNode", "ftx8_publishers",
            "unmatched_outputs", "raw_sim_clock", "declare_run_params", "declare_readonly", "flatten", "run_nodes", "GraphStop", "Flattener",
-           "EXIT_OK", "EXIT_ERROR", "EXIT_CONFIG", "EXIT_TIMEOUT", "EXIT_FAILSAFE"]
+           "EXIT_OK", "EXIT_ERROR", "EXIT_CONFIG", "EXIT_TIMEOUT", "EXIT_FAILSAFE", "EXIT_INTEGRITY",
+           "EXIT_MEANING", "watch_inputs", "write_run_stats"]
 
-EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT, EXIT_FAILSAFE = 0, 1, 2, 3, 4
+EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT, EXIT_FAILSAFE, EXIT_INTEGRITY = 0, 1, 2, 3, 4, 5
+#: what a node's exit code means (launch.py names it when a node dies)
+EXIT_MEANING = {EXIT_ERROR: "error", EXIT_CONFIG: "configuration error", EXIT_TIMEOUT: "lock-step timeout",
+                EXIT_FAILSAFE: "failsafe stop", EXIT_INTEGRITY: "integrity stop"}
 
 #: run-level parameters of every node: name -> (default, description, (lo, hi) or choices)
 RUN_PARAMS = {
@@ -49,6 +56,11 @@ RUN_PARAMS = {
              ("lockstep", "free")),
     "hold_s": (0.1, "s, how long a rejected/missing input is replaced by its last good value", (0.0, 10.0)),
     "max_age_s": (0.02, "s, free-running: age beyond which an input counts as missing", (0.0, 10.0)),
+    "future_tol_s": (0.002, "s, free-running: how far ahead of the node's clock an input stamp may be "
+                            "(ftx8_interfaces_py.timing, stamp rules); must stay below max_age_s", (0.0, 1.0)),
+    "run_id": ("", "identity of the run (launch.py sets one; in the record and the nodes' logs)", None),
+    "stats_dir": ("", "directory where each node writes its run statistics at exit (launch.py sets "
+                      "it); empty = none", None),
     "rate_hz": (1000.0, "Hz, free-running: controller/simulator rate", (1.0, 10000.0)),
     "extra_subscribers": (0, "subscribers beyond the graph's own (e.g. a recorder) that every ftx8 topic "
                              "this node publishes must have matched before its first step, so they miss "
@@ -430,6 +442,7 @@ def run_nodes(factories, args=None, executor: str = "events") -> int:
         except ExternalShutdownException:  # SIGINT/SIGTERM are ours (stop_sig), not KeyboardInterrupt
             code = EXIT_OK
         drain_recorded_writers(nodes)
+        write_run_stats(nodes, code)
         return code
     except Exception:  # noqa: BLE001
         traceback.print_exc()
@@ -441,6 +454,40 @@ def run_nodes(factories, args=None, executor: str = "events") -> int:
             except Exception:  # noqa: BLE001
                 pass
         rclpy.try_shutdown()
+
+
+def watch_inputs(node, inputs) -> None:
+    """Stop the node (exit EXIT_INTEGRITY, naming it) when one of its ``inputs`` gets a second or an
+    unexpected publisher (ftx8_interfaces_py.integrity; checked on a wall-clock timer)."""
+    from rclpy.clock import Clock, ClockType
+
+    from ftx8_interfaces_py.integrity import WATCH_PERIOD_S, PublisherWatch
+    watch = PublisherWatch(node, inputs)
+
+    def tick():
+        problem = watch.check()
+        if problem:
+            raise GraphStop(EXIT_INTEGRITY, f"integrity: {problem}; stopping")
+    node.create_timer(WATCH_PERIOD_S, guarded(node, tick), clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+
+def write_run_stats(nodes, code: int) -> None:
+    """Each node's ``run_stats()`` (plus its exit code) into ``<stats_dir>/<node name>.json``."""
+    import json
+    import os
+    for n in nodes:
+        rp = getattr(n, "rp", None) or {}
+        d = rp.get("stats_dir", "")
+        if not d or not hasattr(n, "run_stats"):
+            continue
+        try:
+            stats = dict(n.run_stats(), exit_code=int(getattr(n, "stop_code", None) or code))
+            path = os.path.join(d, f"{n.get_name()}.json")
+            with open(path + ".tmp", "w") as fh:
+                json.dump(stats, fh)
+            os.replace(path + ".tmp", path)
+        except Exception as exc:  # noqa: BLE001 - statistics must not turn a clean exit into a crash
+            print(f"[ftx8] {n.get_name()}: could not write run statistics: {exc}", file=sys.stderr, flush=True)
 
 
 def guarded(node, fn):

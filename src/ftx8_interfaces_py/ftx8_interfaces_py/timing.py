@@ -4,11 +4,18 @@
   nanoseconds ``round(t_k * 1e9)``; a node recovers k from the stamp (:func:`step_index`) and uses
   ``t_k = k * dt``, exactly the float the batch runner uses (``ftx8_sim.batch.run``).
 * :class:`InputGuard`: every subscriber checks what it receives. A sample is *rejected* when it is
-  not finite, has the wrong length, leaves its documented range, or is older than the last accepted
-  one (stale or out of order). The node then *holds* the last good value for at most ``hold_s`` of
-  node time; beyond that the input is in *failsafe* and the node applies its documented failsafe
-  value (each node's docstring says which). In free-running mode a value older than ``max_age_s``
-  counts as missing in the same way.
+  not finite, has the wrong length, leaves its documented range, or its stamp is not newer than the
+  last accepted one (stale, out of order or repeated). The node then *holds* the last good value for
+  at most ``hold_s`` of node time; beyond that the input is in *failsafe* and the node applies its
+  documented failsafe value (each node's docstring says which). In free-running mode a value older
+  than ``max_age_s`` counts as missing in the same way.
+* Stamp rules (issue 12), so that no stream can make a good one look stale: free-running, a stamp
+  more than ``future_tol_s`` (:data:`FUTURE_TOL_S`, 2 ms by default; the clocks of one machine, or of a
+  vehicle with time sync) ahead of the receiver's clock is rejected; since an accepted stamp is at
+  most that far ahead, genuine samples are locked out for at most ``future_tol_s`` after it, well
+  inside ``max_age_s``. Lock-step, a node computes the steps in order: the only stamp it accepts as
+  new is the next step's (:func:`next_step_ns`); a stamp ahead of it is rejected (it cannot have
+  been published yet), an older one is stale, the current one is a resend.
 * :class:`StampSync`: collects the inputs of one step by stamp, so a node steps exactly once per
   stamp, when every required input of that stamp has arrived (valid or not).
 
@@ -24,10 +31,12 @@ from typing import Callable, Optional
 import numpy as np
 from operator import le as _le
 
-__all__ = ["NS", "t_ns_of", "step_index", "FRESH", "HELD", "FAILSAFE", "InputGuard", "StampSync",
+__all__ = ["NS", "FUTURE_TOL_S", "t_ns_of", "step_index", "next_step_ns", "FRESH", "HELD", "FAILSAFE", "InputGuard", "StampSync",
            "RateMeter"]
 
 NS = 1_000_000_000
+#: s: free-running, how far ahead of the receiver's clock a stamp may be (see the module docstring)
+FUTURE_TOL_S = 0.002
 FRESH, HELD, FAILSAFE = "fresh", "held", "failsafe"
 
 
@@ -39,6 +48,11 @@ def t_ns_of(k: int, dt: float) -> int:
 def step_index(t_ns: int, dt: float) -> int:
     """Step index k of a stamp (inverse of :func:`t_ns_of`)."""
     return int(round(t_ns / (dt * NS)))
+
+
+def next_step_ns(t_last_ns: Optional[int], dt: float) -> int:
+    """Lock-step: the stamp of the step after the one computed last (step 0 before any)."""
+    return 0 if t_last_ns is None else t_ns_of(step_index(t_last_ns, dt) + 1, dt)
 
 
 @dataclass
@@ -57,6 +71,7 @@ class InputGuard:
     hi: object = math.inf
     hold_s: float = 0.1
     max_age_s: float = 0.0
+    future_tol_s: float = FUTURE_TOL_S
     initial: Optional[np.ndarray] = None
     log: Callable[[str], None] = print
     log_period_s: float = 1.0
@@ -103,15 +118,16 @@ class InputGuard:
     def offer(self, t_ns: int, values, now_ns: Optional[int] = None) -> bool:
         """Accept ``values`` stamped ``t_ns`` (True) or reject it with a logged reason (False).
 
-        With ``now_ns`` (free-running), a stamp more than ``max_age_s`` ahead of the node's clock
-        is rejected too: accepted, it would make every later genuine sample look stale.
+        A stamp not newer than the last accepted one is rejected (stale, out of order or repeated).
+        With ``now_ns`` (free-running), a stamp more than ``future_tol_s`` ahead of the node's clock
+        is rejected too: accepted, it would make the genuine samples up to it look stale.
         """
         reason = self.check(values)
-        if not reason and self.t_good_ns is not None and t_ns < self.t_good_ns:
-            reason = (f"stale stamp {t_ns * 1e-9:.6f} s older than the last good sample "
+        if not reason and self.t_good_ns is not None and t_ns <= self.t_good_ns:
+            reason = (f"stale stamp {t_ns * 1e-9:.6f} s not newer than the last good sample "
                       f"{self.t_good_ns * 1e-9:.6f} s")
-        if not reason and now_ns is not None and (t_ns - now_ns) * 1e-9 > self.max_age_s:
-            reason = f"stamp {(t_ns - now_ns) * 1e-9:.3f} s in the future"
+        if not reason and now_ns is not None and (t_ns - now_ns) * 1e-9 > self.future_tol_s:
+            reason = f"stamp {(t_ns - now_ns) * 1e-9:.4f} s in the future"
         if reason:
             self.reject(reason)
             return False

@@ -36,7 +36,7 @@ from ftx8_interfaces_py import conversions as cv
 from ftx8_interfaces_py import qos, timing, topics
 from ftx8_interfaces_py.config import default_config_dir
 from ftx8_interfaces_py.runtime import (MATCH_WAIT_S, Flattener, RecordableNode, declare_readonly, declare_run_params, guarded,
-                                   run_nodes, unmatched_outputs)
+                                   run_nodes, unmatched_outputs, watch_inputs)
 
 from .. import admittance as adm_mod
 from .. import attitude as att_mod
@@ -81,7 +81,7 @@ class StageNode(RecordableNode, Node):
         for tp, (mt, decode, size, lo, hi) in self.INPUTS.items():
             self.in_guards[tp] = timing.InputGuard(tp, size, lo=lo, hi=hi, hold_s=rp["hold_s"],
                                                    max_age_s=0.0 if self.lockstep else rp["max_age_s"],
-                                                   log=log.warn)
+                                                   future_tol_s=rp["future_tol_s"], log=log.warn)
             self.create_subscription(mt, tp, guarded(self, self._on_input(tp, decode)), qos.CONTROL,
                                      raw=True)
         self.sync = timing.StampSync(tuple(self.INPUTS))
@@ -95,6 +95,7 @@ class StageNode(RecordableNode, Node):
         self.gate_t0 = None  # wall time of the first input while outputs wait for expected subscribers
         self.gate_open = not (self.lockstep and self.recorded)
         self._flat, self._cdr = {}, {}
+        watch_inputs(self, self.INPUTS)  # a second publisher on an input stops the run, named
         if not self.lockstep:
             self.create_timer(1.0 / rp["rate_hz"], guarded(self, self._on_timer))
 
@@ -134,6 +135,10 @@ class StageNode(RecordableNode, Node):
                         guard.reject(reason)
                     else:
                         self._republish()  # a resend of a step already computed
+                return
+            if t_ns != timing.next_step_ns(t_last, self.dt):  # stamp rules: steps come in order
+                guard.reject(f"stamp {t_ns * 1e-9:.6f} s ahead of the current step "
+                             f"{timing.next_step_ns(t_last, self.dt) * 1e-9:.6f} s (lock-step)")
                 return
             self.sync.put(topic, t_ns, vals)
             ready = self.sync.pop_ready()
@@ -213,6 +218,12 @@ class StageNode(RecordableNode, Node):
         else:
             values = fl(out)
         self.publish(pub, self._cdr[pub]((t, float(self.failsafe_count), *values.tolist())))
+
+    def run_stats(self) -> dict:
+        """Rejected samples per input topic and the time spent with an input in failsafe."""
+        step = self.dt if self.lockstep else 1.0 / self.rp["rate_hz"]
+        return dict(rejected={tp: g.rejected for tp, g in self.in_guards.items()},
+                    failsafe_s=self.failsafe_count * step, steps=self.n_steps)
 
     def step(self, t_ns, t, vals, status):  # pragma: no cover - abstract
         raise NotImplementedError

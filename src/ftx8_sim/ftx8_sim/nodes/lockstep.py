@@ -45,10 +45,10 @@ class LockstepConductor:
             self.q_sp[t_ns] = q4
 
     def command(self, t_ns: int, current_ns: int) -> bool:
-        """A rotor command stamped ``t_ns``; True when it answers the current step (others are
-        duplicates or old steps, which the input guard must never see twice)."""
+        """A rotor command stamped ``t_ns``; True when it is the first answer to the current step
+        (others are repeats, e.g. after a resend, or old steps: the input guard never sees them)."""
         self.last[topics.ROTOR_CMD] = t_ns
-        if t_ns != current_ns:
+        if t_ns != current_ns or self.cmd_at == t_ns:
             return False
         self.cmd_at = t_ns
         return True

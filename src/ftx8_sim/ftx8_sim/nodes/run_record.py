@@ -57,7 +57,7 @@ class RunRecord:
         A = self._arrays(self.win)
         m = metrics.compute_metrics(A["t"], A["a_n"], A["p_n"], A["q_sp"], A["f_T_n"], A["xi"], self.window)
         head = {k: fields.pop(k) for k in ("case", "controller", "alpha") if k in fields}
-        rec = dict(**head, **m, **fields)
+        rec = dict(**head, **m, **fields, contact_window=list(self.window))
         for key in metrics.METRIC_KEYS:
             if not math.isfinite(rec[key]):
                 rec[key] = float("nan")

@@ -40,9 +40,9 @@ from sensor_msgs.msg import JointState
 from ftx8_interfaces_py import conversions as cv
 from ftx8_interfaces_py import qos, timing, topics
 from ftx8_interfaces_py.config import ConfigError
-from ftx8_interfaces_py.runtime import (EXIT_FAILSAFE, EXIT_OK, EXIT_TIMEOUT, MATCH_WAIT_S, GraphStop,
+from ftx8_interfaces_py.runtime import (EXIT_FAILSAFE, EXIT_INTEGRITY, EXIT_OK, EXIT_TIMEOUT, MATCH_WAIT_S, GraphStop,
                                    RecordableNode, declare_readonly, declare_run_params, guarded, run_nodes,
-                                   unmatched_outputs)
+                                   unmatched_outputs, watch_inputs)
 from ftx8_sim.nodes.lockstep import LockstepConductor
 from ftx8_sim.nodes.recorder_flow import RecorderFlow
 from ftx8_sim.nodes.run_record import RunRecord
@@ -113,7 +113,7 @@ class SimNode(RecordableNode, Node):
         self.guard = timing.InputGuard(topics.ROTOR_CMD, 8, lo=0.0, hi=2.0 * w_max, hold_s=rp["hold_s"],
                                        initial=np.array(self.x.w, dtype=float),
                                        max_age_s=rp["max_age_s"] if not self.lockstep else 0.0,
-                                       log=log.warn)
+                                       future_tol_s=rp["future_tol_s"], log=log.warn)
         # publishers: measurement first (the chain starts on it), truth afterwards
         from rosgraph_msgs.msg import Clock
         self.pub_clock = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
@@ -154,6 +154,7 @@ class SimNode(RecordableNode, Node):
         self.t_ready = None
         self.t_boot = time.monotonic()
         self.next_progress = 0.0
+        watch_inputs(self, (topics.ROTOR_CMD, topics.SETPOINT_POSE))
         self.create_timer(0.02, guarded(self, self._watchdog), clock=_wall_clock())
         if not self.lockstep:
             self.create_timer(self.dt, guarded(self, self._free_tick), clock=_wall_clock())
@@ -245,15 +246,15 @@ class SimNode(RecordableNode, Node):
             self._publish_step()
 
     def _progress(self, t, done):
-        wall = time.monotonic() - (self.t_wall0 or time.monotonic())
+        wall = time.monotonic() - (getattr(self, "t_wall_start", None) or time.monotonic())
         rtf = t / wall if wall > 0 else float("nan")
         self.m_st = cv.labelled_msg(STATUS_LABELS, [t, self.k, rtf, float(done)], self.m_st)
         self.pub_status.publish(self.m_st)
         print(f"PROGRESS t={t:.3f} t_end={self.sc.t_end:.3f} rtf={rtf:.3f}", flush=True)
 
     def _finish(self):
-        wall = time.monotonic() - self.t_wall0
-        rec = self.record.finish(case=self.sc.name, controller=self.rp["controller"], alpha=float(self.sc.alpha),
+        wall = time.monotonic() - self.t_wall_start  # real wall time, dropped time included
+        rec = self.record.finish(run_id=self.rp["run_id"], case=self.sc.name, controller=self.rp["controller"], alpha=float(self.sc.alpha),
                                  wall_s=float(wall), sim_s=float(self.sc.t_end), latency=self.latency.summary(),
                                  rtf=self.sc.t_end / wall if wall > 0 else float("nan"), mode=self.rp["mode"],
                                  slips=self.slips)
@@ -262,6 +263,10 @@ class SimNode(RecordableNode, Node):
                                f"step latency median {rec['latency']['median_us']:.0f} us, "
                                f"p99 {rec['latency']['p99_us']:.0f} us")
         self.stop_code = EXIT_OK
+
+    def run_stats(self) -> dict:
+        return dict(rejected={topics.ROTOR_CMD: self.guard.rejected}, failsafe_s=0.0, slips=self.slips,
+                    steps=self.k + 1)
 
     # -- callbacks ---------------------------------------------------------------------------------
     def _resend(self):
@@ -291,6 +296,10 @@ class SimNode(RecordableNode, Node):
             self.guard.reject(str(exc))
             return
         if self.lockstep:
+            if self.started and t_ns > self.t_ns:  # stamp rules: not published yet, so not genuine
+                self.guard.reject(f"stamp {t_ns * 1e-9:.6f} s ahead of the current step "
+                                  f"{self.t_ns * 1e-9:.6f} s (lock-step)")
+                return
             if not self.conductor.command(t_ns, self.t_ns if self.started else None):
                 return  # a duplicate or an old step: the guard never sees it twice
             self.guard.offer(t_ns, w)
@@ -310,7 +319,21 @@ class SimNode(RecordableNode, Node):
         self._advance(w_cmd)
 
     def _graph_ready(self) -> str:
-        """'' when every controller topic has its publisher and subscribers, else what is missing."""
+        """'' when every controller topic has its publisher and subscribers, else what is missing.
+
+        Counts only this run's graph: a node name that appears twice in the namespace, or a second
+        publisher on a control topic, is another graph or a stray node (integrity stop, exit 5)."""
+        from ftx8_interfaces_py.integrity import EXPECTED_PUBLISHER, graph_nodes
+        names = graph_nodes(self, self.get_namespace())
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise GraphStop(EXIT_INTEGRITY, f"integrity: another ftx8 graph shares this domain and namespace "
+                                            f"(nodes {dup} appear twice); not starting")
+        for tp in EXPECTED_PUBLISHER:
+            if self.count_publishers(topics.relative(tp)) > 1:
+                raise GraphStop(EXIT_INTEGRITY, f"integrity: {tp} has {self.count_publishers(topics.relative(tp))} "
+                                                "publishers before the start (another graph or a stray node); "
+                                                "not starting")
         extra = self.rp["extra_subscribers"]
         for tp, subs in topics.GRAPH_SUBSCRIBERS.items():
             pubs = 0 if tp in (topics.ODOM, topics.ROTOR_SPEED) else 1
@@ -338,7 +361,7 @@ class SimNode(RecordableNode, Node):
             if unmatched and now - self.t_ready < MATCH_WAIT_S:
                 return
             self.started = True
-            self.t_wall0 = time.monotonic()
+            self.t_wall0 = self.t_wall_start = time.monotonic()  # t_wall0 moves on when slips drop time
             self.get_logger().info("controller graph connected; starting")
             self._publish_step()
             return

@@ -1,0 +1,68 @@
+"""Honest results (issue 12): the run record's integrity fields and what a reader must know before
+the metrics.
+
+Every record (``simulate.py --json``, ``launch.py --json``) carries ``failsafe_s`` (longest time any
+node spent with an input in failsafe), ``rejected`` (input samples rejected, per topic, summed over
+the nodes that receive it), ``slips`` (free-running: times the simulator dropped real time; 0 in
+lock-step) and ``status``: ``ok`` or what went wrong, ``; ``-separated. A run that completed but is
+not ``ok`` ends the scripts with :data:`EXIT_UNCLEAN`.
+"""
+from __future__ import annotations
+
+import math
+
+__all__ = ["EXIT_UNCLEAN", "PAPER_T_END", "merge_stats", "status_of", "notes"]
+
+#: exit code of launch.py / simulate.py for a run that completed but was not clean
+EXIT_UNCLEAN = 3
+#: s, the duration of the paper's runs (Section 4), which Tables 3 and 4 report
+PAPER_T_END = 40.0
+
+
+def merge_stats(stats: dict) -> dict:
+    """``{node: run_stats}`` -> the record's ``failsafe_s``, ``rejected``, ``slips``."""
+    rejected: dict[str, int] = {}
+    failsafe_s, slips = 0.0, 0
+    for s in stats.values():
+        for tp, n in s.get("rejected", {}).items():
+            rejected[tp] = rejected.get(tp, 0) + int(n)
+        failsafe_s = max(failsafe_s, float(s.get("failsafe_s", 0.0)))
+        slips += int(s.get("slips", 0))
+    return dict(failsafe_s=failsafe_s, rejected=rejected, slips=slips)
+
+
+def status_of(record: dict, missing=()) -> str:
+    """``ok`` or the problems of a completed run (``missing``: nodes that reported no statistics)."""
+    bad = []
+    if record.get("failsafe_s", 0.0) > 0:
+        bad.append(f"failsafe {record['failsafe_s']:.3f} s")
+    n_rej = sum(record.get("rejected", {}).values())
+    if n_rej:
+        bad.append(f"{n_rej} input samples rejected")
+    if record.get("slips", 0):
+        bad.append(f"{record['slips']} slips (real time dropped)")
+    if record.get("diverged"):
+        bad.append("diverged (non-finite state)")
+    if missing:
+        bad.append(f"no statistics from {sorted(missing)}")
+    return "; ".join(bad) or "ok"
+
+
+def notes(record: dict, window=None) -> list[str]:
+    """Lines to print above the metrics: why they are NaN, and whether they compare with the paper."""
+    out = []
+    if record.get("status", "ok") != "ok":
+        out.append(f"RUN NOT CLEAN: {record['status']}; the metrics below are not a clean result")
+    metric_nan = all(not math.isfinite(record.get(k, math.nan)) for k in ("MAE_a", "F_max", "F_MA", "xi_max"))
+    if metric_nan:
+        sim_s = record.get("sim_s", math.nan)
+        if window is not None and sim_s < window[0]:
+            out.append(f"metrics NaN: the run ended at t = {sim_s:g} s, before the contact window "
+                       f"[{window[0]:g}, {window[1]:g}] s")
+        else:
+            out.append("metrics NaN: the contact force never exceeded 1 mN inside the contact window "
+                       "(no contact, so no T_c)")
+    elif abs(record.get("sim_s", PAPER_T_END) - PAPER_T_END) > 1e-9:
+        out.append(f"note: this run lasted {record['sim_s']:g} s; the paper's values are for "
+                   f"{PAPER_T_END:g}-s runs (the contact window may be cut short)")
+    return out
