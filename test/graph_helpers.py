@@ -61,9 +61,10 @@ def alive(pid: int) -> bool:
 
 
 def wait_children(p: subprocess.Popen, n: int, timeout: float = 30.0) -> list[int]:
+    """The launcher's node processes (not its short-lived check for another graph on the domain)."""
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
-        kids = children_of(p.pid)
+        kids = [k for k in children_of(p.pid) if "ftx8_interfaces_py.integrity" not in cmdline(k)]
         if len(kids) >= n:
             return kids
         time.sleep(0.1)

@@ -25,10 +25,11 @@ pytestmark = pytest.mark.graph
 
 
 def _outcome(rc, err):
-    """'complete' or 'failsafe' (reported); anything else fails the test."""
-    if rc == 0:
+    """'complete' (exit 0 clean, or 3: completed but not clean, e.g. slips) or 'failsafe' (reported);
+    anything else fails the test."""
+    if rc in (0, 3):
         return "complete"
-    assert rc == 1 and "failsafe" in err and "node 'graph' died (exit code 4)" in err, err[-3000:]
+    assert rc == 1 and "failsafe" in err and "node 'graph' died (exit code 4: failsafe stop)" in err, err[-3000:]
     return "failsafe"
 
 
@@ -55,6 +56,8 @@ def test_free_running_stall_is_counted_and_reported_and_nothing_non_finite_passe
     rec = json.loads((tmp_path / "f.json").read_text())
     assert rec["mode"] == "free" and rec["sim_s"] == pytest.approx(t_end)
     assert rec["slips"] >= 1, rec
+    assert rc == 3 and rec["status"] != "ok" and "slips" in rec["status"], (rc, rec)  # not clean, said so
+    assert "RUN NOT CLEAN" in out
     assert "free-running: simulator" in err and "behind the wall clock; dropping" in err, err[-3000:]
     assert f"slips {rec['slips']} (real time dropped)" in out
     g = np.load(tmp_path / "f.npz")

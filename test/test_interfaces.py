@@ -139,3 +139,22 @@ def test_recorded_writer_keeps_one_second_and_the_rest_of_the_profile():
         assert w.depth == qos.RECORDED_WRITER_DEPTH == 1000
         assert (w.history, w.reliability, w.durability) == (prof.history, prof.reliability, prof.durability)
     assert qos.CONTROL.depth == 20 and qos.CLOCK.depth == 1  # readers' profiles untouched
+
+
+def test_lockstep_next_step_rule_and_free_running_future_tolerance():
+    """Issue 12 stamp rules: lock-step accepts only the next step as new; free-running a stamp more
+    than future_tol_s ahead is rejected, and an accepted one locks genuine samples out for at most
+    that long (so a stray stream cannot make the genuine one look stale)."""
+    dt = 0.001
+    assert timing.next_step_ns(None, dt) == 0
+    assert timing.next_step_ns(timing.t_ns_of(41, dt), dt) == timing.t_ns_of(42, dt)
+    g = timing.InputGuard("odom", 1, hold_s=0.1, max_age_s=0.02, log=lambda m: None)
+    now = 5 * timing.NS
+    assert not g.offer(now + 15_000_000, [0.0], now_ns=now)          # 15 ms ahead: rejected
+    assert "in the future" in g.last_reason and g.t_good_ns is None
+    assert g.offer(now + 1_900_000, [1.0], now_ns=now)                # 1.9 ms ahead: tolerated
+    assert not g.offer(now + 1_000_000, [2.0], now_ns=now + 1_000_000)  # genuine, older: out of order
+    assert g.offer(now + 2_000_000, [3.0], now_ns=now + 2_000_000)    # 2 ms later: accepted again
+    assert g.status(now + 2_000_000) == timing.FRESH
+    assert not g.offer(now + 2_000_000, [3.0], now_ns=now + 2_000_000)  # a repeated stamp
+    assert timing.FUTURE_TOL_S < 0.02  # the tolerance stays below the default max_age_s

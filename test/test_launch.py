@@ -65,7 +65,7 @@ def test_silent_topic_is_named_and_the_simulator_stops(ros_domain):
             os.kill(victim, signal.SIGCONT)
     assert rc == 1
     assert "no message on /ftx8/accel_cmd (from node 'position')" in err, err[-2000:]
-    assert "node 'ftx8_sim' died (exit code 3)" in err
+    assert "node 'ftx8_sim' died (exit code 3: lock-step timeout)" in err
     assert not [k for k in kids if alive(k)]
 
 
@@ -228,3 +228,24 @@ def test_recorded_run_with_decimated_telemetry_and_clock_ends_without_waiting_fo
     assert steps(tp.CLOCK, lambda m: m.clock) == set(range(0, 501, 3))
     assert steps(tp.CONTACT_FORCE, lambda m: m.header.stamp) == set(range(0, 501, 7))
     assert steps(tp.ODOM, lambda m: m.header.stamp) == set(range(501))
+
+
+def test_second_graph_on_the_same_domain_is_refused_and_the_first_run_is_undisturbed(tmp_path, ros_domain):
+    """Issue 12: two `launch.py --domain-id N` 4 s apart used to corrupt each other silently (the
+    first run's MAE_a 4.9x a lone run's). Now the second refuses to start (exit 2, naming the running
+    graph) and the first completes clean with exactly the lone (batch) run's numbers."""
+    import json
+
+    from ftx8_sim.batch import run
+    first = start_launch(ros_domain, "--t-end", "11", "--json", str(tmp_path / "a.json"))
+    seen = wait_progress(first, 0.5)
+    second = run_launch(ros_domain, "--t-end", "11", timeout=120)
+    rc, out, err = reap(first, 240)
+    assert second[0] == 2, second[2][-2000:]
+    assert "an ftx8 graph already runs on ROS_DOMAIN_ID=" in second[2] and "(nodes ['/ftx8/" in second[2]
+    assert rc == 0, ("".join(seen) + err)[-3000:]
+    rec = json.loads((tmp_path / "a.json").read_text())
+    assert rec["status"] == "ok" and rec["failsafe_s"] == 0 and not any(rec["rejected"].values())
+    ref, _ = run("yb", "aa", 1.0, t_end=11.0)
+    for k in ("MAE_a", "F_max", "F_MA", "xi_max"):
+        assert rec[k] == pytest.approx(ref[k], rel=1e-9), k

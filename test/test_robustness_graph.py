@@ -24,7 +24,7 @@ from ftx8_sim.batch import setup
 from ftx8_control.reference import reference_arrays
 from ftx8_interfaces_py import conversions as cv
 from ftx8_interfaces_py import qos, timing, topics
-from graph_helpers import reap, start_launch
+from graph_helpers import reap, start_launch, wait_progress
 
 rclpy = pytest.importorskip("rclpy")
 from geometry_msgs.msg import PoseStamped, WrenchStamped  # noqa: E402
@@ -59,7 +59,7 @@ def test_lockstep_graph_bad_wrench_estimate_held_then_failsafe_then_recovers(ros
         adm = AdmittanceNode(parameter_overrides=over, namespace=ns)
         nodes = [sim, adm, PositionNode(parameter_overrides=over, namespace=ns),
                  AttitudeNode(parameter_overrides=over, namespace=ns)]
-        rogue = rclpy.create_node("observer")
+        rogue = rclpy.create_node("observer", namespace=ns)  # the one expected publisher
         nodes.append(rogue)
         pub = rogue.create_publisher(WrenchStamped, topics.WRENCH_ESTIMATE, qos.CONTROL)
 
@@ -118,54 +118,58 @@ def test_lockstep_graph_bad_wrench_estimate_held_then_failsafe_then_recovers(ros
         np.testing.assert_allclose(got, a.q_sp, rtol=1e-12, atol=1e-15, err_msg=f"step {k}")
 
 
-def test_free_running_graph_rejects_injected_nan_stale_and_future_messages(tmp_path, ros_domain):
+def test_free_running_stray_publisher_is_named_and_stops_the_run(tmp_path, ros_domain):
+    """Issue 12: in-range odometry stamped 15 ms in the future at 200 Hz from a stray node used to
+    make every genuine sample look stale (the vehicle fell, the run exited 0). Now the 15 ms stamps
+    are beyond the 2 ms tolerance, and the second publisher on /ftx8/odom stops the run, named."""
     import threading
-    t_end = 10.0  # s of flight; the attack ends as soon as every kind is rejected (about 1 s)
-    # --hold-s 2: a loaded machine can stall a Python process for a few hundred ms; the default 0.1 s
-    # hold then ends the flight in failsafe for reasons unrelated to the injected messages
-    p = start_launch(ros_domain, "--mode", "free", "--single-process", "--t-end", str(t_end), "--hold-s", "2.0",
-                     "--log", str(tmp_path / "f.npz"), "--json", str(tmp_path / "f.json"))
+    p = start_launch(ros_domain, "--mode", "free", "--single-process", "--t-end", "30", "--hold-s", "2.0",
+                     "--json", str(tmp_path / "f.json"))
     lines = []
     reader = threading.Thread(target=lambda: lines.extend(iter(p.stderr.readline, "")), daemon=True)
     reader.start()
-    kinds = ("/ftx8/wrench_estimate: rejected (non-finite", "/ftx8/odom: rejected (stale stamp",
-             "/ftx8/odom: rejected (stamp ")
     rclpy.init(domain_id=ros_domain)
     node = rclpy.create_node("rogue")
     try:
-        pw = node.create_publisher(WrenchStamped, topics.WRENCH_ESTIMATE, qos.CONTROL)
         po = node.create_publisher(Odometry, topics.ODOM, qos.CONTROL)
         t0 = time.monotonic()
-        while (pw.get_subscription_count() < 1 or po.get_subscription_count() < 3) and p.poll() is None \
-                and time.monotonic() - t0 < 120:
-            time.sleep(0.05)
-        assert po.get_subscription_count() >= 3, "graph did not come up: " + "".join(lines[-30:])
-        t_attack = time.monotonic()
-        while p.poll() is None and not all(any(k in ln for ln in lines) for k in kinds):
+        # from the graph's start-up on: the stray is found before the start or in flight, by any node
+        while p.poll() is None and time.monotonic() - t0 < 120:
             now = node.get_clock().now().nanoseconds
-            pw.publish(cv.wrench_cdr(now, topics.FRAME_NED, (math.nan, 0.0, 0.0), (0.0, 0.0, 0.0)))
-            po.publish(cv.odom_cdr(now - 2 * cv.NS, (5.0, 5.0, 5.0), (1.0, 0, 0, 0), (0.0,) * 3, (0.0,) * 3))
-            po.publish(cv.odom_cdr(now + 10 * cv.NS, (-5.0, 0, 0), (1.0, 0, 0, 0), (0.0,) * 3, (0.0,) * 3))
-            time.sleep(0.01)
-        attack_s = time.monotonic() - t_attack
+            po.publish(cv.odom_cdr(now + 15_000_000, (0.0, 0.0, -1.0), (1.0, 0, 0, 0), (0.0,) * 3, (0.0,) * 3))
+            time.sleep(0.005)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
     rc, _out, _err = reap(p, 120)
     reader.join(10)
     err = "".join(lines)
-    assert all(k in err for k in kinds), f"the graph ended (exit {rc}) before rejecting every kind: {err[-3000:]}"
-    # the future copies are stamped now + 10 s: a node reads at most 10 s (less by however late it
-    # received them, which is the load's business), always more than the 20 ms it tolerates
-    ahead = [float(x) for x in re.findall(r"/ftx8/odom: rejected \(stamp (\d+\.\d+) s in the future", err)]
-    assert ahead and all(0.02 < x <= 10.001 for x in ahead), (ahead, err[-3000:])
-    # throttled: one line per kind of rejection and node per second, not one per message (~100/s)
-    assert err.count("/ftx8/wrench_estimate: rejected (non-finite") <= attack_s + 2
-    if rc != 0:  # a machine too starved to hold even 2 s: the failsafe must be named
-        assert rc == 1 and "failsafe" in err and "node 'graph' died (exit code 4)" in err, err[-3000:]
-        return
-    g = np.load(tmp_path / "f.npz")
-    q_sp = g["q_sp"]
-    first = int(np.argmax(np.all(np.isfinite(q_sp), axis=1)))  # NaN = no setpoint received yet
-    # the NaN estimates never reached the setpoint, nor any state the plant integrated
-    assert np.all(np.isfinite(q_sp[first:])) and np.all(np.isfinite(g["p_n"]))
+    assert rc == 1, err[-3000:]
+    assert "integrity: foreign publisher on /ftx8/odom" in err and "/rogue" in err, err[-3000:]
+    assert "node 'graph' died (exit code 5: integrity stop)" in err, err[-3000:]
+    assert "RUN" not in err and not (tmp_path / "f.json").exists()  # no result printed or recorded as if it were one
+
+
+def test_lockstep_graph_future_stamp_is_rejected_and_the_stray_node_named(ros_domain):
+    """Issue 12: one /ftx8/wrench_estimate stamped +100 s used to make the admittance step to
+    t = 103 s and reject every genuine input, and the run ended blaming a silent node. Now the stray
+    node is named by the integrity check (the run stops, exit 5); the stamp rule that rejects such a
+    stamp as ahead of the current step even between two checks is tested in test_interfaces.py."""
+    p = start_launch(ros_domain, "--t-end", "60")
+    seen = wait_progress(p, 0.3)
+    rclpy.init(domain_id=ros_domain)
+    node = rclpy.create_node("stray")
+    try:
+        pw = node.create_publisher(WrenchStamped, topics.WRENCH_ESTIMATE, qos.CONTROL)
+        t0 = time.monotonic()
+        while pw.get_subscription_count() < 1 and time.monotonic() - t0 < 60:
+            time.sleep(0.02)
+        pw.publish(cv.wrench_cdr(100 * cv.NS, topics.FRAME_NED, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)))
+        rc, _out, err = reap(p, 120)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    err = "".join(seen) + err
+    assert rc == 1, err[-3000:]
+    assert "integrity: foreign publisher on /ftx8/wrench_estimate" in err and "/stray" in err, err[-3000:]
+    assert "died (exit code 5: integrity stop)" in err and "no message on" not in err, err[-3000:]

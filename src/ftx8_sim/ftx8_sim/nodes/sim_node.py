@@ -323,17 +323,15 @@ class SimNode(RecordableNode, Node):
 
         Counts only this run's graph: a node name that appears twice in the namespace, or a second
         publisher on a control topic, is another graph or a stray node (integrity stop, exit 5)."""
-        from ftx8_interfaces_py.integrity import EXPECTED_PUBLISHER, graph_nodes
+        from ftx8_interfaces_py.integrity import EXPECTED_PUBLISHER, PublisherWatch, graph_nodes
         names = graph_nodes(self, self.get_namespace())
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
             raise GraphStop(EXIT_INTEGRITY, f"integrity: another ftx8 graph shares this domain and namespace "
                                             f"(nodes {dup} appear twice); not starting")
-        for tp in EXPECTED_PUBLISHER:
-            if self.count_publishers(topics.relative(tp)) > 1:
-                raise GraphStop(EXIT_INTEGRITY, f"integrity: {tp} has {self.count_publishers(topics.relative(tp))} "
-                                                "publishers before the start (another graph or a stray node); "
-                                                "not starting")
+        problem = PublisherWatch(self, EXPECTED_PUBLISHER, period_s=0.0).check()
+        if problem:
+            raise GraphStop(EXIT_INTEGRITY, f"integrity: {problem}; not starting")
         extra = self.rp["extra_subscribers"]
         for tp, subs in topics.GRAPH_SUBSCRIBERS.items():
             pubs = 0 if tp in (topics.ODOM, topics.ROTOR_SPEED) else 1
