@@ -26,7 +26,9 @@ def test_simulate_writes_record_and_log(tmp_path):
     assert set(rec) >= {"case", "controller", "alpha", "MAE_a", "F_max", "F_MA", "xi_max", "t_c", "wall_s",
                         "sim_s"}
     from ftx8_sim.metrics import RECORD_KEYS  # what launch.py --json writes: the same keys
-    assert set(RECORD_KEYS) == set(rec)
+    from ftx8_sim.run_status import INTEGRITY_KEYS
+    assert set(RECORD_KEYS) | set(INTEGRITY_KEYS) == set(rec)
+    assert rec["status"] == "ok" and rec["failsafe_s"] == 0 and rec["rejected"] == {} and rec["slips"] == 0
     assert not (tmp_path / "r.json.tmp").exists()
     assert rec["case"] == "yb" and rec["controller"] == "aa" and rec["alpha"] == 1.0 and rec["sim_s"] == 12.0
     # contact starts at T1 = 10 s: T_c starts there (within one sample of the threshold crossing)

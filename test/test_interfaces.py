@@ -158,3 +158,17 @@ def test_lockstep_next_step_rule_and_free_running_future_tolerance():
     assert g.status(now + 2_000_000) == timing.FRESH
     assert not g.offer(now + 2_000_000, [3.0], now_ns=now + 2_000_000)  # a repeated stamp
     assert timing.FUTURE_TOL_S < 0.02  # the tolerance stays below the default max_age_s
+
+
+def test_rate_meter_quantiles_within_a_bin_in_constant_memory():
+    rng = np.random.default_rng(1)
+    x = rng.lognormal(mean=math.log(800e-6), sigma=0.6, size=20_000)
+    m = timing.RateMeter()
+    size = m.counts.nbytes
+    for v in x:
+        m.add(float(v))
+    s = m.summary()
+    assert s["n"] == x.size and m.counts.nbytes == size
+    assert s["median_us"] == pytest.approx(np.median(x) * 1e6, rel=0.012)
+    assert s["p99_us"] == pytest.approx(np.percentile(x, 99) * 1e6, rel=0.012)
+    assert math.isnan(timing.RateMeter().summary()["median_us"])

@@ -22,7 +22,9 @@ def graph(ros_domain):
     rclpy.init(domain_id=ros_domain)
     from rclpy.executors import SingleThreadedExecutor
     node = PositionNode(parameter_overrides=[Parameter("hold_s", value=0.005)], namespace=topics.NAMESPACE)
-    drv = rclpy.create_node("robustness_driver")
+    drv = rclpy.create_node("robustness_driver")  # the plant side (any one publisher of odom/rotor_speed)
+    # the setpoint comes from the node the graph expects to publish it (the integrity check)
+    adm = rclpy.create_node(topics.NODE_ADMITTANCE, namespace=topics.NAMESPACE)
     from geometry_msgs.msg import AccelStamped, PoseStamped
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import JointState
@@ -31,17 +33,20 @@ def graph(ros_domain):
                             qos.CONTROL)
     pubs = dict(odom=drv.create_publisher(Odometry, topics.ODOM, qos.CONTROL),
                 w=drv.create_publisher(JointState, topics.ROTOR_SPEED, qos.CONTROL),
-                sp=drv.create_publisher(PoseStamped, topics.SETPOINT_POSE, qos.CONTROL))
+                sp=adm.create_publisher(PoseStamped, topics.SETPOINT_POSE, qos.CONTROL))
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     ex.add_node(drv)
+    ex.add_node(adm)
     t0 = time.monotonic()
     while time.monotonic() - t0 < 10 and not (pubs["odom"].get_subscription_count() and
                                                drv.count_publishers(topics.ACCEL_CMD)):
         ex.spin_once(timeout_sec=0.05)
     yield node, pubs, got, ex
+    assert node.stop_code is None, "the position node stopped (integrity or error)"
     node.destroy_node()
     drv.destroy_node()
+    adm.destroy_node()
     rclpy.try_shutdown()
 
 

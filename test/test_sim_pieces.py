@@ -35,10 +35,14 @@ def _series(n=500, seed=3):
 def test_record_metrics_equal_the_full_series_and_keep_only_the_window(tmp_path):
     t, p_n, q_sp, f_T_n, xi, a_n = _series()
     out = tmp_path / "m.json"
-    rec = RunRecord(ARM, metrics_json=str(out))
+    rec = RunRecord(ARM, DT, metrics_json=str(out))
     for i in range(t.size):
         rec.add(float(t[i]), p_n[i], q_sp[i], f_T_n[i], xi[i], a_n[i])
-    assert rec.full is None and len(rec.win["t"]) == np.count_nonzero((t >= 1.0) & (t <= 3.0))
+    assert rec.full is None and rec.n_win == np.count_nonzero((t >= 1.0) & (t <= 3.0))
+    size = {k: v.nbytes for k, v in rec.win.items()}
+    for i in range(100_000):  # a long run after the window: the record does not grow
+        rec.add(5.0 + i * DT, p_n[0], q_sp[0], f_T_n[0], xi[0], a_n[0])
+    assert {k: v.nbytes for k, v in rec.win.items()} == size and rec.full is None
     r = rec.finish(case="yb", controller="aa", alpha=1.0, wall_s=1.0, sim_s=5.0)
     ref = metrics.compute_metrics(t, a_n, p_n, q_sp, f_T_n, xi, ARM)
     assert np.isfinite(ref["MAE_a"])
@@ -51,7 +55,7 @@ def test_record_metrics_equal_the_full_series_and_keep_only_the_window(tmp_path)
 
 def test_record_without_contact_is_nan_and_log_npz_keeps_everything(tmp_path):
     npz = tmp_path / "log.npz"
-    rec = RunRecord(ARM, log_npz=str(npz))
+    rec = RunRecord(ARM, DT, log_npz=str(npz))
     for i in range(50):  # 0.5 s: never reaches the window
         rec.add(i * DT, np.zeros(3), np.zeros(4), np.zeros(3), np.zeros(3), np.array([0.0, 1.0, 0.0]))
     r = rec.finish(case="yb", controller="fa", alpha=1.0)

@@ -217,16 +217,33 @@ class StampSync:
 
 
 class RateMeter:
-    """Real-time factor and per-step wall latency statistics (median, p99)."""
+    """Per-step wall latency statistics (median, p99) in constant memory: a histogram of
+    ``BINS_PER_DECADE`` logarithmic bins from 0.1 us to 100 s, so a quantile is exact to within one
+    bin (0.5 % of the value) whatever the run's length; samples outside the range are clipped."""
+
+    BINS_PER_DECADE = 200
+    LO_S, DECADES = 1e-7, 9
 
     def __init__(self):
-        self.samples: list[float] = []
+        self.counts = np.zeros(self.BINS_PER_DECADE * self.DECADES + 1, dtype=np.int64)
+        self.n = 0
 
     def add(self, seconds: float) -> None:
-        self.samples.append(seconds)
+        if seconds > 0:
+            i = int(math.log10(seconds / self.LO_S) * self.BINS_PER_DECADE)
+        else:
+            i = 0
+        self.counts[min(max(i, 0), self.counts.size - 1)] += 1
+        self.n += 1
+
+    def quantile(self, q: float) -> float:
+        """Seconds at quantile ``q`` (the geometric centre of its bin); NaN before any sample."""
+        if not self.n:
+            return float("nan")
+        i = int(np.searchsorted(np.cumsum(self.counts), q * self.n, side="left"))
+        return self.LO_S * 10 ** ((i + 0.5) / self.BINS_PER_DECADE)
 
     def summary(self) -> dict:
-        if not self.samples:
+        if not self.n:
             return dict(n=0, median_us=float("nan"), p99_us=float("nan"))
-        a = np.asarray(self.samples) * 1e6
-        return dict(n=int(a.size), median_us=float(np.median(a)), p99_us=float(np.percentile(a, 99)))
+        return dict(n=int(self.n), median_us=self.quantile(0.5) * 1e6, p99_us=self.quantile(0.99) * 1e6)

@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["EXIT_UNCLEAN", "PAPER_T_END", "merge_stats", "status_of", "notes"]
+__all__ = ["EXIT_UNCLEAN", "INTEGRITY_KEYS", "PAPER_T_END", "merge_stats", "status_of", "notes"]
 
+#: the integrity fields every record carries beside metrics.RECORD_KEYS
+INTEGRITY_KEYS = ("failsafe_s", "rejected", "slips", "status")
 #: exit code of launch.py / simulate.py for a run that completed but was not clean
 EXIT_UNCLEAN = 3
 #: s, the duration of the paper's runs (Section 4), which Tables 3 and 4 report

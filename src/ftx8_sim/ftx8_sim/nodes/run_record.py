@@ -22,12 +22,19 @@ SERIES = ("t", "p_n", "q_sp", "f_T_n", "xi", "a_n")
 
 
 class RunRecord:
-    def __init__(self, arm, log_npz: str = "", metrics_json: str = ""):
+    """``dt``: the step, to size the window's arrays once (constant memory whatever ``t_end``)."""
+
+    WIDTH = dict(t=1, p_n=3, q_sp=4, f_T_n=3, xi=3, a_n=3)
+
+    def __init__(self, arm, dt: float, log_npz: str = "", metrics_json: str = ""):
         self.arm = arm
         self.window = metrics.contact_window(arm)
         self.log_npz = log_npz
         self.metrics_json = metrics_json
-        self.win = {k: [] for k in SERIES}     # samples inside the window (the metrics')
+        n_win = int((self.window[1] - self.window[0]) / dt) + 3
+        # the metrics' samples, allocated and touched once (NaN-filled): the RSS stays flat in the window
+        self.win = {k: np.full((n_win, w), np.nan) for k, w in self.WIDTH.items()}
+        self.n_win = 0
         self.full = {k: [] for k in SERIES} if log_npz else None
         self.n = 0
 
@@ -36,19 +43,25 @@ class RunRecord:
         self.n += 1
         row = (t, p_n, q_sp, f_T_n, xi, a_n)
         if self.window[0] <= t <= self.window[1]:
+            i = self.n_win
+            if i == len(self.win["t"]):  # more steps in the window than dt said (not expected)
+                self.win = {k: np.concatenate([v, np.empty_like(v)]) for k, v in self.win.items()}
             for k, v in zip(SERIES, row):
-                self.win[k].append(v)
+                self.win[k][i] = v
+            self.n_win = i + 1
         if self.full is not None:
             for k, v in zip(SERIES, row):
                 self.full[k].append(v)
 
     def _arrays(self, rows) -> dict:
+        if rows is self.win:
+            return {k: (v[:self.n_win, 0] if k == "t" else v[:self.n_win]) for k, v in rows.items()}
         out = {}
         for k in SERIES:
             if rows[k]:
                 out[k] = np.array(rows[k], dtype=float)
             else:
-                out[k] = np.zeros((0,) if k == "t" else (0, 4 if k == "q_sp" else 3))
+                out[k] = np.zeros((0,) if k == "t" else (0, self.WIDTH[k]))
         return out
 
     def finish(self, **fields) -> dict:

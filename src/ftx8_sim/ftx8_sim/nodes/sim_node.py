@@ -143,7 +143,7 @@ class SimNode(RecordableNode, Node):
             self.create_subscription(Clock, topics.RECORD_PROGRESS, guarded(self, self._on_rec_progress),
                                      QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE), raw=True)
         self.conductor = LockstepConductor(self, rp["step_timeout_s"], rp["probe_s"])
-        self.record = RunRecord(self.pp.arm, log_npz=rp["log_npz"], metrics_json=rp["metrics_json"])
+        self.record = RunRecord(self.pp.arm, self.dt, log_npz=rp["log_npz"], metrics_json=rp["metrics_json"])
         self.meas_bytes = ()
         self.q_sp_last = np.full(4, np.nan)
         self.latency = timing.RateMeter()
