@@ -17,7 +17,7 @@ admittance     wrench_estimate     steps with w_hat = 0 (setpoint relaxes to the
 position       odom                a_cmd = 0 (attitude stage then holds level hover thrust)
 position       setpoint            keeps the last good setpoint
 attitude       accel_cmd           a_cmd = 0 (hover)
-attitude       odom / setpoint     hover rotor speeds of the rotor model (block not stepped)
+attitude       odom / setpoint     level hover, then a 0.5 m/s open-loop descent (failsafe.py)
 =============  ==================  =====================================================
 """
 from __future__ import annotations
@@ -43,6 +43,7 @@ from .. import attitude as att_mod
 from .. import observer as obs_mod
 from .. import position as pos_mod
 from ..chain import load_chain_params
+from ..failsafe import failsafe_rotor_speeds
 from ..reference import load_reference_params, reference_arrays
 
 __all__ = ["ObserverNode", "AdmittanceNode", "PositionNode", "AttitudeNode", "NODE_CLASSES", "main"]
@@ -362,14 +363,20 @@ class AttitudeNode(StageNode):
         declare_readonly(self, "attitude", self.cp.attitude)
         declare_readonly(self, "rotor_model", self.cp.rotor_model)
         self.w_hover = hover_rotor_speeds(self.cp.vehicle, self.Lam)
+        self.t_lost = None  # node time at which odometry or setpoint went into failsafe
         self.pub = self.create_publisher(JointState, topics.ROTOR_CMD, qos.CONTROL)
         self.pub_state = self.create_publisher(Float64MultiArray, topics.ATTITUDE_STATE, qos.TELEMETRY)
 
     def step(self, t_ns, t, vals, status):
         if (status[topics.ODOM] == timing.FAILSAFE or status[topics.SETPOINT_POSE] == timing.FAILSAFE
                 or vals[topics.ODOM] is None):
-            self.publish(self.pub, cv.rotor_cdr(t_ns, self.w_hover.tolist()))
+            # no loop can be closed: level hover, then a slow open-loop descent (ftx8_control.failsafe)
+            if self.t_lost is None:
+                self.t_lost = t
+            w = failsafe_rotor_speeds(self.w_hover, t - self.t_lost, self.cp.vehicle)
+            self.publish(self.pub, cv.rotor_cdr(t_ns, w.tolist()))
             return
+        self.t_lost = None
         a_cmd = vals[topics.ACCEL_CMD]
         if status[topics.ACCEL_CMD] == timing.FAILSAFE or a_cmd is None:
             a_cmd = np.zeros(3)
