@@ -53,6 +53,18 @@ ODOM_LO = np.r_[[-P_MAX] * 3, [-1.01] * 4, [-V_MAX] * 3, [-W_MAX_B] * 3]
 ODOM_HI = -ODOM_LO
 
 
+def warm_core(cp, Lam) -> None:
+    """One chain step on a hover measurement, discarded: loads every block's compiled kernels (numba's
+    disk cache, ftx8_control.jit) before the graph starts, so the first lock-step step does not pay
+    for it (under load that took seconds, past a short step timeout)."""
+    from ..chain import Measurement, Reference, chain_init, chain_step
+    from ..vehicle import hover_rotor_speeds
+    z3, z4 = np.zeros(3), np.zeros(4)
+    m = Measurement(0.0, z3, z3, z3, np.array([1.0, 0.0, 0.0, 0.0]), hover_rotor_speeds(cp.vehicle, Lam))
+    ref = Reference(z4, z4, z4)
+    chain_step(chain_init(cp, m, ref), m, ref, cp, 1e-3)
+
+
 class StageNode(RecordableNode, Node):
     """Common shell: raw-CDR inputs with guards, per-stamp sync, cached republish, free-running timer.
 
@@ -75,6 +87,7 @@ class StageNode(RecordableNode, Node):
         self.dt = rp["dt"]
         from ..rotor_model import controller_lambda
         self.Lam = controller_lambda(self.cp.vehicle, self.cp.rotor_model)   # as chain.chain_init
+        warm_core(self.cp, self.Lam)
         self.lockstep = rp["mode"] == "lockstep"
         self.tele_every = rp["telemetry_every"]
         log = self.get_logger()

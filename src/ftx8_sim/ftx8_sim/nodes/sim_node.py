@@ -100,6 +100,8 @@ class SimNode(RecordableNode, Node):
         self.n = int(round(self.sc.t_end / self.dt)) + 1
         self.lockstep = rp["mode"] == "lockstep"
         self.x = plant.initial_state(self.pp, p_n0=self.sc.p_start, psi0=self.sc.psi0)
+        plant.step(self.x, self.x.w, self.pp, self.dt)  # discarded: loads the compiled plant before the start
+        plant.outputs(self.x, self.pp)
         from ftx8_sim import sensor
         self.sensor = sensor   # the batch runner's sensor model (ftx8_sim.sensor), same call per step
         self.sensor_params = self.make_sensor_params()
