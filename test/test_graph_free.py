@@ -57,6 +57,8 @@ def test_free_running_stall_is_counted_and_reported_and_nothing_non_finite_passe
     assert rec["mode"] == "free" and rec["sim_s"] == pytest.approx(t_end)
     assert rec["slips"] >= 1, rec
     assert rc == 3 and rec["status"] != "ok" and "slips" in rec["status"], (rc, rec)  # not clean, said so
+    # the real-time factor counts the dropped time (it used to read 1.000 after a stall)
+    assert rec["rtf"] < 1.0 and rec["wall_s"] > t_end, rec
     assert "RUN NOT CLEAN" in out
     assert "free-running: simulator" in err and "behind the wall clock; dropping" in err, err[-3000:]
     assert f"slips {rec['slips']} (real time dropped)" in out
