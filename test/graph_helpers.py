@@ -61,10 +61,11 @@ def alive(pid: int) -> bool:
 
 
 def wait_children(p: subprocess.Popen, n: int, timeout: float = 30.0) -> list[int]:
-    """The launcher's node processes (not its short-lived check for another graph on the domain)."""
+    """The launcher's node (and recorder) processes, once exec'd: not its short-lived check for
+    another graph on the domain, nor a child forked but still showing the launcher's command line."""
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
-        kids = [k for k in children_of(p.pid) if "ftx8_interfaces_py.integrity" not in cmdline(k)]
+        kids = [k for k in children_of(p.pid) if any(m in cmdline(k) for m in (".nodes.", "record.py"))]
         if len(kids) >= n:
             return kids
         time.sleep(0.1)
