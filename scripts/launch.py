@@ -71,7 +71,7 @@ def write_run_params(path: Path, args, metrics_json: Path) -> None:
                   extra_subscribers=1 if args.record else 0)
     if args.hold_s is not None:
         common["hold_s"] = float(args.hold_s)
-    sim = dict(scenario=args.scenario, alpha=float(args.alpha), t_end=float(args.t_end or 0.0),
+    sim = dict(scenario=args.scenario, alpha=float(args.alpha), t_end=float(args.t_end) if args.t_end is not None else 0.0,
                metrics_json=str(metrics_json), step_timeout_s=float(args.step_timeout),
                log_npz=str(args.log.resolve()) if args.log else "",
                clock_every=int(args.clock_every if args.clock_every is not None else 1),
@@ -174,6 +174,10 @@ def parse(argv=None):
     args = ap.parse_args(argv)
     if not all(part.isidentifier() for part in args.namespace.strip("/").split("/")):
         ap.error(f"--namespace {args.namespace!r}: expected names of letters, digits and _ separated by /")
+    if args.t_end is not None and not 0 < args.t_end <= 3600:
+        # 0 is not "the scenario's duration" here: leave --t-end out for that (the simulator's run
+        # parameter t_end keeps 0 = the scenario file's value, which is what the launcher passes then)
+        ap.error(f"--t-end {args.t_end:g}: must be in (0, 3600] s (leave it out for the scenario file's duration)")
     if not 0 < args.alpha <= 10:
         ap.error(f"--alpha {args.alpha}: must be in (0, 10]")
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:

@@ -25,6 +25,8 @@ def main(argv=None) -> int:
     ap.add_argument("--config-dir", type=Path, help="config directory (default: the repo's config/)")
     ap.add_argument("--quiet", action="store_true", help="no progress line")
     args = ap.parse_args(argv)
+    if args.t_end is not None and not args.t_end > 0:
+        ap.error(f"--t-end {args.t_end:g}: must be > 0 s (leave it out for the scenario file's duration)")
 
     from ftx8_sim.batch import run
     from ftx8_interfaces_py.config import ConfigError

@@ -26,6 +26,8 @@ from typing import Union
 import numpy as np
 
 from ftx8_interfaces_py.config import ConfigError, load_section, param
+
+from .feasibility import check_vehicle  # hover inside the rotor limits (issue 12)
 from .vehicle import VehicleParams
 
 from .admittance import (AAParams, AAState, AdmittanceInputs, FAParams, FAState, aa_init, aa_step,
@@ -93,7 +95,9 @@ def load_chain_params(vehicle_yaml, control_yaml, controller: str) -> ChainParam
     section, strictly."""
     kw = {name: load_section(control_yaml, cls, name, node=node)
           for name, (node, cls) in NODE_SECTIONS.items()}
-    return ChainParams(vehicle=load_section(vehicle_yaml, VehicleParams, "vehicle"),
+    return ChainParams(vehicle=check_vehicle(load_section(vehicle_yaml, VehicleParams, "vehicle"),
+                                             load_section(vehicle_yaml, RotorModelParams, "rotor_model"),
+                                             where=vehicle_yaml),
                        rotor_model=load_section(vehicle_yaml, RotorModelParams, "rotor_model"),
                        controller=controller, **kw)
 

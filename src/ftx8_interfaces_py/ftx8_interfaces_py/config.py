@@ -54,6 +54,7 @@ __all__ = [
     "describe",
     "with_overrides",
     "parse_yaml",
+    "DuplicateKeyError",
     "default_config_dir",
 ]
 
@@ -210,10 +211,49 @@ def to_dict(obj) -> dict:
     return out
 
 
+class DuplicateKeyError(yaml.YAMLError):
+    """A mapping holds the same key twice (PyYAML would silently keep the last). ``path``: the
+    dotted key from the document root; ``line`` / ``first_line``: 1-based lines of the repeat and of
+    the first occurrence."""
+
+    def __init__(self, path: str, line: int, first_line: int):
+        super().__init__(f"line {line}: duplicate key {path} (first given at line {first_line})")
+        self.path, self.line, self.first_line = path, line, first_line
+
+
+def _check_duplicates(node, path: str = "") -> None:
+    """Walk a composed YAML node tree; raise :class:`DuplicateKeyError` at the first repeated key."""
+    if isinstance(node, yaml.MappingNode):
+        seen: dict = {}
+        for key_node, value_node in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":  # '<<' merge keys: YAML's own override rule
+                continue
+            key = key_node.value if isinstance(key_node, yaml.ScalarNode) else repr(key_node.value)
+            full = f"{path}.{key}" if path else str(key)
+            line = key_node.start_mark.line + 1
+            if key in seen:
+                raise DuplicateKeyError(full, line, seen[key])
+            seen[key] = line
+            _check_duplicates(value_node, full)
+    elif isinstance(node, yaml.SequenceNode):
+        for i, item in enumerate(node.value):
+            _check_duplicates(item, f"{path}[{i}]")
+
+
 def parse_yaml(text: str):
     """YAML text to Python values with the loader every ftx8 file is read with (``2.6e6`` is a
-    float, as ROS 2 reads it); a syntax error raises ``yaml.YAMLError``."""
-    return yaml.load(text, Loader=_Loader)
+    float, as ROS 2 reads it). The one YAML parser of the repository: a syntax error raises
+    ``yaml.YAMLError``, a key given twice in one mapping :class:`DuplicateKeyError` (a
+    ``yaml.YAMLError`` naming the dotted key and both lines) instead of the last one silently winning."""
+    loader = _Loader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _check_duplicates(node)
+        return loader.construct_document(node)
+    finally:
+        loader.dispose()
 
 
 def load_yaml(path) -> dict:
@@ -225,6 +265,9 @@ def load_yaml(path) -> dict:
         raise ConfigError(f"{path}: cannot read parameter file ({exc.strerror})") from None
     try:
         doc = parse_yaml(text)
+    except DuplicateKeyError as exc:
+        raise ConfigError(f"{path}:{exc.line}: duplicate key {exc.path} (first given at line "
+                          f"{exc.first_line}); remove one of them") from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: invalid YAML: {exc}") from None
     if not isinstance(doc, dict):

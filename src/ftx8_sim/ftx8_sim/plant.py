@@ -62,6 +62,7 @@ from .beam import BeamParams, BeamZOH, beam_zoh
 from ftx8_interfaces_py.config import ConfigError, load_section, param
 from .contact import ContactParams, contact_magnitude
 from ftx8_control.rotation import R9_from_quat as _R9, quat_from_euler
+from ftx8_control.feasibility import check_vehicle  # can it hover inside the rotor limits? (issue 12)
 from ftx8_control.vehicle import VehicleParams, geometry_effectiveness, hover_rotor_speeds
 
 __all__ = ["BeamParams", "ContactParams", "ArmParams", "PlantSection", "PlantParams", "PlantState",
@@ -285,7 +286,7 @@ def load_plant_params(vehicle_yaml, sim_yaml, *, a_b, alpha, p_T0) -> PlantParam
 
     ``a_b``, ``alpha``, ``p_T0`` come from the scenario; an invalid one raises ConfigError naming it.
     """
-    vp = load_section(vehicle_yaml, VehicleParams, "vehicle")
+    vp = check_vehicle(load_section(vehicle_yaml, VehicleParams, "vehicle"), where=vehicle_yaml)  # can it hover?
     beam = load_section(sim_yaml, BeamParams, "beam", node="ftx8_sim")
     contact = load_section(sim_yaml, ContactParams, "contact", node="ftx8_sim")
     arm = load_section(sim_yaml, ArmParams, "arm", node="ftx8_sim")

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import yaml
 
+from ..config import parse_yaml
+
 __all__ = ["QosError", "HISTORY", "RELIABILITY", "DURABILITY", "LIVELINESS", "normalize_profile",
            "dump_profiles", "load_profiles", "from_rclpy", "to_rclpy", "playback_profile",
            "recording_profile"]
@@ -71,7 +73,7 @@ def load_profiles(data) -> list[dict]:
         return []
     if isinstance(data, str):
         try:
-            data = yaml.safe_load(data)
+            data = parse_yaml(data)  # the repository's one YAML parser (duplicate keys are errors)
         except yaml.YAMLError as exc:
             raise QosError(f"offered_qos_profiles is not valid YAML: {exc}") from None
     if not isinstance(data, list):

@@ -19,6 +19,7 @@ from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 from mcap.records import Channel, Message, Schema
 
+from ..config import parse_yaml
 from . import qos as qosmod
 from .writer import BagWriter, mcap_path_for
 
@@ -84,7 +85,7 @@ def _resolve(path) -> tuple[Path, list[Path], dict | None]:
     meta_path = p / "metadata.yaml"
     if meta_path.is_file():
         try:
-            doc = yaml.safe_load(meta_path.read_text())
+            doc = parse_yaml(meta_path.read_text())  # duplicate keys are errors
             info = doc["rosbag2_bagfile_information"]
             files = [p / f for f in info.get("relative_file_paths", [])]
         except (yaml.YAMLError, KeyError, TypeError) as exc:
