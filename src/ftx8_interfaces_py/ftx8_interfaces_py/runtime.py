@@ -32,7 +32,7 @@ import numpy as np
 from ftx8_interfaces_py.config import ConfigError, describe, to_dict
 
 __all__ = ["RUN_PARAMS", "MATCH_WAIT_S", "DRAIN_S", "drain_recorded_writers", "RecordableNode", "ftx8_publishers",
-           "unmatched_outputs", "raw_sim_clock", "declare_run_params", "declare_readonly", "flatten", "run_nodes", "GraphStop", "Flattener",
+           "unmatched_outputs", "raw_sim_clock", "check_unknown_overrides", "params_files", "declare_run_params", "declare_readonly", "flatten", "run_nodes", "GraphStop", "Flattener",
            "EXIT_OK", "EXIT_ERROR", "EXIT_CONFIG", "EXIT_TIMEOUT", "EXIT_FAILSAFE"]
 
 EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT, EXIT_FAILSAFE = 0, 1, 2, 3, 4
@@ -271,6 +271,70 @@ def declare_readonly(node, prefix: str, obj) -> None:
                               f"from {v!r} in the config files ({_MODEL_HINT})")
 
 
+def params_files(args) -> list[str]:
+    """The ``--params-file`` paths in a node's command line (``args``, default ``sys.argv``), in order."""
+    args = list(sys.argv if args is None else args)
+    return [args[i + 1] for i, a in enumerate(args[:-1]) if a == "--params-file"]
+
+
+def _node_key_matches(key: str, fqn: str) -> bool:
+    """Does a parameter file's top-level key (``/**``, ``/**/name``, ``name``, ``/ns/*``) address the
+    node with fully qualified name ``fqn``? (rcl's rules: ``/**`` any number of tokens, ``*`` one;
+    a key without a leading ``/`` is taken from the root.)"""
+    import re
+    key = key if key.startswith("/") else "/" + key
+    rx = "".join("(?:/[^/]+)*" if tok == "**" else "/[^/]+" if tok == "*" else "/" + re.escape(tok)
+                 for tok in key.strip("/").split("/"))
+    return re.fullmatch(rx, fqn) is not None
+
+
+def _flat_params(d, prefix=""):
+    for k, v in (d or {}).items():
+        if isinstance(v, dict):
+            yield from _flat_params(v, f"{prefix}{k}.")
+        else:
+            yield f"{prefix}{k}", v
+
+
+def check_unknown_overrides(node, args=None) -> None:
+    """Raise ConfigError for a parameter the node was given (``--params-file`` or ``-p``) but never
+    declared: rclpy keeps such an override unused, so a typo (``hold_S``) would silently run on the
+    default. Call after the node declared everything it reads. The message names the file, the key
+    (``<node key>.ros__parameters.<name>``) and the value, or the ``-p`` argument, and the closest
+    parameter names the node has."""
+    import difflib
+
+    from ftx8_interfaces_py.config import load_yaml
+    overrides = getattr(node, "_parameter_overrides", {}) or {}
+    declared = set(node._parameters)
+    unknown = sorted(n for n in overrides if n not in declared)
+    if not unknown:
+        return
+    fqn = node.get_fully_qualified_name()
+    problems = []
+    for name in unknown:
+        value = overrides[name].value
+        where = None
+        for f in reversed(params_files(args)):  # the last file given wins in rcl: name that one
+            try:
+                doc = load_yaml(f)
+            except ConfigError:
+                continue
+            for key, entry in doc.items():
+                if not (isinstance(entry, dict) and _node_key_matches(str(key), fqn)):
+                    continue
+                flat = dict(_flat_params(entry.get("ros__parameters")))
+                if name in flat:
+                    where, value = f"{f}: {key}.ros__parameters.{name}", flat[name]
+            if where:
+                break
+        where = where or f"-p {name}:={value!r}"
+        close = difflib.get_close_matches(name, sorted(declared), n=3)
+        problems.append(f"{where} = {value!r}: unknown parameter of node {fqn}"
+                        + (f" (did you mean {', '.join(close)}?)" if close else ""))
+    raise ConfigError("; ".join(problems))
+
+
 def flatten(obj, skip=()) -> tuple[tuple[str, ...], np.ndarray]:
     """(labels, values) of every numeric field of a (nested) outputs dataclass, row-major indices."""
     labels, values = [], []
@@ -400,6 +464,8 @@ def run_nodes(factories, args=None, executor: str = "events") -> int:
         try:
             for make in factories:
                 nodes.append(make())
+            for n in nodes:  # a parameter given to a node that it never declared is a typo, not a no-op
+                check_unknown_overrides(n, args)
         except ConfigError as exc:
             print(f"[ftx8] invalid parameter, stopping: {exc}", file=sys.stderr, flush=True)
             return EXIT_CONFIG
