@@ -16,14 +16,12 @@ from pathlib import Path
 import yaml
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from mcap.stream_reader import StreamReader
-from mcap.records import Channel, Message, Schema
 
 from ..config import parse_yaml
 from . import qos as qosmod
-from .writer import BagWriter, mcap_path_for
+from .writer import BagWriteError, BagWriter, mcap_path_for
 
-__all__ = ["BagError", "TopicInfo", "BagReader", "open_bag", "recover", "info_text", "DecodeError"]
+__all__ = ["BagError", "TopicInfo", "BagReader", "open_bag", "recover", "recover_report", "info_text", "DecodeError"]
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
@@ -251,33 +249,28 @@ def info_text(bag: BagReader) -> str:
     return "\n".join(lines)
 
 
-def _scan(path: Path):
-    """Linear scan of a possibly truncated MCAP: (header, schemas, channels, messages, stopped_why)."""
-    schemas, channels, messages, header, why = {}, {}, [], None, None
-    with open(path, "rb") as fh:
-        try:
-            for rec in StreamReader(fh, skip_magic=False, emit_chunks=False).records:
-                if isinstance(rec, Schema):
-                    schemas[rec.id] = rec
-                elif isinstance(rec, Channel):
-                    channels[rec.id] = rec
-                elif isinstance(rec, Message):
-                    messages.append(rec)
-                elif header is None and type(rec).__name__ == "Header":
-                    header = rec
-        except Exception as exc:  # the torn tail of a killed writer: stop at the last whole record
-            why = f"{type(exc).__name__}: {exc}"
-    return header, schemas, channels, messages, why
-
-
 def recover(path, out=None) -> tuple[Path, int, str | None]:
-    """Rewrite a bag whose recorder was killed into a complete bag.
+    """Rewrite a bag whose recorder was killed, or whose file is damaged anywhere, into a complete bag.
 
-    Scans the file linearly, keeps every complete chunk (messages of a torn last chunk are lost),
-    and writes a new bag with summary, ``rosbag2`` metadata record and ``metadata.yaml``: in place
-    (``out`` None) or into the new directory ``out``. Returns ``(bag_dir, messages kept, why the scan
-    stopped)``.
+    :func:`recover_report` with the old return value: ``(bag_dir, messages kept, what was lost or
+    None when nothing was)``.
     """
+    target, rep = recover_report(path, out)
+    return target, rep.messages_kept, rep.summary() if rep.damaged_anywhere or rep.messages_orphaned else None
+
+
+def recover_report(path, out=None):
+    """Rewrite a damaged bag into a complete one; returns ``(bag_dir, salvage.ScanReport)``.
+
+    Scans the file record by record (:func:`salvage.scan`): keeps every intact chunk wherever the
+    damage is (a torn tail from a killed recorder or a full disk, overwritten or lost bytes in the
+    middle), skips what is damaged and counts it (``report.summary()``), and writes a new bag with
+    summary, ``rosbag2`` metadata record and ``metadata.yaml``: in place (``out`` None; written
+    beside the bag first, the original replaced only once the new one is complete) or into the new
+    directory ``out`` (on another disk when this one is full). A write error leaves the original
+    untouched and raises :class:`writer.BagWriteError` saying so.
+    """
+    from . import salvage
     p = Path(path)
     if not p.exists():
         raise BagError(f"{p}: no such file or directory")
@@ -290,28 +283,44 @@ def recover(path, out=None) -> tuple[Path, int, str | None]:
         src, bag_dir = mcaps[0], p
     else:
         src, bag_dir = p, p.parent
-    _check_mcap(src)
-    header, schemas, channels, messages, why = _scan(src)
-    messages.sort(key=lambda m: m.log_time)
+    try:
+        rep = salvage.scan(src)
+    except OSError as exc:
+        raise BagError(f"{src}: cannot read ({exc.strerror})") from None
+    if rep.header is None and not rep.chunks and not rep.top_messages:
+        raise BagError(f"{src}: not an MCAP file, or nothing in it is readable")
     target = Path(out) if out is not None else bag_dir
+    if out is not None and target.exists():
+        raise BagError(f"{target}: output already exists")
     tmp = target.parent / f".{target.name}.recovering"
     if tmp.exists():
         shutil.rmtree(tmp)
     name = src.name if out is None else mcap_path_for(target).name
-    w = BagWriter(tmp, mcap_name=name)
     try:
-        for cid, ch in channels.items():
-            sc = schemas.get(ch.schema_id)
-            try:
-                prof = qosmod.load_profiles(ch.metadata.get("offered_qos_profiles", ""))
-            except qosmod.QosError:
-                prof = []
-            w.add_topic(ch.topic, sc.name, prof, schema=sc.data.decode(),
-                        type_hash=ch.metadata.get("topic_type_hash", ""))
-        topic_of = {cid: ch.topic for cid, ch in channels.items()}
-        for m in messages:
-            w.write(topic_of[m.channel_id], m.data, m.log_time, m.publish_time, m.sequence)
-        w.close()
+        w = BagWriter(tmp, mcap_name=name)
+        try:
+            topic_of = {}
+            for cid, ch in sorted(rep.channels.items()):
+                sc = rep.schemas.get(ch.schema_id)
+                if sc is None:
+                    continue  # no definition: its messages count as orphaned below
+                try:
+                    prof = qosmod.load_profiles(ch.metadata.get("offered_qos_profiles", ""))
+                except qosmod.QosError:
+                    prof = []
+                w.add_topic(ch.topic, sc.name, prof, schema=sc.data.decode(errors="replace"),
+                            type_hash=ch.metadata.get("topic_type_hash", ""))
+                topic_of[cid] = ch.topic
+            rep.channels = {cid: ch for cid, ch in rep.channels.items() if cid in topic_of}
+            for m in salvage.iter_messages(rep):
+                w.write(topic_of[m.channel_id], m.data, m.log_time, m.publish_time, m.sequence)
+            w.close()
+        finally:
+            w.abandon()  # a no-op after a clean close; after a write error: close the file, no traceback
+    except BagWriteError as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        hint = "" if out is not None else "; write it elsewhere with -o OUT (e.g. on another disk)"
+        raise BagWriteError(f"recovering {src}: {exc}; the original is unchanged{hint}") from None
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
@@ -320,8 +329,5 @@ def recover(path, out=None) -> tuple[Path, int, str | None]:
         os.replace(tmp / "metadata.yaml", bag_dir / "metadata.yaml")
         shutil.rmtree(tmp)
     else:
-        if target.exists():
-            shutil.rmtree(tmp)
-            raise BagError(f"{target}: output already exists")
         os.replace(tmp, target)
-    return target, len(messages), why
+    return target, rep

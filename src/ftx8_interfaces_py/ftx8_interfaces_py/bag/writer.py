@@ -9,9 +9,17 @@ nested definitions, :func:`msgdefs.schema_text`); channels with message encoding
 ``metadata.yaml`` is written only by :meth:`BagWriter.close`, so a bag without it is visibly
 incomplete (see :func:`reader.recover`). :meth:`BagWriter.flush` ends the open chunk and flushes the
 file; a recorder calls it about once a second to bound what a kill can lose.
+
+Storage errors (a full disk, ``ENOSPC``; a file-size limit, ``EFBIG``; an unwritable directory,
+``EACCES``) become one :class:`BagWriteError` naming the path, the reason and what is kept. After
+the first write error the writer writes nothing more (appending after a torn record would bury the
+damage in the middle of the file): every chunk flushed before stays readable, ``bag.py recover``
+rewrites them into a complete bag, and :meth:`BagWriter.close` (or :meth:`BagWriter.abandon`) then
+only releases the file, without a traceback.
 """
 from __future__ import annotations
 
+import errno
 import os
 from pathlib import Path
 
@@ -87,9 +95,6 @@ class BagWriter:
         except OSError as exc:
             raise BagWriteError(f"{self.bag_dir}: cannot create bag directory ({exc.strerror})") from None
         self.path = self.bag_dir / mcap_name if mcap_name else mcap_path_for(self.bag_dir)
-        self._file = open(self.path, "wb")
-        self._mcap = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
-        self._mcap.start(profile="ros2", library="ftx8 bag writer (mcap-python)")
         self._schemas: dict[str, int] = {}
         self._topics: dict[str, dict] = {}
         self._channels: dict[str, int] = {}
@@ -97,6 +102,36 @@ class BagWriter:
         self.start_ns: int | None = None
         self.end_ns: int | None = None
         self.closed = False
+        self.error: BagWriteError | None = None  # the first storage error; nothing is written after it
+        self.flushed = 0  # messages known to be in the file (their chunks written and flushed)
+        self._written = 0
+        try:
+            self._file = self._open(self.path)
+        except OSError as exc:
+            raise BagWriteError(f"{self.path}: cannot create the bag file ({exc.strerror})") from None
+        self._mcap = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._io(self._mcap.start, profile="ros2", library="ftx8 bag writer (mcap-python)")
+
+    @staticmethod
+    def _open(path):
+        """The bag file object (a test replaces this to inject storage errors)."""
+        return open(path, "wb")
+
+    def _io(self, fn, *args, **kw):
+        """Call ``fn`` (an mcap or file operation); a storage error becomes :attr:`error`, raised."""
+        if self.error is not None:
+            raise self.error
+        try:
+            return fn(*args, **kw)
+        except OSError as exc:
+            why = exc.strerror or str(exc)
+            name = errno.errorcode.get(exc.errno, "")
+            self.error = BagWriteError(
+                f"{self.path}: cannot write ({why}{', ' + name if name else ''}); recording stopped: the "
+                f"{self.flushed} messages flushed before stay readable (scripts/bag.py recover "
+                f"{self.bag_dir})")
+            self.error.errno = exc.errno
+            raise self.error from None
 
     def add_topic(self, name: str, msg_type: str, offered_qos_profiles=(), schema: str | None = None,
                   type_hash: str | None = None) -> int:
@@ -107,7 +142,7 @@ class BagWriter:
         full = msgdefs.normalize_type(msg_type)
         if full not in self._schemas:
             text = schema if schema is not None else msgdefs.schema_text(full)
-            self._schemas[full] = self._mcap.register_schema(full, "ros2msg", text.encode())
+            self._schemas[full] = self._io(self._mcap.register_schema, full, "ros2msg", text.encode())
         if type_hash is None:
             try:
                 type_hash = msgdefs.type_hash(full)
@@ -115,7 +150,7 @@ class BagWriter:
                 type_hash = ""
         profiles = [qosmod.normalize_profile(p) for p in offered_qos_profiles]
         meta = {"offered_qos_profiles": qosmod.dump_profiles(profiles), "topic_type_hash": type_hash}
-        cid = self._mcap.register_channel(name, "cdr", self._schemas[full], meta)
+        cid = self._io(self._mcap.register_channel, name, "cdr", self._schemas[full], meta)
         self._channels[name] = cid
         self._topics[name] = {"name": name, "type": full, "offered_qos_profiles": profiles,
                               "type_description_hash": type_hash}
@@ -126,9 +161,9 @@ class BagWriter:
               sequence: int = 0) -> None:
         """Append one serialized message (CDR with its encapsulation header) to ``topic``."""
         cid = self._channels[topic]
-        self._mcap.add_message(cid, log_time=log_time_ns, data=data,
-                               publish_time=log_time_ns if publish_time_ns is None else publish_time_ns,
-                               sequence=sequence)
+        self._io(self._mcap.add_message, cid, log_time=log_time_ns, data=data,
+                 publish_time=log_time_ns if publish_time_ns is None else publish_time_ns, sequence=sequence)
+        self._written += 1
         self.counts[topic] += 1
         if self.start_ns is None or log_time_ns < self.start_ns:
             self.start_ns = log_time_ns
@@ -138,7 +173,8 @@ class BagWriter:
     def flush(self) -> None:
         """End the open chunk and push everything to the OS (a kill after this loses nothing)."""
         if not self.closed:
-            self._mcap.flush()
+            self._io(self._mcap.flush)
+            self.flushed = self._written
 
     def metadata(self) -> dict:
         return bag_metadata(list(self._topics.values()), self.counts, self.start_ns or 0,
@@ -148,18 +184,51 @@ class BagWriter:
         """Write the summary, the ``rosbag2`` metadata record and ``metadata.yaml``."""
         if self.closed:
             return
+        if self.error is not None:  # already reported: release the file, keep what it holds
+            self.abandon()
+            return
         info = self.metadata()
-        self._mcap.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(
-            info, sort_keys=False, default_flow_style=False)})
-        self._mcap.finish()
-        self._file.flush()
-        os.fsync(self._file.fileno())
-        self._file.close()
-        tmp = self.bag_dir / "metadata.yaml.tmp"
-        tmp.write_text(yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False,
-                                      default_flow_style=False))
-        os.replace(tmp, self.bag_dir / "metadata.yaml")
+        try:
+            self._io(self._mcap.add_metadata, "rosbag2", {"serialized_metadata": yaml.safe_dump(
+                info, sort_keys=False, default_flow_style=False)})
+            self._io(self._mcap.finish)
+            self._io(self._file.flush)
+            self.flushed = self._written
+            self._io(os.fsync, self._file.fileno())
+            self._io(self._file.close)
+        except BagWriteError:
+            self.abandon()
+            raise
         self.closed = True
+        tmp = self.bag_dir / "metadata.yaml.tmp"
+        try:
+            tmp.write_text(yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False,
+                                          default_flow_style=False))
+            os.replace(tmp, self.bag_dir / "metadata.yaml")
+        except OSError as exc:
+            try:
+                tmp.unlink()
+            except OSError:
+                pass
+            self.error = BagWriteError(
+                f"{self.bag_dir / 'metadata.yaml'}: cannot write ({exc.strerror}); {self.path} is complete "
+                f"with its {self._written} messages (every bag reader opens the directory without it)")
+            self.error.errno = exc.errno
+            raise self.error from None
+
+    def abandon(self) -> None:
+        """Release the file without writing more (after a storage error, or to give up); what was
+        flushed stays in it for ``bag.py recover``. Never raises."""
+        if self.closed:
+            return
+        self.closed = True
+        try:
+            self._file.close()  # flushes the buffer one last time; it may fail again
+        except OSError:
+            try:  # the buffered bytes are lost (a torn last record at most); free the descriptor
+                os.close(self._file.fileno())
+            except (OSError, ValueError, AttributeError):
+                pass
 
     def __enter__(self):
         return self
