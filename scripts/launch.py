@@ -19,7 +19,9 @@ Rates: the per-step topics (measurement, estimate, setpoint pose, accel and roto
 setpoint twist/accel, ground truth) at 100 Hz unless --record (then every step, so a bag holds the
 whole story) or --telemetry-every N.
 
-Exit codes: 0 done; 1 a node failed (named); 2 bad arguments; 130/143 interrupted.
+Exit codes: 0 done; 1 a node failed (named); 2 bad arguments, or --record/--json cannot be written
+(disk full, unwritable directory: one line naming the path; the bag keeps what was flushed, for
+scripts/bag.py recover); 130/143 interrupted.
 """
 from __future__ import annotations
 
@@ -91,6 +93,13 @@ RECORDER_READY_S = 30.0
 #: readers keep 1000 per topic; the telemetry topics may trail the stamped ones by a few steps)
 RECORDER_MAX_LAG = 250
 RECORDER_DRAIN_S = 1.0  # s between stopping the nodes and stopping the recorder
+
+
+def _recorder_error(rec) -> str:
+    """The recorder's one-line error (record.py prints ``record.py: error: ...`` and exits 2)."""
+    rec.thread.join(timeout=2.0)  # its last lines
+    return next((ln.split("record.py: error: ", 1)[1] for ln in reversed(rec.tail) if "record.py: error: " in ln),
+                " | ".join(rec.tail[-3:]))
 
 
 class Child:
@@ -228,6 +237,8 @@ def main(argv=None) -> int:
                 return
             if args.quiet and not any(w in line for w in ("ERROR", "FATAL", "invalid", "Traceback")):
                 return
+            if name == "record" and "record.py: error: " in line:
+                return  # the launcher reports it itself, once
             sys.stderr.write(("\n" if tty and state["progress"] else "") + f"[{name}] {line}\n")
 
     stop_sig = []
@@ -271,10 +282,14 @@ def main(argv=None) -> int:
                     if rec.proc.poll() is not None or time.monotonic() - t0 > RECORDER_READY_S or stop_sig:
                         break
                 if not rec.ready.is_set() and not stop_sig:
-                    why = (f"exited with code {rec.proc.returncode}" if rec.proc.poll() is not None
-                           else f"not ready after {RECORDER_READY_S:.0f} s")
-                    sys.stderr.write(f"ftx8 launch: recorder {why}: " + " | ".join(rec.tail[-3:]) + "\n")
-                    rc = 1
+                    if rec.proc.poll() is not None and rec.proc.returncode == 2:  # bad output directory
+                        sys.stderr.write(f"ftx8 launch: error: {_recorder_error(rec)}\n")
+                        rc = 2
+                    else:
+                        why = (f"exited with code {rec.proc.returncode}" if rec.proc.poll() is not None
+                               else f"not ready after {RECORDER_READY_S:.0f} s")
+                        sys.stderr.write(f"ftx8 launch: recorder {why}: " + " | ".join(rec.tail[-3:]) + "\n")
+                        rc = 1
             if rc == 0:
                 for name, argv_ in specs:
                     children.append(Child(name, argv_ + ros, env, out))
@@ -292,6 +307,10 @@ def main(argv=None) -> int:
                 if failed:
                     c = failed[0]
                     code = c.proc.returncode
+                    if c.name == "record" and code == 2:  # a storage error (disk full): named, exit 2
+                        sys.stderr.write(f"\nftx8 launch: error: {_recorder_error(c)}; stopping the nodes\n")
+                        rc = 2
+                        break
                     how = f"signal {signal.Signals(-code).name}" if code < 0 else f"exit code {code}"
                     sys.stderr.write(f"\nftx8 launch: node '{c.name}' died ({how}); stopping the others\n")
                     rc = 1
@@ -322,7 +341,11 @@ def main(argv=None) -> int:
     # the graph's own figures beside simulate.py's record: how the run went, not only what it gave
     record.update({k: rec_all[k] for k in ("mode", "slips", "rtf", "latency") if k in rec_all})
     if args.json is not None:
-        write_json_atomic(args.json, record)
+        try:
+            write_json_atomic(args.json, record)
+        except OSError as exc:
+            sys.stderr.write(f"launch.py: error: {args.json}: cannot write ({exc.strerror})\n")
+            return 2
     return 0
 
 

@@ -53,14 +53,24 @@ def main(argv=None) -> int:
     print(format_comparison(record))
     print(f"wall {record['wall_s']:.2f} s for {record['sim_s']:.1f} s simulated "
           f"({record['sim_s'] / record['wall_s']:.1f}x real time)")
-    if args.json is not None:
-        write_json_atomic(args.json, record)
-    if args.log is not None:
-        import numpy as np
-        target = args.log if args.log.suffix == ".npz" else args.log.with_suffix(".npz")
-        tmp = target.with_name(target.stem + ".tmp.npz")
-        np.savez_compressed(tmp, **log)
-        tmp.replace(target)
+    out = None
+    try:
+        if args.json is not None:
+            out = args.json
+            write_json_atomic(args.json, record)
+        if args.log is not None:
+            import numpy as np
+            target = args.log if args.log.suffix == ".npz" else args.log.with_suffix(".npz")
+            tmp = out = target.with_name(target.stem + ".tmp.npz")
+            try:
+                np.savez_compressed(tmp, **log)
+            except BaseException:
+                tmp.unlink(missing_ok=True)  # no half-written file left behind
+                raise
+            tmp.replace(target)
+    except OSError as exc:  # disk full, file-size limit, unwritable: one line, nothing half-written
+        print(f"simulate.py: error: {out}: cannot write ({exc.strerror or exc})", file=sys.stderr)
+        return 2
     return 0
 
 

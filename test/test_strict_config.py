@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ftx8_interfaces_py.config import ConfigError, DuplicateKeyError, load_section, load_yaml, parse_yaml
+from ftx8_interfaces_py.config import ConfigError, load_section, load_yaml, parse_yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 SIMULATE = ROOT / "scripts" / "simulate.py"
@@ -37,6 +37,7 @@ def test_duplicate_key_names_file_full_key_and_both_lines(tmp_path):
 
 
 def test_duplicate_keys_anywhere_in_the_tree_and_not_elsewhere():
+    from ftx8_interfaces_py.config import DuplicateKeyError
     with pytest.raises(DuplicateKeyError) as e:
         parse_yaml("a:\n  - {x: 1, x: 2}\n")
     assert e.value.path == "a[0].x" and e.value.line == 2

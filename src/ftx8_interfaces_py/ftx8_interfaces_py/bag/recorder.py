@@ -56,6 +56,7 @@ class Recorder:
         self.subs: dict[str, tuple] = {}       # topic -> (subscription, type, reliability asked)
         self.skipped: dict[str, str] = {}
         self.log = log or (lambda text: print(text, file=sys.stderr, flush=True))
+        self.error: BagWriteError | None = None  # the first storage error: recording stops there
         for topic, msg_type in (expected or {}).items():
             if self._want(topic):
                 self._subscribe(topic, msg_type, None)
@@ -107,8 +108,13 @@ class Recorder:
         def register():
             writer.add_topic(topic, msg_type, self._offered(topic) if offered is None else offered)
 
+        rec = self
+
         if offered is not None:
-            register()
+            try:
+                register()
+            except BagWriteError as exc:
+                self.error = self.error or exc
         newest, stamped = self.newest, topic in self.stamped
 
         def note_stamp(data):  # for progress: the newest stamp written on this topic
@@ -118,17 +124,29 @@ class Recorder:
 
         if self.events:
             def callback(data):
-                if topic not in channels:
-                    register()
-                now = time.time_ns()
-                writer.write(topic, data, now, now)
+                if rec.error is not None:
+                    return  # the disk is full (or the like): nothing more is written
+                try:
+                    if topic not in channels:
+                        register()
+                    now = time.time_ns()
+                    writer.write(topic, data, now, now)
+                except BagWriteError as exc:
+                    rec.error = exc
+                    return
                 if stamped:
                     note_stamp(data)
         else:
             def callback(data, info):
-                if topic not in channels:
-                    register()
-                writer.write(topic, data, info["received_timestamp"], info["source_timestamp"])
+                if rec.error is not None:
+                    return
+                try:
+                    if topic not in channels:
+                        register()
+                    writer.write(topic, data, info["received_timestamp"], info["source_timestamp"])
+                except BagWriteError as exc:
+                    rec.error = exc
+                    return
                 if stamped:
                     note_stamp(data)
         sub = self.node.create_subscription(cls, topic, callback, qosmod.to_rclpy(profile), raw=True)
@@ -157,12 +175,20 @@ class Recorder:
             self._subscribe(topic, types[0], offered)
 
     def flush(self) -> None:
-        self.writer.flush()
+        if self.error is None:
+            try:
+                self.writer.flush()
+            except BagWriteError as exc:
+                self.error = exc
 
 
 def run_recorder(bag_dir, topics=(), all_topics=False, exclude=None, events=True,
                  max_duration=None, node_name="ftx8_recorder", progress=False, namespace=None) -> int:
     """Record until SIGINT/SIGTERM (or ``max_duration`` s), close the bag properly; returns 0.
+
+    A storage error (full disk, file-size limit, unwritable file) stops the recording at once and
+    raises :class:`BagWriteError` (one line naming the path; what was flushed stays recoverable with
+    ``bag.py recover``).
 
     On the stop signal the messages already queued are still written (until 0.5 s pass without
     one, at most 30 s: a starved recorder with a backlog drains it instead of dropping its tail). ``progress``: publish ``topics.RECORD_PROGRESS`` (see there).
@@ -180,7 +206,7 @@ def run_recorder(bag_dir, topics=(), all_topics=False, exclude=None, events=True
         shutil.rmtree(writer.bag_dir, ignore_errors=True)  # nothing recorded: leave no empty bag
         raise BagWriteError(f"cannot start ROS 2 (ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '')!r}): "
                             f"{str(exc).splitlines()[0]}") from None
-    node = None
+    node = rec = err = None
     old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         node = rclpy.create_node(node_name, enable_rosout=False, start_parameter_services=False)
@@ -203,12 +229,12 @@ def run_recorder(bag_dir, topics=(), all_topics=False, exclude=None, events=True
         rec.discover()
         print(f"[record] writing {writer.path}", file=sys.stderr, flush=True)
         t_end = None if max_duration is None else time.monotonic() + max_duration
-        while not stop.is_set() and (t_end is None or time.monotonic() < t_end):
+        while not stop.is_set() and rec.error is None and (t_end is None or time.monotonic() < t_end):
             executor.spin_once(timeout_sec=0.05)
         # drain: what the middleware has already delivered to our readers still goes into the bag
         t_quit = time.monotonic() + 30.0
         last, quiet = sum(writer.counts.values()), time.monotonic()
-        while time.monotonic() < t_quit:
+        while time.monotonic() < t_quit and rec.error is None:
             executor.spin_once(timeout_sec=0.02)
             n = sum(writer.counts.values())
             if n != last:
@@ -216,12 +242,22 @@ def run_recorder(bag_dir, topics=(), all_topics=False, exclude=None, events=True
             elif time.monotonic() - quiet > 0.5:
                 break
     finally:
-        writer.close()
+        try:
+            writer.close()  # after a storage error: only releases the file (what was flushed stays)
+        except BagWriteError as exc:  # the summary or metadata.yaml could not be written
+            if rec is None or rec.error is None:
+                err = exc
+        else:
+            err = None
+        if rec is not None and rec.error is not None:
+            err = rec.error
         for s, h in old.items():
             signal.signal(s, h)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    if err is not None:
+        raise err
     n = sum(writer.counts.values())
     print(f"[record] closed {writer.bag_dir}: {n} messages on {len(writer.counts)} topics",
           file=sys.stderr, flush=True)

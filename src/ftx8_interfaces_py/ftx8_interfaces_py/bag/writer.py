@@ -106,16 +106,11 @@ class BagWriter:
         self.flushed = 0  # messages known to be in the file (their chunks written and flushed)
         self._written = 0
         try:
-            self._file = self._open(self.path)
+            self._file = open(self.path, "wb")
         except OSError as exc:
             raise BagWriteError(f"{self.path}: cannot create the bag file ({exc.strerror})") from None
         self._mcap = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._io(self._mcap.start, profile="ros2", library="ftx8 bag writer (mcap-python)")
-
-    @staticmethod
-    def _open(path):
-        """The bag file object (a test replaces this to inject storage errors)."""
-        return open(path, "wb")
 
     def _io(self, fn, *args, **kw):
         """Call ``fn`` (an mcap or file operation); a storage error becomes :attr:`error`, raised."""
