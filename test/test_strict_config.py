@@ -128,3 +128,14 @@ def test_t_end_zero_is_an_error_not_the_default_duration(script, value):
     assert r.returncode == 2, (r.returncode, r.stderr[-2000:])
     assert f"--t-end {float(value):g}: must be" in r.stderr
     assert "leave it out for the scenario file's duration" in r.stderr
+
+
+def test_config_edit_refuses_a_source_file_with_a_duplicate_key(tmp_path):
+    """config_edit reads through the same parser: a sweep over a file with a repeated key stops."""
+    from ftx8_interfaces_py.config_edit import override_config
+    cfg = _config_copy(tmp_path)
+    text = (cfg / "control.yaml").read_text()
+    (cfg / "control.yaml").write_text(text.replace("      K_F: 1.0", "      K_F: 1.0\n      K_F: 3.0", 1))
+    with pytest.raises(ConfigError, match=r"control.yaml:\d+: duplicate key observer.ros__parameters.observer.K_F"):
+        override_config(cfg, tmp_path / "out", {"control.yaml:observer.observer.K_tau": 4.0})
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
