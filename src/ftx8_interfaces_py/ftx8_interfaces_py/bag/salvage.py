@@ -19,19 +19,19 @@ nothing it has not checked:
   written when the summary is intact; otherwise they are counted as lost with the reason.
 
 Two passes keep memory to one chunk: :func:`scan` records where the good chunks are,
-:func:`iter_messages` decompresses them again one at a time. Standard library, mcap, zstandard/lz4.
+:func:`iter_messages` decompresses them again one at a time. Standard library and mcap (its decompression and CRC check).
 """
 from __future__ import annotations
 
 import mmap
 import struct
-import zlib
 from dataclasses import dataclass, field
 from io import BytesIO
 from pathlib import Path
 
 from mcap.data_stream import ReadDataStream
 from mcap.records import Channel, Chunk, Header, Message, MessageIndex, Schema, Statistics
+from mcap.stream_reader import get_chunk_data_stream
 
 __all__ = ["ScanReport", "scan", "iter_messages"]
 
@@ -128,25 +128,15 @@ def _chunk_records(body: bytes) -> list:
     if dlen != len(data):
         raise _Bad("chunk data length does not match its record length")
     try:
-        comp = comp.decode()
-        if comp == "zstd":
-            import zstandard
-            raw = zstandard.ZstdDecompressor().decompress(bytes(data), max_output_size=usize)
-        elif comp == "lz4":
-            import lz4.frame
-            raw = lz4.frame.decompress(bytes(data))
-        elif comp == "":
-            raw = bytes(data)
-        else:
-            raise _Bad(f"unknown chunk compression {comp!r}")
-    except _Bad:
-        raise
-    except Exception as exc:  # noqa: BLE001 - zstd/lz4 errors on corrupt data
-        raise _Bad(f"chunk does not decompress ({type(exc).__name__}: {exc})") from None
+        chunk = Chunk(compression=comp.decode(), data=bytes(data), message_start_time=start,
+                      message_end_time=end, uncompressed_crc=crc, uncompressed_size=usize)
+        # mcap's own decompression (zstd, lz4, none) and CRC check (when the writer stored one)
+        stream, n = get_chunk_data_stream(chunk, validate_crc=True)
+        raw = stream.read(n) if n else b""
+    except Exception as exc:  # noqa: BLE001 - zstd/lz4 errors, CRCValidationError, unknown compression
+        raise _Bad(f"chunk does not decompress or check ({type(exc).__name__}: {exc})") from None
     if len(raw) != usize:
         raise _Bad(f"chunk decompresses to {len(raw)} bytes, not its {usize}")
-    if crc and zlib.crc32(raw) != crc:
-        raise _Bad("chunk CRC mismatch")
     out, pos = [], 0
     while pos < len(raw):
         if pos + 9 > len(raw):
