@@ -115,8 +115,12 @@ def _read_exact(reader, body, *args):
     return rec
 
 
-def _chunk_records(body: bytes) -> list:
-    """The checked inner records of a chunk record body (raises :class:`_Bad`)."""
+_MSG = struct.Struct("<HIQQ")  # channel_id, sequence, log_time, publish_time
+
+
+def _chunk_records(body: bytes, messages: bool = True) -> list:
+    """The checked inner records of a chunk record body (raises :class:`_Bad`); ``messages`` False:
+    check the messages' frames but return only the definitions (the scan pass)."""
     if len(body) < 40:
         raise _Bad("chunk record too short")
     start, end, usize, crc, clen = struct.unpack_from("<QQQII", body, 0)
@@ -152,7 +156,10 @@ def _chunk_records(body: bytes) -> list:
         elif op == _OP_MESSAGE:
             if length < 22:
                 raise _Bad("message record too short")
-            out.append(_read_exact(Message.read, rbody, length))
+            if messages:
+                cid, seq, log_time, pub_time = _MSG.unpack_from(rbody, 0)
+                out.append(Message(channel_id=cid, sequence=seq, log_time=log_time, publish_time=pub_time,
+                                   data=rbody[22:]))
         elif not 1 <= op <= _MAX_OP:
             raise _Bad(f"bad opcode {op} inside chunk")
         pos += 9 + length
@@ -169,7 +176,7 @@ def _valid_chunk_at(buf, pos: int, size: int) -> bool:
     if clen > 16 or 40 + clen > length or struct.unpack_from("<Q", buf, pos + 9 + 32 + clen)[0] != length - 40 - clen:
         return False
     try:
-        _chunk_records(buf[pos + 9:pos + 9 + length])
+        _chunk_records(buf[pos + 9:pos + 9 + length], messages=False)
     except _Bad:
         return False
     return True
@@ -259,7 +266,7 @@ def _scan(buf, rep: ScanReport) -> None:
         try:
             if op == _OP_CHUNK:
                 try:
-                    records = _chunk_records(body)
+                    records = _chunk_records(body, messages=False)
                 except _Bad as exc:
                     # only this chunk is damaged, unless its length is: an intact chunk that starts
                     # inside the extent it claims says so (then go on from that one)
