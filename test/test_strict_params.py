@@ -18,10 +18,13 @@ def _node(domain, *argv, timeout=60):
 def test_typo_key_in_a_controller_nodes_params_file_stops_it(tmp_path, ros_domain):
     f = tmp_path / "typo.yaml"
     f.write_text("/**:\n  ros__parameters:\n    hold_S: 0.5\n")
-    r = _node(ros_domain, "-m", "ftx8_control.nodes.stages", "observer", "--ros-args", "--params-file", str(f))
+    # vehicle.yaml as a params file too: the model files' own keys and values (lists included) are
+    # accepted although the observer declares none of vehicle.*; only the typo is named
+    r = _node(ros_domain, "-m", "ftx8_control.nodes.stages", "observer", "--ros-args", "--params-file",
+              str(ROOT / "config" / "vehicle.yaml"), "--params-file", str(f))
     assert r.returncode == 2, r.stderr[-2000:]
     assert f"{f}: /**.ros__parameters.hold_S = 0.5: unknown parameter of node /observer" in r.stderr
-    assert "did you mean hold_s" in r.stderr
+    assert "did you mean hold_s" in r.stderr and "vehicle." not in r.stderr
 
 
 def test_typo_in_a_nested_model_key_and_in_a_p_argument(tmp_path, ros_domain):

@@ -29,13 +29,14 @@ import dataclasses
 import math
 import sys
 import traceback
+from pathlib import Path
 
 import numpy as np
 
 from ftx8_interfaces_py.config import ConfigError, describe, to_dict
 
 __all__ = ["RUN_PARAMS", "MATCH_WAIT_S", "DRAIN_S", "drain_recorded_writers", "RecordableNode", "ftx8_publishers",
-           "unmatched_outputs", "raw_sim_clock", "check_unknown_overrides", "params_files", "declare_run_params", "declare_readonly", "flatten", "run_nodes", "GraphStop", "Flattener",
+           "unmatched_outputs", "raw_sim_clock", "check_unknown_overrides", "params_files", "GRAPH_RUN_PARAMS", "declare_run_params", "declare_readonly", "flatten", "run_nodes", "GraphStop", "Flattener",
            "EXIT_OK", "EXIT_ERROR", "EXIT_CONFIG", "EXIT_TIMEOUT", "EXIT_FAILSAFE", "EXIT_INTEGRITY",
            "EXIT_MEANING", "watch_inputs", "write_run_stats"]
 
@@ -308,43 +309,113 @@ def _flat_params(d, prefix=""):
             yield f"{prefix}{k}", v
 
 
+#: run parameters that only some nodes of the graph declare (besides RUN_PARAMS, which all do):
+#: a graph-wide ``/**`` entry may hold them, and a node that does not declare one leaves it to the
+#: node that does. Kept equal to the nodes' own lists (SIM_EXTRA, BRIDGE_EXTRA, the stages' EXTRA)
+#: by test_strict_params.py; this layer cannot import them.
+GRAPH_RUN_PARAMS = {
+    "ftx8_sim": ("alpha", "clock_every", "log_npz", "metrics_json", "probe_s", "progress_s", "recorder_max_lag",
+                 "recorder_timeout_s", "scenario", "startup_timeout_s", "step_timeout_s", "t_end"),
+    "ftx8_bridge": ("latency_steps", "noise_omega", "noise_p", "noise_v", "noise_w", "seed"),
+    "admittance": ("reference_file",),
+}
+
+
+def _config_dir_of(node):
+    d = getattr(node, "config_dir", None)
+    if d:
+        return Path(d)
+    rp = getattr(node, "rp", None) or {}
+    if rp.get("config_dir"):
+        return Path(rp["config_dir"])
+    from ftx8_interfaces_py.config import default_config_dir
+    for pkg in ("ftx8_sim", "ftx8_control"):
+        try:
+            return default_config_dir(pkg)
+        except ConfigError:
+            continue
+    return None
+
+
+def _model_values(config_dir) -> dict:
+    """Every parameter of the graph's model files in ``config_dir`` (``*.yaml``, ``scenarios/*.yaml``):
+    dotted name -> list of the values it has there."""
+    from ftx8_interfaces_py.config import load_yaml
+    values: dict = {}
+    if config_dir is None or not Path(config_dir).is_dir():
+        return values
+    for f in sorted(Path(config_dir).glob("*.yaml")) + sorted(Path(config_dir).glob("scenarios/*.yaml")):
+        try:
+            doc = load_yaml(f)
+        except ConfigError:
+            continue
+        for entry in doc.values():
+            if isinstance(entry, dict) and isinstance(entry.get("ros__parameters"), dict):
+                for name, v in _flat_params(entry["ros__parameters"]):
+                    values.setdefault(name, []).append(v)
+    return values
+
+
+def _matching_entries(args, fqn: str, name: str):
+    """(file, node key, value) of every ``--params-file`` entry addressing ``fqn`` that sets ``name``,
+    the last file first (the one rcl applies)."""
+    from ftx8_interfaces_py.config import load_yaml
+    for f in reversed(params_files(args)):
+        try:
+            doc = load_yaml(f)
+        except ConfigError:
+            continue
+        for key, entry in doc.items():
+            if isinstance(entry, dict) and _node_key_matches(str(key), fqn):
+                flat = dict(_flat_params(entry.get("ros__parameters")))
+                if name in flat:
+                    yield f, str(key), flat[name]
+
+
 def check_unknown_overrides(node, args=None) -> None:
-    """Raise ConfigError for a parameter the node was given (``--params-file`` or ``-p``) but never
-    declared: rclpy keeps such an override unused, so a typo (``hold_S``) would silently run on the
-    default. Call after the node declared everything it reads. The message names the file, the key
-    (``<node key>.ros__parameters.<name>``) and the value, or the ``-p`` argument, and the closest
-    parameter names the node has."""
+    """Raise ConfigError for a parameter the node was given (``--params-file`` or ``-p``) and would
+    leave unused: rclpy keeps an override that no declaration asks for, so a typo (``hold_S``) ran on
+    the default. Call after the node declared everything it reads. A parameter it does not declare is
+    accepted only when it is
+
+    - a key of the graph's model files in the node's config directory (``vehicle.yaml``, ...: the
+      same files may be passed as ``--params-file``) with the value it has there (another value
+      would be shown but not used: the model comes from the files, see :func:`declare_readonly`), or
+    - given through a wildcard entry (``/**``, ``/ns/*``) and a run parameter of another node of the
+      graph (``GRAPH_RUN_PARAMS``: e.g. the simulator's ``scenario`` in a graph-wide file).
+
+    The message names the file, the key (``<node key>.ros__parameters.<name>``) and the value, or
+    the ``-p`` argument, and the closest parameter names the node has."""
     import difflib
 
-    from ftx8_interfaces_py.config import load_yaml
     overrides = getattr(node, "_parameter_overrides", {}) or {}
     declared = set(node._parameters)
     unknown = sorted(n for n in overrides if n not in declared)
     if not unknown:
         return
     fqn = node.get_fully_qualified_name()
+    model = _model_values(_config_dir_of(node))
+    others = {n for names in GRAPH_RUN_PARAMS.values() for n in names}
     problems = []
     for name in unknown:
         value = overrides[name].value
-        where = None
-        for f in reversed(params_files(args)):  # the last file given wins in rcl: name that one
-            try:
-                doc = load_yaml(f)
-            except ConfigError:
+        entries = list(_matching_entries(args, fqn, name))
+        where = f"{entries[0][0]}: {entries[0][1]}.ros__parameters.{name}" if entries else f"-p {name}:={value!r}"
+        if name in model:
+            if any(_same_value(value, v) for v in model[name]):
                 continue
-            for key, entry in doc.items():
-                if not (isinstance(entry, dict) and _node_key_matches(str(key), fqn)):
-                    continue
-                flat = dict(_flat_params(entry.get("ros__parameters")))
-                if name in flat:
-                    where, value = f"{f}: {key}.ros__parameters.{name}", flat[name]
-            if where:
-                break
-        where = where or f"-p {name}:={value!r}"
-        close = difflib.get_close_matches(name, sorted(declared), n=3)
+            problems.append(f"{where} = {value!r} given to node {fqn} differs from {model[name][0]!r} in the "
+                            f"config files ({_MODEL_HINT})")
+            continue
+        # graph-wide: the entry's node name is a wildcard (``/**``, ``/ns/*``), not ``/**/observer``
+        wildcard = bool(entries) and all(key.rstrip("/").split("/")[-1] in ("*", "**") for _f, key, _v in entries)
+        if wildcard and name in others:
+            continue
+        close = difflib.get_close_matches(name, sorted(declared | set(model)), n=3)
         problems.append(f"{where} = {value!r}: unknown parameter of node {fqn}"
                         + (f" (did you mean {', '.join(close)}?)" if close else ""))
-    raise ConfigError("; ".join(problems))
+    if problems:
+        raise ConfigError("; ".join(problems))
 
 
 def flatten(obj, skip=()) -> tuple[tuple[str, ...], np.ndarray]:
