@@ -275,3 +275,24 @@ def test_simulate_json_on_a_full_disk_is_one_line_exit_2(tmp_path):
     assert "Traceback" not in r.stderr
     assert f"simulate.py: error: {tmp_path / 'log.tmp.npz'}: cannot write (File too large)" in r.stderr
     assert not list(tmp_path.iterdir())
+
+
+def test_a_jit_cache_that_cannot_be_written_is_a_warning_not_a_crash(monkeypatch, capsys):
+    """On a full disk numba's cache write raised out of the first call of every kernel (simulate.py
+    under a file-size limit with a cold cache died with that traceback); the kernel now runs."""
+    from ftx8_control import jit
+    if not jit.JIT_ENABLED:
+        pytest.skip("NUMBA_DISABLE_JIT=1: nothing is compiled or cached")
+
+    def plus_one(x):
+        return x + 1.0
+
+    disp = jit.njit(plus_one)
+    monkeypatch.setattr(disp._cache, "load_overload", lambda *a, **k: None)  # compile, then save
+
+    def full(*a, **k):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    monkeypatch.setattr(disp._cache._cache_file, "save", full)
+    monkeypatch.setattr(jit, "_CACHE_WARNED", [], raising=False)
+    assert disp(1.0) == 2.0
+    assert "numba cache not written (No space left on device)" in capsys.readouterr().err

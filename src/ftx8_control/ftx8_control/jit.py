@@ -50,11 +50,36 @@ def _kernel_sources_hash(d: Path) -> str:
 
 def _stamp(disp) -> None:
     """Key the dispatcher's cache on every kernel source it may call (module doc)."""
-    cache_file = getattr(getattr(disp, "_cache", None), "_cache_file", None)
+    cache = getattr(disp, "_cache", None)
+    cache_file = getattr(cache, "_cache_file", None)
     if cache_file is None:
         return
     d = Path(disp.py_func.__code__.co_filename).resolve().parent
     cache_file._source_stamp = (_kernel_sources_hash(_HERE), _kernel_sources_hash(d))
+    _tolerate_storage_errors(cache)
+
+
+_CACHE_WARNED: list = []
+
+
+def _tolerate_storage_errors(cache) -> None:
+    """A cache that cannot be written (full disk, file-size limit, read-only install) is not an error:
+    the kernel is compiled in memory and runs; one warning line says so (numba writes each cache file
+    through a temporary and a rename, so a failed write leaves no half file). Issue 12."""
+    save = getattr(cache, "save_overload", None)
+    if save is None:
+        return
+
+    def save_overload(sig, data):
+        try:
+            save(sig, data)
+        except OSError as exc:
+            if not _CACHE_WARNED:
+                _CACHE_WARNED.append(exc)
+                import sys
+                print(f"[ftx8] warning: numba cache not written ({exc.strerror or exc}); compiled kernels "
+                      "are kept in memory only", file=sys.stderr, flush=True)
+    cache.save_overload = save_overload
 
 
 def njit(fn=None, **kw):
