@@ -320,7 +320,8 @@ def recover_report(path, out=None):
     except BagWriteError as exc:
         shutil.rmtree(tmp, ignore_errors=True)
         hint = "" if out is not None else "; write it elsewhere with -o OUT (e.g. on another disk)"
-        raise BagWriteError(f"recovering {src}: {exc}; the original is unchanged{hint}") from None
+        why = f"cannot write {target} ({exc.reason})" if getattr(exc, "reason", None) else str(exc)
+        raise BagWriteError(f"recovering {src}: {why}; the original is unchanged{hint}") from None
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

@@ -125,7 +125,7 @@ class BagWriter:
                 f"{self.path}: cannot write ({why}{', ' + name if name else ''}); recording stopped: the "
                 f"{self.flushed} messages flushed before stay readable (scripts/bag.py recover "
                 f"{self.bag_dir})")
-            self.error.errno = exc.errno
+            self.error.errno, self.error.reason = exc.errno, f"{why}{', ' + name if name else ''}"
             raise self.error from None
 
     def add_topic(self, name: str, msg_type: str, offered_qos_profiles=(), schema: str | None = None,
