@@ -18,7 +18,10 @@ Main loop
 ``run_nodes`` spins with ``spin_once`` (the EventsExecutor's ``spin`` ignores shutdown and SIGTERM in
 rclpy 7.1.6), never lets a callback exception escape (EventsExecutor would busy-loop), and returns
 the process exit code: 0 done or stopped by SIGINT/SIGTERM, 2 bad parameters, 3 lock-step timeout,
-4 failsafe stop, 1 any other error.
+4 failsafe stop, 5 integrity stop (a foreign publisher on an input, another graph on the domain), 1 any
+other error. At exit each node with a ``run_stats()`` method writes them (rejected inputs per topic,
+time in failsafe, slips) to ``<stats_dir>/<node>.json`` when the run parameter ``stats_dir`` is set;
+``launch.py`` merges them into the run's record.
 """
 from __future__ import annotations
 
@@ -26,16 +29,21 @@ import dataclasses
 import math
 import sys
 import traceback
+from pathlib import Path
 
 import numpy as np
 
 from ftx8_interfaces_py.config import ConfigError, describe, to_dict
 
 __all__ = ["RUN_PARAMS", "MATCH_WAIT_S", "DRAIN_S", "drain_recorded_writers", "RecordableNode", "ftx8_publishers",
-           "unmatched_outputs", "raw_sim_clock", "declare_run_params", "declare_readonly", "flatten", "run_nodes", "GraphStop", "Flattener",
-           "EXIT_OK", "EXIT_ERROR", "EXIT_CONFIG", "EXIT_TIMEOUT", "EXIT_FAILSAFE"]
+           "unmatched_outputs", "raw_sim_clock", "check_unknown_overrides", "params_files", "GRAPH_RUN_PARAMS", "declare_run_params", "declare_readonly", "flatten", "run_nodes", "GraphStop", "Flattener",
+           "EXIT_OK", "EXIT_ERROR", "EXIT_CONFIG", "EXIT_TIMEOUT", "EXIT_FAILSAFE", "EXIT_INTEGRITY",
+           "EXIT_MEANING", "watch_inputs", "write_run_stats"]
 
-EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT, EXIT_FAILSAFE = 0, 1, 2, 3, 4
+EXIT_OK, EXIT_ERROR, EXIT_CONFIG, EXIT_TIMEOUT, EXIT_FAILSAFE, EXIT_INTEGRITY = 0, 1, 2, 3, 4, 5
+#: what a node's exit code means (launch.py names it when a node dies)
+EXIT_MEANING = {EXIT_ERROR: "error", EXIT_CONFIG: "configuration error", EXIT_TIMEOUT: "lock-step timeout",
+                EXIT_FAILSAFE: "failsafe stop", EXIT_INTEGRITY: "integrity stop"}
 
 #: run-level parameters of every node: name -> (default, description, (lo, hi) or choices)
 RUN_PARAMS = {
@@ -49,6 +57,11 @@ RUN_PARAMS = {
              ("lockstep", "free")),
     "hold_s": (0.1, "s, how long a rejected/missing input is replaced by its last good value", (0.0, 10.0)),
     "max_age_s": (0.02, "s, free-running: age beyond which an input counts as missing", (0.0, 10.0)),
+    "future_tol_s": (0.002, "s, free-running: how far ahead of the node's clock an input stamp may be "
+                            "(ftx8_interfaces_py.timing, stamp rules); must stay below max_age_s", (0.0, 1.0)),
+    "run_id": ("", "identity of the run (launch.py sets one; in the record and the nodes' logs)", None),
+    "stats_dir": ("", "directory where each node writes its run statistics at exit (launch.py sets "
+                      "it); empty = none", None),
     "rate_hz": (1000.0, "Hz, free-running: controller/simulator rate", (1.0, 10000.0)),
     "extra_subscribers": (0, "subscribers beyond the graph's own (e.g. a recorder) that every ftx8 topic "
                              "this node publishes must have matched before its first step, so they miss "
@@ -271,6 +284,140 @@ def declare_readonly(node, prefix: str, obj) -> None:
                               f"from {v!r} in the config files ({_MODEL_HINT})")
 
 
+def params_files(args) -> list[str]:
+    """The ``--params-file`` paths in a node's command line (``args``, default ``sys.argv``), in order."""
+    args = list(sys.argv if args is None else args)
+    return [args[i + 1] for i, a in enumerate(args[:-1]) if a == "--params-file"]
+
+
+def _node_key_matches(key: str, fqn: str) -> bool:
+    """Does a parameter file's top-level key (``/**``, ``/**/name``, ``name``, ``/ns/*``) address the
+    node with fully qualified name ``fqn``? (rcl's rules: ``/**`` any number of tokens, ``*`` one;
+    a key without a leading ``/`` is taken from the root.)"""
+    import re
+    key = key if key.startswith("/") else "/" + key
+    rx = "".join("(?:/[^/]+)*" if tok == "**" else "/[^/]+" if tok == "*" else "/" + re.escape(tok)
+                 for tok in key.strip("/").split("/"))
+    return re.fullmatch(rx, fqn) is not None
+
+
+def _flat_params(d, prefix=""):
+    for k, v in (d or {}).items():
+        if isinstance(v, dict):
+            yield from _flat_params(v, f"{prefix}{k}.")
+        else:
+            yield f"{prefix}{k}", v
+
+
+#: run parameters that only some nodes of the graph declare (besides RUN_PARAMS, which all do):
+#: a graph-wide ``/**`` entry may hold them, and a node that does not declare one leaves it to the
+#: node that does. Kept equal to the nodes' own lists (SIM_EXTRA, BRIDGE_EXTRA, the stages' EXTRA)
+#: by test_strict_params.py; this layer cannot import them.
+GRAPH_RUN_PARAMS = {
+    "ftx8_sim": ("alpha", "clock_every", "log_npz", "metrics_json", "probe_s", "progress_s", "recorder_max_lag",
+                 "recorder_timeout_s", "scenario", "startup_timeout_s", "step_timeout_s", "t_end"),
+    "ftx8_bridge": ("latency_steps", "noise_omega", "noise_p", "noise_v", "noise_w", "seed"),
+    "admittance": ("reference_file",),
+}
+
+
+def _config_dir_of(node):
+    d = getattr(node, "config_dir", None)
+    if d:
+        return Path(d)
+    rp = getattr(node, "rp", None) or {}
+    if rp.get("config_dir"):
+        return Path(rp["config_dir"])
+    from ftx8_interfaces_py.config import default_config_dir
+    for pkg in ("ftx8_sim", "ftx8_control"):
+        try:
+            return default_config_dir(pkg)
+        except ConfigError:
+            continue
+    return None
+
+
+def _model_values(config_dir) -> dict:
+    """Every parameter of the graph's model files in ``config_dir`` (``*.yaml``, ``scenarios/*.yaml``):
+    dotted name -> list of the values it has there."""
+    from ftx8_interfaces_py.config import load_yaml
+    values: dict = {}
+    if config_dir is None or not Path(config_dir).is_dir():
+        return values
+    for f in sorted(Path(config_dir).glob("*.yaml")) + sorted(Path(config_dir).glob("scenarios/*.yaml")):
+        try:
+            doc = load_yaml(f)
+        except ConfigError:
+            continue
+        for entry in doc.values():
+            if isinstance(entry, dict) and isinstance(entry.get("ros__parameters"), dict):
+                for name, v in _flat_params(entry["ros__parameters"]):
+                    values.setdefault(name, []).append(v)
+    return values
+
+
+def _matching_entries(args, fqn: str, name: str):
+    """(file, node key, value) of every ``--params-file`` entry addressing ``fqn`` that sets ``name``,
+    the last file first (the one rcl applies)."""
+    from ftx8_interfaces_py.config import load_yaml
+    for f in reversed(params_files(args)):
+        try:
+            doc = load_yaml(f)
+        except ConfigError:
+            continue
+        for key, entry in doc.items():
+            if isinstance(entry, dict) and _node_key_matches(str(key), fqn):
+                flat = dict(_flat_params(entry.get("ros__parameters")))
+                if name in flat:
+                    yield f, str(key), flat[name]
+
+
+def check_unknown_overrides(node, args=None) -> None:
+    """Raise ConfigError for a parameter the node was given (``--params-file`` or ``-p``) and would
+    leave unused: rclpy keeps an override that no declaration asks for, so a typo (``hold_S``) ran on
+    the default. Call after the node declared everything it reads. A parameter it does not declare is
+    accepted only when it is
+
+    - a key of the graph's model files in the node's config directory (``vehicle.yaml``, ...: the
+      same files may be passed as ``--params-file``) with the value it has there (another value
+      would be shown but not used: the model comes from the files, see :func:`declare_readonly`), or
+    - given through a wildcard entry (``/**``, ``/ns/*``) and a run parameter of another node of the
+      graph (``GRAPH_RUN_PARAMS``: e.g. the simulator's ``scenario`` in a graph-wide file).
+
+    The message names the file, the key (``<node key>.ros__parameters.<name>``) and the value, or
+    the ``-p`` argument, and the closest parameter names the node has."""
+    import difflib
+
+    overrides = getattr(node, "_parameter_overrides", {}) or {}
+    declared = set(node._parameters)
+    unknown = sorted(n for n in overrides if n not in declared)
+    if not unknown:
+        return
+    fqn = node.get_fully_qualified_name()
+    model = _model_values(_config_dir_of(node))
+    others = {n for names in GRAPH_RUN_PARAMS.values() for n in names}
+    problems = []
+    for name in unknown:
+        value = overrides[name].value
+        entries = list(_matching_entries(args, fqn, name))
+        where = f"{entries[0][0]}: {entries[0][1]}.ros__parameters.{name}" if entries else f"-p {name}:={value!r}"
+        if name in model:
+            if any(_same_value(value, v) for v in model[name]):
+                continue
+            problems.append(f"{where} = {value!r} given to node {fqn} differs from {model[name][0]!r} in the "
+                            f"config files ({_MODEL_HINT})")
+            continue
+        # graph-wide: the entry's node name is a wildcard (``/**``, ``/ns/*``), not ``/**/observer``
+        wildcard = bool(entries) and all(key.rstrip("/").split("/")[-1] in ("*", "**") for _f, key, _v in entries)
+        if wildcard and name in others:
+            continue
+        close = difflib.get_close_matches(name, sorted(declared | set(model)), n=3)
+        problems.append(f"{where} = {value!r}: unknown parameter of node {fqn}"
+                        + (f" (did you mean {', '.join(close)}?)" if close else ""))
+    if problems:
+        raise ConfigError("; ".join(problems))
+
+
 def flatten(obj, skip=()) -> tuple[tuple[str, ...], np.ndarray]:
     """(labels, values) of every numeric field of a (nested) outputs dataclass, row-major indices."""
     labels, values = [], []
@@ -400,6 +547,8 @@ def run_nodes(factories, args=None, executor: str = "events") -> int:
         try:
             for make in factories:
                 nodes.append(make())
+            for n in nodes:  # a parameter given to a node that it never declared is a typo, not a no-op
+                check_unknown_overrides(n, args)
         except ConfigError as exc:
             print(f"[ftx8] invalid parameter, stopping: {exc}", file=sys.stderr, flush=True)
             return EXIT_CONFIG
@@ -430,6 +579,7 @@ def run_nodes(factories, args=None, executor: str = "events") -> int:
         except ExternalShutdownException:  # SIGINT/SIGTERM are ours (stop_sig), not KeyboardInterrupt
             code = EXIT_OK
         drain_recorded_writers(nodes)
+        write_run_stats(nodes, code)
         return code
     except Exception:  # noqa: BLE001
         traceback.print_exc()
@@ -441,6 +591,40 @@ def run_nodes(factories, args=None, executor: str = "events") -> int:
             except Exception:  # noqa: BLE001
                 pass
         rclpy.try_shutdown()
+
+
+def watch_inputs(node, inputs) -> None:
+    """Stop the node (exit EXIT_INTEGRITY, naming it) when one of its ``inputs`` gets a second or an
+    unexpected publisher (ftx8_interfaces_py.integrity; checked on a wall-clock timer)."""
+    from rclpy.clock import Clock, ClockType
+
+    from ftx8_interfaces_py.integrity import WATCH_PERIOD_S, PublisherWatch
+    watch = PublisherWatch(node, inputs)
+
+    def tick():
+        problem = watch.check()
+        if problem:
+            raise GraphStop(EXIT_INTEGRITY, f"integrity: {problem}; stopping")
+    node.create_timer(WATCH_PERIOD_S, guarded(node, tick), clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+
+def write_run_stats(nodes, code: int) -> None:
+    """Each node's ``run_stats()`` (plus its exit code) into ``<stats_dir>/<node name>.json``."""
+    import json
+    import os
+    for n in nodes:
+        rp = getattr(n, "rp", None) or {}
+        d = rp.get("stats_dir", "")
+        if not d or not hasattr(n, "run_stats"):
+            continue
+        try:
+            stats = dict(n.run_stats(), exit_code=int(getattr(n, "stop_code", None) or code))
+            path = os.path.join(d, f"{n.get_name()}.json")
+            with open(path + ".tmp", "w") as fh:
+                json.dump(stats, fh)
+            os.replace(path + ".tmp", path)
+        except Exception as exc:  # noqa: BLE001 - statistics must not turn a clean exit into a crash
+            print(f"[ftx8] {n.get_name()}: could not write run statistics: {exc}", file=sys.stderr, flush=True)
 
 
 def guarded(node, fn):

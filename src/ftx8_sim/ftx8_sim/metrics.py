@@ -23,7 +23,7 @@ import numpy as np
 
 from ftx8_control.jit import njit
 
-__all__ = ["F_THRESHOLD", "contact_interval", "compute_metrics", "PAPER", "METRIC_KEYS", "RECORD_KEYS",
+__all__ = ["F_THRESHOLD", "contact_window", "contact_interval", "compute_metrics", "PAPER", "METRIC_KEYS", "RECORD_KEYS",
            "format_comparison", "write_json_atomic"]
 
 F_THRESHOLD = 1e-3  # N
@@ -45,7 +45,8 @@ for _case, _tab in (("yb", _T3), ("zb", _T4)):
         PAPER[(_case, "aa", _alpha)] = dict(zip(METRIC_KEYS, _aa))
 
 
-def _contact_window(arm) -> tuple[float, float]:
+def contact_window(arm) -> tuple[float, float]:
+    """The prescribed-motion window [T1, T1 + 2 T_ramp + T_hold] that contains T_c."""
     return arm.T1, arm.T1 + 2.0 * arm.T_ramp + arm.T_hold
 
 
@@ -111,7 +112,7 @@ def compute_metrics(t, a_n, p_n, q_sp, f_T_n, xi, window, threshold: float = F_T
     The per-sample loops are compiled (:func:`_axis_projections`, :func:`_mean_abs`, ...).
     """
     if hasattr(window, "T1"):
-        window = _contact_window(window)
+        window = contact_window(window)
     arrs = {name: np.ascontiguousarray(v, dtype=float) for name, v in
             (("t", t), ("a_n", a_n), ("p_n", p_n), ("q_sp", q_sp), ("f_T_n", f_T_n), ("xi", xi))}
     t = arrs["t"]

@@ -17,7 +17,7 @@ admittance     wrench_estimate     steps with w_hat = 0 (setpoint relaxes to the
 position       odom                a_cmd = 0 (attitude stage then holds level hover thrust)
 position       setpoint            keeps the last good setpoint
 attitude       accel_cmd           a_cmd = 0 (hover)
-attitude       odom / setpoint     hover rotor speeds of the rotor model (block not stepped)
+attitude       odom / setpoint     level hover, then a 0.5 m/s open-loop descent (failsafe.py)
 =============  ==================  =====================================================
 """
 from __future__ import annotations
@@ -36,13 +36,14 @@ from ftx8_interfaces_py import conversions as cv
 from ftx8_interfaces_py import qos, timing, topics
 from ftx8_interfaces_py.config import default_config_dir
 from ftx8_interfaces_py.runtime import (MATCH_WAIT_S, Flattener, RecordableNode, declare_readonly, declare_run_params, guarded,
-                                   run_nodes, unmatched_outputs)
+                                   run_nodes, unmatched_outputs, watch_inputs)
 
 from .. import admittance as adm_mod
 from .. import attitude as att_mod
 from .. import observer as obs_mod
 from .. import position as pos_mod
 from ..chain import load_chain_params
+from ..failsafe import failsafe_rotor_speeds
 from ..reference import load_reference_params, reference_arrays
 
 __all__ = ["ObserverNode", "AdmittanceNode", "PositionNode", "AttitudeNode", "NODE_CLASSES", "main"]
@@ -50,6 +51,18 @@ __all__ = ["ObserverNode", "AdmittanceNode", "PositionNode", "AttitudeNode", "NO
 P_MAX, V_MAX, W_MAX_B = 1e3, 100.0, 100.0
 ODOM_LO = np.r_[[-P_MAX] * 3, [-1.01] * 4, [-V_MAX] * 3, [-W_MAX_B] * 3]
 ODOM_HI = -ODOM_LO
+
+
+def warm_core(cp, Lam) -> None:
+    """One chain step on a hover measurement, discarded: loads every block's compiled kernels (numba's
+    disk cache, ftx8_control.jit) before the graph starts, so the first lock-step step does not pay
+    for it (under load that took seconds, past a short step timeout)."""
+    from ..chain import Measurement, Reference, chain_init, chain_step
+    from ..vehicle import hover_rotor_speeds
+    z3, z4 = np.zeros(3), np.zeros(4)
+    m = Measurement(0.0, z3, z3, z3, np.array([1.0, 0.0, 0.0, 0.0]), hover_rotor_speeds(cp.vehicle, Lam))
+    ref = Reference(z4, z4, z4)
+    chain_step(chain_init(cp, m, ref), m, ref, cp, 1e-3)
 
 
 class StageNode(RecordableNode, Node):
@@ -74,6 +87,7 @@ class StageNode(RecordableNode, Node):
         self.dt = rp["dt"]
         from ..rotor_model import controller_lambda
         self.Lam = controller_lambda(self.cp.vehicle, self.cp.rotor_model)   # as chain.chain_init
+        warm_core(self.cp, self.Lam)
         self.lockstep = rp["mode"] == "lockstep"
         self.tele_every = rp["telemetry_every"]
         log = self.get_logger()
@@ -81,7 +95,7 @@ class StageNode(RecordableNode, Node):
         for tp, (mt, decode, size, lo, hi) in self.INPUTS.items():
             self.in_guards[tp] = timing.InputGuard(tp, size, lo=lo, hi=hi, hold_s=rp["hold_s"],
                                                    max_age_s=0.0 if self.lockstep else rp["max_age_s"],
-                                                   log=log.warn)
+                                                   future_tol_s=rp["future_tol_s"], log=log.warn)
             self.create_subscription(mt, tp, guarded(self, self._on_input(tp, decode)), qos.CONTROL,
                                      raw=True)
         self.sync = timing.StampSync(tuple(self.INPUTS))
@@ -95,6 +109,7 @@ class StageNode(RecordableNode, Node):
         self.gate_t0 = None  # wall time of the first input while outputs wait for expected subscribers
         self.gate_open = not (self.lockstep and self.recorded)
         self._flat, self._cdr = {}, {}
+        watch_inputs(self, self.INPUTS)  # a second publisher on an input stops the run, named
         if not self.lockstep:
             self.create_timer(1.0 / rp["rate_hz"], guarded(self, self._on_timer))
 
@@ -134,6 +149,10 @@ class StageNode(RecordableNode, Node):
                         guard.reject(reason)
                     else:
                         self._republish()  # a resend of a step already computed
+                return
+            if t_ns != timing.next_step_ns(t_last, self.dt):  # stamp rules: steps come in order
+                guard.reject(f"stamp {t_ns * 1e-9:.6f} s ahead of the current step "
+                             f"{timing.next_step_ns(t_last, self.dt) * 1e-9:.6f} s (lock-step)")
                 return
             self.sync.put(topic, t_ns, vals)
             ready = self.sync.pop_ready()
@@ -213,6 +232,12 @@ class StageNode(RecordableNode, Node):
         else:
             values = fl(out)
         self.publish(pub, self._cdr[pub]((t, float(self.failsafe_count), *values.tolist())))
+
+    def run_stats(self) -> dict:
+        """Rejected samples per input topic and the time spent with an input in failsafe."""
+        step = self.dt if self.lockstep else 1.0 / self.rp["rate_hz"]
+        return dict(rejected={tp: g.rejected for tp, g in self.in_guards.items()},
+                    failsafe_s=self.failsafe_count * step, steps=self.n_steps)
 
     def step(self, t_ns, t, vals, status):  # pragma: no cover - abstract
         raise NotImplementedError
@@ -351,14 +376,20 @@ class AttitudeNode(StageNode):
         declare_readonly(self, "attitude", self.cp.attitude)
         declare_readonly(self, "rotor_model", self.cp.rotor_model)
         self.w_hover = hover_rotor_speeds(self.cp.vehicle, self.Lam)
+        self.t_lost = None  # node time at which odometry or setpoint went into failsafe
         self.pub = self.create_publisher(JointState, topics.ROTOR_CMD, qos.CONTROL)
         self.pub_state = self.create_publisher(Float64MultiArray, topics.ATTITUDE_STATE, qos.TELEMETRY)
 
     def step(self, t_ns, t, vals, status):
         if (status[topics.ODOM] == timing.FAILSAFE or status[topics.SETPOINT_POSE] == timing.FAILSAFE
                 or vals[topics.ODOM] is None):
-            self.publish(self.pub, cv.rotor_cdr(t_ns, self.w_hover.tolist()))
+            # no loop can be closed: level hover, then a slow open-loop descent (ftx8_control.failsafe)
+            if self.t_lost is None:
+                self.t_lost = t
+            w = failsafe_rotor_speeds(self.w_hover, t - self.t_lost, self.cp.vehicle)
+            self.publish(self.pub, cv.rotor_cdr(t_ns, w.tolist()))
             return
+        self.t_lost = None
         a_cmd = vals[topics.ACCEL_CMD]
         if status[topics.ACCEL_CMD] == timing.FAILSAFE or a_cmd is None:
             a_cmd = np.zeros(3)
