@@ -43,8 +43,9 @@ def main(argv=None) -> int:
     ap.add_argument("--config-dir", type=Path, help="nominal config directory (default: the repo's config/)")
     args = ap.parse_args(argv)
 
-    from ftx8_sim.sweep import SweepSpec, plot_sweep, run_sweep, sweep_markdown, parse_value
+    from ftx8_sim.sweep import SweepSpec, plot_sweep, run_sweep, sweep_markdown
     from ftx8_interfaces_py.config import ConfigError
+    from ftx8_interfaces_py.config_edit import parse_value
     from ftx8_sim.scenario import CONFIG_DIR
 
     def fail(msg):

@@ -76,9 +76,9 @@ def test_noise_bias_latency_statistics_and_seed(pp):
 
 
 def _noisy_config(tmp_path, **values):
-    from ftx8_sim.sweep import override_config
+    from ftx8_sim.study.configs import override_validated
     from ftx8_sim.scenario import CONFIG_DIR
-    return override_config(CONFIG_DIR, tmp_path / "cfg",
+    return override_validated(CONFIG_DIR, tmp_path / "cfg",
                            {f"sim.yaml:ftx8_sim.sensor.{k}": v for k, v in values.items()})
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from ftx8_sim.sweep import override_config
+from ftx8_sim.study.configs import override_validated as override_config
 from ftx8_sim import linearise as L
 from ftx8_sim.scenario import CONFIG_DIR
 

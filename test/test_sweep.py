@@ -1,4 +1,5 @@
-"""ftx8_sim.sweep: config copies with overridden keys, plant-only overrides, and the CLI main path."""
+"""ftx8_sim.sweep (a grid study of ftx8_sim.study) and the config copies it runs on: overridden keys,
+plant-only overrides, and the CLI main path."""
 import hashlib
 import json
 import math
@@ -10,8 +11,9 @@ import pytest
 
 from ftx8_sim import batch
 from ftx8_control.observer import ObserverParams
-from ftx8_sim.sweep import (SweepSpec, effective_values, override_config, parse_key, parse_value,
-                                run_sweep, validate_config_dir)
+from ftx8_interfaces_py.config_edit import parse_key, parse_value
+from ftx8_sim.study.configs import effective_values, override_validated as override_config, validate_config_dir
+from ftx8_sim.sweep import SweepSpec, run_sweep
 from ftx8_interfaces_py.config import ConfigError, load_section, load_yaml
 from ftx8_sim.scenario import CONFIG_DIR
 from ftx8_control.vehicle import VehicleParams

@@ -184,7 +184,7 @@ def override_config(config_dir_src, out_dir, overrides: Mapping[str, Any], *,
     nothing is created. ``out_dir`` must not exist or be empty; the source is only read. The edited
     line keeps its comment and alignment; if a value is not a one-line block entry the file is
     re-dumped without comments (noted in its first line). ``validate(out_dir)``, if given, then
-    checks the copy (``ftx8_sim.sweep`` loads it strictly, every scenario with its files); what it
+    checks the copy (``ftx8_sim.study.configs.validate_config_dir`` loads it strictly, every scenario with its files); what it
     raises removes the copy. Returns ``Path(out_dir)``.
     """
     src = Path(config_dir_src)

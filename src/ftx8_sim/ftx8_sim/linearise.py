@@ -432,19 +432,19 @@ def sweep(key: str, values: Sequence, case: str = "zb", controller: str = "aa", 
           eps: float = 1e-7, progress=None) -> list[tuple[object, Linearisation]]:
     """Linearise the loop for every value of one config key (``ftx8_sim.sweep`` key syntax).
 
-    Each value gets a config copy (``ftx8_sim.sweep.override_config`` into ``work_dir/value_<i>``).
+    Each value gets a config copy (``ftx8_sim.study.configs.override_validated`` into ``work_dir/value_<i>``).
     The operating point is the hold state of ``config_dir`` (the nominal run) unless ``own_hold``: a
     gain sweep then asks how the *same* hold responds to other gains, which also works beyond the
     onset, where a simulation of its own would diverge before reaching the hold. (The integrators'
     equilibria do not depend on their gains; with ``own_hold`` each value runs its own scenario.)
     Returns [(value, Linearisation)].
     """
-    from .sweep import override_config
+    from .study.configs import override_validated
     from ftx8_sim.scenario import CONFIG_DIR
 
     base = Path(config_dir) if config_dir is not None else CONFIG_DIR
     work = Path(work_dir)
-    dirs = [override_config(base, work / f"value_{i}", {key: v}) for i, v in enumerate(values)]
+    dirs = [override_validated(base, work / f"value_{i}", {key: v}) for i, v in enumerate(values)]
     op = None if own_hold else hold_state(case, controller, alpha, t_hold, base)
     out = []
     for i, (v, d) in enumerate(zip(values, dirs)):
