@@ -22,7 +22,7 @@ def _grid_axis(p: Parameter) -> list:
     if p.n == 1:
         return [math.sqrt(p.lo * p.hi) if p.log else 0.5 * (p.lo + p.hi)]
     u = np.linspace(0.0, 1.0, p.n)
-    return [_from_unit(p, x) for x in u]
+    return [_from_unit(p, float(x)) for x in u]
 
 
 def _from_unit(p: Parameter, u: float):
@@ -33,7 +33,13 @@ def _from_unit(p: Parameter, u: float):
         v = math.exp(math.log(p.lo) + u * (math.log(p.hi) - math.log(p.lo)))
     else:
         v = p.lo + u * (p.hi - p.lo)
-    return float(min(max(v, p.lo), p.hi))
+    v = float(min(max(v, p.lo), p.hi))
+    return int(round(v)) if _whole(p) else v
+
+
+def _whole(p: Parameter) -> bool:
+    """A config key with an integer nominal value, written as it is sampled: integer samples."""
+    return p.integer and p.kind == "key" and not p.scale
 
 
 def unit_points(study: Study) -> np.ndarray:
