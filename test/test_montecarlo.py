@@ -286,3 +286,18 @@ def test_a_failing_sample_is_recorded_and_the_study_goes_on(tmp_path, capsys):
     ok = [r for r in rows if not r["error"]]
     assert all(r["sim_s"] == 0.3 and r["diverged"] is False for r in ok)
     assert "1 with an error" in capsys.readouterr().out
+
+
+def test_shipped_study_files_are_valid_and_help_names_the_form(capsys):
+    ex = spec.load_study(ROOT / "studies" / "example.yaml")
+    assert yaml.safe_load((ROOT / "studies" / "example.yaml").read_text()) == ISSUE_FORM
+    assert len(sampling.runs(ex)) == 32
+    rb = spec.load_study(ROOT / "studies" / "robustness.yaml")
+    assert rb.samples >= 1000 and set(rb.cases) == {"yb", "zb"} and set(rb.controllers) == {"fa", "aa"}
+    assert (rb.param("alpha").lo, rb.param("alpha").hi) == (0.25, 4.0)
+    assert (rb.param("mass_scale").lo, rb.param("mass_scale").hi) == (0.8, 1.3) and rb.param("mass_scale").plant_only
+    with pytest.raises(SystemExit) as e:
+        montecarlo.main(["--help"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    assert "--scheduler" in out and "sampling: random" in out and "samples.parquet" in out

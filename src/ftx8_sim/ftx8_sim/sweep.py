@@ -37,6 +37,7 @@ from ftx8_interfaces_py.config_edit import parse_key
 from ftx8_sim.scenario import CASES, CONFIG_DIR
 from ftx8_sim.study import configs, driver, sampling
 from ftx8_sim.study.engine import Engine
+from ftx8_sim.study.runner import warm
 from ftx8_sim.study.spec import Study, study_from_dict
 from ftx8_sim.study.sweep_tables import METRICS, plot_sweep, sweep_markdown
 
@@ -174,7 +175,7 @@ def run_sweep(spec: SweepSpec, progress: Callable[[int, int, dict], None] | None
             records.append((task, rec))
             if progress is not None:
                 progress(len(records), len(tasks), rec)
-        with Engine(workers=min(spec.jobs, len(tasks))) as eng:
+        with Engine(workers=min(spec.jobs, len(tasks)), warm=warm) as eng:
             driver.execute(tasks, ctx, eng, on_entry)
         n_alpha, n_ctrl = len(spec.alphas), len(spec.controllers)
 

@@ -12,7 +12,7 @@ from typing import Callable, Sequence
 
 from . import configs, sampling, store
 from .engine import Engine
-from .runner import blank_record, run_task
+from .runner import blank_record, run_task, warm
 from .spec import Study
 
 __all__ = ["context", "execute", "run_study", "study_meta"]
@@ -64,7 +64,7 @@ def run_study(study: Study, out, *, workers: int = 2, scheduler: str | None = No
     try:
         if todo:
             with Engine(workers=workers, scheduler=scheduler, backend=backend,
-                        key_prefix=f"ftx8-{study.digest}") as eng:
+                        key_prefix=f"ftx8-{study.digest}", warm=warm) as eng:
                 desc = eng.describe()
                 ctx = context(study)
 

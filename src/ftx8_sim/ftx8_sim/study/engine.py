@@ -8,7 +8,9 @@ config snapshot is scattered once to every worker, not sent with each task. Resu
 they finish (:meth:`Engine.map_unordered`); their order is never used for anything but progress.
 
 ``backend="pool"``: a fork-based ``multiprocessing`` pool on this machine, the reference the engine's
-overhead is measured against (``scripts/bench_montecarlo.py``).
+overhead is measured against (``scripts/bench_montecarlo.py``). ``warm`` (a function) runs once in
+every Dask worker at the start (in the parent before a pool forks): the imports, and the compiled
+code, are loaded before the first run.
 """
 from __future__ import annotations
 
@@ -45,7 +47,7 @@ class Engine:
     """
 
     def __init__(self, workers: int = 2, scheduler: str | None = None, backend: str = "dask",
-                 key_prefix: str = "ftx8-run"):
+                 key_prefix: str = "ftx8-run", warm: Callable[[], Any] | None = None):
         if backend not in BACKENDS:
             raise ValueError(f"backend {backend!r}: expected one of {list(BACKENDS)}")
         if scheduler is not None and backend != "dask":
@@ -53,22 +55,30 @@ class Engine:
         if workers < 1:
             raise ValueError(f"workers = {workers!r}: must be >= 1")
         self.workers, self.scheduler, self.backend, self.key_prefix = workers, scheduler, backend, key_prefix
+        self.warm = warm
         self.client = self.cluster = self.pool = None
 
     # ---------------------------------------------------------------------------------- start/stop
     def __enter__(self) -> "Engine":
         if self.backend == "pool":
             return self
+        import dask.config
         from distributed import Client, LocalCluster
 
         if self.scheduler is None:
-            self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                        dashboard_address=None, memory_limit=0, silence_logs=logging.ERROR)
+            # the workers' statistical profiler samples the running thread's stack every 10 ms: for
+            # pure-Python runs it costs a large share of each run (bench_montecarlo.py), so it is off
+            with dask.config.set({"distributed.worker.profile.enabled": False}):
+                self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                            dashboard_address=None, memory_limit=0, silence_logs=logging.ERROR)
             self.client = Client(self.cluster)
+            self.client.wait_for_workers(self.workers, timeout=120)
         elif self.scheduler.endswith(".json") and Path(self.scheduler).is_file():
             self.client = Client(scheduler_file=self.scheduler, timeout="30s")
         else:
             self.client = Client(self.scheduler, timeout="30s")
+        if self.warm is not None:  # imports (and compiled code) loaded in every worker before the clock of the runs
+            self.client.run(self.warm)
         return self
 
     def __exit__(self, *exc) -> None:
@@ -109,6 +119,8 @@ class Engine:
             yield from self._map_dask(fn, tasks, ctx)
 
     def _map_pool(self, fn, tasks, ctx):
+        if self.warm is not None:  # forked workers inherit what the parent imported
+            self.warm()
         self.pool = mp.get_context("fork").Pool(min(self.workers, len(tasks)), initializer=_pool_init,
                                                 initargs=(fn, ctx))
         try:

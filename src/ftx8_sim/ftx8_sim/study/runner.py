@@ -38,7 +38,7 @@ import numpy as np
 
 from . import configs
 
-__all__ = ["run_task", "blank_record", "METRICS", "FLAG_COLUMNS", "flags"]
+__all__ = ["run_task", "warm", "blank_record", "METRICS", "FLAG_COLUMNS", "flags"]
 
 #: the Section 4.1 metrics of the batch record
 METRICS = ("MAE_a", "F_max", "F_MA", "xi_max")
@@ -91,6 +91,13 @@ def _blank() -> dict:
     out.update(t_c_start=float("nan"), t_c_end=float("nan"), sim_s=float("nan"))
     out.update(dict.fromkeys(FLAG_COLUMNS))
     return out
+
+
+def warm() -> None:
+    """Load what a run needs, imports and compiled code, by a 10-step run of the nominal y_b FA
+    scenario (an engine calls it once per worker before the first run)."""
+    from ftx8_sim import batch
+    batch.run("yb", "fa", 1.0, log=True, log_internals=False, t_end=0.01)
 
 
 def blank_record(task: dict, error: str) -> dict:
