@@ -30,6 +30,7 @@ THIRD_PARTY = {
     "matplotlib": ("python3-matplotlib", "matplotlib"),
     "mcap": ("python3-mcap", "mcap"),
     "mcap_ros2": ("python3-mcap-ros2-support", "mcap-ros2-support"),
+    "dask": ("python3-dask", "dask"),
     "distributed": ("python3-distributed", "distributed"),
     "pyarrow": ("python3-pyarrow", "pyarrow"),
 }

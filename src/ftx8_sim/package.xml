@@ -19,6 +19,7 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-dask</exec_depend>
   <exec_depend>python3-distributed</exec_depend>
   <exec_depend>python3-pyarrow</exec_depend>
 

@@ -20,8 +20,8 @@ setup(
     ],
     # rclpy and the message packages come from ROS (apt on a full install, the pinned
     # ros-* wheels in requirements.txt here), so they are not listed as pip requirements.
-    install_requires=["ftx8_interfaces_py", "ftx8_control", "numpy", "scipy", "matplotlib", "distributed",
-                      "pyarrow"],
+    install_requires=["ftx8_interfaces_py", "ftx8_control", "numpy", "scipy", "matplotlib", "dask",
+                      "distributed", "pyarrow"],
     zip_safe=True,
     maintainer="ftx8 developers",
     maintainer_email="ftx8@example.org",
