@@ -22,7 +22,7 @@ parameters:
       "sim.yaml:ftx8_sim.sensor.noise_v": 5.0e-3    # m/s
       "sim.yaml:ftx8_sim.sensor.noise_omega": 5.0e-3  # rad/s
       "sim.yaml:ftx8_sim.sensor.noise_w": 2.0       # rad/s
-  "sim.yaml:ftx8_sim.sensor.seed": {min: 1, max: 1000000, name: noise_seed}  # a realisation per point
+  "sim.yaml:ftx8_sim.sensor.seed": {min: 1, max: 1000000, name: noise_seed, map: false}  # a realisation per point
 fixed:
   "sim.yaml:ftx8_sim.sensor.enabled": true          # noise 0 then measures the true state
 maps:

@@ -175,7 +175,7 @@ TINY = {
     "parameters": {"alpha": {"min": 0.5, "max": 2.0},
                    MASS: {"min": 0.85, "max": 1.1, "plant_only": True},
                    "noise": {"min": 0.5, "max": 2.0, "keys": NOISE},
-                   "sim.yaml:ftx8_sim.sensor.seed": {"min": 1, "max": 100000, "name": "noise_seed"}},
+                   "sim.yaml:ftx8_sim.sensor.seed": {"min": 1, "max": 100000, "name": "noise_seed", "map": False}},
     "fixed": {"sim.yaml:ftx8_sim.sensor.enabled": True},
 }
 

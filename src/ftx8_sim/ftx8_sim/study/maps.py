@@ -192,6 +192,45 @@ def _med(v) -> str:
     return "-" if not v else f"{float(np.median(v)):.3g}"
 
 
+def _unit(p, v):
+    """Position of ``v`` in the range of ``p`` (0..1; log-scaled for a log parameter)."""
+    if p.lo is None or not _fin(v):
+        return None
+    if p.log:
+        return (math.log(v) - math.log(p.lo)) / (math.log(p.hi) - math.log(p.lo))
+    return (v - p.lo) / (p.hi - p.lo)
+
+
+#: half-width of the neighbourhood of a paper point, as a fraction of each parameter's range
+NEAR = 0.2
+
+
+def _near_paper(study: Study, rows: Sequence[dict]) -> list[str]:
+    """Per case and paper alpha (the others nominal): the sample pairs within NEAR of it in every
+    ranged parameter, their stable share and median AA/FA ratios."""
+    from ftx8_sim.scenario import load_scenario
+    ranged = [p for p in study.parameters if p.lo is not None and p.mapped]
+    alpha = next((p for p in ranged if p.label == "alpha"), None)
+    if alpha is None or not set(study.controllers) >= {"fa", "aa"} or any(not _fin(p.nominal) for p in ranged):
+        return []
+    out = [f"## near the paper's points (every parameter within {NEAR:.0%} of its range of the point; "
+           "the others at their nominal values)", "",
+           "| case | alpha | pairs | FA stable | AA stable | " + " | ".join(f"{m} AA/FA" for m in METRICS) + " |",
+           "|---|---|---|---|---|" + "---|" * len(METRICS)]
+    for case in study.cases:
+        both = pairs_by_sample(rows, case)
+        for a in load_scenario(case, config_dir=study.config_dir).alphas:
+            centre = {p.name: (a if p is alpha else p.nominal) for p in ranged}
+            sel = [(f, g) for f, g in both
+                   if all(_unit(p, f[p.name]) is not None and abs(_unit(p, f[p.name]) - _unit(p, centre[p.name])) <= NEAR
+                          for p in ranged)]
+            st = [(f, g) for f, g in sel if stable(f) and stable(g)]
+            cells = [_med([ratio(f, g, m) for f, g in st]) for m in METRICS]
+            out.append(f"| {case} | {a:g} | {len(sel)} | {_pct(sum(stable(f) for f, _ in sel), len(sel))} | "
+                       f"{_pct(sum(stable(g) for _, g in sel), len(sel))} | " + " | ".join(cells) + " |")
+    return out + [""]
+
+
 def summary_markdown(study: Study, rows: Sequence[dict]) -> str:
     """Counts, stable fractions and AA/FA ratios overall and binned by one parameter at a time."""
     lines = [f"# {study.title or 'Study'}: summary", "",
@@ -226,8 +265,9 @@ def summary_markdown(study: Study, rows: Sequence[dict]) -> str:
                 cells += [_med(rs), _pct(sum(1 for x in rs if x < 1), len(rs))]
             lines.append(f"| {case} | {len(both)} | " + " | ".join(cells) + " |")
         lines.append("")
+    lines += _near_paper(study, rows)
     for p in study.parameters:
-        if p.values is not None and not all(_fin(v) for v in p.values):
+        if not p.mapped or (p.values is not None and not all(_fin(v) for v in p.values)):
             continue
         lines += [f"## by {p.name}" + (f" (nominal {p.nominal:g})" if _fin(p.nominal) else ""), ""]
         head = "| case | " + p.name + " cell | pairs | FA stable | AA stable | MAE_a AA/FA | AA better (MAE_a) |"

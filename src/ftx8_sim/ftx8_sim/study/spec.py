@@ -35,7 +35,8 @@ Its distribution: ``{min, max}`` (uniform; ``log: true`` log-uniform, and log-sp
 ``values: [...]`` (a discrete set); on a grid ``n: N`` points between min and max (default:
 ``samples`` ** (1 / number of parameters), which must then be a whole number). ``scale: true``
 makes the sampled number a factor on the nominal value (mass error 0.8..1.3 = -20 %..+30 %).
-``name:`` sets the table column (default: the key's last component). A config key whose nominal
+``name:`` sets the table column (default: the key's last component); ``map: false`` leaves a
+parameter off the maps and the summary (a noise seed). A config key whose nominal
 value is an integer gets integer values (rounded).
 
 Every error is a :class:`~ftx8_interfaces_py.config.ConfigError` naming the file, the key, the value
@@ -63,7 +64,7 @@ SAMPLINGS = ("grid", "random", "lhs")
 SCENARIO_KEYS = ("alpha", "T_approach", "T_arr", "psi0", "dt")
 _TOP = {"samples", "sampling", "seed", "seeds", "cases", "controllers", "t_end", "parameters", "fixed",
         "config_dir", "flags", "maps", "title"}
-_PARAM = {"min", "max", "values", "n", "log", "scale", "plant_only", "keys", "name", "nominal"}
+_PARAM = {"min", "max", "values", "n", "log", "scale", "plant_only", "keys", "name", "nominal", "map"}
 _FLAGS = {"diverge_m": 0.5, "tilt_rad": 1.0}
 
 
@@ -91,6 +92,7 @@ class Parameter:
     integer: bool = False
     nominal: Any = None
     base: tuple = ()                # nominal config values of the targets (for scale)
+    mapped: bool = True             # on the maps and in the summary (false: e.g. a noise seed)
 
     def assignments(self, v) -> dict[str, Any]:
         """Config key -> value written for sampled value ``v`` (empty for a scenario key)."""
@@ -170,7 +172,7 @@ def _parse_param(label: str, spec, path, config_dir, plant_files, sampling) -> P
     unknown = sorted(set(spec) - _PARAM)
     if unknown:
         raise _err(path, f"{where}.{unknown[0]}", spec[unknown[0]], f"unknown key; expected one of {sorted(_PARAM)}")
-    for b in ("log", "scale", "plant_only"):
+    for b in ("log", "scale", "plant_only", "map"):
         if b in spec and not isinstance(spec[b], bool):
             raise _err(path, f"{where}.{b}", spec[b], "expected true or false")
     if ":" in label:
@@ -282,7 +284,8 @@ def _parse_param(label: str, spec, path, config_dir, plant_files, sampling) -> P
     if not isinstance(name, str) or not name:
         raise _err(path, f"{where}.name", name, "expected a non-empty string")
     p = Parameter(label=label, name=name, kind=kind, targets=targets, lo=lo, hi=hi, values=values, n=n,
-                  log=log, scale=scale, plant_only=plant_only, integer=integer, nominal=nominal, base=tuple(base))
+                  log=log, scale=scale, plant_only=plant_only, integer=integer, nominal=nominal, base=tuple(base),
+                  mapped=bool(spec.get("map", True)))
     _check_ends(p, path, where, config_dir)
     return p
 
@@ -425,7 +428,7 @@ def study_from_dict(doc: Mapping, path="<study>", config_dir=None) -> Study:
     maps = doc.get("maps", {}) or {}
     if not isinstance(maps, Mapping) or set(maps) - {"pairs", "bins"}:
         raise _err(path, "maps", maps, "expected a mapping with pairs: [[p, q], ...] and bins: N")
-    numeric = [p.name for p in params if p.values is None or all(_num(v) for v in p.values)]
+    numeric = [p.name for p in params if p.mapped and (p.values is None or all(_num(v) for v in p.values))]
     pairs = maps.get("pairs")
     if pairs is None:
         pairs = [(a, b) for i, a in enumerate(numeric) for b in numeric[i + 1:]]
