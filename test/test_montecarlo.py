@@ -128,7 +128,7 @@ def test_another_study_into_a_results_dir_is_refused(tmp_path, capsys):
 def _log(n=1000, dt=1e-3):
     t = np.arange(n) * dt
     p = np.zeros((n, 3))
-    return dict(t=t, p_n=p, r=np.zeros((n, 4)), eta=np.zeros((n, 3)), omega=np.full((n, 8), 900.0),
+    return dict(t=t, p_n=p, r=np.zeros((n, 4)), q_sp=np.zeros((n, 4)), eta=np.zeros((n, 3)), omega=np.full((n, 8), 900.0),
                 omega_cmd=np.full((n, 8), 900.0), f_T_n=np.zeros((n, 3)))
 
 
@@ -155,9 +155,12 @@ def test_flags_from_a_log():
     L["omega_cmd"][600, 2] = np.nan                      # 0.101 s
     assert flags(L, pp, s0, lim)["failsafe"] is True
     L = _log()
-    L["p_n"][800:, 0] = 0.6                              # after arrival, 0.6 m from the reference
+    L["p_n"][800:, 0] = 0.6                              # after arrival, 0.6 m from the setpoint
     f = flags(L, pp, s0, lim)
-    assert f["diverged"] is True and f["e_p_max"] == pytest.approx(0.6)
+    assert f["diverged"] is True and f["e_p_max"] == pytest.approx(0.6) and f["drift_max"] == 0.0
+    L["q_sp"][800:, 0] = 0.6                             # the setpoint went with it: drift, not divergence
+    f = flags(L, pp, s0, lim)
+    assert f["diverged"] is False and f["e_p_max"] == 0.0 and f["drift_max"] == pytest.approx(0.6)
     L = _log()
     L["p_n"][100:200, 0] = 1.4                           # before arrival: within the start ball + 0.5 m
     assert flags(L, pp, s0, lim)["diverged"] is False

@@ -240,8 +240,9 @@ def summary_markdown(study: Study, rows: Sequence[dict]) -> str:
     errs = [r for r in rows if r.get("error")]
     lines += [f"Runs with an error: {len(errs)} (of which diverged: "
               f"{sum(1 for r in errs if r.get('diverged'))}).", "",
-              "| case | controller | runs | stable | diverged | failsafe | force limit | rotor sat. > 0 |",
-              "|---|---|---|---|---|---|---|---|"]
+              "| case | controller | runs | stable | diverged | failsafe | force limit | rotor sat. > 0 | "
+              "setpoint drift > 0.1 m |",
+              "|---|---|---|---|---|---|---|---|---|"]
     for case in study.cases:
         for c in study.controllers:
             rc = [r for r in rows if r["case"] == case and r["controller"] == c]
@@ -249,7 +250,8 @@ def summary_markdown(study: Study, rows: Sequence[dict]) -> str:
                          f"{_pct(sum(1 for r in rc if r.get('diverged')), len(rc))} | "
                          f"{_pct(sum(1 for r in rc if r.get('failsafe')), len(rc))} | "
                          f"{_pct(sum(1 for r in rc if r.get('force_limit')), len(rc))} | "
-                         f"{_pct(sum(1 for r in rc if (r.get('rotor_sat_s') or 0) > 0), len(rc))} |")
+                         f"{_pct(sum(1 for r in rc if (r.get('rotor_sat_s') or 0) > 0), len(rc))} | "
+                         f"{_pct(sum(1 for r in rc if _fin(r.get('drift_max')) and r['drift_max'] > 0.1), len(rc))} |")
     lines.append("")
     if set(study.controllers) >= {"fa", "aa"}:
         lines += ["AA/FA ratios over the sample pairs where both runs finished and are stable (median; "

@@ -9,13 +9,17 @@ the study.
 
 Flags (not in the paper; computed from the run's log, the thresholds in the study's ``flags``):
 
-* ``diverged``: the run left the controlled regime: a non-finite state or command (the plant or a
-  control block then refuses it and the run stops with that ``error``); after arrival (t >= T_arr,
-  the reference then holds the beam tip) the position more than ``diverge_m`` from the reference r;
-  at any time more than ``diverge_m`` outside the ball about the beam tip p_T0 that holds the start
-  (the approach lags its quintic reference by up to about a metre by design: the position MRAC's
-  reference model); or roll/pitch beyond ``tilt_rad``. ``e_p_max`` (m, after arrival) and
-  ``tilt_max`` (rad) are the measured maxima.
+* ``diverged``: the loop lost control: a non-finite state or command (the plant or a control block
+  then refuses it and the run stops with that ``error``); after arrival (t >= T_arr) the position
+  more than ``diverge_m`` from the compliant setpoint q_sp the position loop is given; at any time
+  more than ``diverge_m`` outside the ball about the beam tip p_T0 that holds the start (the
+  approach lags its quintic reference by up to about a metre by design: the position MRAC's
+  reference model); or roll/pitch beyond ``tilt_rad``. ``e_p_max`` (m, |p_n - q_sp| after
+  arrival) and ``tilt_max`` (rad) are the measured maxima.
+* ``drift_max`` (m): the largest |q_sp - r| after arrival, how far the admittance moved the setpoint
+  from the reference (FA: by f_hat / K, so a plant-mass error the observer reads as a contact force
+  moves it by Delta m g / K, 0.7 m for +30 % at K = 4 N/m; not a loss of control, but the task is
+  not done).
 * ``force_limit``: the contact force reached the limit F_max,c of sim.yaml (eq. (9)'s clamp);
   ``force_limit_s``: the time it spent there (s).
 * ``rotor_sat_s``: time (s) with at least one rotor command at w_min or w_max (vehicle.yaml).
@@ -42,7 +46,8 @@ __all__ = ["run_task", "warm", "blank_record", "METRICS", "FLAG_COLUMNS", "flags
 
 #: the Section 4.1 metrics of the batch record
 METRICS = ("MAE_a", "F_max", "F_MA", "xi_max")
-FLAG_COLUMNS = ("diverged", "force_limit", "force_limit_s", "rotor_sat_s", "failsafe", "e_p_max", "tilt_max")
+FLAG_COLUMNS = ("diverged", "force_limit", "force_limit_s", "rotor_sat_s", "failsafe", "e_p_max", "tilt_max",
+                "drift_max")
 #: the simulator node's default input hold (scripts/launch.py --hold-s) before its failsafe
 FAILSAFE_HOLD_S = 0.1
 
@@ -60,9 +65,10 @@ def flags(L: dict, pp, sc, limits: dict) -> dict:
     scenario ``sc``."""
     vp = pp.vehicle
     dt = sc.dt
-    p_n, r = L["p_n"], L["r"][:, :3]
+    p_n, r, q_sp = L["p_n"], L["r"][:, :3], L["q_sp"][:, :3]
     after = L["t"] >= sc.T_arr
-    e_p = np.linalg.norm(p_n[after] - r[after], axis=1) if after.any() else np.full(1, np.nan)
+    e_p = np.linalg.norm(p_n[after] - q_sp[after], axis=1) if after.any() else np.full(1, np.nan)
+    drift = np.linalg.norm(q_sp[after] - r[after], axis=1) if after.any() else np.full(1, np.nan)
     p_T0 = np.asarray(sc.p_T0)
     radius = float(np.linalg.norm(np.asarray(sc.p_start) - p_T0)) + limits["diverge_m"]
     d_T = np.linalg.norm(p_n - p_T0, axis=1)
@@ -83,7 +89,8 @@ def flags(L: dict, pp, sc, limits: dict) -> dict:
         diverged=bool(not finite or outside or far or not (t_max <= limits["tilt_rad"])),
         force_limit=bool(at_limit.any()), force_limit_s=float(at_limit.sum() * dt),
         rotor_sat_s=float(sat.sum() * dt), failsafe=bool(_longest_run(bad_cmd) * dt > FAILSAFE_HOLD_S),
-        e_p_max=e_max, tilt_max=t_max)
+        e_p_max=e_max, tilt_max=t_max,
+        drift_max=float(np.nanmax(drift)) if np.isfinite(drift).any() else float("nan"))
 
 
 def _blank() -> dict:
