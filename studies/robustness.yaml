@@ -1,7 +1,9 @@
-# The first robustness map (docs/beyond.md section 9): beam scaling, plant-mass error, observer
-# bandwidth and sensor noise together, both cases, FA and AA, full 40-s Section 4 scenarios.
+# The first robustness map (docs/beyond.md section 9), part 1: beam scaling, plant-mass error and
+# observer bandwidth together, both cases, FA and AA, full 40-s Section 4 scenarios, sensor model off
+# (the true state, as the paper; the compiled fused batch loop). Part 2 with sensor noise:
+# studies/robustness_noise.yaml.
 #   .venv/bin/python scripts/montecarlo.py studies/robustness.yaml --out results/robustness --workers 2
-title: Robustness map over alpha, mass error, K_F and sensor noise
+title: Robustness map over alpha, mass error and K_F
 samples: 1000             # points; x 2 cases x 2 controllers = 4000 runs
 sampling: lhs
 seed: 16
@@ -13,18 +15,5 @@ parameters:
   "vehicle.yaml:/**.vehicle.mass":                  # the plant's mass / Table 1's 0.95 kg: -20 % .. +30 %
     {min: 0.8, max: 1.3, scale: true, plant_only: true, name: mass_scale}
   "control.yaml:observer.observer.K_F": {min: 0.5, max: 200.0, log: true}   # observer bandwidth, 1/s
-  noise:                                            # x the stand-in bridge's noise (docs/beyond.md 6)
-    min: 0.0
-    max: 3.0
-    keys:
-      "sim.yaml:ftx8_sim.sensor.noise_p": 1.0e-3    # m
-      "sim.yaml:ftx8_sim.sensor.noise_att": 2.0e-3  # rad
-      "sim.yaml:ftx8_sim.sensor.noise_v": 5.0e-3    # m/s
-      "sim.yaml:ftx8_sim.sensor.noise_omega": 5.0e-3  # rad/s
-      "sim.yaml:ftx8_sim.sensor.noise_w": 2.0       # rad/s
-  "sim.yaml:ftx8_sim.sensor.seed": {min: 1, max: 1000000, name: noise_seed, map: false}  # a realisation per point
-fixed:
-  "sim.yaml:ftx8_sim.sensor.enabled": true          # noise 0 then measures the true state
 maps:
-  pairs: [[alpha, mass_scale], [alpha, K_F], [alpha, noise], [mass_scale, K_F], [mass_scale, noise], [K_F, noise]]
   bins: 8

@@ -299,8 +299,23 @@ def test_shipped_study_files_are_valid_and_help_names_the_form(capsys):
     assert rb.samples >= 1000 and set(rb.cases) == {"yb", "zb"} and set(rb.controllers) == {"fa", "aa"}
     assert (rb.param("alpha").lo, rb.param("alpha").hi) == (0.25, 4.0)
     assert (rb.param("mass_scale").lo, rb.param("mass_scale").hi) == (0.8, 1.3) and rb.param("mass_scale").plant_only
+    rn = spec.load_study(ROOT / "studies" / "robustness_noise.yaml")
+    assert rn.param("noise").kind == "group" and dict(rn.fixed)["sim.yaml:ftx8_sim.sensor.enabled"] is True
     with pytest.raises(SystemExit) as e:
         montecarlo.main(["--help"])
     assert e.value.code == 0
     out = capsys.readouterr().out
     assert "--scheduler" in out and "sampling: random" in out and "samples.parquet" in out
+
+
+def test_a_second_process_on_the_same_directory_is_refused(tmp_path, capsys):
+    from ftx8_sim.study import store
+    p = _write(tmp_path, ISSUE_FORM)
+    out = tmp_path / "out"
+    out.mkdir()
+    st = spec.load_study(p)
+    store.check_study_dir(out, __import__("ftx8_sim.study.driver", fromlist=["x"]).study_meta(st, sampling.runs(st)))
+    with store.DirLock(out):
+        assert montecarlo.main([str(p), "--out", str(out)]) == 2
+    assert "another study process is running" in capsys.readouterr().err
+    assert not (out / "runs.jsonl").exists()

@@ -22,7 +22,7 @@ from ftx8_interfaces_py import config_edit
 from ftx8_interfaces_py.config import ConfigError, load_yaml
 from ftx8_interfaces_py.config_edit import parse_key
 
-__all__ = ["validate_config_dir", "override_validated", "effective_values", "nominal_value", "snapshot",
+__all__ = ["validate_config_dir", "override_validated", "effective_values", "file_values", "nominal_value", "snapshot",
            "materialise", "run_dirs"]
 
 
@@ -72,6 +72,22 @@ def effective_values(key: str, sc, pp, cp) -> tuple[Any, Any]:
     if k.index is not None:
         plant = plant[k.index] if isinstance(plant, list) else None
         chain = chain[k.index] if isinstance(chain, list) else None
+    return plant, chain
+
+
+def file_values(key: str, sc, config_dir, plant_config_dir=None) -> tuple[Any, Any]:
+    """(value in the file the plant reads, value in the file the controllers read) for ``key``
+    (None where that side reads no such file): the plant reads the scenario's vehicle and sim files
+    from ``plant_config_dir`` (default ``config_dir``), the controllers its vehicle and control files
+    from ``config_dir`` (``ftx8_sim.batch.setup``), both the scenario. What the strict loaders then
+    load from them (:func:`effective_values` reads the loaded objects; this reads only the files)."""
+    k = parse_key(key)
+    pdir = config_dir if plant_config_dir is None else plant_config_dir
+    if k.file.startswith("scenarios/"):
+        v = nominal_value(config_dir, key)
+        return v, v
+    plant = nominal_value(pdir, key) if k.file in (sc.vehicle_file, sc.sim_file) else None
+    chain = nominal_value(config_dir, key) if k.file in (sc.vehicle_file, sc.control_file) else None
     return plant, chain
 
 

@@ -55,6 +55,11 @@ def run_study(study: Study, out, *, workers: int = 2, scheduler: str | None = No
     out = Path(out)
     tasks = sampling.runs(study)
     resumed = store.check_study_dir(out, study_meta(study, tasks))
+    with store.DirLock(out):
+        return _run_locked(study, out, tasks, resumed, workers, scheduler, backend, progress, maps)
+
+
+def _run_locked(study, out, tasks, resumed, workers, scheduler, backend, progress, maps) -> dict:
     log = store.RunLog(out / "runs.jsonl").load()
     todo = [t for t in tasks if t["run"] not in log.done]
     names = [p.name for p in study.parameters]

@@ -70,7 +70,7 @@ class Engine:
             # pure-Python runs it costs a large share of each run (bench_montecarlo.py), so it is off
             with dask.config.set({"distributed.worker.profile.enabled": False}):
                 self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                            dashboard_address=None, memory_limit=0, silence_logs=logging.ERROR)
+                                            dashboard_address=":0", memory_limit=0, silence_logs=logging.ERROR)
             self.client = Client(self.cluster)
             self.client.wait_for_workers(self.workers, timeout=120)
         elif self.scheduler.endswith(".json") and Path(self.scheduler).is_file():

@@ -117,10 +117,13 @@ def blank_record(task: dict, error: str) -> dict:
 def run_task(task: dict, ctx: dict) -> dict:
     """Run one study run. ``task``: one entry of :func:`ftx8_sim.study.sampling.runs`; ``ctx``:
     ``files`` (config snapshot), ``t_end``, ``flags`` (thresholds), ``effective`` ([config key,
-    column] pairs whose plant and controller values to report as ``<column>.plant`` / ``.chain``). Returns ``{"run", "record", "wall_s", "worker"}``."""
+    column] pairs whose plant and controller values to report as ``<column>.plant`` / ``.chain``:
+    the values in the files each side reads, :func:`.configs.file_values`). Returns ``{"run", "record", "wall_s", "worker"}``."""
     from ftx8_sim import batch
+    from ftx8_sim import plant as plant_mod
     from ftx8_control.checks import BadInputError
     from ftx8_sim.plant import PlantInputError
+    from ftx8_sim.scenario import load_scenario
 
     t0 = time.perf_counter()
     rec = _blank()
@@ -132,11 +135,12 @@ def run_task(task: dict, ctx: dict) -> dict:
     try:
         base = configs.materialise(ctx["files"])
         cfg, plant_cfg = configs.run_dirs(base, work, task["common"], task["plant"])
-        sc, pp, cp = batch.setup(task["case"], task["controller"], task["alpha"], cfg,
-                                 plant_config_dir=plant_cfg, **over)
+        sc = load_scenario(task["case"], alpha=task["alpha"], config_dir=cfg, **over)
         rec["alpha"] = float(sc.alpha)
         for key, col in ctx.get("effective", ()):
-            rec[f"{col}.plant"], rec[f"{col}.chain"] = configs.effective_values(key, sc, pp, cp)
+            rec[f"{col}.plant"], rec[f"{col}.chain"] = configs.file_values(key, sc, cfg, plant_cfg)
+        pp = plant_mod.load_plant_params(sc.path("vehicle_file", plant_cfg or cfg), sc.path("sim_file", plant_cfg or cfg),
+                                         a_b=sc.a_b, alpha=sc.alpha, p_T0=sc.p_T0)
         r, L = batch.run(task["case"], task["controller"], task["alpha"], log=True, log_internals=False,
                          config_dir=cfg, plant_config_dir=plant_cfg, **over)
         for m in METRICS:

@@ -21,7 +21,7 @@ from typing import Sequence
 
 from ftx8_interfaces_py.config import ConfigError
 
-__all__ = ["RunLog", "check_study_dir", "write_table", "read_table", "COLUMNS_HEAD"]
+__all__ = ["RunLog", "DirLock", "check_study_dir", "write_table", "read_table", "COLUMNS_HEAD"]
 
 #: identifying columns first, in this order
 COLUMNS_HEAD = ("run", "sample", "point", "seed", "case", "controller")
@@ -78,6 +78,32 @@ class RunLog:
         if self._fh is not None:
             self._fh.close()
             self._fh = None
+
+
+class DirLock:
+    """An exclusive ``flock`` on ``DIR/.lock`` while a study runs into ``DIR``: a second
+    ``montecarlo.py`` on the same directory is refused (ConfigError) instead of running the same
+    runs again beside the first. Released when the process ends, however it ends."""
+
+    def __init__(self, out: Path):
+        self.path = Path(out) / ".lock"
+        self.fh = None
+
+    def __enter__(self) -> "DirLock":
+        import fcntl
+        self.fh = open(self.path, "a")
+        try:
+            fcntl.flock(self.fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self.fh.close()
+            self.fh = None
+            raise ConfigError(f"{self.path.parent}: another study process is running into this directory") from None
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.fh is not None:
+            self.fh.close()
+            self.fh = None
 
 
 def check_study_dir(out: Path, meta: dict) -> bool:
