@@ -48,6 +48,9 @@ def main(argv=None) -> int:
     ap.add_argument("--config-dir", type=Path, help="nominal config directory (default: the study's config_dir "
                     "or the repo's config/)")
     ap.add_argument("--no-maps", action="store_true", help="write the table only")
+    ap.add_argument("--report-only", action="store_true",
+                    help="run nothing: write the table, maps and summary of the runs already in --out "
+                         "(e.g. of a study stopped before its end)")
     args = ap.parse_args(argv)
 
     from ftx8_interfaces_py.config import ConfigError
@@ -85,8 +88,11 @@ def main(argv=None) -> int:
                   f"({i / el:.2f} runs/s)", flush=True)
 
     try:
-        summ = driver.run_study(study, args.out, workers=args.workers, scheduler=args.scheduler,
-                                progress=progress, maps=not args.no_maps)
+        if args.report_only:
+            summ = driver.report_only(study, args.out)
+        else:
+            summ = driver.run_study(study, args.out, workers=args.workers, scheduler=args.scheduler,
+                                    progress=progress, maps=not args.no_maps)
     except ConfigError as exc:
         return fail(exc)
     except OSError as exc:

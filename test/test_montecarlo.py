@@ -262,6 +262,11 @@ def test_resume_after_a_kill_runs_each_sample_once(tmp_path):
             proc.wait()
     before = [json.loads(x) for x in log.read_text().splitlines() if x.strip().endswith("}")]
     assert 3 <= len(before) < 10
+    # the runs that finished can be reported as they are (nothing is run)
+    assert montecarlo.main([str(p), "--out", str(out), "--report-only"]) == 0
+    assert len(read_table(out / "samples.parquet")) == len(log.read_text().splitlines())
+    assert "stopped before its end" in (out / "summary.md").read_text()
+    before = [json.loads(x) for x in log.read_text().splitlines()]  # a line cut by the kill is gone now
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stdout + res.stderr
     after = [json.loads(x) for x in log.read_text().splitlines()]

@@ -15,7 +15,7 @@ from .engine import Engine
 from .runner import blank_record, run_task, warm
 from .spec import Study
 
-__all__ = ["context", "execute", "run_study", "study_meta"]
+__all__ = ["context", "execute", "run_study", "study_meta", "write_report", "report_only"]
 
 
 def context(study: Study, effective: Sequence[tuple[str, str]] | None = None) -> dict:
@@ -85,11 +85,34 @@ def _run_locked(study, out, tasks, resumed, workers, scheduler, backend, progres
         store.write_table(out / "samples.parquet", tasks, log, names)
     wall = time.perf_counter() - t0
     failed = sum(1 for e in log.done.values() if e["record"].get("error"))
-    figs = []
-    if maps and len(log.done) == len(tasks):
-        from . import maps as maps_mod
-        rows = store.read_table(out / "samples.parquet")
-        figs = maps_mod.write_maps(study, rows, out)
-        (out / "summary.md").write_text(maps_mod.summary_markdown(study, rows))
+    figs = write_report(study, out) if maps and len(log.done) == len(tasks) else []
     return dict(runs=len(tasks), done=len(log.done), new=new, skipped=len(tasks) - len(todo), failed=failed,
                 resumed=resumed, wall_s=wall, engine=desc, figures=figs, duplicates=log.duplicates)
+
+
+def write_report(study: Study, out) -> list[Path]:
+    """Maps and ``summary.md`` from ``out/samples.parquet`` (the runs that finished)."""
+    from . import maps as maps_mod
+    out = Path(out)
+    rows = store.read_table(out / "samples.parquet")
+    figs = maps_mod.write_maps(study, rows, out)
+    (out / "summary.md").write_text(maps_mod.summary_markdown(study, rows))
+    return figs
+
+
+def report_only(study: Study, out) -> dict:
+    """Table, maps and summary of the runs already in ``out`` (a study stopped before its end: the
+    summary then counts only those); nothing is run."""
+    out = Path(out)
+    tasks = sampling.runs(study)
+    if not (out / "study.json").exists():
+        from ftx8_interfaces_py.config import ConfigError
+        raise ConfigError(f"{out}: no study.json: nothing to report")
+    store.check_study_dir(out, study_meta(study, tasks))
+    with store.DirLock(out):
+        log = store.RunLog(out / "runs.jsonl").load()
+        store.write_table(out / "samples.parquet", tasks, log, [p.name for p in study.parameters])
+        figs = write_report(study, out)
+    failed = sum(1 for e in log.done.values() if e["record"].get("error"))
+    return dict(runs=len(tasks), done=len(log.done), new=0, skipped=len(log.done), failed=failed, resumed=True,
+                wall_s=0.0, engine="", figures=figs, duplicates=log.duplicates)

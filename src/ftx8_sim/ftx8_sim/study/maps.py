@@ -233,8 +233,12 @@ def _near_paper(study: Study, rows: Sequence[dict]) -> list[str]:
 
 def summary_markdown(study: Study, rows: Sequence[dict]) -> str:
     """Counts, stable fractions and AA/FA ratios overall and binned by one parameter at a time."""
+    n_all = study.samples * len(study.seeds or (None,)) * len(study.cases) * len(study.controllers)
     lines = [f"# {study.title or 'Study'}: summary", "",
-             f"{len(rows)} runs ({study.samples} points x {len(study.seeds or (None,))} seeds x "
+             f"{len(rows)} runs" + (f" of the study's {n_all} (stopped before its end: runs 0..{len(rows) - 1}, "
+                                    f"the first {len(rows) // (len(study.cases) * len(study.controllers))} points "
+                                    "in id order)" if len(rows) < n_all else "") +
+             f" ({study.samples} points x {len(study.seeds or (None,))} seeds x "
              f"{len(study.cases)} cases x {len(study.controllers)} controllers), sampling {study.sampling}, "
              f"seed {study.seed}, t_end {study.t_end or 'scenario'} s.", ""]
     errs = [r for r in rows if r.get("error")]
