@@ -8,6 +8,9 @@ From the table (:mod:`.store`), per case:
 * ``stable_<case>.png``: the fraction of stable runs per cell, one row per controller (stable: no
   error, not diverged, no failsafe; see :mod:`.runner`).
 
+A run without contact (the arm never touched the beam: no T_c, NaN metrics) or whose FA value is 0
+has no ratio; the summary counts them ("no contact").
+
 The paper's operating point (every parameter nominal, alpha = 1) is a star; where a pair includes
 alpha, the paper's other alphas of that case (Tables 3, 4) are circles. A parameter with few
 distinct values (a grid) gets one cell per value, otherwise ``bins`` equal cells (log-spaced for a
@@ -244,15 +247,16 @@ def summary_markdown(study: Study, rows: Sequence[dict]) -> str:
     errs = [r for r in rows if r.get("error")]
     lines += [f"Runs with an error: {len(errs)} (of which diverged: "
               f"{sum(1 for r in errs if r.get('diverged'))}).", "",
-              "| case | controller | runs | stable | diverged | failsafe | force limit | rotor sat. > 0 | "
-              "setpoint drift > 0.1 m |",
-              "|---|---|---|---|---|---|---|---|---|"]
+              "| case | controller | runs | stable | diverged | failsafe | no contact | force limit | "
+              "rotor sat. > 0 | setpoint drift > 0.1 m |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
     for case in study.cases:
         for c in study.controllers:
             rc = [r for r in rows if r["case"] == case and r["controller"] == c]
             lines.append(f"| {case} | {c.upper()} | {len(rc)} | {_pct(sum(map(stable, rc)), len(rc))} | "
                          f"{_pct(sum(1 for r in rc if r.get('diverged')), len(rc))} | "
                          f"{_pct(sum(1 for r in rc if r.get('failsafe')), len(rc))} | "
+                         f"{_pct(sum(1 for r in rc if not r.get('error') and not _fin(r.get('MAE_a'))), len(rc))} | "
                          f"{_pct(sum(1 for r in rc if r.get('force_limit')), len(rc))} | "
                          f"{_pct(sum(1 for r in rc if (r.get('rotor_sat_s') or 0) > 0), len(rc))} | "
                          f"{_pct(sum(1 for r in rc if _fin(r.get('drift_max')) and r['drift_max'] > 0.1), len(rc))} |")
