@@ -3,7 +3,7 @@
 # sensor model), about 25x the cost of a run of part 1, hence fewer points.
 #   .venv/bin/python scripts/montecarlo.py studies/robustness_noise.yaml --out results/robustness_noise --workers 2
 title: Robustness map over alpha, mass error, K_F and sensor noise
-samples: 40               # points; x 2 cases x 2 controllers = 160 runs
+samples: 12               # points; x 2 cases x 2 controllers = 48 runs
 sampling: lhs
 seed: 17
 cases: [yb, zb]
@@ -26,4 +26,4 @@ parameters:
 fixed:
   "sim.yaml:ftx8_sim.sensor.enabled": true          # noise 0 then measures the true state
 maps:
-  bins: 4
+  bins: 3
