@@ -112,11 +112,14 @@ def _marks(study: Study, case: str, px: str, py: str):
 
 
 def _panel(ax, study, case, px, py, ex, ey, Z, lx, ly, **kw):
+    from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
     m = ax.pcolormesh(ex, ey, np.ma.masked_invalid(Z), shading="flat", **kw)
-    if lx:
-        ax.set_xscale("log")
-    if ly:
-        ax.set_yscale("log")
+    for log, axis, set_scale in ((lx, ax.xaxis, ax.set_xscale), (ly, ax.yaxis, ax.set_yscale)):
+        if log:
+            set_scale("log")
+            axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+            axis.set_major_formatter(FormatStrFormatter("%g"))
+            axis.set_minor_formatter(NullFormatter())
     for x, y, op in _marks(study, case, px, py):
         ax.plot([x], [y], marker="*" if op else "o", ms=14 if op else 8, mfc="white" if op else "none",
                 mec="black", mew=1.5, ls="none", label="operating point" if op else "paper's alphas")
@@ -142,7 +145,7 @@ def write_maps(study: Study, rows: Sequence[dict], out) -> list[Path]:
         both = pairs_by_sample(rows, case)
         if both and set(study.controllers) >= {"fa", "aa"}:
             for met in METRICS:
-                fig, axes = plt.subplots(nr, nc, figsize=(4.6 * nc, 3.8 * nr), squeeze=False)
+                fig, axes = plt.subplots(nr, nc, figsize=(4.6 * nc, 3.8 * nr), squeeze=False, layout="constrained")
                 rs = [ratio(fa, aa, met) for fa, aa in both]
                 ok = [r for r in rs if r is not None]
                 if ok:
@@ -156,14 +159,14 @@ def write_maps(study: Study, rows: Sequence[dict], out) -> list[Path]:
                         fig.colorbar(mesh, ax=ax, label=f"median AA/FA {met}")
                 for k in range(len(pairs), nr * nc):
                     axes[k // nc][k % nc].axis("off")
-                fig.suptitle(f"{case}: AA/FA ratio of {met} ({len(ok)} of {len(both)} sample pairs finished)")
-                fig.tight_layout()
+                fig.suptitle(f"{case}: AA/FA ratio of {met} ({len(ok)} of {len(both)} sample pairs with a ratio)")
                 p = out / f"ratio_{met}_{case}.png"
                 fig.savefig(p, dpi=90)
                 plt.close(fig)
                 figs.append(p)
         ctrls = list(study.controllers)
-        fig, axes = plt.subplots(len(ctrls), len(pairs), figsize=(4.4 * len(pairs), 3.6 * len(ctrls)), squeeze=False)
+        fig, axes = plt.subplots(len(ctrls), len(pairs), figsize=(4.4 * len(pairs), 3.6 * len(ctrls)), squeeze=False,
+                                 layout="constrained")
         for i, c in enumerate(ctrls):
             rc = [r for r in rows if r["case"] == case and r["controller"] == c]
             for k, (px, py) in enumerate(pairs):
