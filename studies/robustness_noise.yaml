@@ -1,6 +1,6 @@
 # The first robustness map (docs/beyond.md section 9), part 2: as studies/robustness.yaml plus sensor
 # noise. With the sensor model on, the batch runner steps in Python (the compiled fused loop has no
-# sensor model), about 25x the cost of a run of part 1, hence fewer points.
+# sensor model), about 6x the cost of a run of part 1, hence fewer points.
 #   .venv/bin/python scripts/montecarlo.py studies/robustness_noise.yaml --out results/robustness_noise --workers 2
 title: Robustness map over alpha, mass error, K_F and sensor noise
 samples: 12               # points; x 2 cases x 2 controllers = 48 runs
