@@ -28,10 +28,11 @@ import numpy as np
 from ftx8_interfaces_py.config import ConfigError, param
 from .jit import cached_vector, njit
 from .rotation import R9_from_quat, R_from_quat
+from .rotor_model import lambda_w2
 from .vehicle import VehicleParams
 
 from .checks import check_finite
-from .mrac import ProjBox, inner_band, lyap, proj_euler, second_order_zoh, sigma_and_quad
+from .mrac import ProjBox, inner_band, lyap, proj_step, second_order_zoh, sigma_and_quad
 
 __all__ = ["PositionParams", "PositionInputs", "PositionState", "PositionOutputs", "position_init",
            "position_step", "position_kernel", "position_ideal_gains"]
@@ -96,7 +97,7 @@ class _PosConsts:
     Kr_star: float
     box: ProjBox           # (3, 7): per axis [K_x1, K_x2, K_r, Theta_1..3, K_d]
     G: np.ndarray          # (7,) signed adaptation gains of those columns
-    fast: object = None    # float constants for the plain-Python step
+    fast: object = None    # _FastPos: the arrays position_kernel takes
 
 
 @dataclasses.dataclass(slots=True)
@@ -194,12 +195,7 @@ def position_kernel(ax, G, K_star, bands, Lam_f, gx, origin, xr, theta, q_sp, p_
         return False
     R = R9_from_quat(q[0], q[1], q[2], q[3])
     # f_b / (m g) of the measured rotor speeds through the controllers' rotor model
-    fb = np.zeros(3)
-    for r in range(3):
-        acc = 0.0
-        for j in range(8):
-            acc += Lam_f[r, j] * (w[j] * w[j])
-        fb[r] = acc
+    fb = lambda_w2(Lam_f, w)
     P00, P01, P11, F00, F01, F10, F11, R0, R1 = ax[0], ax[1], ax[2], ax[3], ax[4], ax[5], ax[6], ax[7], ax[8]
     kx0, kx1, krs = K_star[0], K_star[1], K_star[2]
     gx0, gx1, gr = gx[0], gx[1], gx[2]
@@ -210,7 +206,7 @@ def position_kernel(ax, G, K_star, bands, Lam_f, gx, origin, xr, theta, q_sp, p_
         x2 = Ri[0] * v_b[0] + Ri[1] * v_b[1] + Ri[2] * v_b[2]        # i_q^T R_b^n v_b
         qsp = q_sp[i] - oi
         ph = (Ri[0] * fb[0], Ri[1] * fb[1], Ri[2] * fb[2])            # regressor Phi_q
-        t = theta[i]
+        t = (theta[i, 0], theta[i, 1], theta[i, 2], theta[i, 3], theta[i, 4], theta[i, 5], theta[i, 6])
         # u^p = K_x^T x_q + K_r q_sp - Theta^T Phi_q - K_d
         out[27 + i] = t[0] * x1 + t[1] * x2 + t[2] * qsp - (t[3] * ph[0] + t[4] * ph[1] + t[5] * ph[2]) - t[6]
         r1, r2 = xr[i, 0], xr[i, 1]
@@ -233,7 +229,8 @@ def position_kernel(ax, G, K_star, bands, Lam_f, gx, origin, xr, theta, q_sp, p_
                  G[4] * ph[1] * sigma, G[5] * ph[2] * sigma, G[6] * 1.0 * sigma)
         for j in range(7):
             out[54 + 7 * i + j] = t[j]
-            out[7 * i + j] = proj_euler(t[j], rates[j], bands[i, j], dt)
+            out[7 * i + j] = proj_step(t[j], rates[j], bands[i, j, 0], bands[i, j, 1], bands[i, j, 2], bands[i, j, 3],
+                                       bands[i, j, 4], bands[i, j, 5], bands[i, j, 6], dt)
     return True
 
 
