@@ -30,7 +30,6 @@ Flags (not in the paper; computed from the run's log, the thresholds in the stud
 """
 from __future__ import annotations
 
-import math
 import os
 import shutil
 import socket
