@@ -12,11 +12,14 @@ $(STAMP): requirements.txt $(PKG_FILES)
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	@# pip < 24 installs editable packages without a pyproject.toml through the legacy
 	@# `setup.py develop`, which the current setuptools rejects on ament_python's setup.cfg
-	$(PY) -m pip install -q --disable-pip-version-check "pip>=25" 2>&1 | grep -v "^WARNING: Location" || true
-	$(PY) -m pip install -q --disable-pip-version-check -r requirements.txt 2>&1 | grep -v "^WARNING: Location" || true
-	$(PY) -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation \
+	@echo "setting up $(VENV): the pinned requirements.txt and the three packages (editable)"
+	@$(PY) -m pip install -q --disable-pip-version-check "pip>=25" 2>&1 | grep -v "^WARNING: Location" || true
+	@$(PY) -m pip install -q --disable-pip-version-check -r requirements.txt 2>&1 | grep -v "^WARNING: Location" || true
+	@# PYTHONWARNINGS: setuptools' editable_wheel prints a BuildBackendWarning box per package
+	@# ("folders with the same name as your package"), which is what src/ layouts are for
+	@PYTHONWARNINGS=ignore $(PY) -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation \
 		-e src/ftx8_sim -e src/ftx8_control -e src/ftx8_interfaces_py 2>&1 | grep -v "^WARNING: Location" || true
-	$(PY) -c "import rclpy, numpy, scipy, yaml, mcap, ftx8_sim, ftx8_control, ftx8_interfaces_py"
+	@$(PY) -c "import rclpy, numpy, scipy, yaml, mcap, ftx8_sim, ftx8_control, ftx8_interfaces_py"
 	@touch $(STAMP)
 
 setup: $(STAMP)
@@ -28,7 +31,9 @@ run: $(STAMP)
 	@mkdir -p bags
 	@echo "recording this run into $(RUN_BAG)"
 	$(PY) scripts/launch.py --scenario yb --controller aa --alpha 1.0 --record $(RUN_BAG)
-	@echo "bag: $(RUN_BAG)  (scripts/bag.py info $(RUN_BAG); scripts/plot.py $(RUN_BAG) --paper -o $(RUN_BAG)-figs)"
+	@echo "bag: $(RUN_BAG); to look at it:"
+	@echo "  $(PY) scripts/bag.py info $(RUN_BAG)"
+	@echo "  $(PY) scripts/plot.py $(RUN_BAG) --paper -o $(RUN_BAG)-figs"
 
 # Everything: the unit tier spread over both cores, the graph tier (real DDS) in turn on one of them
 # beside it (test/conftest.py). test-fast: the unit tier only (no DDS).

@@ -4,7 +4,7 @@
     scripts/echo.py /ftx8/wrench_estimate                      # live graph
     scripts/echo.py /ftx8/odom --once --field pose.pose.position
     scripts/echo.py /ftx8/odom --bag runs/bag1 --field pose.pose.position.z
-    scripts/echo.py /topic --bag ../shared/fixtures/rosbag2/talker.mcap
+    scripts/echo.py /topic --bag test/fixtures/rosbag2/talker.mcap
 
 Messages are separated by ``---``. From a bag, the bag's own definitions are used, so types that are
 not installed still decode.

@@ -93,6 +93,17 @@ RECORDER_MAX_LAG = 250
 RECORDER_DRAIN_S = 1.0  # s between stopping the nodes and stopping the recorder
 
 
+def _own_prefix(name: str, line: str):
+    """One ``[name]`` prefix per line (the recorder prints its own); None for the recorder's
+    per-topic ``recording`` lines (its ``writing`` and ``closed`` lines say what a user needs)."""
+    tag = f"[{name}] "
+    if not line.startswith(tag):
+        return tag + line
+    if name == "record" and line.startswith("[record] recording "):
+        return None
+    return line
+
+
 class Child:
     def __init__(self, name, argv, env, out):
         self.name = name
@@ -224,7 +235,10 @@ def main(argv=None) -> int:
                 return
             if args.quiet and not any(w in line for w in ("ERROR", "FATAL", "invalid", "Traceback")):
                 return
-            sys.stderr.write(("\n" if tty and state["progress"] else "") + f"[{name}] {line}\n")
+            line = _own_prefix(name, line)
+            if line is None:
+                return
+            sys.stderr.write(("\n" if tty and state["progress"] else "") + line + "\n")
 
     stop_sig = []
 

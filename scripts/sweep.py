@@ -71,17 +71,18 @@ def main(argv=None) -> int:
     name = args.param.split(":")[-1].split(".")[-1] if args.param else "alpha"
     t0 = time.perf_counter()
 
-    def progress(i, n, r):
+    def line(i, n, r):
         v = "" if r["param"] is None else f"{name} = {r['value']}  "
         tag = f"[{i:2d}/{n}] {v}{r['case']} {r['controller'].upper()} alpha {r['alpha']:g}"
         if "error" in r:
-            print(f"{tag}: FAILED {r['error']}", flush=True)
-        else:
-            print(f"{tag}: MAE_a {r['MAE_a']:.3e} m  F_max {r['F_max']:.3f} N  F_MA {r['F_MA']:.3f} N  "
-                  f"xi_max {r['xi_max']:.3e} m  ({r['wall_s']:.1f} s wall)", flush=True)
+            return f"{tag}: FAILED {r['error']}"
+        return (f"{tag}: MAE_a {r['MAE_a']:.3e} m  F_max {r['F_max']:.3f} N  F_MA {r['F_MA']:.3f} N  "
+                f"xi_max {r['xi_max']:.3e} m  ({r['wall_s']:.1f} s wall)")
 
+    from _progress import RunProgress
     try:
-        records = run_sweep(spec, progress=progress)
+        with RunProgress(line, "sweep") as progress:
+            records = run_sweep(spec, progress=progress)
     except ConfigError as exc:
         return fail(exc)
     wall = time.perf_counter() - t0

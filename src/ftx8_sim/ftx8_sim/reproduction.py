@@ -14,9 +14,10 @@ import multiprocessing as mp
 import sys
 import time
 from pathlib import Path
+from typing import Callable
 
 __all__ = ["TOL_XI_AA", "TOL_FACTOR", "runs_list", "table_md", "claims", "consistency_md", "claims_md",
-           "NOTES", "reproduce"]
+           "NOTES", "reproduce", "run_line"]
 
 TOL_XI_AA = 0.05   # the issue's goal: AA xi_max within 5 percent of the paper
 TOL_FACTOR = 2.0   # every other metric within a factor of 2
@@ -211,10 +212,27 @@ Every residual difference, with the measurement behind it (commands and numbers:
 """
 
 
-def reproduce(out, jobs: int = 2, t_end: float | None = None) -> int:
+def run_line(i: int, n: int, rec: dict) -> str:
+    """The one-line summary of a finished run: ``[ i/n] case CTRL alpha a: metrics (wall)``."""
+    tag = f"[{i:2d}/{n}] {rec['case']} {rec['controller'].upper()} alpha {rec['alpha']:g}"
+    if "error" in rec:
+        return f"{tag}: FAILED {rec['error']}"
+    return (f"{tag}: MAE_a {rec['MAE_a']:.3e} m  F_max {rec['F_max']:.3f} N  F_MA {rec['F_MA']:.3f} N  "
+            f"xi_max {rec['xi_max']:.3e} m  ({rec['wall_s']:.1f} s wall)")
+
+
+def _print_line(i: int, n: int, rec: dict) -> None:
+    print(run_line(i, n, rec), flush=True)
+
+
+def reproduce(out, jobs: int = 2, t_end: float | None = None,
+              progress: Callable[[int, int, dict], None] | None = None) -> int:
     """All twelve runs on ``jobs`` worker processes, then the tables, claims and figures in ``out``
-    (module doc); ``t_end`` (s) shortens every run, for quick checks. Prints a line per run.
-    Returns 0 when every run finished (whatever the claims say), 1 when a run failed."""
+    (module doc); ``t_end`` (s) shortens every run, for quick checks. ``progress(i, n, record)``
+    is called as each run finishes (default: print :func:`run_line`; ``scripts/reproduce.py``
+    passes a progress bar with an ETA). Returns 0 when every run finished (whatever the claims
+    say), 1 when a run failed."""
+    progress = progress or _print_line
     out = Path(out)
     n_jobs = jobs
     (out / "logs").mkdir(parents=True, exist_ok=True)
@@ -230,15 +248,8 @@ def reproduce(out, jobs: int = 2, t_end: float | None = None) -> int:
     ctx = mp.get_context("fork")
     with ctx.Pool(max(1, n_jobs)) as pool:
         for i, rec in enumerate(pool.imap_unordered(_one, jobs), 1):
-            tag = f"{rec['case']} {rec['controller'].upper()} alpha {rec['alpha']:g}"
-            if "error" in rec:
-                failed.append(rec)
-                print(f"[{i:2d}/{len(jobs)}] {tag}: FAILED {rec['error']}", flush=True)
-                continue
-            results.append(rec)
-            print(f"[{i:2d}/{len(jobs)}] {tag}: MAE_a {rec['MAE_a']:.3e} m  F_max {rec['F_max']:.3f} N  "
-                  f"F_MA {rec['F_MA']:.3f} N  xi_max {rec['xi_max']:.3e} m  ({rec['wall_s']:.1f} s wall)",
-                  flush=True)
+            (failed if "error" in rec else results).append(rec)
+            progress(i, len(jobs), rec)
     wall = time.perf_counter() - t0
     results.sort(key=lambda r: order[(r["case"], r["controller"], r["alpha"])])
     (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")

@@ -3,7 +3,7 @@
 rosbag2 (Jazzy) stores, for every topic, a schema of encoding ``ros2msg`` named ``pkg/msg/Type`` whose
 data is the type's ``.msg`` text followed, for each nested type (depth first, dependencies of a type
 visited in sorted order, each type once), by a line of 80 ``=``, a line ``MSG: pkg/Type`` and that
-type's ``.msg`` text (see ``../shared/notes/ros2-pip.md``). The channel carries the type hash
+type's ``.msg`` text (as rosbag2's MCAP storage plugin writes it). The channel carries the type hash
 ``RIHS01_...`` (REP 2011) that rosidl wrote into the type's ``.json`` file.
 
 The files are looked up under ``<prefix>/share/<pkg>/msg/`` for every prefix in ``AMENT_PREFIX_PATH``
