@@ -6,7 +6,9 @@
     scripts/plot.py runs/bag1 --paper -o figs/
 
 A field may be a number, an array (one line per element) or a sub-message (one line per numeric
-leaf). Time is the header stamp if every plotted topic has a header (sim time in a lock-step run),
+leaf); on the ftx8 internal states a field may name elements (``admittance/state:K_q1``). Each
+panel holds one unit, its y axis labelled with quantity and unit (``docs/topics.md``); the output
+format follows the extension of ``-o`` (PNG, PDF, SVG). Time is the header stamp if every plotted topic has a header (sim time in a lock-step run),
 else the receive (log) time; in seconds from the first message. ``--paper`` converts the run's topics into the log dict
 of ``scripts/simulate.py --log`` and calls ``ftx8_sim.figures.paper_figures``; one bag holds one
 run, so it draws the figures that run supports and names them.
@@ -19,35 +21,79 @@ import tempfile
 from pathlib import Path
 
 
+FORMATS = ("png", "pdf", "svg")
+
+
+def output_format(out) -> str:
+    """The file format ``out``'s extension names (png, pdf, svg); else a BagError naming them."""
+    from ftx8_interfaces_py.bag import BagError
+    ext = Path(out).suffix.lower().lstrip(".")
+    if ext not in FORMATS:
+        raise BagError(f"-o {out}: extension {Path(out).suffix or '(none)'!r}: expected .png, .pdf or .svg")
+    return ext
+
+
+def _element_names(bag, topic, field, labels):
+    """Columns ``data[i]`` of a labelled array (ftx8 internal states) renamed to the element names."""
+    if not all(lab.startswith("data[") for lab in labels):
+        return labels
+    from ftx8_interfaces_py.bag.fmt import to_plain
+    decode = bag.decoder(topic)
+    for _t, _tl, _pt, data in bag.messages([topic]):
+        plain = to_plain(decode(data))
+        dims = plain.get("layout", {}).get("dim") if isinstance(plain, dict) else None
+        names = dims[0]["label"].split(",") if dims else []
+        if len(names) == len(plain.get("data", ())):
+            idx = [int(lab[5:].split("]")[0]) for lab in labels]
+            return [names[i] for i in idx]
+        break
+    return labels
+
+
 def plot_fields(bag_path, specs, out, x="auto", title=None) -> Path:
+    """Each ``TOPIC:field`` against time, one panel per unit (quantity and unit on its y axis),
+    written in the format ``out``'s extension names."""
     from ftx8_interfaces_py.bag import open_bag
     from ftx8_interfaces_py.bag.series import field_series, has_header, parse_spec
+    from ftx8_interfaces_py.bag.units import quantity_unit
+    fmt = output_format(out)
     bag = open_bag(bag_path)
-    series = []
     parsed = [parse_spec(s) for s in specs]
     bag.check_topics([t for t, _f in parsed])
     if x == "auto":  # one clock for all lines: stamps only if every topic has a header
         x = "stamp" if all(has_header(bag, t) for t, _f in parsed) else "log"
+    columns = []  # (unit, quantity, line label, t, values)
     for topic, field in parsed:
-        series.append((topic, field, *field_series(bag, topic, field, x)))
+        t, vals, labels = field_series(bag, topic, field, x)
+        names = _element_names(bag, topic, field, labels)
+        msg_type = bag.topics[topic].type
+        for j, (lab, name) in enumerate(zip(labels, names)):
+            q, u = quantity_unit(msg_type, name)
+            columns.append((u, q, f"{topic}:{name}", t, vals[:, j]))
+    units = list(dict.fromkeys(c[0] for c in columns))
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    t0 = min(s[2][0] for s in series)
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    for topic, _field, t, vals, labels in series:
-        for j, lab in enumerate(labels):
-            ax.plot(t - t0, vals[:, j], lw=1, label=f"{topic}:{lab}")
-    ax.set_xlabel("t (s)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
-    ax.set_title(title or Path(bag_path).name)
-    fig.tight_layout()
+    t0 = min(c[3][0] for c in columns)
+    fig, axs = plt.subplots(len(units), 1, sharex=True, squeeze=False, layout="constrained",
+                            figsize=(8, 2.2 + 2.3 * len(units)))
+    for ax, unit in zip(axs[:, 0], units):
+        mine = [c for c in columns if c[0] == unit]
+        for _u, _q, lab, t, v in mine:
+            ax.plot(t - t0, v, lw=1, label=lab)
+        quantities = ", ".join(dict.fromkeys(c[1] for c in mine))
+        ax.set_ylabel(f"{quantities} ({unit})" if unit != "-" else f"{quantities} (-)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False,
+                  ncol=1 if len(mine) <= 12 else 2)
+    clock = "message stamps" if x == "stamp" else "log (receive) time"
+    axs[-1, 0].set_xlabel(f"time t (s), {clock}, from the first message")
+    fig.suptitle(title or Path(bag_path).name)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}.png")
+    tmp = out.with_name(f".{out.stem}.tmp{os.getpid()}{out.suffix}")
     try:
-        fig.savefig(tmp, dpi=120)
+        fig.savefig(tmp, format=fmt, dpi=150)
         os.replace(tmp, out)
     finally:
         plt.close(fig)
@@ -97,10 +143,13 @@ def main(argv=None) -> int:
                     help="what to plot; a relative TOPIC (odom:...) is resolved in --namespace")
     ap.add_argument("--namespace", default="ftx8", metavar="NS",
                     help="namespace relative TOPIC names are resolved in (default ftx8, as launch.py)")
-    ap.add_argument("-o", "--output", required=True, help="PNG file (or directory with --paper)")
+    ap.add_argument("-o", "--output", required=True,
+                    help="figure file, its format from the extension (.png, .pdf, .svg); a directory with "
+                         "--paper (each figure as PNG and vector PDF)")
     ap.add_argument("--paper", action="store_true", help="draw the paper's Figures 4-11 this run supports")
     ap.add_argument("--x", choices=("auto", "stamp", "log"), default="auto",
-                    help="time axis: header stamp, log (receive) time, or stamp where available")
+                    help="time axis: message stamp (header, or element t of a labelled array), log (receive) "
+                         "time, or stamp where every topic has one")
     ap.add_argument("--case", choices=("yb", "zb"),
                     help="--paper: the run's case (default: recorded node parameters, else from a_n)")
     ap.add_argument("--controller", choices=("fa", "aa"),

@@ -79,9 +79,9 @@ def test_plot_paper_draws_the_figures_the_run_supports(yb_bag, tmp_path):
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     names = sorted(p.name for p in out.iterdir())
-    # y_b, AA (the default controller), alpha 1: Fig. 4 and Figs. 5-7; no z_b figures
-    assert names == ["fig4_yb_positions.png", "fig5_yb_axis_position.png", "fig6_yb_deformation.png",
-                     "fig7_yb_force.png"]
+    # y_b, AA (the default controller), alpha 1: Fig. 4 and Figs. 5-7, PNG and vector PDF; no z_b figures
+    assert names == sorted(f"{s}.{e}" for s in ("fig4_yb_positions", "fig5_yb_axis_position",
+                                               "fig6_yb_deformation", "fig7_yb_force") for e in ("png", "pdf"))
     assert "(yb, aa, alpha=1)" in r.stdout and "fig5_yb_axis_position.png" in r.stdout
     _case, ctrl, _alpha, paths = plot_paper(path, tmp_path / "fa", controller="fa")
     assert ctrl == "fa" and paths and not any("fig4" in p.name for p in paths)  # Fig. 4: AA run only
@@ -92,8 +92,9 @@ def test_zb_case_detected_from_the_arm_axis(tmp_path):
     _write_run(path, _signals("zb", n=201))
     case, _ctrl, _alpha, _paths = plot_paper(path, tmp_path / "f")
     assert case == "zb"
-    assert sorted(p.name for p in (tmp_path / "f").iterdir()) == [
-        "fig10_zb_deformation.png", "fig11_zb_force.png", "fig8_zb_setup.png", "fig9_zb_axis_position.png"]
+    assert sorted(p.name for p in (tmp_path / "f").iterdir()) == sorted(
+        f"{s}.{e}" for s in ("fig10_zb_deformation", "fig11_zb_force", "fig8_zb_setup", "fig9_zb_axis_position")
+        for e in ("png", "pdf"))
 
 
 def test_a_bag_that_is_not_a_run(tmp_path):

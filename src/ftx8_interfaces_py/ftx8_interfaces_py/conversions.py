@@ -13,6 +13,7 @@ place (no allocation per step).
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -28,7 +29,7 @@ __all__ = [
     "NS", "stamp", "stamp_ns", "clock_msg", "odom_msg", "odom_arrays", "rotor_msg", "rotor_arrays",
     "wrench_msg", "wrench_arrays", "pose4_msg", "pose4_arrays", "twist4_msg", "twist4_arrays",
     "accel4_msg", "accel4_arrays", "accel3_msg", "accel3_arrays", "yaw_quat_xyzw", "yaw_from_xyzw",
-    "labelled_msg", "labelled_arrays", "labelled_dict", "tip_msg", "tip_arrays",
+    "labelled_msg", "labelled_arrays", "labelled_dict", "named_fields", "tip_msg", "tip_arrays",
 ]
 
 NS = 1_000_000_000
@@ -263,6 +264,48 @@ def labelled_arrays(msg: Float64MultiArray):
 def labelled_dict(msg: Float64MultiArray) -> dict:
     labels, values = labelled_arrays(msg)
     return dict(zip(labels, values.tolist()))
+
+
+_NAME_PART = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)$")
+
+
+def named_fields(labels, values) -> dict:
+    """The elements of a labelled array as named fields: ``K_q1[0..3]`` -> ``{"K_q1": [4 values]}``,
+    ``e_m[i][j]`` -> nested lists, ``alloc.w_cmd[k]`` -> ``{"alloc": {"w_cmd": [...]}}``; scalars
+    stay scalars. What echo.py ``--field K_q1``, plot.py and the Foxglove named-state channels
+    show. A label that is not ``name[.name][i]...`` (or a name given twice) is a ``ValueError``."""
+    out: dict = {}
+    for label, v in zip(labels, values):
+        keys: list = []
+        for part in label.split("."):
+            m = _NAME_PART.match(part)
+            if not m:
+                raise ValueError(f"labelled array: element name {label!r} is not name[.name][i]...")
+            keys.append(m.group(1))
+            keys += [int(i) for i in re.findall(r"\d+", m.group(2))]
+        node = out
+        for key, nxt in zip(keys[:-1], keys[1:]):
+            child = [] if isinstance(nxt, int) else {}
+            if isinstance(key, int):
+                while len(node) <= key:
+                    node.append(None)
+                if node[key] is None:
+                    node[key] = child
+                node = node[key]
+            else:
+                node = node.setdefault(key, child)
+        last = keys[-1]
+        if isinstance(last, int):
+            while len(node) <= last:
+                node.append(None)
+            if node[last] is not None:
+                raise ValueError(f"labelled array: element {label!r} given twice")
+            node[last] = float(v)
+        else:
+            if last in node:
+                raise ValueError(f"labelled array: element {label!r} given twice")
+            node[last] = float(v)
+    return out
 
 
 # -- CDR fast path ------------------------------------------------------------------------------------

@@ -101,11 +101,36 @@ def field_names(plain, prefix: str = "") -> list[str]:
     return [prefix.rstrip(".")] if prefix else []
 
 
+def named_view(plain):
+    """A labelled std_msgs/Float64MultiArray (the ftx8 internal states: ``layout.dim[0].label`` lists
+    the element names) as its named fields (``conversions.named_fields``); None for anything else."""
+    if not (isinstance(plain, dict) and set(plain) == {"layout", "data"}):
+        return None
+    dims = plain["layout"].get("dim") or []
+    if not dims or not dims[0].get("label"):
+        return None
+    labels = dims[0]["label"].split(",")
+    if len(labels) != len(plain["data"]):
+        return None
+    from ..conversions import named_fields
+    try:
+        return named_fields(labels, plain["data"])
+    except ValueError:
+        return None
+
+
 def get_field(msg, path: str):
-    """The value at ``path`` in ``msg`` (a message or plain data), as plain data."""
+    """The value at ``path`` in ``msg`` (a message or plain data), as plain data. On a labelled
+    array (:func:`named_view`) a path that is not one of its own fields names elements: ``K_q1``,
+    ``K_q1[2]``, ``e_m[0]``, ``alloc.w_cmd``."""
     value = to_plain(msg)
+    keys = parse_field_path(path)
+    if isinstance(value, dict) and keys and keys[0] not in value:
+        named = named_view(value)
+        if named is not None:
+            value = named
     walked = []
-    for key in parse_field_path(path):
+    for key in keys:
         if isinstance(key, int):
             if not isinstance(value, list):
                 raise FieldError(f"field {'.'.join(walked) or '<root>'} is not an array (in {path!r})")

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fmt import FieldError, flatten_numeric, get_field, to_plain
+from .fmt import FieldError, flatten_numeric, get_field, named_view, to_plain
 from .reader import BagError, BagReader
 
 __all__ = ["parse_spec", "has_header", "field_series", "run_log", "run_params", "detect_case"]
@@ -26,9 +26,14 @@ def parse_spec(spec: str) -> tuple[str, str]:
 
 
 def _stamp_s(plain) -> float | None:
+    """``header.stamp`` (s), or the element ``t`` of a labelled array (the ftx8 internal states carry
+    their stamp there, std_msgs arrays having no header); None for other messages."""
     h = plain.get("header") if isinstance(plain, dict) else None
     if isinstance(h, dict) and isinstance(h.get("stamp"), dict):
         return h["stamp"]["sec"] + 1e-9 * h["stamp"]["nanosec"]
+    named = named_view(plain)
+    if named is not None and isinstance(named.get("t"), float):
+        return named["t"]
     return None
 
 
