@@ -82,7 +82,7 @@ def test_controller_nodes_hover_on_a_bridge_written_here(control_only, ros_domai
     from sensor_msgs.msg import JointState
 
     from ftx8_control.vehicle import VehicleParams, hover_rotor_speeds
-    from ftx8_interfaces_py import conversions as cv, qos, timing, topics
+    from ftx8_interfaces_py import cdr, qos, timing, topics
     from ftx8_interfaces_py.config import load_section
 
     cfg = control_only / "share" / "ftx8_control" / "config"
@@ -103,7 +103,7 @@ def test_controller_nodes_hover_on_a_bridge_written_here(control_only, ros_domai
         pub_w = node.create_publisher(JointState, topics.ROTOR_SPEED, qos.CONTROL)
 
         def on_cmd(data):
-            t_ns, w = cv.rotor_from_cdr(data)
+            t_ns, w = cdr.rotor_from_cdr(data)
             cmds[timing.step_index(t_ns, DT)] = np.asarray(w, dtype=float)
         node.create_subscription(JointState, topics.ROTOR_CMD, on_cmd, qos.CONTROL, raw=True)
         q = (1.0, 0.0, 0.0, 0.0)
@@ -116,8 +116,8 @@ def test_controller_nodes_hover_on_a_bridge_written_here(control_only, ros_domai
                     (p.poll() is not None and p.stdout.read()[-1500:]) or "" for p in procs)
                 assert all(p.poll() is None for p in procs), [p.stdout.read()[-1500:] for p in procs]
                 if sent is None or time.monotonic() - sent > 0.5:  # resend until the chain answers
-                    pub_odom.publish(cv.odom_cdr(t_ns, (0.0, 0.0, 0.0), q, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)))
-                    pub_w.publish(cv.rotor_cdr(t_ns, w_hover.tolist()))
+                    pub_odom.publish(cdr.odom_cdr(t_ns, (0.0, 0.0, 0.0), q, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)))
+                    pub_w.publish(cdr.rotor_cdr(t_ns, w_hover.tolist()))
                     sent = time.monotonic()
                 rclpy.spin_once(node, timeout_sec=0.05)
     finally:

@@ -12,7 +12,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from ftx8_interfaces_py import conversions as cv
+from ftx8_interfaces_py import cdr, conversions as cv
 from ftx8_interfaces_py import topics
 
 RNG = np.random.default_rng(7)
@@ -31,7 +31,7 @@ def _same(a, b):
 
 
 def test_clock():
-    m = deserialize_message(cv.clock_cdr(T_NS), Clock)
+    m = deserialize_message(cdr.clock_cdr(T_NS), Clock)
     assert cv.stamp_ns(m.clock) == T_NS
 
 
@@ -39,57 +39,57 @@ def test_odometry_both_ways():
     p, v, w = RNG.normal(size=3), RNG.normal(size=3), RNG.normal(size=3)
     q = RNG.normal(size=4)
     q /= np.linalg.norm(q)
-    ours = deserialize_message(cv.odom_cdr(T_NS, p, q, v, w), Odometry)
+    ours = deserialize_message(cdr.odom_cdr(T_NS, p, q, v, w), Odometry)
     _same(ours, cv.odom_msg(T_NS, p, q, v, w))
-    t, vals = cv.odom_from_cdr(serialize_message(cv.odom_msg(T_NS, p, q, v, w)))
+    t, vals = cdr.odom_from_cdr(serialize_message(cv.odom_msg(T_NS, p, q, v, w)))
     assert t == T_NS and vals == tuple(np.r_[p, q, v, w])
     foreign = cv.odom_msg(T_NS, p, q, v, w)
     foreign.header.frame_id, foreign.child_frame_id = "map", "a_much_longer_child_frame_name"
-    assert cv.odom_from_cdr(serialize_message(foreign))[1] == tuple(np.r_[p, q, v, w])
+    assert cdr.odom_from_cdr(serialize_message(foreign))[1] == tuple(np.r_[p, q, v, w])
 
 
 @pytest.mark.parametrize("names,n_pos", [(list(topics.ROTOR_NAMES), 0), (["a", "bb", "ccc"], 3), ([], 1)])
 def test_joint_state_both_ways(names, n_pos):
     w = RNG.uniform(300, 1800, size=8)
-    _same(deserialize_message(cv.rotor_cdr(T_NS, w), JointState), cv.rotor_msg(T_NS, w))
+    _same(deserialize_message(cdr.rotor_cdr(T_NS, w), JointState), cv.rotor_msg(T_NS, w))
     m = JointState(name=names, position=list(RNG.normal(size=n_pos)), velocity=list(w[:5]), effort=[1.0])
     m.header.stamp = cv.stamp(T_NS)
-    assert cv.rotor_from_cdr(serialize_message(m)) == (T_NS, tuple(w[:5]))
+    assert cdr.rotor_from_cdr(serialize_message(m)) == (T_NS, tuple(w[:5]))
 
 
 def test_wrench_pose_accel_both_ways():
     f, tau = RNG.normal(size=3), RNG.normal(size=3)
     for frame in (topics.FRAME_NED, topics.FRAME_BODY, "x"):
-        _same(deserialize_message(cv.wrench_cdr(T_NS, frame, f, tau), WrenchStamped),
+        _same(deserialize_message(cdr.wrench_cdr(T_NS, frame, f, tau), WrenchStamped),
               cv.wrench_msg(T_NS, frame, f, tau))
         m = cv.wrench_msg(T_NS, frame, f, tau)
-        assert cv.wrench4_from_cdr(serialize_message(m)) == (T_NS, (f[0], f[1], f[2], tau[2]))
+        assert cdr.wrench4_from_cdr(serialize_message(m)) == (T_NS, (f[0], f[1], f[2], tau[2]))
     for psi in (0.0, 0.3, -2.9, math.pi, 1e-17):
         q4 = np.r_[RNG.normal(size=3), psi]
-        _same(deserialize_message(cv.pose4_cdr(T_NS, q4), PoseStamped), cv.pose4_msg(T_NS, q4))
-        t, back = cv.pose4_from_cdr(serialize_message(cv.pose4_msg(T_NS, q4)))
+        _same(deserialize_message(cdr.pose4_cdr(T_NS, q4), PoseStamped), cv.pose4_msg(T_NS, q4))
+        t, back = cdr.pose4_from_cdr(serialize_message(cv.pose4_msg(T_NS, q4)))
         assert t == T_NS and back == tuple(q4)  # yaw bit for bit (graph == batch needs it)
     a = RNG.normal(size=3)
-    _same(deserialize_message(cv.accel3_cdr(T_NS, a), AccelStamped), cv.accel3_msg(T_NS, a))
-    assert cv.accel3_from_cdr(serialize_message(cv.accel3_msg(T_NS, a))) == (T_NS, tuple(a))
+    _same(deserialize_message(cdr.accel3_cdr(T_NS, a), AccelStamped), cv.accel3_msg(T_NS, a))
+    assert cdr.accel3_from_cdr(serialize_message(cv.accel3_msg(T_NS, a))) == (T_NS, tuple(a))
 
 
 @pytest.mark.parametrize("n", [1, 2, 7])
 def test_labelled_array(n):
     labels = [f"x{i}" * (i + 1) for i in range(n)]
     vals = RNG.normal(size=n)
-    m = deserialize_message(cv.LabelledCdr(labels)(vals), Float64MultiArray)
+    m = deserialize_message(cdr.LabelledCdr(labels)(vals), Float64MultiArray)
     assert cv.labelled_dict(m) == dict(zip(labels, vals.tolist()))
     with pytest.raises(ValueError):
-        cv.LabelledCdr(labels)(np.zeros(n + 1))
+        cdr.LabelledCdr(labels)(np.zeros(n + 1))
 
 
 def test_truncated_or_garbage_raises_cdr_error():
-    good = cv.odom_cdr(T_NS, [0] * 3, [1, 0, 0, 0], [0] * 3, [0] * 3)
+    good = cdr.odom_cdr(T_NS, [0] * 3, [1, 0, 0, 0], [0] * 3, [0] * 3)
     for bad in (good[:60], good[:-8], b"", b"\0\1\0\0\xff\xff\xff\xff" * 4):
-        with pytest.raises(cv.CdrError):
-            cv.odom_from_cdr(bad)
-    with pytest.raises(cv.CdrError):
-        cv.rotor_from_cdr(cv.rotor_cdr(T_NS, np.ones(8))[:80])
-    with pytest.raises(cv.CdrError):
-        cv.pose4_from_cdr(b"\0\1\0\0")
+        with pytest.raises(cdr.CdrError):
+            cdr.odom_from_cdr(bad)
+    with pytest.raises(cdr.CdrError):
+        cdr.rotor_from_cdr(cdr.rotor_cdr(T_NS, np.ones(8))[:80])
+    with pytest.raises(cdr.CdrError):
+        cdr.pose4_from_cdr(b"\0\1\0\0")

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from ftx8_interfaces_py import conversions as cv
+from ftx8_interfaces_py.quaternion import yaw_from_xyzw, yaw_quat_xyzw
 from ftx8_interfaces_py import qos, timing, topics
 from ftx8_control.rotation import quat_from_euler
 
@@ -56,8 +57,8 @@ def test_yaw_channel_round_trip(psi):
 def test_yaw_round_trip_bit_exact_for_many_small_angles():
     rng = np.random.default_rng(0)
     for psi in np.r_[rng.normal(0, 1e-3, 3000), rng.uniform(-3.1, 3.1, 1000)]:
-        x, y, z, w = cv.yaw_quat_xyzw(psi)
-        assert cv.yaw_from_xyzw(x, y, z, w) == psi
+        x, y, z, w = yaw_quat_xyzw(psi)
+        assert yaw_from_xyzw(x, y, z, w) == psi
         assert abs(z * z + w * w - 1.0) < 1e-14
 
 
@@ -139,3 +140,45 @@ def test_recorded_writer_keeps_one_second_and_the_rest_of_the_profile():
         assert w.depth == qos.RECORDED_WRITER_DEPTH == 1000
         assert (w.history, w.reliability, w.durability) == (prof.history, prof.reliability, prof.durability)
     assert qos.CONTROL.depth == 20 and qos.CLOCK.depth == 1  # readers' profiles untouched
+
+
+def test_cdr_codecs_live_in_their_own_module_without_rclpy():
+    """The CDR codecs are ``cdr`` (struct only), the rclpy-message conversions ``conversions``; no
+    codec is re-exported by conversions, and cdr, quaternion and the attitude stage load no rclpy."""
+    import subprocess
+    import sys
+    from ftx8_interfaces_py import cdr
+    for name in cdr.__all__:
+        if name != "NS":
+            assert not hasattr(cv, name), f"conversions still exports {name}"
+    code = ("import sys, ftx8_interfaces_py.cdr, ftx8_interfaces_py.quaternion, ftx8_control.attitude; "
+            "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'std_msgs', 'geometry_msgs')]; "
+            "print(bad); sys.exit(1 if bad else 0)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_one_yaw_from_quaternion_for_conversions_cdr_and_attitude():
+    import ast
+    from pathlib import Path
+    import ftx8_control
+    import ftx8_interfaces_py
+    # the formula atan2(2(wz + xy), ...) is written once, in quaternion.py
+    hits = []
+    for pkg in (ftx8_interfaces_py, ftx8_control):
+        for f in Path(pkg.__file__).parent.rglob("*.py"):
+            for node in ast.walk(ast.parse(f.read_text())):
+                if isinstance(node, ast.Call) and getattr(node.func, "attr", getattr(node.func, "id", "")) \
+                        in ("atan2", "_atan2") and len(node.args) == 2 and "w * z + x * y" in ast.unparse(node.args[0]):
+                    hits.append(f.name)
+    assert hits == ["quaternion.py"], hits
+    import math
+    from ftx8_control.rotation import R9_from_quat, euler_from_R
+    from ftx8_interfaces_py.quaternion import yaw_from_xyzw
+    rng = np.random.default_rng(3)
+    for _ in range(200):  # the ZYX yaw of R_b^n (rotation.py's R and its Euler angles) agrees
+        w, x, y, z = rng.normal(size=4) / 1.0
+        n = math.sqrt(w * w + x * x + y * y + z * z)
+        w, x, y, z = w / n, x / n, y / n, z / n
+        R = np.array(R9_from_quat(w, x, y, z)).reshape(3, 3)
+        assert abs(yaw_from_xyzw(x, y, z, w) - euler_from_R(R)[2]) < 1e-12

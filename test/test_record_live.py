@@ -188,7 +188,7 @@ def test_progress_is_the_oldest_newest_stamp_over_the_recorded_stamped_topics(tm
     import rclpy
     from rosgraph_msgs.msg import Clock
 
-    from ftx8_interfaces_py import conversions as cv
+    from ftx8_interfaces_py import cdr, conversions as cv
     from ftx8_interfaces_py import qos, topics as tp
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import JointState
@@ -209,13 +209,13 @@ def test_progress_is_the_oldest_newest_stamp_over_the_recorded_stamped_topics(tm
         while (po.get_subscription_count() < 1 or pw.get_subscription_count() < 1) and time.monotonic() - t0 < 20:
             rclpy.spin_once(node, timeout_sec=0.05)
         for k in range(1, 6):
-            po.publish(cv.odom_cdr(k * cv.NS, (0.0,) * 3, (1.0, 0.0, 0.0, 0.0), (0.0,) * 3, (0.0,) * 3))
+            po.publish(cdr.odom_cdr(k * cv.NS, (0.0,) * 3, (1.0, 0.0, 0.0, 0.0), (0.0,) * 3, (0.0,) * 3))
         t1 = time.monotonic()
         while time.monotonic() - t1 < 0.5:
             rclpy.spin_once(node, timeout_sec=0.05)
         assert seen == [], "progress before every stamped topic had a message"
         for k in range(1, 4):
-            pw.publish(cv.rotor_cdr(k * cv.NS, [100.0] * 8))
+            pw.publish(cdr.rotor_cdr(k * cv.NS, [100.0] * 8))
         t1 = time.monotonic()
         while (not seen or seen[-1] != 3 * cv.NS) and time.monotonic() - t1 < 10:
             rclpy.spin_once(node, timeout_sec=0.05)

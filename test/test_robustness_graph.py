@@ -22,7 +22,7 @@ import pytest
 from ftx8_control import admittance as adm_mod
 from ftx8_sim.batch import setup
 from ftx8_control.reference import reference_arrays
-from ftx8_interfaces_py import conversions as cv
+from ftx8_interfaces_py import cdr, conversions as cv
 from ftx8_interfaces_py import qos, timing, topics
 from graph_helpers import reap, start_launch
 
@@ -64,18 +64,18 @@ def test_lockstep_graph_bad_wrench_estimate_held_then_failsafe_then_recovers(ros
         pub = rogue.create_publisher(WrenchStamped, topics.WRENCH_ESTIMATE, qos.CONTROL)
 
         def on_odom(data):
-            t_ns = cv.stamp_from_cdr(data)
+            t_ns = cdr.stamp_from_cdr(data)
             k = timing.step_index(t_ns, DT)
             _good, f = _rogue_payload(k)
             if 0.1 <= k * DT < T_BAD and k > 2:  # a stale copy (two steps old, absurd value) first
-                pub.publish(cv.wrench_cdr(timing.t_ns_of(k - 2, DT), topics.FRAME_NED, (9.0, 9, 9), (0, 0, 9.0)))
-            pub.publish(cv.wrench_cdr(t_ns, topics.FRAME_NED, f[:3], (0.0, 0.0, f[3])))
+                pub.publish(cdr.wrench_cdr(timing.t_ns_of(k - 2, DT), topics.FRAME_NED, (9.0, 9, 9), (0, 0, 9.0)))
+            pub.publish(cdr.wrench_cdr(t_ns, topics.FRAME_NED, f[:3], (0.0, 0.0, f[3])))
         rogue.create_subscription(Odometry, topics.ODOM, on_odom, qos.CONTROL, raw=True)
         from sensor_msgs.msg import JointState  # the observer's other input (the simulator waits for it)
         rogue.create_subscription(JointState, topics.ROTOR_SPEED, lambda d: None, qos.CONTROL, raw=True)
         sp = {}
         rogue.create_subscription(PoseStamped, topics.SETPOINT_POSE,
-                                  lambda d: sp.__setitem__(*cv.pose4_from_cdr(d)), qos.CONTROL, raw=True)
+                                  lambda d: sp.__setitem__(*cdr.pose4_from_cdr(d)), qos.CONTROL, raw=True)
         from rclpy.executors import SingleThreadedExecutor
         ex = SingleThreadedExecutor()
         for n in nodes:
@@ -143,9 +143,9 @@ def test_free_running_graph_rejects_injected_nan_stale_and_future_messages(tmp_p
         t_attack = time.monotonic()
         while p.poll() is None and not all(any(k in ln for ln in lines) for k in kinds):
             now = node.get_clock().now().nanoseconds
-            pw.publish(cv.wrench_cdr(now, topics.FRAME_NED, (math.nan, 0.0, 0.0), (0.0, 0.0, 0.0)))
-            po.publish(cv.odom_cdr(now - 2 * cv.NS, (5.0, 5.0, 5.0), (1.0, 0, 0, 0), (0.0,) * 3, (0.0,) * 3))
-            po.publish(cv.odom_cdr(now + 10 * cv.NS, (-5.0, 0, 0), (1.0, 0, 0, 0), (0.0,) * 3, (0.0,) * 3))
+            pw.publish(cdr.wrench_cdr(now, topics.FRAME_NED, (math.nan, 0.0, 0.0), (0.0, 0.0, 0.0)))
+            po.publish(cdr.odom_cdr(now - 2 * cv.NS, (5.0, 5.0, 5.0), (1.0, 0, 0, 0), (0.0,) * 3, (0.0,) * 3))
+            po.publish(cdr.odom_cdr(now + 10 * cv.NS, (-5.0, 0, 0), (1.0, 0, 0, 0), (0.0,) * 3, (0.0,) * 3))
             time.sleep(0.01)
         attack_s = time.monotonic() - t_attack
     finally:

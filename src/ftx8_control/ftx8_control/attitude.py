@@ -20,11 +20,12 @@ Numpy only; no rclpy.
 from __future__ import annotations
 
 import dataclasses
-from math import atan2 as _atan2, cos as _cos, isfinite as _isfinite, sin as _sin
+from math import cos as _cos, isfinite as _isfinite, sin as _sin
 
 import numpy as np
 
 from ftx8_interfaces_py.config import param
+from ftx8_interfaces_py.quaternion import yaw_from_xyzw
 from .vehicle import VehicleParams
 
 from .allocation import AllocationOutputs, AllocationParams, AllocationState, allocation_init, allocation_step
@@ -109,8 +110,8 @@ def attitude_step(state: AttitudeState, inputs: AttitudeInputs, params: Attitude
     c, s = state.consts, state
     w, x, y, z = q_l
     ax, ay, az = a_l
-    # level frame with the current heading: R_level = Rz(psi), psi from q (ZYX)
-    psi = _atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    # level frame with the current heading: R_level = Rz(psi), psi the ZYX yaw of q
+    psi = yaw_from_xyzw(x, y, z, w)
     cp, sp = _cos(psi), _sin(psi)
     m = c.mass
     az = az - c.g

@@ -150,7 +150,7 @@ def raw_sim_clock(node) -> None:
     from rclpy.time import Time
     from rosgraph_msgs.msg import Clock
 
-    from ftx8_interfaces_py.conversions import stamp_from_cdr
+    from ftx8_interfaces_py.cdr import stamp_from_cdr
     ts = getattr(node, "_time_source", None)
     if ts is None or not hasattr(ts, "_clock_sub") or not hasattr(ts, "_associated_clocks"):
         return

@@ -32,7 +32,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from ftx8_interfaces_py import conversions as cv
+from ftx8_interfaces_py import cdr, conversions as cv
 from ftx8_interfaces_py import qos, timing, topics
 from ftx8_interfaces_py.config import default_config_dir
 from ftx8_interfaces_py.runtime import (MATCH_WAIT_S, Flattener, RecordableNode, declare_readonly, declare_run_params, guarded,
@@ -109,11 +109,11 @@ class StageNode(RecordableNode, Node):
         def cb(data):
             try:
                 t_ns, vals = decode(data)
-            except cv.CdrError as exc:
+            except cdr.CdrError as exc:
                 guard.reject(str(exc))
                 try:
-                    t_ns, vals = cv.stamp_from_cdr(data), None
-                except cv.CdrError:
+                    t_ns, vals = cdr.stamp_from_cdr(data), None
+                except cdr.CdrError:
                     return  # not even a stamp: nothing to synchronise on
             if self.t0_ns is None:
                 self.t0_ns = t_ns
@@ -209,7 +209,7 @@ class StageNode(RecordableNode, Node):
         if fl is None:
             fl = self._flat[pub] = Flattener()
             values = fl(out)
-            self._cdr[pub] = cv.LabelledCdr(("t", "failsafe") + fl.labels)
+            self._cdr[pub] = cdr.LabelledCdr(("t", "failsafe") + fl.labels)
         else:
             values = fl(out)
         self.publish(pub, self._cdr[pub]((t, float(self.failsafe_count), *values.tolist())))
@@ -229,8 +229,8 @@ class ObserverNode(StageNode):
     NAME = topics.NODE_OBSERVER
 
     def __init__(self, **kw):
-        self.INPUTS = {topics.ODOM: (Odometry, cv.odom_from_cdr, 13, ODOM_LO, ODOM_HI),
-                       topics.ROTOR_SPEED: (JointState, cv.rotor_from_cdr, 8, 0.0, 1e4)}
+        self.INPUTS = {topics.ODOM: (Odometry, cdr.odom_from_cdr, 13, ODOM_LO, ODOM_HI),
+                       topics.ROTOR_SPEED: (JointState, cdr.rotor_from_cdr, 8, 0.0, 1e4)}
         super().__init__(**kw)
         declare_readonly(self, "observer", self.cp.observer)
         declare_readonly(self, "rotor_model", self.cp.rotor_model)
@@ -239,7 +239,7 @@ class ObserverNode(StageNode):
 
     def step(self, t_ns, t, vals, status):
         if status[topics.ODOM] == timing.FAILSAFE or status[topics.ROTOR_SPEED] == timing.FAILSAFE:
-            self.publish(self.pub, cv.wrench_cdr(t_ns, topics.FRAME_NED, (0.0,) * 3, (0.0,) * 3))
+            self.publish(self.pub, cdr.wrench_cdr(t_ns, topics.FRAME_NED, (0.0,) * 3, (0.0,) * 3))
             return
         p, q, v, w_b = _meas(vals[topics.ODOM])
         inp = obs_mod.ObserverInputs(t, v, w_b, q, vals[topics.ROTOR_SPEED])
@@ -247,7 +247,7 @@ class ObserverNode(StageNode):
             self.state = obs_mod.observer_init(self.cp.observer, self.cp.vehicle, inp, Lam=self.Lam)
         self.state, o = obs_mod.observer_step(self.state, inp, self.cp.observer, self.dt)
         w = o.w_hat.tolist()
-        self.publish(self.pub, cv.wrench_cdr(t_ns, topics.FRAME_NED, w, (0.0, 0.0, w[3])))
+        self.publish(self.pub, cdr.wrench_cdr(t_ns, topics.FRAME_NED, w, (0.0, 0.0, w[3])))
         if self.telemetry:
             self.publish_state(self.pub_state, t, o)
 
@@ -261,7 +261,7 @@ class AdmittanceNode(StageNode):
                                 None)}
 
     def __init__(self, **kw):
-        self.INPUTS = {topics.WRENCH_ESTIMATE: (WrenchStamped, cv.wrench4_from_cdr, 4, -1e3, 1e3)}
+        self.INPUTS = {topics.WRENCH_ESTIMATE: (WrenchStamped, cdr.wrench4_from_cdr, 4, -1e3, 1e3)}
         super().__init__(**kw)
         self.ref = load_reference_params(self.rp["reference_file"] or self.config_dir / "reference.yaml")
         declare_readonly(self, "reference", self.ref)
@@ -296,7 +296,7 @@ class AdmittanceNode(StageNode):
             self.state, a = adm_mod.aa_step(self.state, inp, self.cp.aa, self.dt)
         else:
             self.state, a = adm_mod.fa_step(self.state, inp, self.cp.fa, self.dt)
-        self.publish(self.pubs["sp"], cv.pose4_cdr(t_ns, a.q_sp.tolist()))
+        self.publish(self.pubs["sp"], cdr.pose4_cdr(t_ns, a.q_sp.tolist()))
         if self.telemetry:
             self._obj("st", cv.twist4_msg, t_ns, a.q_sp_dot)
             self._obj("sa", cv.accel4_msg, t_ns, a.q_sp_ddot)
@@ -312,9 +312,9 @@ class PositionNode(StageNode):
     NAME = topics.NODE_POSITION
 
     def __init__(self, **kw):
-        self.INPUTS = {topics.SETPOINT_POSE: (PoseStamped, cv.pose4_from_cdr, 4, -P_MAX, P_MAX),
-                       topics.ODOM: (Odometry, cv.odom_from_cdr, 13, ODOM_LO, ODOM_HI),
-                       topics.ROTOR_SPEED: (JointState, cv.rotor_from_cdr, 8, 0.0, 1e4)}
+        self.INPUTS = {topics.SETPOINT_POSE: (PoseStamped, cdr.pose4_from_cdr, 4, -P_MAX, P_MAX),
+                       topics.ODOM: (Odometry, cdr.odom_from_cdr, 13, ODOM_LO, ODOM_HI),
+                       topics.ROTOR_SPEED: (JointState, cdr.rotor_from_cdr, 8, 0.0, 1e4)}
         super().__init__(**kw)
         declare_readonly(self, "position", self.cp.position)
         declare_readonly(self, "rotor_model", self.cp.rotor_model)
@@ -324,7 +324,7 @@ class PositionNode(StageNode):
     def step(self, t_ns, t, vals, status):
         if (status[topics.ODOM] == timing.FAILSAFE or vals[topics.SETPOINT_POSE] is None
                 or vals[topics.ROTOR_SPEED] is None):
-            self.publish(self.pub, cv.accel3_cdr(t_ns, (0.0, 0.0, 0.0)))
+            self.publish(self.pub, cdr.accel3_cdr(t_ns, (0.0, 0.0, 0.0)))
             return
         p, q, v, _w = _meas(vals[topics.ODOM])
         if self.state is None:
@@ -332,7 +332,7 @@ class PositionNode(StageNode):
                                                 Lam=self.Lam)
         inp = pos_mod.PositionInputs(vals[topics.SETPOINT_POSE][:3], p, v, q, vals[topics.ROTOR_SPEED])
         self.state, o = pos_mod.position_step(self.state, inp, self.cp.position, self.dt)
-        self.publish(self.pub, cv.accel3_cdr(t_ns, o.a_cmd.tolist()))
+        self.publish(self.pub, cdr.accel3_cdr(t_ns, o.a_cmd.tolist()))
         if self.telemetry:
             self.publish_state(self.pub_state, t, o)
 
@@ -343,9 +343,9 @@ class AttitudeNode(StageNode):
     NAME = topics.NODE_ATTITUDE
 
     def __init__(self, **kw):
-        self.INPUTS = {topics.ACCEL_CMD: (AccelStamped, cv.accel3_from_cdr, 3, -1e3, 1e3),
-                       topics.SETPOINT_POSE: (PoseStamped, cv.pose4_from_cdr, 4, -P_MAX, P_MAX),
-                       topics.ODOM: (Odometry, cv.odom_from_cdr, 13, ODOM_LO, ODOM_HI)}
+        self.INPUTS = {topics.ACCEL_CMD: (AccelStamped, cdr.accel3_from_cdr, 3, -1e3, 1e3),
+                       topics.SETPOINT_POSE: (PoseStamped, cdr.pose4_from_cdr, 4, -P_MAX, P_MAX),
+                       topics.ODOM: (Odometry, cdr.odom_from_cdr, 13, ODOM_LO, ODOM_HI)}
         super().__init__(**kw)
         from ..vehicle import hover_rotor_speeds
         declare_readonly(self, "attitude", self.cp.attitude)
@@ -357,7 +357,7 @@ class AttitudeNode(StageNode):
     def step(self, t_ns, t, vals, status):
         if (status[topics.ODOM] == timing.FAILSAFE or status[topics.SETPOINT_POSE] == timing.FAILSAFE
                 or vals[topics.ODOM] is None):
-            self.publish(self.pub, cv.rotor_cdr(t_ns, self.w_hover.tolist()))
+            self.publish(self.pub, cdr.rotor_cdr(t_ns, self.w_hover.tolist()))
             return
         a_cmd = vals[topics.ACCEL_CMD]
         if status[topics.ACCEL_CMD] == timing.FAILSAFE or a_cmd is None:
@@ -367,7 +367,7 @@ class AttitudeNode(StageNode):
             self.state = att_mod.attitude_init(self.cp.attitude, self.cp.vehicle, om, Lam=self.Lam)
         inp = att_mod.AttitudeInputs(a_cmd, float(vals[topics.SETPOINT_POSE][3]), q, om)
         self.state, o = att_mod.attitude_step(self.state, inp, self.cp.attitude, self.dt)
-        self.publish(self.pub, cv.rotor_cdr(t_ns, o.alloc.w_cmd.tolist()))
+        self.publish(self.pub, cdr.rotor_cdr(t_ns, o.alloc.w_cmd.tolist()))
         if self.telemetry:
             self.publish_state(self.pub_state, t, o)
 

@@ -107,7 +107,7 @@ def _sleep_until(target: float, spin_s: float = SPIN_S) -> float:
 
 def _stamp_of(cls):
     """A function giving the stamp (ns) of a raw message of ``cls``, or None if it carries none."""
-    from ..conversions import stamp_from_cdr
+    from ..cdr import stamp_from_cdr
     fields = list(cls.get_fields_and_field_types().items())
     if cls.__name__ == "Clock" and fields and fields[0][0] == "clock":
         return stamp_from_cdr  # rosgraph_msgs/Clock: a builtin_interfaces/Time first, as a Header
@@ -190,7 +190,7 @@ def play(bag_path, rate: float = 1.0, topics=None, loop: bool = False, clock_hz:
         if step_on is not None:
             from rclpy.qos import QoSProfile, ReliabilityPolicy
             from rclpy.executors import SingleThreadedExecutor
-            from ..conversions import stamp_from_cdr
+            from ..cdr import stamp_from_cdr
             from .. import topics as ftx8_topics
             ack_type = ftx8_topics.TOPIC_TYPES.get(step_on, "rosgraph_msgs/msg/Clock")
             if step_on == ftx8_topics.RECORD_PROGRESS:

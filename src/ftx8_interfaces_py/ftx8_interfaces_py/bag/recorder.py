@@ -21,7 +21,7 @@ import sys
 import threading
 import time
 
-from .. import conversions as cv
+from .. import cdr
 from . import msgdefs, qos as qosmod
 from .writer import BagWriteError, BagWriter
 
@@ -78,7 +78,7 @@ class Recorder:
         ns = self.progress_ns()
         if ns is None:
             return
-        self._progress_pub.publish(cv.clock_cdr(ns))
+        self._progress_pub.publish(cdr.clock_cdr(ns))
 
     def _want(self, topic: str) -> bool:
         if topic == self.progress_topic:
@@ -112,7 +112,7 @@ class Recorder:
         newest, stamped = self.newest, topic in self.stamped
 
         def note_stamp(data):  # for progress: the newest stamp written on this topic
-            ns = cv.stamp_from_cdr(data)
+            ns = cdr.stamp_from_cdr(data)
             if ns > newest.get(topic, -1):
                 newest[topic] = ns
 

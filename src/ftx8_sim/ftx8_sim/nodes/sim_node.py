@@ -33,7 +33,7 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from ftx8_interfaces_py import conversions as cv
+from ftx8_interfaces_py import cdr, conversions as cv
 from ftx8_interfaces_py import qos, timing, topics
 from ftx8_interfaces_py.config import ConfigError
 from ftx8_interfaces_py.runtime import (EXIT_FAILSAFE, EXIT_OK, EXIT_TIMEOUT, MATCH_WAIT_S, GraphStop,
@@ -122,7 +122,7 @@ class SimNode(RecordableNode, Node):
         self.pub_tip = self.create_publisher(Odometry, topics.BEAM_TIP, qos.TELEMETRY)
         self.pub_status = self.create_publisher(Float64MultiArray, topics.SIM_STATUS, qos.TELEMETRY)
         self.m_tip = self.m_st = None
-        self.cdr_cs = cv.LabelledCdr(CONTACT_STATE_LABELS)
+        self.cdr_cs = cdr.LabelledCdr(CONTACT_STATE_LABELS)
         self.n_pub = 0
         self.create_subscription(JointState, topics.ROTOR_CMD, guarded(self, self._on_cmd), qos.CONTROL,
                                  raw=True)
@@ -175,7 +175,7 @@ class SimNode(RecordableNode, Node):
         t_ns = timing.t_ns_of(self.k, self.dt) if self.lockstep else self.get_clock().now().nanoseconds
         self.t_ns = t_ns
         if self.lockstep and self.k % self.rp["clock_every"] == 0:
-            self.pub_clock.publish(cv.clock_cdr(t_ns))
+            self.pub_clock.publish(cdr.clock_cdr(t_ns))
         if self.y_k != self.k:  # one sensor sample per step (a resend of step 0 must not draw again)
             self.sensor_state, self.y = self.sensor.sensor_step(self.sensor_state, x, self.sensor_params)
             self.y_k = self.k
@@ -192,10 +192,10 @@ class SimNode(RecordableNode, Node):
 
     def odom_bytes(self, t_ns, x) -> bytes:
         """The odometry this node publishes of measurement ``x`` (sensor model output)."""
-        return cv.odom_cdr(t_ns, x.p_n.tolist(), x.q.tolist(), x.v_b.tolist(), x.omega_b.tolist())
+        return cdr.odom_cdr(t_ns, x.p_n.tolist(), x.q.tolist(), x.v_b.tolist(), x.omega_b.tolist())
 
     def rotor_bytes(self, t_ns, x) -> bytes:
-        return cv.rotor_cdr(t_ns, x.w.tolist())
+        return cdr.rotor_cdr(t_ns, x.w.tolist())
 
     def _truth(self, x, t, t_ns):
         """Metric samples of step k (f_T_n, a_n as the batch runner reads them) and the truth topics."""
@@ -208,8 +208,8 @@ class SimNode(RecordableNode, Node):
         self.n_pub += 1
         o = self.plant.outputs(x, self.pp)
         self.truth = (x.p_n, x.xi, o.f_T_n, o.a_n)
-        self.pub_f.publish(cv.wrench_cdr(t_ns, topics.FRAME_NED, o.f_T_n.tolist(), (0.0, 0.0, 0.0)))
-        self.pub_web.publish(cv.wrench_cdr(t_ns, topics.FRAME_BODY, o.w_e_b[:3].tolist(), o.w_e_b[3:].tolist()))
+        self.pub_f.publish(cdr.wrench_cdr(t_ns, topics.FRAME_NED, o.f_T_n.tolist(), (0.0, 0.0, 0.0)))
+        self.pub_web.publish(cdr.wrench_cdr(t_ns, topics.FRAME_BODY, o.w_e_b[:3].tolist(), o.w_e_b[3:].tolist()))
         self.pub_cs.publish(self.cdr_cs((t, o.s, o.s_dot, o.delta, o.delta_dot, *o.a_n.tolist())))
         self.m_tip = cv.tip_msg(t_ns, o.xi, o.xi_dot, self.m_tip)
         self.pub_tip.publish(self.m_tip)
@@ -260,7 +260,7 @@ class SimNode(RecordableNode, Node):
         return timing.t_ns_of(self.k, self.dt) - self.rec_ns > self.rec_lag_ns
 
     def _on_rec_progress(self, data):
-        ns = cv.stamp_from_cdr(data)  # rosgraph_msgs/Clock: the stamp comes first, as in a Header
+        ns = cdr.stamp_from_cdr(data)  # rosgraph_msgs/Clock: the stamp comes first, as in a Header
         if ns > self.rec_ns:
             self.rec_ns, self.t_rec = ns, time.monotonic()
         held = self.held
@@ -306,7 +306,7 @@ class SimNode(RecordableNode, Node):
     # -- callbacks ---------------------------------------------------------------------------------
     def _monitor(self, topic):
         def cb(data):
-            self.last[topic] = cv.stamp_from_cdr(data)
+            self.last[topic] = cdr.stamp_from_cdr(data)
         return cb
 
     def _start_monitors(self):
@@ -327,8 +327,8 @@ class SimNode(RecordableNode, Node):
 
     def _on_sp(self, data):
         try:
-            t_ns, q4 = cv.pose4_from_cdr(data)
-        except cv.CdrError:
+            t_ns, q4 = cdr.pose4_from_cdr(data)
+        except cdr.CdrError:
             return  # the position and attitude nodes reject and log it; the metrics keep the last
         self.last[topics.SETPOINT_POSE] = t_ns
         if all(map(math.isfinite, q4)):
@@ -340,8 +340,8 @@ class SimNode(RecordableNode, Node):
 
     def _on_cmd(self, data):
         try:
-            t_ns, w = cv.rotor_from_cdr(data)
-        except cv.CdrError as exc:
+            t_ns, w = cdr.rotor_from_cdr(data)
+        except cdr.CdrError as exc:
             self.guard.reject(str(exc))
             return
         self.last[topics.ROTOR_CMD] = t_ns
