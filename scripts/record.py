@@ -31,14 +31,24 @@ def main(argv=None) -> int:
     ap.add_argument("--namespace", default="ftx8", metavar="NS",
                     help="the graph's namespace (launch.py --namespace, default ftx8): relative TOPIC names, "
                          "the ftx8 topics --all waits for and the --progress topic are resolved in it")
+    ap.add_argument("--scene", action="store_true",
+                    help="also write the Foxglove 3D scene (/NS/tf, /NS/scene) and the internal states' named "
+                         "fields (/NS/<stage>/state/named, JSON) into the bag, so a replay in Foxglove shows them")
     args = ap.parse_args(argv)
     if not args.topics and not args.all:
         ap.error("name at least one TOPIC or use --all")
     from ftx8_interfaces_py.bag.recorder import run_recorder
     from ftx8_interfaces_py.bag.writer import BagWriteError
+    tap_factory = None
+    if args.scene:
+        from ftx8_sim.scene import SceneStream, SceneTap
+
+        def tap_factory(writer):
+            return SceneTap(writer, SceneStream(args.namespace))
     try:
         return run_recorder(args.output, args.topics, args.all, args.exclude, not args.source_timestamps,
-                            args.max_duration, progress=args.progress, namespace=args.namespace)
+                            args.max_duration, progress=args.progress, namespace=args.namespace,
+                            tap_factory=tap_factory)
     except BagWriteError as exc:
         print(f"record.py: error: {exc}", file=sys.stderr)
         return 2

@@ -1,4 +1,4 @@
-"""The raw-CDR fast path of the node graph (conversions.*_cdr / *_from_cdr) against rclpy's own
+"""The raw-CDR fast path of the node graph (cdr.*_cdr / cdr.*_from_cdr) against rclpy's own
 serializer: our bytes deserialise to the message the object writers build, and our decoders read
 what rclpy serialises, including foreign frame ids / name lists of other lengths."""
 import math
@@ -82,10 +82,17 @@ def test_labelled_array(n):
     assert cv.labelled_dict(m) == dict(zip(labels, vals.tolist()))
     with pytest.raises(ValueError):
         cdr.LabelledCdr(labels)(np.zeros(n + 1))
+    # and the decoder reads ours and rclpy's (the object writer's) bytes alike
+    assert cdr.labelled_from_cdr(cdr.LabelledCdr(labels)(vals)) == (tuple(labels), tuple(vals.tolist()))
+    assert cdr.labelled_from_cdr(serialize_message(cv.labelled_msg(labels, vals))) == (
+        tuple(labels), tuple(vals.tolist()))
 
 
 def test_truncated_or_garbage_raises_cdr_error():
     good = cdr.odom_cdr(T_NS, [0] * 3, [1, 0, 0, 0], [0] * 3, [0] * 3)
+    lab = cdr.LabelledCdr(("t", "K_q1[0]"))((1.0, 2.0))
+    with pytest.raises(cdr.CdrError):
+        cdr.labelled_from_cdr(lab[:-4])
     for bad in (good[:60], good[:-8], b"", b"\0\1\0\0\xff\xff\xff\xff" * 4):
         with pytest.raises(cdr.CdrError):
             cdr.odom_from_cdr(bad)

@@ -30,6 +30,8 @@ THIRD_PARTY = {
     "matplotlib": ("python3-matplotlib", "matplotlib"),
     "mcap": ("python3-mcap", "mcap"),
     "mcap_ros2": ("python3-mcap-ros2-support", "mcap-ros2-support"),
+    # the live view and the 3D scene (ftx8_sim.scene, nodes/foxglove_node.py); no rosdep key of its own
+    "foxglove": ("python3-foxglove-sdk-pip", "foxglove-sdk"),
 }
 
 

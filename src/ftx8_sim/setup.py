@@ -20,7 +20,7 @@ setup(
     ],
     # rclpy and the message packages come from ROS (apt on a full install, the pinned
     # ros-* wheels in requirements.txt here), so they are not listed as pip requirements.
-    install_requires=["ftx8_interfaces_py", "ftx8_control", "numpy", "scipy", "matplotlib"],
+    install_requires=["ftx8_interfaces_py", "ftx8_control", "numpy", "scipy", "matplotlib", "foxglove-sdk"],
     zip_safe=True,
     maintainer="ftx8 developers",
     maintainer_email="ftx8@example.org",
@@ -31,5 +31,6 @@ setup(
         "ftx8_sim_node = ftx8_sim.nodes.sim_node:main",
         "ftx8_bridge_node = ftx8_sim.nodes.bridge_node:main",
         "graph = ftx8_sim.nodes.graph:main",
+        "foxglove_node = ftx8_sim.nodes.foxglove_node:main",
     ]},
 )

@@ -278,3 +278,31 @@ class LabelledCdr:
         if len(values) != len(self.labels):
             raise ValueError(f"labelled array: {len(self.labels)} labels but {len(values)} values")
         return self._head + self._pack(*values)
+
+
+@_decoder
+def _labelled_from_cdr(b: bytes):
+    """(labels tuple, values tuple) of a raw labelled std_msgs/Float64MultiArray (``LabelledCdr``):
+    the first dimension's label split at commas, and the data."""
+    (ndim,) = _S_U32.unpack_from(b, 4)
+    off = 4
+    labels = ()
+    for i in range(ndim):
+        (n,) = _S_U32.unpack_from(b, 4 + off)
+        if n > len(b):
+            raise _struct.error(f"label of {n} bytes exceeds the message")
+        text = b[8 + off:8 + off + n - 1].decode()
+        if i == 0:
+            labels = tuple(text.split(",")) if text else ()
+        off += 4 + n
+        off += _pad(off, 4) + 8                    # size, stride (uint32 each)
+    off += 4                                       # data_offset
+    (n,) = _S_U32.unpack_from(b, 4 + off)
+    off += 4
+    off += _pad(off, 8)
+    values = _struct.unpack_from(f"<{n}d", b, 4 + off)
+    return labels, values
+
+
+labelled_from_cdr = _labelled_from_cdr
+__all__ += ["labelled_from_cdr"]

@@ -145,6 +145,9 @@ def play(bag_path, rate: float = 1.0, topics=None, loop: bool = False, clock_hz:
     skipped = {}
     classes = {}
     for t in selected:
+        if bag.topics[t].message_encoding != "cdr":  # a Foxglove scene / named-state channel
+            skipped[t] = f"message encoding {bag.topics[t].message_encoding!r} is not a ROS message"
+            continue
         try:
             classes[t] = msgdefs.message_class(bag.topics[t].type)
         except msgdefs.MsgDefError as exc:

@@ -43,8 +43,11 @@ class Recorder:
     """
 
     def __init__(self, node, writer: BagWriter, topics=(), all_topics=False, exclude=None,
-                 events=True, depth=1000, log=None, expected=None, progress=None):
+                 events=True, depth=1000, log=None, expected=None, progress=None, tap=None):
         self.node, self.writer = node, writer
+        # tap(topic, data, log_ns): sees every recorded message after it is written (record.py
+        # --scene: the Foxglove scene and named states into the same bag)
+        self.tap = tap
         # progress = (topic, stamped topics): publish, at 50 Hz, the oldest of the newest stamps
         # written on each stamped topic (rosgraph_msgs/Clock) once every one has been seen
         self.progress_topic, self.stamped = (progress[0], frozenset(progress[1])) if progress else (None, frozenset())
@@ -116,6 +119,7 @@ class Recorder:
             if ns > newest.get(topic, -1):
                 newest[topic] = ns
 
+        tap = self.tap
         if self.events:
             def callback(data):
                 if topic not in channels:
@@ -124,6 +128,8 @@ class Recorder:
                 writer.write(topic, data, now, now)
                 if stamped:
                     note_stamp(data)
+                if tap is not None:
+                    tap(topic, data, now)
         else:
             def callback(data, info):
                 if topic not in channels:
@@ -131,6 +137,8 @@ class Recorder:
                 writer.write(topic, data, info["received_timestamp"], info["source_timestamp"])
                 if stamped:
                     note_stamp(data)
+                if tap is not None:
+                    tap(topic, data, info["received_timestamp"])
         sub = self.node.create_subscription(cls, topic, callback, qosmod.to_rclpy(profile), raw=True)
         self.subs[topic] = (sub, msgdefs.normalize_type(msg_type), profile["reliability"])
         self.log(f"[record] recording {topic} ({msg_type})")
@@ -161,13 +169,15 @@ class Recorder:
 
 
 def run_recorder(bag_dir, topics=(), all_topics=False, exclude=None, events=True,
-                 max_duration=None, node_name="ftx8_recorder", progress=False, namespace=None) -> int:
+                 max_duration=None, node_name="ftx8_recorder", progress=False, namespace=None,
+                 tap_factory=None) -> int:
     """Record until SIGINT/SIGTERM (or ``max_duration`` s), close the bag properly; returns 0.
 
     On the stop signal the messages already queued are still written (until 0.5 s pass without
     one, at most 30 s: a starved recorder with a backlog drains it instead of dropping its tail). ``progress``: publish ``topics.RECORD_PROGRESS`` (see there).
     ``namespace``: the graph's (default ``topics.NAMESPACE``): the ftx8 topics expected, and the
-    progress topic, are resolved in it (``topics.in_namespace``); relative ``topics`` too."""
+    progress topic, are resolved in it (``topics.in_namespace``); relative ``topics`` too.
+    ``tap_factory(writer)``: a :class:`Recorder` tap writing more channels into the bag (``record.py --scene``)."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
     stop = threading.Event()
@@ -197,7 +207,8 @@ def run_recorder(bag_dir, topics=(), all_topics=False, exclude=None, events=True
         in_ns = {ftx8_topics.in_namespace(t, ns): ty for t, ty in ftx8_topics.TOPIC_TYPES.items()}
         expected = {t: ty for t, ty in in_ns.items() if all_topics or t in set(topics)}
         stamped = {ftx8_topics.in_namespace(t, ns) for t in ftx8_topics.STAMPED_TOPICS}
-        rec = Recorder(node, writer, topics, all_topics, exclude, events, expected=expected,
+        tap = tap_factory(writer) if tap_factory is not None else None
+        rec = Recorder(node, writer, topics, all_topics, exclude, events, expected=expected, tap=tap,
                        progress=(ftx8_topics.in_namespace(ftx8_topics.RECORD_PROGRESS, ns),
                                  [t for t in in_ns if t in stamped and t in expected]) if progress else None)
         rec.discover()

@@ -122,6 +122,21 @@ class BagWriter:
         self.counts[name] = 0
         return cid
 
+    def add_channel(self, name: str, schema_name: str, schema_encoding: str, schema_data: bytes,
+                    message_encoding: str) -> int:
+        """Register a channel that is not a ROS topic (e.g. a Foxglove ``protobuf`` SceneUpdate or a
+        ``json`` channel): in the MCAP file for Foxglove and PlotJuggler, not in ``metadata.yaml``
+        (rosbag2 lists ROS topics only; ``bag.py``, ``play.py`` and ``ros2 bag`` skip it)."""
+        if name in self._channels:
+            return self._channels[name]
+        key = f"{schema_encoding}:{schema_name}"
+        if key not in self._schemas:
+            self._schemas[key] = self._mcap.register_schema(schema_name, schema_encoding, schema_data)
+        cid = self._mcap.register_channel(name, message_encoding, self._schemas[key], {})
+        self._channels[name] = cid
+        self.counts[name] = 0
+        return cid
+
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None,
               sequence: int = 0) -> None:
         """Append one serialized message (CDR with its encapsulation header) to ``topic``."""
@@ -141,7 +156,8 @@ class BagWriter:
             self._mcap.flush()
 
     def metadata(self) -> dict:
-        return bag_metadata(list(self._topics.values()), self.counts, self.start_ns or 0,
+        counts = {k: v for k, v in self.counts.items() if k in self._topics}  # ROS topics only
+        return bag_metadata(list(self._topics.values()), counts, self.start_ns or 0,
                             self.end_ns or 0, [self.path.name], compression="")
 
     def close(self) -> None:
