@@ -4,6 +4,7 @@
     scripts/launch.py --scenario {yb,zb} --controller {fa,aa} --alpha A [--single-process] [--json PATH]
                       [--mode {lockstep,free}] [--t-end S] [--domain-id N] [--record BAG_DIR]
                       [--telemetry-every N] [--clock-every N] [--hold-s S] [--bridge] [--log NPZ]
+                      [--foxglove [PORT]] [--scene]
 
 One process per node by default (ftx8_sim, observer, admittance, position, attitude), or all five in
 one process (--single-process). Every run gets its own ROS_DOMAIN_ID (unless --domain-id or
@@ -18,6 +19,10 @@ Rates: the per-step topics (measurement, estimate, setpoint pose, accel and roto
 1 kHz, and so does /clock (--clock-every N to thin it); telemetry (internal states, reference,
 setpoint twist/accel, ground truth) at 100 Hz unless --record (then every step, so a bag holds the
 whole story) or --telemetry-every N.
+
+Live view: --foxglove [PORT] serves the running graph on ws://127.0.0.1:PORT to Foxglove (every
+topic, the 3D scene, the internal states' named fields; layout config/foxglove_layout.json);
+--record BAG --scene also writes the scene into the bag, so a replay in Foxglove shows it.
 
 Exit codes: 0 done; 1 a node failed (named); 2 bad arguments; 130/143 interrupted.
 """
@@ -151,6 +156,22 @@ def stop_all(children, grace=5.0):
         c.thread.join(timeout=1.0)
 
 
+# -- live view (issue 15): --foxglove [PORT], --scene ------------------------------------------------
+def add_live_args(ap) -> None:
+    ap.add_argument("--foxglove", type=int, nargs="?", const=8765, metavar="PORT",
+                    help="serve the graph live to Foxglove on ws://127.0.0.1:PORT (default 8765; scripts/foxglove.py)")
+    ap.add_argument("--scene", action="store_true",
+                    help="with --record: also write the Foxglove 3D scene and the named internal states into the bag")
+
+
+def live_children(args, env, out) -> list:
+    """The Foxglove server beside the graph (``--foxglove``), started before the nodes."""
+    if args.foxglove is None:
+        return []
+    return [Child("foxglove", ["-m", "ftx8_sim.nodes.foxglove_node", "--port", str(args.foxglove),
+                               "--namespace", args.namespace], env, out)]
+
+
 def parse(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -182,7 +203,12 @@ def parse(argv=None):
     ap.add_argument("--namespace", default="ftx8", metavar="NS",
                     help="ROS namespace of every node and topic (default ftx8: /ftx8/odom, ...); /clock stays global")
     ap.add_argument("--quiet", action="store_true", help="no node output except errors and the result")
+    add_live_args(ap)
     args = ap.parse_args(argv)
+    if args.scene and not args.record:
+        ap.error("--scene writes the 3D scene into the --record bag: give --record BAG_DIR too")
+    if args.foxglove is not None and not 0 <= args.foxglove <= 65535:
+        ap.error(f"--foxglove {args.foxglove}: port must be in 0..65535")
     if not all(part.isidentifier() for part in args.namespace.strip("/").split("/")):
         ap.error(f"--namespace {args.namespace!r}: expected names of letters, digits and _ separated by /")
     if not 0 < args.alpha <= 10:
@@ -272,8 +298,8 @@ def main(argv=None) -> int:
         try:
             if args.record:
                 rec = Child("record", [str(ROOT / "scripts" / "record.py"), "--all", "--progress", "-o",
-                                       str(args.record), "--namespace", args.namespace],
-                            env, out)
+                                       str(args.record), "--namespace", args.namespace]
+                            + (["--scene"] if args.scene else []), env, out)
                 children.append(rec)
                 # start the nodes only once the recorder subscribes, or the bag misses the first steps
                 t0 = time.monotonic()
@@ -286,6 +312,7 @@ def main(argv=None) -> int:
                     sys.stderr.write(f"ftx8 launch: recorder {why}: " + " | ".join(rec.tail[-3:]) + "\n")
                     rc = 1
             if rc == 0:
+                children += live_children(args, env, out)
                 for name, argv_ in specs:
                     children.append(Child(name, argv_ + ros, env, out))
             main_name = specs[0][0]

@@ -44,7 +44,8 @@ def main(argv=None) -> int:
         from ftx8_sim.scene import SceneStream, SceneTap
 
         def tap_factory(writer):
-            return SceneTap(writer, SceneStream(args.namespace))
+            # scene ~30 Hz, named states 100 Hz each (the labelled arrays keep every step)
+            return SceneTap(writer, SceneStream(args.namespace, named_period_ns=10_000_000))
     try:
         return run_recorder(args.output, args.topics, args.all, args.exclude, not args.source_timestamps,
                             args.max_duration, progress=args.progress, namespace=args.namespace,

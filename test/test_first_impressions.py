@@ -44,3 +44,17 @@ def test_make_run_hint_names_the_venv_python():
     # make expands $(PY) to .venv/bin/python: the printed command runs from the repo root as is
     out = subprocess.run(["make", "-n", "run"], capture_output=True, text=True, cwd=ROOT).stdout
     assert ".venv/bin/python scripts/bag.py info bags/run-" in out
+
+
+def test_launch_live_view_flags():
+    import pytest
+    from launch import parse
+    assert parse(["--foxglove"]).foxglove == 8765
+    assert parse(["--foxglove", "9000"]).foxglove == 9000
+    assert parse([]).foxglove is None
+    a = parse(["--record", "b", "--scene"])
+    assert a.scene and str(a.record) == "b"
+    for bad in (["--scene"], ["--foxglove", "70000"]):
+        with pytest.raises(SystemExit) as e:
+            parse(bad)
+        assert e.value.code == 2

@@ -33,7 +33,7 @@ __all__ = [
     "NS", "stamp", "stamp_ns", "clock_msg", "odom_msg", "odom_arrays", "rotor_msg", "rotor_arrays",
     "wrench_msg", "wrench_arrays", "pose4_msg", "pose4_arrays", "twist4_msg", "twist4_arrays",
     "accel4_msg", "accel4_arrays", "accel3_msg", "accel3_arrays",
-    "labelled_msg", "labelled_arrays", "labelled_dict", "named_fields", "tip_msg", "tip_arrays",
+    "labelled_msg", "labelled_arrays", "labelled_dict", "named_fields", "NamedFields", "tip_msg", "tip_arrays",
 ]
 
 
@@ -242,40 +242,81 @@ def labelled_dict(msg: Float64MultiArray) -> dict:
 _NAME_PART = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)$")
 
 
+def _name_keys(label: str) -> tuple:
+    keys: list = []
+    for part in label.split("."):
+        m = _NAME_PART.match(part)
+        if not m:
+            raise ValueError(f"labelled array: element name {label!r} is not name[.name][i]...")
+        keys.append(m.group(1))
+        keys += [int(i) for i in re.findall(r"\d+", m.group(2))]
+    return tuple(keys)
+
+
+class NamedFields:
+    """:func:`named_fields` for one fixed label list, its parsing done once (the live view and the
+    recorder's ``--scene`` tap name every state message)."""
+
+    def __init__(self, labels):
+        self.labels = tuple(labels)
+        self.paths = [_name_keys(lab) for lab in self.labels]
+        seen = set()
+        for lab, path in zip(self.labels, self.paths):
+            if path in seen:
+                raise ValueError(f"labelled array: element {lab!r} given twice")
+            seen.add(path)
+        # the plan: the nested dicts / lists of the result with each leaf the index of its value
+        self._plan = self._build(range(len(self.labels)), leaf=int)
+        if any(v is None for v in _leaves(self._plan)):
+            raise ValueError(f"labelled array: indices missing in {self.labels}")
+
+    def _build(self, values, leaf=float):
+        out: dict = {}
+        for keys, v in zip(self.paths, values):
+            node = out
+            for key, nxt in zip(keys[:-1], keys[1:]):
+                if isinstance(key, int):
+                    while len(node) <= key:
+                        node.append(None)
+                    if node[key] is None:
+                        node[key] = [] if isinstance(nxt, int) else {}
+                    node = node[key]
+                else:
+                    if key not in node:
+                        node[key] = [] if isinstance(nxt, int) else {}
+                    node = node[key]
+            last = keys[-1]
+            if isinstance(last, int):
+                while len(node) <= last:
+                    node.append(None)
+            node[last] = leaf(v)
+        return out
+
+    def __call__(self, values) -> dict:
+        if len(values) != len(self.labels):
+            raise ValueError(f"labelled array: {len(self.labels)} labels for {len(values)} values")
+        return _fill(self._plan, [float(v) for v in values])
+
+
+def _leaves(plan):
+    if isinstance(plan, dict):
+        return [x for v in plan.values() for x in _leaves(v)]
+    if isinstance(plan, list):
+        return [x for v in plan for x in _leaves(v)]
+    return [plan]
+
+
+def _fill(plan, values):
+    if isinstance(plan, dict):
+        return {k: (values[v] if type(v) is int else _fill(v, values)) for k, v in plan.items()}
+    return [values[v] if type(v) is int else _fill(v, values) for v in plan]
+
+
 def named_fields(labels, values) -> dict:
     """The elements of a labelled array as named fields: ``K_q1[0..3]`` -> ``{"K_q1": [4 values]}``,
     ``e_m[i][j]`` -> nested lists, ``alloc.w_cmd[k]`` -> ``{"alloc": {"w_cmd": [...]}}``; scalars
     stay scalars. What echo.py ``--field K_q1``, plot.py and the Foxglove named-state channels
     show. A label that is not ``name[.name][i]...`` (or a name given twice) is a ``ValueError``."""
-    out: dict = {}
-    for label, v in zip(labels, values):
-        keys: list = []
-        for part in label.split("."):
-            m = _NAME_PART.match(part)
-            if not m:
-                raise ValueError(f"labelled array: element name {label!r} is not name[.name][i]...")
-            keys.append(m.group(1))
-            keys += [int(i) for i in re.findall(r"\d+", m.group(2))]
-        node = out
-        for key, nxt in zip(keys[:-1], keys[1:]):
-            child = [] if isinstance(nxt, int) else {}
-            if isinstance(key, int):
-                while len(node) <= key:
-                    node.append(None)
-                if node[key] is None:
-                    node[key] = child
-                node = node[key]
-            else:
-                node = node.setdefault(key, child)
-        last = keys[-1]
-        if isinstance(last, int):
-            while len(node) <= last:
-                node.append(None)
-            if node[last] is not None:
-                raise ValueError(f"labelled array: element {label!r} given twice")
-            node[last] = float(v)
-        else:
-            if last in node:
-                raise ValueError(f"labelled array: element {label!r} given twice")
-            node[last] = float(v)
-    return out
+    return NamedFields(labels)(values)
+
+

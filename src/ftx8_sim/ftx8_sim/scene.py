@@ -113,17 +113,17 @@ class SceneState:
 
 
 def _quat_between(u, v):
-    """Unit quaternion (x, y, z, w) rotating unit vector u onto v."""
-    u, v = np.asarray(u, float), np.asarray(v, float)
-    c = float(np.dot(u, v))
-    if c < -1.0 + 1e-12:  # opposite: half turn about any axis normal to u
-        axis = np.cross(u, (1.0, 0.0, 0.0) if abs(u[0]) < 0.9 else (0.0, 1.0, 0.0))
-        axis /= np.linalg.norm(axis)
-        return (*axis.tolist(), 0.0)
-    axis = np.cross(u, v)
-    q = np.array([*axis, 1.0 + c])
-    q /= np.linalg.norm(q)
-    return tuple(q.tolist())
+    """Unit quaternion (x, y, z, w) rotating unit vector u onto v (plain floats)."""
+    ux, uy, uz = u
+    vx, vy, vz = v
+    c = ux * vx + uy * vy + uz * vz
+    if c < -1.0 + 1e-12:  # opposite: half turn about an axis normal to u
+        ax, ay, az = (0.0, -uz, uy) if abs(ux) < 0.9 else (uz, 0.0, -ux)
+        n = math.sqrt(ax * ax + ay * ay + az * az)
+        return (ax / n, ay / n, az / n, 0.0)
+    q = (uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx, 1.0 + c)
+    n = math.sqrt(sum(x * x for x in q))
+    return tuple(x / n for x in q)
 
 
 def frames(model: SceneModel, st: SceneState) -> list[tuple]:
@@ -159,7 +159,7 @@ def entities(model: SceneModel, st: SceneState) -> list[dict]:
     w_max = max(max(st.w), 1.0)
     for i, (p, a) in enumerate(zip(model.rotor_pos, model.rotor_axis)):
         # a disc normal to the thrust axis z_i (cylinder axis = its local z); brighter when faster
-        q = _quat_between((0.0, 0.0, 1.0), a)
+        q = _quat_between((0.0, 0.0, 1.0), tuple(a))
         k = st.w[i] / w_max if w_max > 0 else 0.0
         out.append(dict(id=f"rotor_{i + 1}", frame=topics.FRAME_BODY, kind="cylinder", position=tuple(p),
                         orientation=q, size=(2 * model.rotor_radius, 2 * model.rotor_radius, 0.005),
@@ -187,7 +187,7 @@ def entities(model: SceneModel, st: SceneState) -> list[dict]:
     if fn > 1e-6:
         tip_n = tuple(np.asarray(model.p_T0) + np.asarray(st.xi))
         out.append(dict(id="contact_force", frame=topics.FRAME_NED, kind="arrow", position=tip_n,
-                        orientation=_quat_between((1.0, 0.0, 0.0), f / fn),
+                        orientation=_quat_between((1.0, 0.0, 0.0), tuple((f / fn).tolist())),
                         size=(FORCE_SCALE * fn, 0.008, 0.02), color=(1.0, 0.6, 0.0, 1.0)))
     for name, q4, color in (("setpoint", st.q_sp, (0.1, 0.7, 0.1, 0.9)), ("reference", st.r, (0.1, 0.1, 0.1, 0.6))):
         if q4 is not None:
@@ -196,15 +196,19 @@ def entities(model: SceneModel, st: SceneState) -> list[dict]:
     return out
 
 
+_NAMERS: dict = {}
+
+
 def named_state(data: bytes) -> dict:
     """The named fields (``conversions.named_fields``: ``{"t": .., "K_q1": [..], ...}``) of a raw
     labelled array: the payload of its ``NAMED_SUFFIX`` JSON channel."""
-    from ftx8_interfaces_py.conversions import named_fields
+    from ftx8_interfaces_py.conversions import NamedFields
     labels, values = cdr.labelled_from_cdr(data)
-    if len(labels) != len(values):
-        raise cdr.CdrError(f"labelled array with {len(labels)} names for {len(values)} values")
+    namer = _NAMERS.get(labels)
     try:
-        return named_fields(labels, values)
+        if namer is None:
+            namer = _NAMERS[labels] = NamedFields(labels)
+        return namer(values)
     except ValueError as exc:
         raise cdr.CdrError(str(exc)) from None
 
