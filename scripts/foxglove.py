@@ -2,7 +2,8 @@
 """Serve a running ftx8 graph to Foxglove live: a Foxglove WebSocket on localhost with every topic,
 the 3D scene and the internal states' named fields (``ftx8_sim.nodes.foxglove_node``).
 
-    scripts/foxglove.py [--port 8765] [--namespace ftx8]      # in the graph's ROS_DOMAIN_ID
+    scripts/foxglove.py --run latest [--port 8765]            # the newest launch.py run
+    scripts/foxglove.py [--port 8765] [--namespace ftx8]      # in $ROS_DOMAIN_ID
 
 Open Foxglove, "Open connection" -> "Foxglove WebSocket" -> ws://localhost:8765, and import the
 layout config/foxglove_layout.json (interaction-axis position and setpoint, contact force, beam-tip

@@ -183,6 +183,18 @@ def live_children(args, env, out) -> list:
                                "--namespace", args.namespace], env, out)]
 
 
+def announce_run(args, domain: int):
+    """Record the running graph for ``--run latest`` (ftx8_interfaces_py.runs) and say how to join."""
+    from ftx8_interfaces_py.runs import register
+    path = register(args.run_id, domain, args.namespace, args.record, scenario=args.scenario,
+                    controller=args.controller, mode=args.mode)
+    if not args.quiet:
+        sys.stderr.write(f"ftx8 launch: join this run from another terminal with --run latest (or --run {args.run_id}), "
+                         f"e.g. .venv/bin/python scripts/echo.py odom --run latest; or ROS_DOMAIN_ID={domain} "
+                         f"and namespace /{args.namespace.strip('/')}\n")
+    return path
+
+
 def parse(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -322,6 +334,7 @@ def main(argv=None) -> int:
                          f"ROS_DOMAIN_ID={domain} run {args.run_id}\n")
         children = []
         rc = 0
+        run_file = announce_run(args, domain)
         try:
             if args.record:
                 rec = Child("record", [str(ROOT / "scripts" / "record.py"), "--all", "--progress", "-o",
@@ -364,6 +377,8 @@ def main(argv=None) -> int:
                     break
                 time.sleep(0.05)
         finally:
+            from ftx8_interfaces_py.runs import unregister
+            unregister(run_file)
             # the nodes first; the recorder a moment later, so the last steps still in flight reach it
             nodes = [c for c in children if c.name != "record"]
             stop_all(nodes)

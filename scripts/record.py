@@ -3,6 +3,7 @@
 
     scripts/record.py /ftx8/odom /ftx8/setpoint/pose -o runs/bag1
     scripts/record.py --all -o runs/bag1
+    scripts/record.py --all --run latest -o runs/bag1          # the newest launch.py run
 
 Stores the serialized messages as received; topics that appear later are picked up; flushes about
 once a second; Ctrl-C or SIGTERM closes the bag properly (exit 0). The bag is BAG_DIR/BAG_DIR_0.mcap
@@ -28,15 +29,25 @@ def main(argv=None) -> int:
     ap.add_argument("--progress", action="store_true",
                     help="publish /ftx8/record/progress (the oldest of the newest stamps written per "
                          "ftx8 topic), which the lock-step simulator waits on (launch.py --record)")
-    ap.add_argument("--namespace", default="ftx8", metavar="NS",
+    ap.add_argument("--run", metavar="RUN", help="join a launch.py run: latest, or its run id (sets ROS_DOMAIN_ID "
+                    "and the namespace)")
+    ap.add_argument("--namespace", default=None, metavar="NS",
                     help="the graph's namespace (launch.py --namespace, default ftx8): relative TOPIC names, "
-                         "the ftx8 topics --all waits for and the --progress topic are resolved in it")
+                         "the ftx8 topics --all waits for and the --progress topic are resolved in it (default: the --run's, else ftx8)")
     ap.add_argument("--scene", action="store_true",
                     help="also write the Foxglove 3D scene (/NS/tf, /NS/scene) and the internal states' named "
                          "fields (/NS/<stage>/state/named, JSON) into the bag, so a replay in Foxglove shows them")
     args = ap.parse_args(argv)
     if not args.topics and not args.all:
         ap.error("name at least one TOPIC or use --all")
+    if args.run:
+        from ftx8_interfaces_py.runs import RunError, join_run
+        try:
+            _rec, args.namespace = join_run(args.run, args.namespace)
+        except RunError as exc:
+            print(f"record.py: error: {exc}", file=sys.stderr)
+            return 2
+    args.namespace = args.namespace or "ftx8"
     from ftx8_interfaces_py.bag.recorder import run_recorder
     from ftx8_interfaces_py.bag.writer import BagWriteError
     tap_factory = None

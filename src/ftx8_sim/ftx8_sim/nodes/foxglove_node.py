@@ -1,6 +1,6 @@
 """Live view: a Foxglove WebSocket server (Foxglove SDK) of a running ftx8 graph.
 
-    python -m ftx8_sim.nodes.foxglove_node [--port 8765] [--namespace ftx8]   (scripts/foxglove.py)
+    python -m ftx8_sim.nodes.foxglove_node [--port 8765] [--namespace ftx8] [--run latest]   (scripts/foxglove.py)
 
 Joins the graph of ``ROS_DOMAIN_ID`` as an rclpy node with raw subscriptions to every topic (found
 by discovery, as ``record.py --all``), and serves on ``ws://127.0.0.1:PORT`` (localhost only):
@@ -130,7 +130,11 @@ def run(port: int = DEFAULT_PORT, namespace: str = "ftx8", host: str = "127.0.0.
     from rclpy.signals import SignalHandlerOptions
     stop = threading.Event()
     log = (lambda text: print(text, file=sys.stderr, flush=True))
-    view = LiveView(topics.NAMESPACE if not namespace else "/" + namespace.strip("/"), host, port)
+    try:
+        view = LiveView(topics.NAMESPACE if not namespace else "/" + namespace.strip("/"), host, port)
+    except Exception as exc:  # noqa: BLE001 - the SDK's error, e.g. the port in use
+        log(f"foxglove: error: cannot serve on {host}:{port}: {exc}")
+        return 2
     try:
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # noqa: BLE001 - rcl's error (a bad ROS_DOMAIN_ID), named
@@ -161,7 +165,9 @@ def parse(argv=None):
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--port", type=int, default=DEFAULT_PORT,
                     help=f"WebSocket port on 127.0.0.1 (default {DEFAULT_PORT}; 0 = any free port)")
-    ap.add_argument("--namespace", default="ftx8", metavar="NS", help="the graph's namespace (default ftx8)")
+    ap.add_argument("--namespace", default=None, metavar="NS",
+                    help="the graph's namespace (default: the --run's, else ftx8)")
+    ap.add_argument("--run", metavar="RUN", help="join a launch.py run: latest, or its run id (sets ROS_DOMAIN_ID)")
     ap.add_argument("--max-duration", type=float, metavar="S", help="stop after S seconds")
     args = ap.parse_args(argv)
     if not 0 <= args.port <= 65535:
@@ -171,7 +177,14 @@ def parse(argv=None):
 
 def main(argv=None) -> int:
     args = parse(argv)
-    return run(args.port, args.namespace, max_duration=args.max_duration)
+    if args.run:
+        from ftx8_interfaces_py.runs import RunError, join_run
+        try:
+            _rec, args.namespace = join_run(args.run, args.namespace)
+        except RunError as exc:
+            print(f"foxglove: error: {exc}", file=sys.stderr)
+            return 2
+    return run(args.port, args.namespace or "ftx8", max_duration=args.max_duration)
 
 
 if __name__ == "__main__":
