@@ -173,6 +173,8 @@ def add_live_args(ap) -> None:
                     help="serve the graph live to Foxglove on ws://127.0.0.1:PORT (default 8765; scripts/foxglove.py)")
     ap.add_argument("--scene", action="store_true",
                     help="with --record: also write the Foxglove 3D scene and the named internal states into the bag")
+    ap.add_argument("--record-wall-time", action="store_true",
+                    help="with --record in lock-step: log times in wall time (default: sim time, from /clock)")
 
 
 def live_children(args, env, out) -> list:
@@ -339,7 +341,9 @@ def main(argv=None) -> int:
             if args.record:
                 rec = Child("record", [str(ROOT / "scripts" / "record.py"), "--all", "--progress", "-o",
                                        str(args.record), "--namespace", args.namespace]
-                            + (["--scene"] if args.scene else []), env, out)
+                            + (["--scene"] if args.scene else [])
+                            + (["--use-sim-time"] if args.mode == "lockstep" and not args.record_wall_time else []),
+                            env, out)
                 children.append(rec)
                 # start the nodes only once the recorder subscribes, or the bag misses the first steps
                 t0 = time.monotonic()

@@ -5,7 +5,11 @@
     scripts/record.py --all -o runs/bag1
     scripts/record.py --all --run latest -o runs/bag1          # the newest launch.py run
 
-Stores the serialized messages as received; topics that appear later are picked up; flushes about
+Stores the serialized messages as received; with ``--use-sim-time`` the log/publish times are the
+graph's /clock (sim) time. Attached to a running lock-step ftx8 graph it joins the simulator's
+recorder flow control (its progress on /NS/record/progress/r<pid>), so the simulator holds for it
+and it loses nothing (``--no-flow`` to opt out).
+ topics that appear later are picked up; flushes about
 once a second; Ctrl-C or SIGTERM closes the bag properly (exit 0). The bag is BAG_DIR/BAG_DIR_0.mcap
 plus BAG_DIR/metadata.yaml; ros2 bag, Foxglove, rosbags and scripts/bag.py read it.
 """
@@ -25,6 +29,13 @@ def main(argv=None) -> int:
                     help="store the DDS receive and source timestamps as log and publish time "
                          "(SingleThreadedExecutor: about 5k msg/s without loss here, against 15k "
                          "with the default EventsExecutor, whose log = publish time = callback time)")
+    ap.add_argument("--use-sim-time", action="store_true",
+                    help="log and publish times from /clock (as ros2 bag record --use-sim-time): a lock-step "
+                         "run's bag then shows its own rates and duration and replays in sim time; default: "
+                         "wall time")
+    ap.add_argument("--no-flow", action="store_true",
+                    help="do not take part in a lock-step simulator's recorder flow control (by default the "
+                         "simulator holds for this recorder too, so it loses nothing)")
     ap.add_argument("--max-duration", type=float, metavar="S", help="stop after S seconds")
     ap.add_argument("--progress", action="store_true",
                     help="publish /ftx8/record/progress (the oldest of the newest stamps written per "
@@ -60,7 +71,8 @@ def main(argv=None) -> int:
     try:
         return run_recorder(args.output, args.topics, args.all, args.exclude, not args.source_timestamps,
                             args.max_duration, progress=args.progress, namespace=args.namespace,
-                            tap_factory=tap_factory)
+                            tap_factory=tap_factory, use_sim_time=args.use_sim_time,
+                            join_flow=not args.no_flow)
     except BagWriteError as exc:
         print(f"record.py: error: {exc}", file=sys.stderr)
         return 2

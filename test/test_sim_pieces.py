@@ -164,3 +164,21 @@ def test_conductor_resends_step0_then_names_the_first_silent_topic():
     assert e.value.code == EXIT_TIMEOUT
     first_silent = [tp for tp, _ in topics.LOCKSTEP_CHAIN if tp != topics.WRENCH_ESTIMATE][0]
     assert f"no message on {first_silent}" in str(e.value)
+
+
+def test_flow_joined_recorders_hold_from_when_they_appear_and_release_when_they_leave():
+    f = RecorderFlow(DT, 1, 0, 1.0, _Log(), joined_lag=5)  # no launch.py recorder, one joins
+    assert not f.behind("step", 100)
+    f.join("/ftx8/record/progress/r1", timing.t_ns_of(100, DT))
+    assert not f.behind("step", 106) and f.behind("step", 107)  # 5 steps + decimation 1 from step 100
+    f.hold("step")
+    assert f.progress(_progress(timing.t_ns_of(101, DT)), 107, "/ftx8/record/progress/r1") == "step"
+    f.join("/ftx8/record/progress/r2", timing.t_ns_of(90, DT))  # a second, slower one
+    assert f.behind("step", 107)
+    f.hold("step")
+    assert f.progress(_progress(timing.t_ns_of(105, DT)), 107, "/ftx8/record/progress/r1") is None  # r2 holds
+    assert f.leave("/ftx8/record/progress/r2", 107) == "step"  # r2 has gone: released
+    assert f.behind("finish", 107)  # the end waits for r1's last step
+    f.hold("finish")
+    assert f.progress(_progress(timing.t_ns_of(107, DT)), 107, "/ftx8/record/progress/r1") == "finish"
+    assert f.leave("/ftx8/record/progress/none", 107) is None

@@ -93,9 +93,17 @@ class RecordableNode:
         rp = getattr(self, "rp", None)
         return bool(rp) and rp.get("extra_subscribers", 0) > 0
 
+    @property
+    def recordable(self) -> bool:
+        """Writers keep ``qos.RECORDED_WRITER_DEPTH`` samples: with a recorder (``recorded``), and in
+        every lock-step run, so a recorder that joins later (flow control, ftx8_sim recorder_flow)
+        loses nothing either."""
+        rp = getattr(self, "rp", None)
+        return self.recorded or (bool(rp) and rp.get("mode") == "lockstep")
+
     def create_publisher(self, msg_type, topic, qos_profile, **kw):
         from ftx8_interfaces_py import topics
-        if self.recorded and not isinstance(qos_profile, int):
+        if self.recordable and not isinstance(qos_profile, int):
             from ftx8_interfaces_py import qos
             qos_profile = qos.recorded_writer(qos_profile)
         return super().create_publisher(msg_type, topics.relative(topic), qos_profile, **kw)

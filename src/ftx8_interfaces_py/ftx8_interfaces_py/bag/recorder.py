@@ -7,7 +7,7 @@ that matches every offered profile (:func:`qos.recording_profile`) and the offer
 in the channel metadata, as ``ros2 bag record`` does. The file is flushed about once a second, so a
 killed recorder loses at most about a second (``bag.py recover`` rewrites the rest).
 
-Times: with ``events=True`` (the default: rclpy's EventsExecutor, which keeps up with about 15k
+Times (wall, the default; ``use_sim_time`` for sim time, see :class:`Recorder`): with ``events=True`` (the default: rclpy's EventsExecutor, which keeps up with about 15k
 msg/s here but cannot pass ``MessageInfo`` in rclpy 7.1.6) log and publish time are both the
 callback time, ``time.time_ns()``. With ``events=False`` (SingleThreadedExecutor, about 5k msg/s
 without loss here) the log time is the DDS receive time and the publish time the source timestamp.
@@ -43,14 +43,22 @@ class Recorder:
     """
 
     def __init__(self, node, writer: BagWriter, topics=(), all_topics=False, exclude=None,
-                 events=True, depth=1000, log=None, expected=None, progress=None, tap=None):
+                 events=True, depth=1000, log=None, expected=None, progress=None, tap=None,
+                 use_sim_time=False, progress_prefix=None, stamped_all=()):
         self.node, self.writer = node, writer
+        # use_sim_time: log and publish time in sim time: a message with a header stamp gets its
+        # stamp (a recorder behind the graph sees /clock run ahead of the other topics), any other
+        # the newest /clock time, as ``ros2 bag record --use-sim-time`` does
+        self.use_sim_time = use_sim_time
+        self.sim_ns = 0
+        self.progress_prefix = progress_prefix  # every recorder's progress topic: never recorded
         # tap(topic, data, log_ns): sees every recorded message after it is written (record.py
         # --scene: the Foxglove scene and named states into the same bag)
         self.tap = tap
         # progress = (topic, stamped topics): publish, at 50 Hz, the oldest of the newest stamps
         # written on each stamped topic (rosgraph_msgs/Clock) once every one has been seen
         self.progress_topic, self.stamped = (progress[0], frozenset(progress[1])) if progress else (None, frozenset())
+        self.stamped_all = frozenset(stamped_all)  # topics with a header stamp (use_sim_time)
         self.newest: dict[str, int] = {}
         self.wanted = set(topics)
         self.all_topics = all_topics
@@ -62,6 +70,11 @@ class Recorder:
         for topic, msg_type in (expected or {}).items():
             if self._want(topic):
                 self._subscribe(topic, msg_type, None)
+        if use_sim_time:
+            from rosgraph_msgs.msg import Clock
+            from rclpy.qos import QoSProfile, ReliabilityPolicy
+            node.create_subscription(Clock, "/clock", self._on_clock, QoSProfile(
+                depth=1000, reliability=ReliabilityPolicy.RELIABLE), raw=True)
         node.create_timer(0.1, self.discover)
         node.create_timer(1.0, self.flush)
         if self.progress_topic:
@@ -70,6 +83,11 @@ class Recorder:
             self._progress_pub = node.create_publisher(
                 Clock, self.progress_topic, QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
             node.create_timer(0.02, self.publish_progress)
+
+    def _on_clock(self, data):
+        ns = cdr.stamp_from_cdr(data)
+        if ns > self.sim_ns:
+            self.sim_ns = ns
 
     def progress_ns(self):
         """The oldest of the newest stamps (ns) written on the stamped topics; None until each has one."""
@@ -84,8 +102,8 @@ class Recorder:
         self._progress_pub.publish(cdr.clock_cdr(ns))
 
     def _want(self, topic: str) -> bool:
-        if topic == self.progress_topic:
-            return False  # our own flow-control signal
+        if topic == self.progress_topic or (self.progress_prefix and topic.startswith(self.progress_prefix)):
+            return False  # our own and the other recorders' flow-control signals
         if topic in self.wanted:
             return True
         if not self.all_topics or _hidden(topic):
@@ -120,7 +138,28 @@ class Recorder:
                 newest[topic] = ns
 
         tap = self.tap
-        if self.events:
+        if self.use_sim_time:
+            rec = self
+            stamp_of = cdr.stamp_from_cdr if topic in self.stamped_all else None
+
+            def callback(data):
+                if topic not in channels:
+                    register()
+                now = rec.sim_ns
+                if stamp_of is not None:
+                    try:
+                        now = stamp_of(data)
+                    except cdr.CdrError:
+                        pass
+                elif topic == "/clock":
+                    rec._on_clock(data)
+                    now = rec.sim_ns
+                writer.write(topic, data, now, now)
+                if stamped:
+                    note_stamp(data)
+                if tap is not None:
+                    tap(topic, data, now)
+        elif self.events:
             def callback(data):
                 if topic not in channels:
                     register()
@@ -170,14 +209,17 @@ class Recorder:
 
 def run_recorder(bag_dir, topics=(), all_topics=False, exclude=None, events=True,
                  max_duration=None, node_name="ftx8_recorder", progress=False, namespace=None,
-                 tap_factory=None) -> int:
+                 tap_factory=None, use_sim_time=False, join_flow=True) -> int:
     """Record until SIGINT/SIGTERM (or ``max_duration`` s), close the bag properly; returns 0.
 
     On the stop signal the messages already queued are still written (until 0.5 s pass without
     one, at most 30 s: a starved recorder with a backlog drains it instead of dropping its tail). ``progress``: publish ``topics.RECORD_PROGRESS`` (see there).
     ``namespace``: the graph's (default ``topics.NAMESPACE``): the ftx8 topics expected, and the
     progress topic, are resolved in it (``topics.in_namespace``); relative ``topics`` too.
-    ``tap_factory(writer)``: a :class:`Recorder` tap writing more channels into the bag (``record.py --scene``)."""
+    ``tap_factory(writer)``: a :class:`Recorder` tap writing more channels into the bag (``record.py --scene``).
+    ``join_flow`` (without ``progress``): publish the progress on this recorder's own
+    ``RECORD_PROGRESS/r<pid>``, so a lock-step simulator holds for it too (ftx8_sim recorder_flow).
+    ``use_sim_time``: log/publish times from /clock (see :class:`Recorder`)."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
     stop = threading.Event()
@@ -208,9 +250,12 @@ def run_recorder(bag_dir, topics=(), all_topics=False, exclude=None, events=True
         expected = {t: ty for t, ty in in_ns.items() if all_topics or t in set(topics)}
         stamped = {ftx8_topics.in_namespace(t, ns) for t in ftx8_topics.STAMPED_TOPICS}
         tap = tap_factory(writer) if tap_factory is not None else None
+        prog = ftx8_topics.in_namespace(ftx8_topics.RECORD_PROGRESS, ns)
+        prog_topic = prog if progress else (f"{prog}/r{os.getpid()}" if join_flow else None)
         rec = Recorder(node, writer, topics, all_topics, exclude, events, expected=expected, tap=tap,
-                       progress=(ftx8_topics.in_namespace(ftx8_topics.RECORD_PROGRESS, ns),
-                                 [t for t in in_ns if t in stamped and t in expected]) if progress else None)
+                       progress=(prog_topic, [t for t in in_ns if t in stamped and t in expected])
+                       if prog_topic else None, use_sim_time=use_sim_time, progress_prefix=prog + "/",
+                       stamped_all=stamped)
         rec.discover()
         print(f"[record] writing {writer.path}", file=sys.stderr, flush=True)
         t_end = None if max_duration is None else time.monotonic() + max_duration

@@ -156,6 +156,9 @@ class SimNode(RecordableNode, Node):
         self.next_progress = 0.0
         watch_inputs(self, (topics.ROTOR_CMD, topics.SETPOINT_POSE))
         self.create_timer(0.02, guarded(self, self._watchdog), clock=_wall_clock())
+        if self.lockstep:  # recorders that join the running graph (record.py attached later)
+            self.joined_subs: dict = {}
+            self.create_timer(0.2, guarded(self, self._join_recorders), clock=_wall_clock())
         if not self.lockstep:
             self.create_timer(self.dt, guarded(self, self._free_tick), clock=_wall_clock())
         log.info(f"{self.sc.name} {rp['controller']} alpha={self.sc.alpha} t_end={self.sc.t_end} s "
@@ -237,6 +240,30 @@ class SimNode(RecordableNode, Node):
             self.flow.hold("step")
             return
         self._publish_step()
+
+    def _join_recorders(self):
+        """Subscribe to each joined recorder's progress topic (``<ns>/record/progress/<id>``,
+        recorder_flow doc); a recorder whose topic has lost its publisher leaves the flow control."""
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+        prefix = self.resolve_topic_name(topics.relative(topics.RECORD_PROGRESS)) + "/"
+        for name, _types in self.get_topic_names_and_types():
+            if name.startswith(prefix) and name not in self.joined_subs and self.count_publishers(name):
+                def cb(data, source=name):
+                    self._released(self.flow.progress(data, self.k, source))
+                self.joined_subs[name] = self.create_subscription(
+                    Clock, name, guarded(self, cb), QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE),
+                    raw=True)
+                self.flow.join(name, timing.t_ns_of(self.k, self.dt))
+        for name in [n for n in self.joined_subs if not self.count_publishers(n)]:
+            self.destroy_subscription(self.joined_subs.pop(name))
+            self._released(self.flow.leave(name, self.k))
+
+    def _released(self, released):
+        if released == "finish":
+            self._finish()
+        elif released == "step":
+            self._publish_step()
 
     def _on_rec_progress(self, data):
         released = self.flow.progress(data, self.k)
