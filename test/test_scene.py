@@ -23,7 +23,6 @@ def model():
 
 
 def test_rotors_are_tilted_by_beta_and_the_beam_bends_to_its_tip(model):
-    from ftx8_control.vehicle import VehicleParams  # noqa: F401 - the model comes from vehicle.yaml
     st = SceneState(xi=(0.001, 0.02, -0.003))
     ents = {e["id"]: e for e in entities(model, st)}
     rotors = [ents[f"rotor_{i}"] for i in range(1, 9)]
@@ -91,7 +90,6 @@ def test_record_scene_writes_scene_and_named_states_into_the_bag(ros_domain, tmp
             pass
         pub = subprocess.Popen([sys.executable, "-c", PUBLISHER], env=env, stdout=subprocess.PIPE, text=True, cwd=ROOT)
         assert pub.stdout.readline().strip() == "READY"
-        from ftx8_interfaces_py.bag import open_bag  # noqa: F401
         time.sleep(3.0)  # 3 s of a 100 Hz publisher: some hundred messages (the test counts what arrived)
     finally:
         if pub is not None:

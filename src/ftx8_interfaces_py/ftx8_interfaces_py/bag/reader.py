@@ -205,7 +205,13 @@ def open_bag(path) -> BagReader:
     return BagReader(path)
 
 
+#: times before this (2001-09-09) are sim time (record.py --use-sim-time), not a date
+_SIM_TIME_BELOW_NS = 1_000_000_000 * 1_000_000_000
+
+
 def _fmt_time(ns: int) -> str:
+    if 0 <= ns < _SIM_TIME_BELOW_NS:
+        return f"{ns // 1_000_000_000}.{ns % 1_000_000_000:09d} s (sim time)"
     d = _dt.datetime.fromtimestamp(ns / 1e9, tz=_dt.timezone.utc)
     return f"{d.strftime('%b %d %Y %H:%M:%S')}.{d.microsecond // 1000:03d} UTC ({ns // 1_000_000_000}.{ns % 1_000_000_000:09d})"
 
