@@ -73,6 +73,7 @@ async def _client(port, want, n_each=3, timeout=60.0):
     got: dict[str, list[bytes]] = {t: [] for t in want}
     channels: dict[int, dict] = {}
     sub_of: dict[int, str] = {}
+    events: list = []
     # foxglove-sdk 0.30 speaks foxglove.sdk.v1, the successor of foxglove.websocket.v1 (same
     # operations and binary framing); offer both, as the Foxglove app does
     async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"],
@@ -87,16 +88,20 @@ async def _client(port, want, n_each=3, timeout=60.0):
                 continue
             if isinstance(raw, str):
                 msg = json.loads(raw)
+                events.append(msg.get("op"))
                 if msg.get("op") == "advertise":
                     subs = []
-                    for ch in msg["channels"]:
+                    for ch in msg["channels"]:  # every advertised channel of a wanted topic (also re-advertised)
                         channels[ch["id"]] = ch
-                        if ch["topic"] in want and ch["topic"] not in sub_of.values():
+                        if ch["topic"] in want:
                             sub_of[next_id] = ch["topic"]
                             subs.append({"id": next_id, "channelId": ch["id"]})
                             next_id += 1
                     if subs:
                         await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+                elif msg.get("op") == "unadvertise":
+                    for cid in msg.get("channelIds", []):
+                        channels.pop(cid, None)
                 continue
             op = raw[0]
             if op != 0x01:  # message data: opcode, uint32 subscription id, uint64 log time, payload
@@ -104,6 +109,7 @@ async def _client(port, want, n_each=3, timeout=60.0):
             sub_id, _t = struct.unpack_from("<IQ", raw, 1)
             got[sub_of[sub_id]].append(raw[13:])
     by_topic = {ch["topic"]: ch for ch in channels.values()}
+    by_topic["_events"] = events
     return got, by_topic
 
 
@@ -128,7 +134,7 @@ def test_foxglove_serves_graph_topics_scene_and_named_states(ros_domain):
         want = ["/ftx8/odom", "/ftx8/scene", "/ftx8/tf", "/ftx8/admittance/state/named"]
         got, chans = asyncio.run(_client(port, want))
         for t in want:
-            assert len(got[t]) >= 3, (t, {k: len(v) for k, v in got.items()}, sorted(chans))
+            assert len(got[t]) >= 3, (t, {k: len(v) for k, v in got.items()}, sorted(chans), chans["_events"][:20])
         # every graph topic is advertised, ROS ones with their ros2msg schema
         for t in ("/ftx8/odom", "/ftx8/contact/force", "/ftx8/setpoint/pose", "/ftx8/admittance/state"):
             assert chans[t]["encoding"] == "cdr" and chans[t]["schemaEncoding"] == "ros2msg", chans[t]

@@ -140,5 +140,6 @@ def test_paper_figures_from_the_recorded_run(recorded_run):
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert "run (yb, aa, alpha=1)" in r.stdout
-    assert sorted(p.name for p in (tmp / "figs").iterdir()) == [
-        "fig4_yb_positions.png", "fig5_yb_axis_position.png", "fig6_yb_deformation.png", "fig7_yb_force.png"]
+    assert sorted(p.name for p in (tmp / "figs").iterdir()) == sorted(  # PNG and vector PDF each
+        f"{s}.{e}" for s in ("fig4_yb_positions", "fig5_yb_axis_position", "fig6_yb_deformation", "fig7_yb_force")
+        for e in ("png", "pdf"))

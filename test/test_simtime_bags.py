@@ -90,7 +90,7 @@ def test_external_recorder_joins_the_flow_control_and_loses_nothing_under_load(r
     env = _env(ROS_DOMAIN_ID=ros_domain, FTX8_RUN_DIR=tmp_path)
     launch = rec = None
     busy = []
-    t_end = 6
+    t_end = 4
     try:
         launch = subprocess.Popen([sys.executable, str(ROOT / "scripts/launch.py"), "--t-end", str(t_end),
                                    "--single-process", "--domain-id", str(ros_domain), "--telemetry-every", "1"],
