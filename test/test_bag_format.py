@@ -256,7 +256,7 @@ def _run(*args, **kw):
     return subprocess.run([PY, *map(str, args)], capture_output=True, text=True, timeout=60, cwd=ROOT, **kw)
 
 
-@pytest.mark.parametrize("script", ["record.py", "bag.py", "play.py", "echo.py", "plot.py", "bench_bag.py"])
+@pytest.mark.parametrize("script", ["record.py", "bag.py", "play.py", "echo.py", "plot.py", "bench_bag.py", "foxglove.py"])
 def test_help(script):
     r = _run(ROOT / "scripts" / script, "--help")
     assert r.returncode == 0 and "usage" in r.stdout.lower()

@@ -147,3 +147,22 @@ def test_foxglove_layout_names_only_topics_and_fields_the_graph_serves():
     assert {"/ftx8/odom", "/ftx8/setpoint/pose", "/ftx8/contact/force", "/ftx8/beam/tip",
             "/ftx8/admittance/state/named"} <= seen
     assert set(panels["3D!scene"]["topics"]) == {"/ftx8/scene", "/ftx8/tf"}
+
+
+def test_echo_field_names_internal_state_elements_in_a_bag(tmp_path):
+    from ftx8_interfaces_py.bag import BagWriter
+    qos = {"history": "keep_last", "depth": 50, "reliability": "reliable", "durability": "volatile"}
+    labels = ("t", "failsafe", "K_q1[0]", "K_q1[1]", "K_q1[2]", "K_q1[3]", "e_m[0][0]", "e_m[0][1]")
+    with BagWriter(tmp_path / "b") as w:
+        w.add_topic(topics.ADMITTANCE_STATE, topics.TOPIC_TYPES[topics.ADMITTANCE_STATE], [qos])
+        w.write(topics.ADMITTANCE_STATE, cdr.LabelledCdr(labels)((0.5, 0.0, 1.5, 2.5, 3.5, 4.5, 0.25, -0.5)), 1, 1)
+    out = {}
+    for field in ("K_q1", "K_q1[2]", "e_m[0]"):
+        r = subprocess.run([sys.executable, str(ROOT / "scripts/echo.py"), "admittance/state", "--bag", str(tmp_path / "b"),
+                            "--field", field, "--flow-style"], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0, r.stderr
+        out[field] = r.stdout.split("---")[0].strip()
+    assert out == {"K_q1": "[1.5, 2.5, 3.5, 4.5]", "K_q1[2]": "3.5", "e_m[0]": "[0.25, -0.5]"}
+    r = subprocess.run([sys.executable, str(ROOT / "scripts/echo.py"), "admittance/state", "--bag", str(tmp_path / "b"),
+                        "--field", "K_zz"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "K_q1" in r.stderr  # the error names the known fields
