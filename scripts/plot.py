@@ -166,7 +166,9 @@ def main(argv=None) -> int:
     try:
         if args.paper:
             case, ctrl, alpha, paths = plot_paper(args.bag, args.output, args.case, args.controller, args.alpha)
-            print(f"run ({case}, {ctrl}, alpha={alpha:g}): drew {len(paths)} figure(s):")
+            n_figs = len({p.stem for p in paths})
+            print(f"run ({case}, {ctrl}, alpha={alpha:g}): drew {n_figs} figure(s), "
+                  f"{len(paths)} files ({', '.join(sorted({p.suffix[1:].upper() for p in paths}))}):")
             for p in paths:
                 print(f"  {p}")
             if not paths:
