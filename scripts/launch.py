@@ -33,7 +33,9 @@ The record (--json, and the summary printed) says how clean the run was: ``fails
 ``rejected`` (per topic), ``slips`` and ``status`` (``ok`` or what went wrong, ftx8_sim.run_status).
 
 Exit codes: 0 done and clean; 1 a node failed (named, with its exit code's meaning); 2 bad arguments
-or configuration (a node's configuration error is printed once); 3 the run completed but was not
+or configuration (a node's configuration error is printed once), or --record/--json cannot be
+written (disk full, unwritable directory: one line naming the path; the bag keeps what was
+flushed, for scripts/bag.py recover); 3 the run completed but was not
 clean (the summary and the record's status say why); 130/143 interrupted.
 """
 from __future__ import annotations
@@ -87,7 +89,7 @@ def write_run_params(path: Path, args, metrics_json: Path) -> None:
                   extra_subscribers=1 if args.record else 0)
     if args.hold_s is not None:
         common["hold_s"] = float(args.hold_s)
-    sim = dict(scenario=args.scenario, alpha=float(args.alpha), t_end=float(args.t_end or 0.0),
+    sim = dict(scenario=args.scenario, alpha=float(args.alpha), t_end=float(args.t_end) if args.t_end is not None else 0.0,
                metrics_json=str(metrics_json), step_timeout_s=float(args.step_timeout),
                log_npz=str(args.log.resolve()) if args.log else "",
                clock_every=int(args.clock_every if args.clock_every is not None else 1),
@@ -118,6 +120,13 @@ def _own_prefix(name: str, line: str):
     if name == "record" and line.startswith("[record] recording "):
         return None
     return line
+
+
+def _recorder_error(rec) -> str:
+    """The recorder's one-line error (record.py prints ``record.py: error: ...`` and exits 2)."""
+    rec.thread.join(timeout=2.0)  # its last lines
+    return next((ln.split("record.py: error: ", 1)[1] for ln in reversed(rec.tail) if "record.py: error: " in ln),
+                " | ".join(rec.tail[-3:]))
 
 
 class Child:
@@ -236,6 +245,10 @@ def parse(argv=None):
         ap.error(f"--foxglove {args.foxglove}: port must be in 0..65535")
     if not all(part.isidentifier() for part in args.namespace.strip("/").split("/")):
         ap.error(f"--namespace {args.namespace!r}: expected names of letters, digits and _ separated by /")
+    if args.t_end is not None and not 0 < args.t_end <= 3600:
+        # 0 is not "the scenario's duration" here: leave --t-end out for that (the simulator's run
+        # parameter t_end keeps 0 = the scenario file's value, which is what the launcher passes then)
+        ap.error(f"--t-end {args.t_end:g}: must be in (0, 3600] s (leave it out for the scenario file's duration)")
     if not 0 < args.alpha <= 10:
         ap.error(f"--alpha {args.alpha}: must be in (0, 10]")
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
@@ -295,6 +308,8 @@ def main(argv=None) -> int:
                 return
             if args.quiet and not any(w in line for w in ("ERROR", "FATAL", "invalid", "Traceback")):
                 return
+            if name == "record" and "record.py: error: " in line:
+                return  # the launcher reports it itself, once
             line = _own_prefix(name, line)
             if line is None:
                 return
@@ -351,10 +366,14 @@ def main(argv=None) -> int:
                     if rec.proc.poll() is not None or time.monotonic() - t0 > RECORDER_READY_S or stop_sig:
                         break
                 if not rec.ready.is_set() and not stop_sig:
-                    why = (f"exited with code {rec.proc.returncode}" if rec.proc.poll() is not None
-                           else f"not ready after {RECORDER_READY_S:.0f} s")
-                    sys.stderr.write(f"ftx8 launch: recorder {why}: " + " | ".join(rec.tail[-3:]) + "\n")
-                    rc = 1
+                    if rec.proc.poll() is not None and rec.proc.returncode == 2:  # bad output directory
+                        sys.stderr.write(f"ftx8 launch: error: {_recorder_error(rec)}\n")
+                        rc = 2
+                    else:
+                        why = (f"exited with code {rec.proc.returncode}" if rec.proc.poll() is not None
+                               else f"not ready after {RECORDER_READY_S:.0f} s")
+                        sys.stderr.write(f"ftx8 launch: recorder {why}: " + " | ".join(rec.tail[-3:]) + "\n")
+                        rc = 1
             if rc == 0:
                 children += live_children(args, env, out)
                 for name, argv_ in specs:
@@ -373,6 +392,10 @@ def main(argv=None) -> int:
                 if failed:
                     c = failed[0]
                     code = c.proc.returncode
+                    if c.name == "record" and code == 2:  # a storage error (disk full): named, exit 2
+                        sys.stderr.write(f"\nftx8 launch: error: {_recorder_error(c)}; stopping the nodes\n")
+                        rc = 2
+                        break
                     from ftx8_interfaces_py.runtime import EXIT_CONFIG, EXIT_MEANING
                     how = (f"signal {signal.Signals(-code).name}" if code < 0
                            else f"exit code {code}" + (f": {EXIT_MEANING[code]}" if code in EXIT_MEANING else ""))
@@ -417,7 +440,11 @@ def main(argv=None) -> int:
     # the graph's own figures beside simulate.py's record: how the run went, not only what it gave
     record.update({k: rec_all[k] for k in ("mode", "slips", "rtf", "latency") if k in rec_all})
     if args.json is not None:
-        write_json_atomic(args.json, record)
+        try:
+            write_json_atomic(args.json, record)
+        except OSError as exc:
+            sys.stderr.write(f"launch.py: error: {args.json}: cannot write ({exc.strerror})\n")
+            return 2
     return 0 if record["status"] == "ok" else run_status.EXIT_UNCLEAN
 
 

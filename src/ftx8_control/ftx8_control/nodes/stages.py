@@ -17,7 +17,7 @@ admittance     wrench_estimate     steps with w_hat = 0 (setpoint relaxes to the
 position       odom                a_cmd = 0 (attitude stage then holds level hover thrust)
 position       setpoint            keeps the last good setpoint
 attitude       accel_cmd           a_cmd = 0 (hover)
-attitude       odom / setpoint     hover rotor speeds of the rotor model (block not stepped)
+attitude       odom / setpoint     level hover, then a 0.5 m/s open-loop descent (failsafe.py)
 =============  ==================  =====================================================
 """
 from __future__ import annotations
@@ -43,6 +43,7 @@ from .. import attitude as att_mod
 from .. import observer as obs_mod
 from .. import position as pos_mod
 from ..chain import load_chain_params
+from ..failsafe import failsafe_rotor_speeds
 from ..reference import load_reference_params, reference_arrays
 
 __all__ = ["ObserverNode", "AdmittanceNode", "PositionNode", "AttitudeNode", "NODE_CLASSES", "main"]
@@ -50,6 +51,18 @@ __all__ = ["ObserverNode", "AdmittanceNode", "PositionNode", "AttitudeNode", "NO
 P_MAX, V_MAX, W_MAX_B = 1e3, 100.0, 100.0
 ODOM_LO = np.r_[[-P_MAX] * 3, [-1.01] * 4, [-V_MAX] * 3, [-W_MAX_B] * 3]
 ODOM_HI = -ODOM_LO
+
+
+def warm_core(cp, Lam) -> None:
+    """One chain step on a hover measurement, discarded: loads every block's compiled kernels (numba's
+    disk cache, ftx8_control.jit) before the graph starts, so the first lock-step step does not pay
+    for it (under load that took seconds, past a short step timeout)."""
+    from ..chain import Measurement, Reference, chain_init, chain_step
+    from ..vehicle import hover_rotor_speeds
+    z3, z4 = np.zeros(3), np.zeros(4)
+    m = Measurement(0.0, z3, z3, z3, np.array([1.0, 0.0, 0.0, 0.0]), hover_rotor_speeds(cp.vehicle, Lam))
+    ref = Reference(z4, z4, z4)
+    chain_step(chain_init(cp, m, ref), m, ref, cp, 1e-3)
 
 
 class StageNode(RecordableNode, Node):
@@ -74,6 +87,7 @@ class StageNode(RecordableNode, Node):
         self.dt = rp["dt"]
         from ..rotor_model import controller_lambda
         self.Lam = controller_lambda(self.cp.vehicle, self.cp.rotor_model)   # as chain.chain_init
+        warm_core(self.cp, self.Lam)
         self.lockstep = rp["mode"] == "lockstep"
         self.tele_every = rp["telemetry_every"]
         log = self.get_logger()
@@ -362,14 +376,20 @@ class AttitudeNode(StageNode):
         declare_readonly(self, "attitude", self.cp.attitude)
         declare_readonly(self, "rotor_model", self.cp.rotor_model)
         self.w_hover = hover_rotor_speeds(self.cp.vehicle, self.Lam)
+        self.t_lost = None  # node time at which odometry or setpoint went into failsafe
         self.pub = self.create_publisher(JointState, topics.ROTOR_CMD, qos.CONTROL)
         self.pub_state = self.create_publisher(Float64MultiArray, topics.ATTITUDE_STATE, qos.TELEMETRY)
 
     def step(self, t_ns, t, vals, status):
         if (status[topics.ODOM] == timing.FAILSAFE or status[topics.SETPOINT_POSE] == timing.FAILSAFE
                 or vals[topics.ODOM] is None):
-            self.publish(self.pub, cdr.rotor_cdr(t_ns, self.w_hover.tolist()))
+            # no loop can be closed: level hover, then a slow open-loop descent (ftx8_control.failsafe)
+            if self.t_lost is None:
+                self.t_lost = t
+            w = failsafe_rotor_speeds(self.w_hover, t - self.t_lost, self.cp.vehicle)
+            self.publish(self.pub, cdr.rotor_cdr(t_ns, w.tolist()))
             return
+        self.t_lost = None
         a_cmd = vals[topics.ACCEL_CMD]
         if status[topics.ACCEL_CMD] == timing.FAILSAFE or a_cmd is None:
             a_cmd = np.zeros(3)

@@ -100,6 +100,8 @@ class SimNode(RecordableNode, Node):
         self.n = int(round(self.sc.t_end / self.dt)) + 1
         self.lockstep = rp["mode"] == "lockstep"
         self.x = plant.initial_state(self.pp, p_n0=self.sc.p_start, psi0=self.sc.psi0)
+        plant.step(self.x, self.x.w, self.pp, self.dt)  # discarded: loads the compiled plant before the start
+        plant.outputs(self.x, self.pp)
         from ftx8_sim import sensor
         self.sensor = sensor   # the batch runner's sensor model (ftx8_sim.sensor), same call per step
         self.sensor_params = self.make_sensor_params()
@@ -143,7 +145,7 @@ class SimNode(RecordableNode, Node):
             self.create_subscription(Clock, topics.RECORD_PROGRESS, guarded(self, self._on_rec_progress),
                                      QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE), raw=True)
         self.conductor = LockstepConductor(self, rp["step_timeout_s"], rp["probe_s"])
-        self.record = RunRecord(self.pp.arm, log_npz=rp["log_npz"], metrics_json=rp["metrics_json"])
+        self.record = RunRecord(self.pp.arm, self.dt, log_npz=rp["log_npz"], metrics_json=rp["metrics_json"])
         self.meas_bytes = ()
         self.q_sp_last = np.full(4, np.nan)
         self.latency = timing.RateMeter()
