@@ -7,7 +7,8 @@ STAMP := $(VENV)/.ftx8-installed
 PKG_FILES := $(wildcard src/*/setup.py src/*/setup.cfg src/*/package.xml)
 
 JIT_STAMP := $(VENV)/.ftx8-jit
-SRC_PY := $(shell grep -rl --include='*.py' '@njit' src)
+# quaternion.py: plain Python compiled into the attitude kernel (njit(yaw_from_xyzw))
+SRC_PY := $(shell grep -rl --include='*.py' '@njit' src) src/ftx8_interfaces_py/ftx8_interfaces_py/quaternion.py
 
 .PHONY: setup jit run test test-fast bench reproduce clean
 
