@@ -61,7 +61,7 @@ def test_play_clock_publishes_the_stamps_time(ros_domain, tmp_path, ros_domains)
     qos = {"history": "keep_last", "depth": 50, "reliability": "reliable", "durability": "volatile"}
     with BagWriter(bag) as w:
         w.add_topic("/ftx8/odom", "nav_msgs/msg/Odometry", [qos])
-        for k in range(1, 301):  # 0.3 s of sim time, as record.py --use-sim-time writes it
+        for k in range(1, 3001):  # 3 s of sim time, as record.py --use-sim-time writes it
             t = 17_000_000_000 + k * 1_000_000
             w.write("/ftx8/odom", cdr.odom_cdr(t, [0.0] * 3, [1.0, 0, 0, 0], [0.0] * 3, [0.0] * 3), t, t)
     listener = r"""
@@ -70,9 +70,9 @@ from rosgraph_msgs.msg import Clock
 rclpy.init(); n = rclpy.create_node("clock_listener"); got = []
 n.create_subscription(Clock, "/clock", lambda m: got.append(m.clock.sec * 10**9 + m.clock.nanosec), 100)
 print("READY", flush=True); t0 = time.monotonic()
-while time.monotonic() - t0 < 30 and (len(got) < 5 or time.monotonic() - t0 < 3):
+while time.monotonic() - t0 < 60 and len(got) < 20:
     rclpy.spin_once(n, timeout_sec=0.05)
-print(min(got), max(got), len(got), flush=True)
+print(min(got or [0]), max(got or [0]), len(got), flush=True)
 """
     env = _env(ROS_DOMAIN_ID=ros_domain)
     lis = subprocess.Popen([sys.executable, "-c", listener], env=env, stdout=subprocess.PIPE, text=True)
@@ -82,7 +82,7 @@ print(min(got), max(got), len(got), flush=True)
                        env=env, capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     lo, hi, n = map(int, lis.communicate(timeout=60)[0].split())
-    assert 17_000_000_000 <= lo and hi <= 17_300_000_000 + 10_000_000 and n >= 5, (lo, hi, n)
+    assert n >= 20 and 17_000_000_000 <= lo and hi <= 20_000_000_000 + 10_000_000, (lo, hi, n)
 
 
 def test_external_recorder_joins_the_flow_control_and_loses_nothing_under_load(ros_domain, tmp_path):
