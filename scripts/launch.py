@@ -4,6 +4,7 @@
     scripts/launch.py --scenario {yb,zb} --controller {fa,aa} --alpha A [--single-process] [--json PATH]
                       [--mode {lockstep,free}] [--t-end S] [--domain-id N] [--record BAG_DIR]
                       [--telemetry-every N] [--clock-every N] [--hold-s S] [--bridge] [--log NPZ]
+                      [--foxglove [PORT]] [--scene]
 
 One process per node by default (ftx8_sim, observer, admittance, position, attitude), or all five in
 one process (--single-process). Every run gets its own ROS_DOMAIN_ID (unless --domain-id or
@@ -18,6 +19,10 @@ Rates: the per-step topics (measurement, estimate, setpoint pose, accel and roto
 1 kHz, and so does /clock (--clock-every N to thin it); telemetry (internal states, reference,
 setpoint twist/accel, ground truth) at 100 Hz unless --record (then every step, so a bag holds the
 whole story) or --telemetry-every N.
+
+Live view: --foxglove [PORT] serves the running graph on ws://127.0.0.1:PORT to Foxglove (every
+topic, the 3D scene, the internal states' named fields; layout config/foxglove_layout.json);
+--record BAG --scene also writes the scene into the bag, so a replay in Foxglove shows it.
 
 Run integrity (ftx8_interfaces_py.integrity): before starting, the launcher joins the domain for a
 moment and refuses (exit 2) where an ftx8 graph already runs in the namespace; during the run every
@@ -106,6 +111,17 @@ RECORDER_MAX_LAG = 250
 RECORDER_DRAIN_S = 1.0  # s between stopping the nodes and stopping the recorder
 
 
+def _own_prefix(name: str, line: str):
+    """One ``[name]`` prefix per line (the recorder prints its own); None for the recorder's
+    per-topic ``recording`` lines (its ``writing`` and ``closed`` lines say what a user needs)."""
+    tag = f"[{name}] "
+    if not line.startswith(tag):
+        return tag + line
+    if name == "record" and line.startswith("[record] recording "):
+        return None
+    return line
+
+
 def _recorder_error(rec) -> str:
     """The recorder's one-line error (record.py prints ``record.py: error: ...`` and exits 2)."""
     rec.thread.join(timeout=2.0)  # its last lines
@@ -160,6 +176,36 @@ def stop_all(children, grace=5.0):
         c.thread.join(timeout=1.0)
 
 
+# -- live view (issue 15): --foxglove [PORT], --scene ------------------------------------------------
+def add_live_args(ap) -> None:
+    ap.add_argument("--foxglove", type=int, nargs="?", const=8765, metavar="PORT",
+                    help="serve the graph live to Foxglove on ws://127.0.0.1:PORT (default 8765; scripts/foxglove.py)")
+    ap.add_argument("--scene", action="store_true",
+                    help="with --record: also write the Foxglove 3D scene and the named internal states into the bag")
+    ap.add_argument("--record-wall-time", action="store_true",
+                    help="with --record in lock-step: log times in wall time (default: sim time, from /clock)")
+
+
+def live_children(args, env, out) -> list:
+    """The Foxglove server beside the graph (``--foxglove``), started before the nodes."""
+    if args.foxglove is None:
+        return []
+    return [Child("foxglove", ["-m", "ftx8_sim.nodes.foxglove_node", "--port", str(args.foxglove),
+                               "--namespace", args.namespace], env, out)]
+
+
+def announce_run(args, domain: int):
+    """Record the running graph for ``--run latest`` (ftx8_interfaces_py.runs) and say how to join."""
+    from ftx8_interfaces_py.runs import register
+    path = register(args.run_id, domain, args.namespace, args.record, scenario=args.scenario,
+                    controller=args.controller, mode=args.mode)
+    if not args.quiet:
+        sys.stderr.write(f"ftx8 launch: join this run from another terminal with --run latest (or --run {args.run_id}), "
+                         f"e.g. .venv/bin/python scripts/echo.py odom --run latest; or ROS_DOMAIN_ID={domain} "
+                         f"and namespace /{args.namespace.strip('/')}\n")
+    return path
+
+
 def parse(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -191,7 +237,12 @@ def parse(argv=None):
     ap.add_argument("--namespace", default="ftx8", metavar="NS",
                     help="ROS namespace of every node and topic (default ftx8: /ftx8/odom, ...); /clock stays global")
     ap.add_argument("--quiet", action="store_true", help="no node output except errors and the result")
+    add_live_args(ap)
     args = ap.parse_args(argv)
+    if args.scene and not args.record:
+        ap.error("--scene writes the 3D scene into the --record bag: give --record BAG_DIR too")
+    if args.foxglove is not None and not 0 <= args.foxglove <= 65535:
+        ap.error(f"--foxglove {args.foxglove}: port must be in 0..65535")
     if not all(part.isidentifier() for part in args.namespace.strip("/").split("/")):
         ap.error(f"--namespace {args.namespace!r}: expected names of letters, digits and _ separated by /")
     if args.t_end is not None and not 0 < args.t_end <= 3600:
@@ -259,7 +310,10 @@ def main(argv=None) -> int:
                 return
             if name == "record" and "record.py: error: " in line:
                 return  # the launcher reports it itself, once
-            sys.stderr.write(("\n" if tty and state["progress"] else "") + f"[{name}] {line}\n")
+            line = _own_prefix(name, line)
+            if line is None:
+                return
+            sys.stderr.write(("\n" if tty and state["progress"] else "") + line + "\n")
 
     stop_sig = []
 
@@ -297,10 +351,13 @@ def main(argv=None) -> int:
                          f"ROS_DOMAIN_ID={domain} run {args.run_id}\n")
         children = []
         rc = 0
+        run_file = announce_run(args, domain)
         try:
             if args.record:
                 rec = Child("record", [str(ROOT / "scripts" / "record.py"), "--all", "--progress", "-o",
-                                       str(args.record), "--namespace", args.namespace],
+                                       str(args.record), "--namespace", args.namespace]
+                            + (["--scene"] if args.scene else [])
+                            + (["--use-sim-time"] if args.mode == "lockstep" and not args.record_wall_time else []),
                             env, out)
                 children.append(rec)
                 # start the nodes only once the recorder subscribes, or the bag misses the first steps
@@ -318,6 +375,7 @@ def main(argv=None) -> int:
                         sys.stderr.write(f"ftx8 launch: recorder {why}: " + " | ".join(rec.tail[-3:]) + "\n")
                         rc = 1
             if rc == 0:
+                children += live_children(args, env, out)
                 for name, argv_ in specs:
                     children.append(Child(name, argv_ + ros, env, out))
             main_name = specs[0][0]
@@ -346,6 +404,8 @@ def main(argv=None) -> int:
                     break
                 time.sleep(0.05)
         finally:
+            from ftx8_interfaces_py.runs import unregister
+            unregister(run_file)
             # the nodes first; the recorder a moment later, so the last steps still in flight reach it
             nodes = [c for c in children if c.name != "record"]
             stop_all(nodes)

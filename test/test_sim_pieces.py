@@ -9,7 +9,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from ftx8_interfaces_py import conversions as cv, timing, topics
+from ftx8_interfaces_py import cdr, timing, topics
 from ftx8_interfaces_py.runtime import EXIT_TIMEOUT, GraphStop
 from ftx8_sim import metrics
 from ftx8_sim.nodes.lockstep import START_RESENDS, LockstepConductor
@@ -76,7 +76,7 @@ class _Log:
 
 
 def _progress(ns):
-    return cv.clock_cdr(ns)
+    return cdr.clock_cdr(ns)
 
 
 def test_flow_off_never_holds():
@@ -162,9 +162,27 @@ def test_conductor_resends_step0_then_names_the_first_silent_topic():
     c.watchdog(t_pub + 1.5, 7, t_k, t_pub, DT, pub, res)
     assert calls["resend"] == 1 and len(node.subs) == 2    # the probe monitors the chain
     # the observer answered t_k, the admittance did not
-    dict(node.subs)[topics.WRENCH_ESTIMATE](cv.wrench_cdr(t_k, topics.FRAME_NED, (0, 0, 0), (0, 0, 0)))
+    dict(node.subs)[topics.WRENCH_ESTIMATE](cdr.wrench_cdr(t_k, topics.FRAME_NED, (0, 0, 0), (0, 0, 0)))
     with pytest.raises(GraphStop) as e:
         c.watchdog(t_pub + 2.1, 7, t_k, t_pub, DT, pub, res)
     assert e.value.code == EXIT_TIMEOUT
     first_silent = [tp for tp, _ in topics.LOCKSTEP_CHAIN if tp != topics.WRENCH_ESTIMATE][0]
     assert f"no message on {first_silent}" in str(e.value)
+
+
+def test_flow_joined_recorders_hold_from_when_they_appear_and_release_when_they_leave():
+    f = RecorderFlow(DT, 1, 0, 1.0, _Log(), joined_lag=5)  # no launch.py recorder, one joins
+    assert not f.behind("step", 100)
+    f.join("/ftx8/record/progress/r1", timing.t_ns_of(100, DT))
+    assert not f.behind("step", 106) and f.behind("step", 107)  # 5 steps + decimation 1 from step 100
+    f.hold("step")
+    assert f.progress(_progress(timing.t_ns_of(101, DT)), 107, "/ftx8/record/progress/r1") == "step"
+    f.join("/ftx8/record/progress/r2", timing.t_ns_of(90, DT))  # a second, slower one
+    assert f.behind("step", 107)
+    f.hold("step")
+    assert f.progress(_progress(timing.t_ns_of(105, DT)), 107, "/ftx8/record/progress/r1") is None  # r2 holds
+    assert f.leave("/ftx8/record/progress/r2", 107) == "step"  # r2 has gone: released
+    assert f.behind("finish", 107)  # the end waits for r1's last step
+    f.hold("finish")
+    assert f.progress(_progress(timing.t_ns_of(107, DT)), 107, "/ftx8/record/progress/r1") == "finish"
+    assert f.leave("/ftx8/record/progress/none", 107) is None

@@ -25,6 +25,7 @@ import math
 import numpy as np
 
 from ftx8_interfaces_py.config import param
+from ftx8_interfaces_py.quaternion import yaw_from_xyzw
 from .jit import njit
 from .vehicle import VehicleParams
 
@@ -95,6 +96,9 @@ def attitude_init(params: AttitudeParams, vehicle: VehicleParams, omega_b0, *, L
                          omega_dot_f=np.zeros(3))
 
 
+_yaw_from_xyzw = njit(yaw_from_xyzw)
+
+
 @njit
 def attitude_kernel(m, g, J, gains, d_tau, integ, omega_prev, omega_dot_f, a_cmd, psi_sp, q, omega_b, dt, out):
     """Body wrench from (a_cmd, psi_sp) (module doc) into ``out`` (18): u_b_cmd (6), omega_sp,
@@ -107,8 +111,9 @@ def attitude_kernel(m, g, J, gains, d_tau, integ, omega_prev, omega_dot_f, a_cmd
     if not math.isfinite(tot):
         return False
     w, x, y, z = q[0], q[1], q[2], q[3]
-    # level frame with the current heading: R_level = Rz(psi), psi from q (ZYX)
-    psi = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    # level frame with the current heading: R_level = Rz(psi), psi the ZYX yaw of q (the one
+    # yaw-from-quaternion, ftx8_interfaces_py.quaternion, compiled in)
+    psi = _yaw_from_xyzw(x, y, z, w)
     cp, sp = math.cos(psi), math.sin(psi)
     ax, ay, az = a_cmd[0], a_cmd[1], a_cmd[2] - g
     # q_e = conj(q) (x) q_sp with q_sp = (cos(psi_sp/2), 0, 0, sin(psi_sp/2))

@@ -33,6 +33,9 @@ JIT_ENABLED = os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0")
 
 _HERE = Path(__file__).resolve().parent
 _DIR_HASH: dict[Path, str] = {}
+# plain-Python functions of the layer below that kernels compile in (``njit(f)``) are part of every
+# ftx8_control kernel's cache key too: ftx8_interfaces_py.quaternion (yaw_from_xyzw in the attitude
+# kernel, issue 10: one yaw-from-quaternion), hashed in _kernel_sources_hash
 
 
 def _kernel_sources_hash(d: Path) -> str:
@@ -44,6 +47,9 @@ def _kernel_sources_hash(d: Path) -> str:
             text = f.read_bytes()
             if b"@njit" in text:
                 m.update(f.name.encode() + b"\0" + text)
+        if d == _HERE:
+            import ftx8_interfaces_py.quaternion as _q
+            m.update(Path(_q.__file__).read_bytes())
         h = _DIR_HASH[d] = m.hexdigest()
     return h
 

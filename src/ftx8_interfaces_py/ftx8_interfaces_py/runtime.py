@@ -94,9 +94,17 @@ class RecordableNode:
         rp = getattr(self, "rp", None)
         return bool(rp) and rp.get("extra_subscribers", 0) > 0
 
+    @property
+    def recordable(self) -> bool:
+        """Writers keep ``qos.RECORDED_WRITER_DEPTH`` samples: with a recorder (``recorded``), and in
+        every lock-step run, so a recorder that joins later (flow control, ftx8_sim recorder_flow)
+        loses nothing either."""
+        rp = getattr(self, "rp", None)
+        return self.recorded or (bool(rp) and rp.get("mode") == "lockstep")
+
     def create_publisher(self, msg_type, topic, qos_profile, **kw):
         from ftx8_interfaces_py import topics
-        if self.recorded and not isinstance(qos_profile, int):
+        if self.recordable and not isinstance(qos_profile, int):
             from ftx8_interfaces_py import qos
             qos_profile = qos.recorded_writer(qos_profile)
         return super().create_publisher(msg_type, topics.relative(topic), qos_profile, **kw)
@@ -163,7 +171,7 @@ def raw_sim_clock(node) -> None:
     from rclpy.time import Time
     from rosgraph_msgs.msg import Clock
 
-    from ftx8_interfaces_py.conversions import stamp_from_cdr
+    from ftx8_interfaces_py.cdr import stamp_from_cdr
     ts = getattr(node, "_time_source", None)
     if ts is None or not hasattr(ts, "_clock_sub") or not hasattr(ts, "_associated_clocks"):
         return

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from ftx8_interfaces_py import conversions as cv, qos, topics
+from ftx8_interfaces_py import cdr, qos, topics
 from ftx8_interfaces_py.runtime import EXIT_TIMEOUT, GraphStop, guarded
 
 __all__ = ["LockstepConductor", "START_RESENDS"]
@@ -72,7 +72,7 @@ class LockstepConductor:
     # -- watchdog ----------------------------------------------------------------------------------
     def _monitor(self, topic):
         def cb(data):
-            self.last[topic] = cv.stamp_from_cdr(data)
+            self.last[topic] = cdr.stamp_from_cdr(data)
         return cb
 
     def _start_monitors(self):
