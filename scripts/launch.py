@@ -44,6 +44,30 @@ NODES = (
     ("attitude", ["-m", "ftx8_control.nodes.stages", "attitude"]),
 )
 SINGLE = ("graph", ["-m", "ftx8_sim.nodes.graph"])
+CONTROLLERS = ("controllers", ["-m", "ftx8_control.nodes.stages", "controllers"])
+LAYOUTS = ("per-node", "controllers", "single")
+
+
+def layout_specs(layout: str, bridge: bool) -> list:
+    """(name, argv) of every process of a layout: ``per-node`` one per node, ``controllers`` the
+    simulator (or bridge) beside the four controller nodes in one process, ``single`` all in one.
+    The simulator (or bridge) comes first: the run ends when it exits."""
+    plant = ("ftx8_bridge", ["-m", "ftx8_sim.nodes.bridge_node"]) if bridge else NODES[0]
+    if layout == "single":
+        return [("graph", SINGLE[1] + (["--bridge"] if bridge else []))]
+    if layout == "controllers":
+        return [plant, CONTROLLERS]
+    return [plant] + list(NODES[1:])
+
+
+def format_loop(lp: dict) -> str:
+    """One line of a free-running node's LOOP figures (ftx8_control/nodes/stages.py)."""
+    per, lat, cmp_ = lp["period"], lp["latency"], lp["compute"]
+    return (f"loop {lp['node']:<10} {lp['rate_hz']:.0f} Hz, {lp['steps']} steps: period median "
+            f"{per['median_us'] / 1e3:.3f} p99 {per['p99_us'] / 1e3:.3f} max {per['max_us'] / 1e3:.1f} ms; "
+            f"compute median {cmp_['median_us']:.0f} p99 {cmp_['p99_us']:.0f} us; latency from the measurement "
+            f"median {lat['median_us'] / 1e3:.3f} p99 {lat['p99_us'] / 1e3:.3f} ms; deadline misses "
+            f"{lp['deadline_misses']}, slips {lp['slips']}, failsafe steps {lp['failsafe_steps']}")
 
 
 def _pdeathsig():
@@ -146,7 +170,10 @@ def parse(argv=None):
     ap.add_argument("--scenario", choices=("yb", "zb"), default="yb", help="contact case (default yb)")
     ap.add_argument("--controller", choices=("fa", "aa"), default="aa", help="admittance (default aa)")
     ap.add_argument("--alpha", type=float, default=1.0, help="beam scaling alpha (default 1.0)")
-    ap.add_argument("--single-process", action="store_true", help="all nodes in one process")
+    ap.add_argument("--layout", choices=LAYOUTS, default=None,
+                    help="processes: per-node (one per node, default), controllers (the four controller nodes "
+                         "in one process beside the simulator or bridge), single (all in one)")
+    ap.add_argument("--single-process", action="store_true", help="all nodes in one process (= --layout single)")
     ap.add_argument("--json", type=Path, help="write the metrics record here (as scripts/simulate.py, plus mode, slips, rtf, latency)")
     ap.add_argument("--mode", choices=("lockstep", "free"), default="lockstep",
                     help="lockstep: sim time, deterministic (default); free: wall clock")
@@ -172,6 +199,10 @@ def parse(argv=None):
                     help="ROS namespace of every node and topic (default ftx8: /ftx8/odom, ...); /clock stays global")
     ap.add_argument("--quiet", action="store_true", help="no node output except errors and the result")
     args = ap.parse_args(argv)
+    if args.single_process and args.layout not in (None, "single"):
+        ap.error(f"--single-process is --layout single; it contradicts --layout {args.layout}")
+    args.layout = "single" if args.single_process else (args.layout or "per-node")
+    args.single_process = args.layout == "single"
     if not all(part.isidentifier() for part in args.namespace.strip("/").split("/")):
         ap.error(f"--namespace {args.namespace!r}: expected names of letters, digits and _ separated by /")
     if not 0 < args.alpha <= 10:
@@ -211,8 +242,13 @@ def main(argv=None) -> int:
     state = {"progress": ""}
     lock = threading.Lock()
 
+    loops = state["loops"] = []
+
     def out(name, line):
         with lock:
+            if line.startswith("LOOP "):  # a free-running controller node's loop figures, at exit
+                loops.append(json.loads(line[5:]))
+                return
             if line.startswith("PROGRESS "):
                 kv = dict(p.split("=") for p in line.split()[1:])
                 msg = f"t = {float(kv['t']):7.2f} / {float(kv['t_end']):.2f} s   real-time factor {float(kv['rtf']):.3f}"
@@ -243,15 +279,9 @@ def main(argv=None) -> int:
         if graph.exists():
             ros = ["--ros-args", "--params-file", str(graph), "--params-file", str(params)]
         ros += ["-r", f"__ns:=/{args.namespace.strip('/')}"]  # the nodes' topic names are relative
-        specs = [SINGLE] if args.single_process else list(NODES)
-        if args.bridge:
-            bridge = ("ftx8_bridge", ["-m", "ftx8_sim.nodes.bridge_node"])
-            if args.single_process:
-                specs = [("graph", ["-m", "ftx8_sim.nodes.graph", "--bridge"])]
-            else:
-                specs = [bridge] + [s for s in NODES if s[0] != "ftx8_sim"]
+        specs = layout_specs(args.layout, args.bridge)
         sys.stderr.write(f"ftx8 launch: {args.scenario} {args.controller} alpha={args.alpha:g} mode={args.mode} "
-                         f"{'1 process' if args.single_process else f'{len(specs)} processes'} "
+                         f"layout {args.layout} ({len(specs)} process{'es' if len(specs) > 1 else ''}) "
                          f"ROS_DOMAIN_ID={domain}\n")
         children = []
         rc = 0
@@ -315,8 +345,12 @@ def main(argv=None) -> int:
     print(f"real-time factor {rec_all.get('rtf', float('nan')):.3f}; step latency median "
           f"{lat.get('median_us', float('nan')):.0f} us, p99 {lat.get('p99_us', float('nan')):.0f} us"
           + (f"; slips {rec_all.get('slips', 0)} (real time dropped)" if args.mode == "free" else ""))
+    for lp in loops:
+        print(format_loop(lp))
     # the graph's own figures beside simulate.py's record: how the run went, not only what it gave
     record.update({k: rec_all[k] for k in ("mode", "slips", "rtf", "latency") if k in rec_all})
+    if loops:
+        record["loops"] = {lp["node"]: lp for lp in loops}
     if args.json is not None:
         write_json_atomic(args.json, record)
     return 0

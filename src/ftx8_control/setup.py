@@ -29,5 +29,6 @@ setup(
         "admittance_node = ftx8_control.nodes.stages:main_admittance",
         "position_node = ftx8_control.nodes.stages:main_position",
         "attitude_node = ftx8_control.nodes.stages:main_attitude",
+        "controllers_node = ftx8_control.nodes.stages:main_controllers",
     ]},
 )

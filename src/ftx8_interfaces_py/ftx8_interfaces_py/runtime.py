@@ -49,7 +49,8 @@ RUN_PARAMS = {
              ("lockstep", "free")),
     "hold_s": (0.1, "s, how long a rejected/missing input is replaced by its last good value", (0.0, 10.0)),
     "max_age_s": (0.02, "s, free-running: age beyond which an input counts as missing", (0.0, 10.0)),
-    "rate_hz": (1000.0, "Hz, free-running: controller/simulator rate", (1.0, 10000.0)),
+    "rate_hz": (1000.0, "Hz, free-running: a controller node's own rate (its blocks' dt = 1 / rate_hz; it steps on its "
+                         "trigger input, decimating a faster one; ftx8_control/nodes/stages.py)", (1.0, 10000.0)),
     "extra_subscribers": (0, "subscribers beyond the graph's own (e.g. a recorder) that every ftx8 topic "
                              "this node publishes must have matched before its first step, so they miss "
                              "no step (launch.py --record sets 1; waits at most MATCH_WAIT_S)", (0, 16)),

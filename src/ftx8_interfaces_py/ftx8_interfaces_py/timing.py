@@ -11,6 +11,9 @@
   counts as missing in the same way.
 * :class:`StampSync`: collects the inputs of one step by stamp, so a node steps exactly once per
   stamp, when every required input of that stamp has arrived (valid or not).
+* :class:`StepClock`: free-running, the time a node integrates per step, measured from the stamps
+  of its trigger input (the measurement time that flows down the chain), bounded and documented
+  there, so that a late or early sample neither slows nor speeds the node's internal time.
 
 No rclpy import here: the logic is tested without middleware.
 """
@@ -25,7 +28,7 @@ import numpy as np
 from operator import le as _le
 
 __all__ = ["NS", "t_ns_of", "step_index", "FRESH", "HELD", "FAILSAFE", "InputGuard", "StampSync",
-           "RateMeter"]
+           "RateMeter", "StepClock", "LoopStats"]
 
 NS = 1_000_000_000
 FRESH, HELD, FAILSAFE = "fresh", "held", "failsafe"
@@ -198,6 +201,104 @@ class StampSync:
     def missing(self, t_ns: int) -> list:
         slot = self._by_stamp.get(int(t_ns), {})
         return [tp for tp in self.required if tp not in slot]
+
+
+class StepClock:
+    """Free-running step times of a node with nominal period ``dt`` (= 1 / its ``rate_hz``), from the
+    stamps of its trigger input.
+
+    :meth:`advance` (stamp ``t_ns`` of a trigger sample) returns ``(n, dt_meas)``:
+
+    * ``n = 0``: the sample came less than ``3/4 dt`` after the last step (a faster source, e.g.
+      rotor speeds at 1 kHz into a 500 Hz node, or a duplicate), or it would not move the internal
+      time by a whole period (an early sample after late ones): no step, the sample is decimated.
+    * ``n >= 1``: the node's internal time ``t_ns_int`` advances by ``n`` whole periods, the number
+      that keeps it within half a period of the stamps; a block discretised for ``dt`` at init
+      (ZOH reference models: admittance, position) is stepped ``n`` times with ``dt``, inputs held.
+    * ``dt_meas``: the stamp difference to the last step, for blocks whose ``dt`` only scales an
+      Euler step or a first-order filter (observer, attitude), which take it as their ``dt``.
+
+    Bound: one step integrates at most ``max_periods`` periods (the nodes use ``max_age_s`` of
+    the run parameters: beyond that age an input counts as missing anyway). A longer gap integrates
+    ``max_periods`` and drops the rest: counted in ``slips`` (events) and ``dropped_ns`` (time),
+    the internal clock re-anchored on the stamp. The first sample anchors the clock (``n = 1``,
+    ``dt_meas = dt``). Stamps going backwards give ``n = 0``.
+    """
+
+    def __init__(self, dt: float, max_periods: int):
+        if not dt > 0 or max_periods < 1:
+            raise ValueError(f"StepClock: dt = {dt} must be > 0 and max_periods = {max_periods} >= 1")
+        self.dt = float(dt)
+        self.dt_ns = int(round(dt * NS))
+        self.max_periods = int(max_periods)
+        self.t0_ns: Optional[int] = None   # internal time of the first step
+        self.t_ns_int: Optional[int] = None  # internal time of the last step
+        self.s_last: Optional[int] = None  # stamp of the last step
+        self.slips = 0
+        self.dropped_ns = 0
+        self.decimated = 0
+
+    def advance(self, t_ns: int):
+        if self.t_ns_int is None:
+            self.t0_ns = self.t_ns_int = self.s_last = int(t_ns)
+            return 1, self.dt
+        elapsed = t_ns - self.s_last
+        if 4 * elapsed < 3 * self.dt_ns:
+            self.decimated += 1
+            return 0, 0.0
+        n = (t_ns - self.t_ns_int + self.dt_ns // 2) // self.dt_ns
+        if n < 1:  # early against the internal time (jitter): the next sample catches up
+            self.decimated += 1
+            return 0, 0.0
+        if n > self.max_periods:
+            self.slips += 1
+            self.dropped_ns += (n - self.max_periods) * self.dt_ns
+            self.t_ns_int = t_ns - self.max_periods * self.dt_ns
+            n = self.max_periods
+        self.t_ns_int += n * self.dt_ns
+        self.s_last = t_ns
+        return int(n), min(elapsed, self.max_periods * self.dt_ns) * 1e-9
+
+    @property
+    def t(self) -> float:
+        """s, internal time of the last step since the first."""
+        return (self.t_ns_int - self.t0_ns) * 1e-9 if self.t0_ns is not None else 0.0
+
+
+class LoopStats:
+    """Free-running loop figures of one node (wall clock): step period, compute time per step, and
+    latency from the measurement stamp its trigger carried to its publication (stamp clock = the
+    node's clock, one machine). ``summary()`` gives median, p99 and max in microseconds, and the
+    deadline misses: periods longer than 1.5 nominal periods."""
+
+    def __init__(self, dt: float):
+        self.dt = dt
+        self.period: list[float] = []
+        self.compute: list[float] = []
+        self.latency: list[float] = []
+        self._last: Optional[float] = None
+
+    def add(self, t_start: float, t_end: float, latency_s: Optional[float]) -> None:
+        if self._last is not None:
+            self.period.append(t_start - self._last)
+        self._last = t_start
+        self.compute.append(t_end - t_start)
+        if latency_s is not None:
+            self.latency.append(latency_s)
+
+    @staticmethod
+    def _stats(xs):
+        if not xs:
+            return dict(n=0, median_us=float("nan"), p99_us=float("nan"), max_us=float("nan"))
+        a = np.asarray(xs) * 1e6
+        return dict(n=int(a.size), median_us=float(np.median(a)), p99_us=float(np.percentile(a, 99)),
+                    max_us=float(a.max()))
+
+    def summary(self) -> dict:
+        per = np.asarray(self.period)
+        return dict(period=self._stats(self.period), compute=self._stats(self.compute),
+                    latency=self._stats(self.latency),
+                    deadline_misses=int(np.sum(per > 1.5 * self.dt)) if per.size else 0)
 
 
 class RateMeter:

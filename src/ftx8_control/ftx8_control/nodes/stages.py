@@ -3,8 +3,26 @@
 Each node: raw CDR messages in (decoded by ``conversions.*_from_cdr``) -> ``InputGuard`` checks -> the SAME block call as ``chain.chain_step``
 (same inputs, same order) -> messages out. In lock-step mode a node steps once per stamp, when
 every required input of that stamp has arrived (``StampSync``); a repeated stamp republishes the
-cached outputs without stepping again. In free-running mode a timer at ``rate_hz`` steps with the
-latest inputs.
+cached outputs without stepping again.
+
+In free-running mode a node steps when its *trigger* input arrives and publishes on, as PX4's
+controllers run on sensor updates (observer: rotor_speed, published after odom by the simulator;
+admittance: wrench_estimate; position: setpoint/pose; attitude: accel_cmd), with the latest value
+of its other inputs; every output is stamped with the trigger's stamp, so the measurement time
+flows down the chain and each node can tell its latency. The node runs at its own ``rate_hz``
+(its nominal period dt = 1 / rate_hz, the dt its blocks are initialised with) and measures the
+time that passed from the trigger stamps (``timing.StepClock``): a sample less than 3/4 of a period
+after the last step is decimated (a 1 kHz sensor into a 500 Hz controller); the observer and
+attitude blocks, whose dt only scales Euler steps and first-order filters, step once with the
+measured dt; the admittance and position blocks, whose ZOH reference models are discretised for
+dt at init, step n times with dt (inputs held), n the whole periods that keep their internal time
+on the stamps. One step integrates at most ``max_age_s`` (beyond that an input counts as missing);
+a longer gap drops the rest, counted in the node's ``slips``. Inputs are judged fresh, held or in
+failsafe at the trigger's stamp. Timers are watchdogs only: a 10 ms wall-clock check; when the
+trigger itself is in failsafe (upstream node dead) a fallback timer at ``rate_hz`` steps the node on
+the clock with its documented failsafe reaction until the trigger returns. At exit a free-running
+node prints one ``LOOP {json}`` line (``timing.LoopStats``: step period, compute time, latency
+from the measurement stamp, deadline misses, slips) that ``launch.py`` and ``bench_graph.py`` read.
 
 Failsafes (after an input has been invalid or missing for more than ``hold_s``; documented in
 docs/topics.md):
@@ -24,6 +42,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from time import perf_counter as _perf
 
 import numpy as np
 from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, WrenchStamped
@@ -50,6 +69,8 @@ __all__ = ["ObserverNode", "AdmittanceNode", "PositionNode", "AttitudeNode", "NO
 P_MAX, V_MAX, W_MAX_B = 1e3, 100.0, 100.0
 ODOM_LO = np.r_[[-P_MAX] * 3, [-1.01] * 4, [-V_MAX] * 3, [-W_MAX_B] * 3]
 ODOM_HI = -ODOM_LO
+#: s (wall), free-running: period of the watchdog that looks for a trigger input in failsafe
+WATCHDOG_S = 0.01
 
 
 class StageNode(RecordableNode, Node):
@@ -61,6 +82,7 @@ class StageNode(RecordableNode, Node):
     """
 
     INPUTS: dict = {}          # topic -> (msg type, raw decoder, size, lo, hi)
+    TRIGGER = ""               # free-running: the input whose arrival steps the node
     EXTRA: dict = {}           # run parameters of this node besides runtime.RUN_PARAMS
     NAME = ""
 
@@ -71,10 +93,11 @@ class StageNode(RecordableNode, Node):
         self.config_dir = Path(rp["config_dir"]) if rp["config_dir"] else default_config_dir("ftx8_control")
         self.cp = load_chain_params(self.config_dir / "vehicle.yaml", self.config_dir / "control.yaml",
                                     rp["controller"])
-        self.dt = rp["dt"]
+        self.lockstep = rp["mode"] == "lockstep"
+        # lock-step: the simulator's step; free-running: the node's own period (blocks initialised for it)
+        self.dt = rp["dt"] if self.lockstep else 1.0 / rp["rate_hz"]
         from ..rotor_model import controller_lambda
         self.Lam = controller_lambda(self.cp.vehicle, self.cp.rotor_model)   # as chain.chain_init
-        self.lockstep = rp["mode"] == "lockstep"
         self.tele_every = rp["telemetry_every"]
         log = self.get_logger()
         self.in_guards = {}
@@ -95,8 +118,16 @@ class StageNode(RecordableNode, Node):
         self.gate_t0 = None  # wall time of the first input while outputs wait for expected subscribers
         self.gate_open = not (self.lockstep and self.recorded)
         self._flat, self._cdr = {}, {}
+        self.n_sub, self.dt_meas = 1, self.dt
         if not self.lockstep:
-            self.create_timer(1.0 / rp["rate_hz"], guarded(self, self._on_timer))
+            from rclpy.clock import Clock, ClockType
+            wall = Clock(clock_type=ClockType.STEADY_TIME)
+            self.stats = timing.LoopStats(self.dt)
+            self.clock = timing.StepClock(self.dt, max(1, int(rp["max_age_s"] / self.dt)))
+            self.fallback = False
+            self.create_timer(WATCHDOG_S, guarded(self, self._watchdog), clock=wall)
+            self.fallback_timer = self.create_timer(self.dt, guarded(self, self._on_fallback), clock=wall)
+            self.fallback_timer.cancel()
 
     def _on_input(self, topic, decode):
         """Raw callback of one input. Lock-step: a stamp older than the last computed step is
@@ -118,8 +149,9 @@ class StageNode(RecordableNode, Node):
             if self.t0_ns is None:
                 self.t0_ns = t_ns
             if not self.lockstep:
-                if vals is not None:
-                    guard.offer(t_ns, vals, now_ns=self.get_clock().now().nanoseconds)
+                if (vals is not None and guard.offer(t_ns, vals, now_ns=self.get_clock().now().nanoseconds)
+                        and topic == self.TRIGGER):
+                    self._on_trigger(t_ns)
                 return
             if not self.gate_open and not self._open_gate():
                 return  # dropped: the simulator resends step 0 until the chain answers
@@ -162,16 +194,48 @@ class StageNode(RecordableNode, Node):
         self.gate_open = True
         return True
 
-    def _on_timer(self):
-        """Free-running tick: step with the latest inputs. A node starts once every input has
-        delivered a good sample (until then the simulator holds its initial rotor speeds)."""
-        if self.t0_ns is None:
-            return
+    def _ready(self) -> bool:
+        """Free-running: a node starts once every input has delivered a good sample (until then
+        the simulator or bridge holds its initial rotor speeds)."""
         if not self.running:
-            if any(g.t_good_ns is None for g in self.in_guards.values()):
-                return
+            if self.t0_ns is None or any(g.t_good_ns is None for g in self.in_guards.values()):
+                return False
             self.running = True
-        self._run(self.get_clock().now().nanoseconds)
+        return True
+
+    def _on_trigger(self, t_ns):
+        """Free-running: a good trigger sample stamped t_ns arrived: step (unless decimated)."""
+        if self.fallback:
+            self.fallback = False
+            self.fallback_timer.cancel()
+            self.get_logger().info(f"{self.TRIGGER} back: stepping on it again")
+        if self._ready():
+            self._free_step(t_ns)
+
+    def _free_step(self, t_ns):
+        n, dt_meas = self.clock.advance(t_ns)
+        if n == 0:
+            return
+        t0 = _perf()
+        self.n_sub, self.dt_meas = n, dt_meas
+        self._run(t_ns)
+        self.stats.add(t0, _perf(), (self.get_clock().now().nanoseconds - t_ns) * 1e-9)
+
+    def _watchdog(self):
+        """Free-running, every WATCHDOG_S of wall time: when the trigger input is in failsafe (its
+        upstream node silent for max_age_s + hold_s), step on a fallback timer at rate_hz."""
+        if not self.running or self.fallback:
+            return
+        g = self.in_guards[self.TRIGGER]
+        if g.status(self.get_clock().now().nanoseconds) == timing.FAILSAFE:
+            self.fallback = True
+            self.get_logger().error(f"failsafe: no good {self.TRIGGER} for {g.max_age_s + g.hold_s:.3f} s; "
+                                    f"stepping on the clock at {1.0 / self.dt:.0f} Hz")
+            self.fallback_timer.reset()
+
+    def _on_fallback(self):
+        if self.fallback:
+            self._free_step(self.get_clock().now().nanoseconds)
 
     def _run(self, t_ns):
         vals, status = {}, {}
@@ -187,13 +251,40 @@ class StageNode(RecordableNode, Node):
             k = timing.step_index(t_ns, self.dt)
             t = k * self.dt
         else:
-            t = (t_ns - self.t0_ns) * 1e-9
+            t = self.clock.t  # internal time of this step (whole periods since the first)
         self.cached = []
         # lock-step: telemetry on the steps k that are multiples (the same steps in every node)
         self.telemetry = (k if self.lockstep else self.n_steps) % self.tele_every == 0
         self.n_steps += 1
         self.step(t_ns, t, vals, status)
         self.t_last = t_ns
+
+    def substeps(self, t):
+        """Times of the block steps of this node step: lock-step one (t); free-running the n whole
+        periods the StepClock counted, ending at t (a block with a fixed-dt discretisation steps n
+        times with dt, inputs held; see the module doc)."""
+        n = self.n_sub
+        return (t,) if n == 1 else tuple(t - (n - 1 - i) * self.dt for i in range(n))
+
+    @property
+    def dt_euler(self) -> float:
+        """dt for a block whose dt only scales Euler steps / first-order filters: lock-step the
+        step, free-running the measured, bounded time since the last step."""
+        return self.dt if self.lockstep else self.dt_meas
+
+    def loop_summary(self) -> dict:
+        """Free-running figures of this node (the ``LOOP`` line at exit)."""
+        out = dict(node=self.get_name(), rate_hz=1.0 / self.dt, steps=self.n_steps, **self.stats.summary(),
+                   slips=self.clock.slips, dropped_s=self.clock.dropped_ns * 1e-9,
+                   decimated=self.clock.decimated, failsafe_steps=self.failsafe_count)
+        out["rejected"] = {tp: g.rejected for tp, g in self.in_guards.items()}
+        return out
+
+    def destroy_node(self):
+        if not self.lockstep and getattr(self, "stats", None) is not None and self.n_steps:
+            import json
+            print("LOOP " + json.dumps(self.loop_summary()), flush=True)
+        return super().destroy_node()
 
     def publish(self, pub, data: bytes):
         pub.publish(data)
@@ -227,6 +318,7 @@ class ObserverNode(StageNode):
     """Momentum wrench observer [16] (``observer.observer_step``): odom + rotor speeds -> w_hat."""
 
     NAME = topics.NODE_OBSERVER
+    TRIGGER = topics.ROTOR_SPEED
 
     def __init__(self, **kw):
         self.INPUTS = {topics.ODOM: (Odometry, cv.odom_from_cdr, 13, ODOM_LO, ODOM_HI),
@@ -245,7 +337,7 @@ class ObserverNode(StageNode):
         inp = obs_mod.ObserverInputs(t, v, w_b, q, vals[topics.ROTOR_SPEED])
         if self.state is None:
             self.state = obs_mod.observer_init(self.cp.observer, self.cp.vehicle, inp, Lam=self.Lam)
-        self.state, o = obs_mod.observer_step(self.state, inp, self.cp.observer, self.dt)
+        self.state, o = obs_mod.observer_step(self.state, inp, self.cp.observer, self.dt_euler)
         w = o.w_hat.tolist()
         self.publish(self.pub, cv.wrench_cdr(t_ns, topics.FRAME_NED, w, (0.0, 0.0, w[3])))
         if self.telemetry:
@@ -256,6 +348,7 @@ class AdmittanceNode(StageNode):
     """Reference r_q(t) and the admittance, FA (eq. 5) or AA (Sec. 3.2) by parameter ``controller``."""
 
     NAME = topics.NODE_ADMITTANCE
+    TRIGGER = topics.WRENCH_ESTIMATE
     EXTRA = {"reference_file": ("", "file of the reference r_q(t) (section reference, "
                                     "ftx8_control.reference.ReferenceParams); empty = config_dir/reference.yaml",
                                 None)}
@@ -286,16 +379,15 @@ class AdmittanceNode(StageNode):
         w_hat = vals[topics.WRENCH_ESTIMATE]
         if status[topics.WRENCH_ESTIMATE] == timing.FAILSAFE or w_hat is None:
             w_hat = np.zeros(4)
-        r, r_dot, r_ddot = reference_arrays(t, self.ref)
         if self.state is None:
             r0, rd0, _ = reference_arrays(0.0, self.ref)
             self.state = (adm_mod.aa_init(self.cp.aa, self.cp.fa, r0, rd0, self.dt) if self.aa
                           else adm_mod.fa_init(self.cp.fa, self.dt))
-        inp = adm_mod.AdmittanceInputs(r, r_dot, r_ddot, w_hat)
-        if self.aa:
-            self.state, a = adm_mod.aa_step(self.state, inp, self.cp.aa, self.dt)
-        else:
-            self.state, a = adm_mod.fa_step(self.state, inp, self.cp.fa, self.dt)
+        step, par = (adm_mod.aa_step, self.cp.aa) if self.aa else (adm_mod.fa_step, self.cp.fa)
+        for ti in self.substeps(t):  # ZOH discretised for dt at init: whole periods (module doc)
+            r, r_dot, r_ddot = reference_arrays(ti, self.ref)
+            inp = adm_mod.AdmittanceInputs(r, r_dot, r_ddot, w_hat)
+            self.state, a = step(self.state, inp, par, self.dt)
         self.publish(self.pubs["sp"], cv.pose4_cdr(t_ns, a.q_sp.tolist()))
         if self.telemetry:
             self._obj("st", cv.twist4_msg, t_ns, a.q_sp_dot)
@@ -310,6 +402,7 @@ class PositionNode(StageNode):
     """MRAC position control (Sec. 3.3, ``position.position_step``): setpoint + odom -> a_cmd."""
 
     NAME = topics.NODE_POSITION
+    TRIGGER = topics.SETPOINT_POSE
 
     def __init__(self, **kw):
         self.INPUTS = {topics.SETPOINT_POSE: (PoseStamped, cv.pose4_from_cdr, 4, -P_MAX, P_MAX),
@@ -331,7 +424,8 @@ class PositionNode(StageNode):
             self.state = pos_mod.position_init(self.cp.position, self.cp.vehicle, p, v, q, self.dt,
                                                 Lam=self.Lam)
         inp = pos_mod.PositionInputs(vals[topics.SETPOINT_POSE][:3], p, v, q, vals[topics.ROTOR_SPEED])
-        self.state, o = pos_mod.position_step(self.state, inp, self.cp.position, self.dt)
+        for _ in self.substeps(t):  # ZOH reference model discretised for dt at init (module doc)
+            self.state, o = pos_mod.position_step(self.state, inp, self.cp.position, self.dt)
         self.publish(self.pub, cv.accel3_cdr(t_ns, o.a_cmd.tolist()))
         if self.telemetry:
             self.publish_state(self.pub_state, t, o)
@@ -341,6 +435,7 @@ class AttitudeNode(StageNode):
     """Attitude/rate control and allocation (``attitude.attitude_step``): a_cmd -> w_cmd (8)."""
 
     NAME = topics.NODE_ATTITUDE
+    TRIGGER = topics.ACCEL_CMD
 
     def __init__(self, **kw):
         self.INPUTS = {topics.ACCEL_CMD: (AccelStamped, cv.accel3_from_cdr, 3, -1e3, 1e3),
@@ -366,7 +461,7 @@ class AttitudeNode(StageNode):
         if self.state is None:
             self.state = att_mod.attitude_init(self.cp.attitude, self.cp.vehicle, om, Lam=self.Lam)
         inp = att_mod.AttitudeInputs(a_cmd, float(vals[topics.SETPOINT_POSE][3]), q, om)
-        self.state, o = att_mod.attitude_step(self.state, inp, self.cp.attitude, self.dt)
+        self.state, o = att_mod.attitude_step(self.state, inp, self.cp.attitude, self.dt_euler)
         self.publish(self.pub, cv.rotor_cdr(t_ns, o.alloc.w_cmd.tolist()))
         if self.telemetry:
             self.publish_state(self.pub_state, t, o)
@@ -376,9 +471,19 @@ NODE_CLASSES = {topics.NODE_OBSERVER: ObserverNode, topics.NODE_ADMITTANCE: Admi
                 topics.NODE_POSITION: PositionNode, topics.NODE_ATTITUDE: AttitudeNode}
 
 
+#: ``python -m ftx8_control.nodes.stages controllers``: the four nodes in one process, on one
+#: executor (``launch.py --layout controllers``, as a ROS 2 component container on a vehicle)
+CONTROLLERS = "controllers"
+
+
 def main(which: str | None = None, args=None) -> None:
     which = which or sys.argv[1]
-    sys.exit(run_nodes([NODE_CLASSES[which]], args=args))
+    classes = list(NODE_CLASSES.values()) if which == CONTROLLERS else [NODE_CLASSES[which]]
+    sys.exit(run_nodes(classes, args=args))
+
+
+def main_controllers():
+    main(CONTROLLERS)
 
 
 def main_observer():
