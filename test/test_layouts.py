@@ -1,0 +1,99 @@
+"""Process layouts (issue 13): ``launch.py --layout {per-node,controllers,single}`` in both modes.
+
+What the code guarantees whatever the machine's load (the speed of each layout is printed by
+``scripts/bench_graph.py --mode free``, not asserted):
+- the layout starts the processes it names: 5 (per-node), 2 (the simulator or bridge beside the
+  four controller nodes), 1 (single); ``--single-process`` is ``--layout single``;
+- lock-step: every layout gives the batch runner's samples bit for bit (per-node and single are in
+  test_graph.py; the controllers layout here, with the simulator and with the stand-in bridge);
+- free-running: the run ends by itself, complete (exit 0) or in a named failsafe (exit 1, the
+  simulator's exit code 4), never hanging; a complete run passes nothing non-finite, and every
+  controller node reports its loop figures (``loops`` of the record: steps on its trigger,
+  measured period and latency).
+"""
+import json
+import os
+import signal
+
+import numpy as np
+import pytest
+
+from ftx8_sim.batch import run
+from graph_helpers import LAUNCH, ROOT, cmdline, reap, run_launch, start_launch, wait_children
+
+pytestmark = pytest.mark.graph
+
+KEYS = ("t", "p_n", "q_sp", "f_T_n", "xi", "a_n")
+N_PROC = {"per-node": 5, "controllers": 2, "single": 1}
+
+
+def test_controllers_layout_lockstep_equals_batch_in_two_processes(tmp_path, ros_domain):
+    t_end = 0.3
+    p = start_launch(ros_domain, "--layout", "controllers", "--t-end", str(t_end), "--log", str(tmp_path / "g.npz"),
+                     "--quiet")
+    try:
+        kids = wait_children(p, 2)
+        names = " ".join(cmdline(k) for k in kids)
+        rc, out, err = reap(p, 120)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    assert rc == 0, err[-3000:]
+    assert len(kids) == 2 and "ftx8_control.nodes.stages controllers" in names and "ftx8_sim.nodes.sim_node" in names
+    assert "layout controllers (2 processes)" in err
+    g = np.load(tmp_path / "g.npz")
+    _, b = run("yb", "aa", 1.0, log=True, t_end=t_end)
+    for k in KEYS:
+        np.testing.assert_allclose(g[k], b[k], rtol=1e-12, atol=1e-15, err_msg=k)
+
+
+def test_controllers_layout_runs_against_the_stand_in_bridge(tmp_path, ros_domain):
+    rc, out, err = run_launch(ros_domain, "--layout", "controllers", "--bridge", "--t-end", "0.3", "--quiet",
+                              "--json", str(tmp_path / "r.json"), timeout=120)
+    assert rc == 0, err[-3000:]
+    assert "layout controllers (2 processes)" in err
+    assert json.loads((tmp_path / "r.json").read_text())["mode"] == "lockstep"
+
+
+@pytest.mark.parametrize("layout", ["per-node", "controllers", "single"])
+def test_free_running_layout_ends_by_itself_and_reports_every_controller_loop(tmp_path, layout, ros_domain):
+    t_end = 2.0
+    # --hold-s 2: on a loaded machine a stall of a few hundred ms is likely in per-node; what is
+    # tested is the layout's plumbing, not whether this machine holds 1 kHz (bench_graph.py)
+    p = start_launch(ros_domain, "--layout", layout, "--mode", "free", "--t-end", str(t_end), "--hold-s", "2.0",
+                     "--quiet", "--json", str(tmp_path / "f.json"), "--log", str(tmp_path / "f.npz"))
+    try:
+        kids = wait_children(p, N_PROC[layout])
+        rc, out, err = reap(p, 180)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    assert len(kids) == N_PROC[layout], [cmdline(k) for k in kids]
+    if rc != 0:  # a machine too starved even for a 2 s hold: the failsafe is named
+        assert rc == 1 and "failsafe" in err and "died (exit code 4)" in err, err[-3000:]
+        return
+    rec = json.loads((tmp_path / "f.json").read_text())
+    assert rec["mode"] == "free"
+    loops = rec["loops"]
+    assert set(loops) == {"observer", "admittance", "position", "attitude"}, loops.keys()
+    for name, lp in loops.items():
+        assert lp["steps"] > 0 and lp["rate_hz"] == 1000.0, lp
+        # stamps flow down the chain: a node's latency is measured from the measurement's stamp
+        assert lp["latency"]["n"] == lp["steps"]
+        assert lp["period"]["median_us"] > 0
+        assert f"loop {name}" in out
+    g = np.load(tmp_path / "f.npz")
+    for k in ("p_n", "f_T_n", "xi", "a_n"):
+        assert np.all(np.isfinite(g[k])), k
+    first = int(np.argmax(np.all(np.isfinite(g["q_sp"]), axis=1)))
+    assert np.all(np.isfinite(g["q_sp"][first:]))
+
+
+def test_single_process_is_the_single_layout_and_contradictions_are_refused():
+    import subprocess
+    import sys
+    r = subprocess.run([sys.executable, str(LAUNCH), "--single-process", "--layout", "controllers"],
+                       capture_output=True, text=True, cwd=str(ROOT))
+    assert r.returncode == 2 and "--single-process is --layout single" in r.stderr
+    r = subprocess.run([sys.executable, str(LAUNCH), "--layout", "bogus"], capture_output=True, text=True)
+    assert r.returncode == 2 and "--layout" in r.stderr
