@@ -2,6 +2,15 @@
 """Real-time factor and per-step latency of the lock-step node graph, one process per node and one process.
 
     scripts/bench_graph.py [--scenario yb] [--controller aa] [--t-end S | --full] [--repeat N] [--no-free]
+    scripts/bench_graph.py --mode free [--layouts per-node,controllers,single] [--busy N] [--t-end S | --full]
+
+``--mode free``: one free-running run (wall clock, ``launch.py --mode free``) per process layout,
+optionally with N CPU-bound processes beside it (``python -c 'while 1: pass'``, stopped at the end),
+printing for each node its loop period (median, p99, max), compute time per step, latency from
+the measurement's stamp (the simulator's: the whole chain, measurement to command back) and
+deadline misses (periods over 1.5 nominal ones, ``timing.LoopStats``), the simulator's slips and
+real-time factor, the nodes' failsafe steps and rejected inputs, and the metrics beside the
+lock-step run's (``--full``: within 25 % is the issue-13 target).
 
 Per-step latency = wall time from the simulator publishing step k's measurement to the rotor
 command of step k arriving (the whole controller chain plus transport), median and p99. Targets
@@ -38,6 +47,59 @@ def load_average() -> str:
         return "n/a"
 
 
+def _fmt_ms(st: dict) -> str:
+    return f"{st['median_us'] / 1e3:6.3f} {st['p99_us'] / 1e3:7.3f} {st['max_us'] / 1e3:7.1f}"
+
+
+def bench_free(args, base, layouts) -> int:
+    """--mode free (module doc)."""
+    busy = [subprocess.Popen([sys.executable, "-c", "while 1: pass"]) for _ in range(args.busy)]
+    results = {}
+    try:
+        print(f"load average (1, 5, 15 min) before: {load_average()} on {os.cpu_count()} cores; "
+              f"{args.busy} busy process(es) beside")
+        with tempfile.TemporaryDirectory(prefix="ftx8_bench_free_") as tmp:
+            lock = Path(tmp) / "lock.json"
+            r = subprocess.run(base + ["--layout", "single", "--json", str(lock)], capture_output=True, text=True)
+            ref = json.loads(lock.read_text()) if r.returncode == 0 else None
+            if ref:
+                print("lock-step reference: " + "  ".join(f"{k} {ref[k]:.4g}" for k in ("MAE_a", "F_max", "F_MA", "xi_max")))
+            for layout in layouts:
+                rec = Path(tmp) / f"{layout}.json"
+                t0 = time.perf_counter()
+                r = subprocess.run(base + ["--mode", "free", "--layout", layout, "--json", str(rec)],
+                                   capture_output=True, text=True)
+                wall = time.perf_counter() - t0
+                if r.returncode != 0 or not rec.exists():
+                    fs = "failsafe" if "failsafe" in r.stderr else "error"
+                    print(f"\n[{layout}] ended with exit {r.returncode} ({fs}) after {wall:.1f} s: "
+                          + " | ".join(ln for ln in r.stderr.strip().splitlines()[-3:]))
+                    results[layout] = dict(exit=r.returncode, stderr=r.stderr[-2000:])
+                    continue
+                m = json.loads(rec.read_text())
+                results[layout] = m
+                print(f"\n[{layout}] rtf {m['rtf']:.3f}, simulator slips {m['slips']}, wall {wall:.1f} s")
+                if ref:
+                    print("  metrics vs lock-step: " + "  ".join(
+                        f"{k} {m[k]:.4g} ({m[k] / ref[k] - 1:+.1%})" if ref[k] and m[k] == m[k] else f"{k} {m[k]:.4g}"
+                        for k in ("MAE_a", "F_max", "F_MA", "xi_max")))
+                print(f"  {'node':<11}{'steps':>7}  {'period ms: median p99 max':>26}  {'compute us: med p99':>19}  "
+                      f"{'latency ms: median p99 max':>27}  misses  failsafe  rejected")
+                for name, lp in m.get("loops", {}).items():
+                    print(f"  {name:<11}{lp['steps']:>7}  {_fmt_ms(lp['period']):>26}  "
+                          f"{lp['compute']['median_us']:8.0f} {lp['compute']['p99_us']:8.0f}     "
+                          f"{_fmt_ms(lp['latency']):>27}  {lp['deadline_misses']:>6}  {lp['failsafe_steps']:>8}  "
+                          f"{sum(lp['rejected'].values()):>8}")
+    finally:
+        for b in busy:
+            b.kill()
+            b.wait()
+    print(f"\nload average after: {load_average()}")
+    if args.json:
+        args.json.write_text(json.dumps(results, indent=1))
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenario", choices=("yb", "zb"), default="yb")
@@ -46,12 +108,23 @@ def main(argv=None) -> int:
     ap.add_argument("--full", action="store_true", help="the full scenario (40 s)")
     ap.add_argument("--repeat", type=int, default=1, help="runs per mode; the median is printed too")
     ap.add_argument("--no-free", action="store_true", help="skip the free-running run")
+    ap.add_argument("--mode", choices=("lockstep", "free"), default="lockstep",
+                    help="lockstep: real-time factor and latency per layout (default); free: loop figures per layout")
+    ap.add_argument("--layouts", default="per-node,controllers,single", help="--mode free: layouts to run")
+    ap.add_argument("--busy", type=int, default=0, metavar="N", help="--mode free: N CPU-bound processes beside")
+    ap.add_argument("--json", type=Path, help="--mode free: write every run's record here")
     args = ap.parse_args(argv)
     if args.repeat < 1:
         ap.error("--repeat must be >= 1")
     t_end = [] if args.full else ["--t-end", str(args.t_end)]
     base = [sys.executable, str(ROOT / "scripts" / "launch.py"), "--scenario", args.scenario,
             "--controller", args.controller, "--quiet", *t_end]
+    if args.mode == "free":
+        layouts = args.layouts.split(",")
+        bad = [x for x in layouts if x not in ("per-node", "controllers", "single")]
+        if bad:
+            ap.error(f"--layouts: unknown {bad}; expected per-node, controllers, single")
+        return bench_free(args, base, layouts)
     t0 = time.perf_counter()
     print(f"load average (1, 5, 15 min) before: {load_average()} on {os.cpu_count()} cores")
     r = subprocess.run([sys.executable, str(ROOT / "scripts" / "simulate.py"), "--scenario", args.scenario,

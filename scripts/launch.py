@@ -70,6 +70,30 @@ def format_loop(lp: dict) -> str:
             f"{lp['deadline_misses']}, slips {lp['slips']}, failsafe steps {lp['failsafe_steps']}")
 
 
+def thread_cpu(children, seen: dict) -> dict:
+    """CPU seconds (user + system) of every thread of every live child, by thread name (/proc);
+    merged into ``seen`` (the last reading of a process that has exited stays)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    for c in children:
+        by = {}
+        for task in Path(f"/proc/{c.proc.pid}/task").glob("*"):
+            try:
+                comm = (task / "comm").read_text().strip()
+                f = (task / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            by[comm] = by.get(comm, 0.0) + (int(f[11]) + int(f[12])) / tick
+        if by:
+            seen[c.name] = by
+    return seen
+
+
+def write_thread_cpu(seen: dict, path: Path) -> None:
+    lines = [f"{name}: {sum(by.values()):.2f} s CPU: " + ", ".join(
+        f"{k} {v:.2f}" for k, v in sorted(by.items(), key=lambda kv: -kv[1]) if v > 0) for name, by in seen.items()]
+    path.write_text("\n".join(lines) + "\n")
+
+
 def _pdeathsig():
     """In the child: die with SIGTERM when the launcher dies (Linux prctl PR_SET_PDEATHSIG = 1)."""
     try:
@@ -198,6 +222,9 @@ def parse(argv=None):
     ap.add_argument("--namespace", default="ftx8", metavar="NS",
                     help="ROS namespace of every node and topic (default ftx8: /ftx8/odom, ...); /clock stays global")
     ap.add_argument("--quiet", action="store_true", help="no node output except errors and the result")
+    ap.add_argument("--profile", type=Path, metavar="DIR",
+                    help="profile every process: cProfile of its Python thread into DIR/<process>.prof, and "
+                         "the CPU seconds of each of its threads (DDS ones included) into DIR/threads.txt at the end")
     args = ap.parse_args(argv)
     if args.single_process and args.layout not in (None, "single"):
         ap.error(f"--single-process is --layout single; it contradicts --layout {args.layout}")
@@ -285,6 +312,7 @@ def main(argv=None) -> int:
                          f"ROS_DOMAIN_ID={domain}\n")
         children = []
         rc = 0
+        cpu_seen = {}
         try:
             if args.record:
                 rec = Child("record", [str(ROOT / "scripts" / "record.py"), "--all", "--progress", "-o",
@@ -303,9 +331,16 @@ def main(argv=None) -> int:
                     rc = 1
             if rc == 0:
                 for name, argv_ in specs:
+                    if args.profile:
+                        args.profile.mkdir(parents=True, exist_ok=True)
+                        argv_ = ["-m", "cProfile", "-o", str(args.profile / f"{name}.prof"), *argv_]
                     children.append(Child(name, argv_ + ros, env, out))
             main_name = specs[0][0]
+            cpu_seen, t_cpu = {}, 0.0
             while rc == 0:
+                if args.profile and time.monotonic() - t_cpu > 0.5:
+                    t_cpu = time.monotonic()
+                    thread_cpu(children, cpu_seen)
                 if stop_sig:
                     sys.stderr.write(f"\nftx8 launch: {signal.Signals(stop_sig[0]).name}, stopping all nodes\n")
                     rc = 128 + stop_sig[0]
@@ -324,6 +359,8 @@ def main(argv=None) -> int:
                     break
                 time.sleep(0.05)
         finally:
+            if args.profile:
+                write_thread_cpu(thread_cpu(children, cpu_seen), args.profile / "threads.txt")
             # the nodes first; the recorder a moment later, so the last steps still in flight reach it
             nodes = [c for c in children if c.name != "record"]
             stop_all(nodes)

@@ -8,8 +8,8 @@ What the code guarantees whatever the machine's load (the speed of each layout i
   test_graph.py; the controllers layout here, with the simulator and with the stand-in bridge);
 - free-running: the run ends by itself, complete (exit 0) or in a named failsafe (exit 1, the
   simulator's exit code 4), never hanging; a complete run passes nothing non-finite, and every
-  controller node reports its loop figures (``loops`` of the record: steps on its trigger,
-  measured period and latency).
+  controller node and the simulator report their loop figures (``loops`` of the record: steps on
+  the trigger, measured period and latency; the simulator's latency is the whole chain's).
 """
 import json
 import os
@@ -75,8 +75,11 @@ def test_free_running_layout_ends_by_itself_and_reports_every_controller_loop(tm
     rec = json.loads((tmp_path / "f.json").read_text())
     assert rec["mode"] == "free"
     loops = rec["loops"]
-    assert set(loops) == {"observer", "admittance", "position", "attitude"}, loops.keys()
+    assert set(loops) == {"ftx8_sim", "observer", "admittance", "position", "attitude"}, loops.keys()
+    assert loops["ftx8_sim"]["latency"]["n"] > 0  # the chain's: measurement stamp to its command back
     for name, lp in loops.items():
+        if name == "ftx8_sim":
+            continue
         assert lp["steps"] > 0 and lp["rate_hz"] == 1000.0, lp
         # stamps flow down the chain: a node's latency is measured from the measurement's stamp
         assert lp["latency"]["n"] == lp["steps"]

@@ -18,7 +18,8 @@ measured dt; the admittance and position blocks, whose ZOH reference models are 
 dt at init, step n times with dt (inputs held), n the whole periods that keep their internal time
 on the stamps. One step integrates at most ``max_age_s`` (beyond that an input counts as missing);
 a longer gap drops the rest, counted in the node's ``slips``. Inputs are judged fresh, held or in
-failsafe at the trigger's stamp. Timers are watchdogs only: a 10 ms wall-clock check; when the
+failsafe at the trigger's stamp; a trigger already older than ``max_age_s`` when it arrives (a
+backlog after a stall) updates the input but does not step the node (counted in ``late``). Timers are watchdogs only: a 10 ms wall-clock check; when the
 trigger itself is in failsafe (upstream node dead) a fallback timer at ``rate_hz`` steps the node on
 the clock with its documented failsafe reaction until the trigger returns. At exit a free-running
 node prints one ``LOOP {json}`` line (``timing.LoopStats``: step period, compute time, latency
@@ -41,6 +42,7 @@ attitude       odom / setpoint     hover rotor speeds of the rotor model (block 
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 from time import perf_counter as _perf
 
@@ -119,10 +121,15 @@ class StageNode(RecordableNode, Node):
         self.gate_open = not (self.lockstep and self.recorded)
         self._flat, self._cdr = {}, {}
         self.n_sub, self.dt_meas = 1, self.dt
+        # the node's clock in ns. Without use_sim_time, ROS time is the system clock: read it
+        # directly (rclpy's Clock.now() builds a Time object, ~9 us, and was called on every input)
+        self.now_ns = (time.time_ns if not self.get_parameter("use_sim_time").value
+                       else lambda: self.get_clock().now().nanoseconds)
         if not self.lockstep:
             from rclpy.clock import Clock, ClockType
             wall = Clock(clock_type=ClockType.STEADY_TIME)
             self.stats = timing.LoopStats(self.dt)
+            self.max_age_ns, self.late = int(rp["max_age_s"] * 1e9), 0
             self.clock = timing.StepClock(self.dt, max(1, int(rp["max_age_s"] / self.dt)))
             self.fallback = False
             self.create_timer(WATCHDOG_S, guarded(self, self._watchdog), clock=wall)
@@ -149,8 +156,16 @@ class StageNode(RecordableNode, Node):
             if self.t0_ns is None:
                 self.t0_ns = t_ns
             if not self.lockstep:
-                if (vals is not None and guard.offer(t_ns, vals, now_ns=self.get_clock().now().nanoseconds)
-                        and topic == self.TRIGGER):
+                if vals is None:
+                    return
+                now = self.now_ns()
+                if guard.offer(t_ns, vals, now_ns=now) and topic == self.TRIGGER:
+                    if now - t_ns > self.max_age_ns:
+                        # older than max_age_s on arrival: the value is kept (the newest good one),
+                        # but a step on it would be a step on a missing input; skipping also drains
+                        # a backlog queued during a stall at once instead of stepping through it
+                        self.late += 1
+                        return
                     self._on_trigger(t_ns)
                 return
             if not self.gate_open and not self._open_gate():
@@ -219,7 +234,7 @@ class StageNode(RecordableNode, Node):
         t0 = _perf()
         self.n_sub, self.dt_meas = n, dt_meas
         self._run(t_ns)
-        self.stats.add(t0, _perf(), (self.get_clock().now().nanoseconds - t_ns) * 1e-9)
+        self.stats.add(t0, _perf(), (self.now_ns() - t_ns) * 1e-9)
 
     def _watchdog(self):
         """Free-running, every WATCHDOG_S of wall time: when the trigger input is in failsafe (its
@@ -227,7 +242,7 @@ class StageNode(RecordableNode, Node):
         if not self.running or self.fallback:
             return
         g = self.in_guards[self.TRIGGER]
-        if g.status(self.get_clock().now().nanoseconds) == timing.FAILSAFE:
+        if g.status(self.now_ns()) == timing.FAILSAFE:
             self.fallback = True
             self.get_logger().error(f"failsafe: no good {self.TRIGGER} for {g.max_age_s + g.hold_s:.3f} s; "
                                     f"stepping on the clock at {1.0 / self.dt:.0f} Hz")
@@ -235,7 +250,7 @@ class StageNode(RecordableNode, Node):
 
     def _on_fallback(self):
         if self.fallback:
-            self._free_step(self.get_clock().now().nanoseconds)
+            self._free_step(self.now_ns())
 
     def _run(self, t_ns):
         vals, status = {}, {}
@@ -276,7 +291,7 @@ class StageNode(RecordableNode, Node):
         """Free-running figures of this node (the ``LOOP`` line at exit)."""
         out = dict(node=self.get_name(), rate_hz=1.0 / self.dt, steps=self.n_steps, **self.stats.summary(),
                    slips=self.clock.slips, dropped_s=self.clock.dropped_ns * 1e-9,
-                   decimated=self.clock.decimated, failsafe_steps=self.failsafe_count)
+                   decimated=self.clock.decimated, late=self.late, failsafe_steps=self.failsafe_count)
         out["rejected"] = {tp: g.rejected for tp, g in self.in_guards.items()}
         return out
 

@@ -156,6 +156,10 @@ class SimNode(RecordableNode, Node):
         self.next_progress = 0.0
         self.create_timer(0.02, guarded(self, self._watchdog), clock=_wall_clock())
         if not self.lockstep:
+            # free-running figures (LOOP line at exit): publication period, plant-step compute, and
+            # the chain latency, from a measurement's stamp to the rotor command carrying it arriving
+            self.loop = timing.LoopStats(self.dt)
+            self.chain_latency = []
             self.create_timer(self.dt, guarded(self, self._free_tick), clock=_wall_clock())
         log.info(f"{self.sc.name} {rp['controller']} alpha={self.sc.alpha} t_end={self.sc.t_end} s "
                  f"dt={self.dt} s mode={rp['mode']}")
@@ -297,7 +301,8 @@ class SimNode(RecordableNode, Node):
             self._try_advance()
         else:
             self.conductor.last[topics.ROTOR_CMD] = t_ns
-            self.guard.offer(t_ns, w)
+            if self.guard.offer(t_ns, w, now_ns=self.get_clock().now().nanoseconds) and self.started:
+                self.chain_latency.append((self.get_clock().now().nanoseconds - t_ns) * 1e-9)
 
     def _try_advance(self):
         if not self.conductor.complete(self.t_ns):
@@ -359,6 +364,7 @@ class SimNode(RecordableNode, Node):
         does not wait for its controllers, and one that stalls must not then race ahead."""
         if not self.started:
             return
+        t_tick = time.perf_counter()
         due = int((time.monotonic() - self.t_wall0) / self.dt) - self.k
         if due <= 0:
             return
@@ -392,6 +398,22 @@ class SimNode(RecordableNode, Node):
             self._progress(t, done=False)
             self.next_progress += self.rp["progress_s"]
         self._publish_step()
+        self.loop.add(t_tick, time.perf_counter(), None)
+
+    def loop_summary(self) -> dict:
+        """Free-running: the simulator's LOOP figures (its latency = the chain's, measurement stamp
+        to the rotor command of that stamp arriving back)."""
+        out = dict(node=self.get_name(), rate_hz=1.0 / self.dt, steps=self.k, **self.loop.summary(),
+                   slips=self.slips, dropped_s=float("nan"), decimated=0, failsafe_steps=0,
+                   rejected={topics.ROTOR_CMD: self.guard.rejected})
+        out["latency"] = self.loop._stats(self.chain_latency)
+        return out
+
+    def destroy_node(self):
+        if not self.lockstep and getattr(self, "loop", None) is not None and self.k:
+            import json
+            print("LOOP " + json.dumps(self.loop_summary()), flush=True)
+        return super().destroy_node()
 
 
 def _wall_clock():
