@@ -17,7 +17,7 @@ __all__ = [
     "CLOCK", "ODOM", "ROTOR_SPEED", "ROTOR_CMD", "CONTACT_FORCE", "CONTACT_WRENCH_BODY",
     "CONTACT_STATE", "BEAM_TIP", "WRENCH_ESTIMATE", "REFERENCE_POSE", "REFERENCE_TWIST",
     "REFERENCE_ACCEL", "SETPOINT_POSE", "SETPOINT_TWIST", "SETPOINT_ACCEL", "ACCEL_CMD",
-    "OBSERVER_STATE", "ADMITTANCE_STATE", "POSITION_STATE", "ATTITUDE_STATE", "SIM_STATUS",
+    "OBSERVER_STATE", "ADMITTANCE_STATE", "POSITION_STATE", "ATTITUDE_STATE", "SIM_STATUS", "BRIDGE_STATUS", "BRIDGE_ARM",
     "NODE_SIM", "NODE_OBSERVER", "NODE_ADMITTANCE", "NODE_POSITION", "NODE_ATTITUDE", "NODE_BRIDGE",
     "CONTROL_NODES", "LOCKSTEP_CHAIN", "GRAPH_SUBSCRIBERS", "TOPIC_TYPES", "ALL_TOPICS",
     "RECORD_PROGRESS", "STAMPED_TOPICS", "NAMESPACE", "relative", "in_namespace", "canonical",
@@ -44,6 +44,9 @@ CONTACT_WRENCH_BODY = "/ftx8/contact/wrench_body"  # w_e,b on the vehicle (Sec. 
 CONTACT_STATE = "/ftx8/contact/state"        # s, s_dot, delta, delta_dot, a_n
 BEAM_TIP = "/ftx8/beam/tip"                  # xi, xi_dot
 SIM_STATUS = "/ftx8/sim/status"              # step index, real-time factor, done flag
+# hardware-bridge template (ftx8_control/nodes/bridge_template.py)
+BRIDGE_STATUS = "/ftx8/bridge/status"        # state, armed, writes, rejected commands/samples, losses
+BRIDGE_ARM = "/ftx8/bridge/arm"              # std_msgs/Bool: arm (true) / disarm (false) request
 # controller chain
 WRENCH_ESTIMATE = "/ftx8/wrench_estimate"    # w_hat_e,n: force (3) and torque.z = m_psi
 REFERENCE_POSE = "/ftx8/reference/pose"      # r_q: position and yaw
