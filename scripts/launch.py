@@ -128,8 +128,9 @@ def write_run_params(path: Path, args, metrics_json: Path) -> None:
     doc = {"/**": {"ros__parameters": common}, "/**/ftx8_sim": {"ros__parameters": sim},
            "/**/admittance": {"ros__parameters": {"reference_file": str(ref_file)}}}
     if args.bridge:
-        doc["/**/ftx8_bridge"] = {"ros__parameters": dict(sim)}
-    path.write_text(yaml.safe_dump(doc))
+        doc["/**/ftx8_bridge"] = {"ros__parameters": dict(sim, fault=args.bridge_fault)}
+    # rcl's YAML reads a bare nan as a double: the string parameter fault = "nan" is quoted
+    path.write_text(yaml.safe_dump(doc).replace("fault: nan\n", "fault: 'nan'\n"))
 
 
 # record.py prints this once its subscriptions to every ftx8 topic exist
@@ -218,6 +219,9 @@ def parse(argv=None):
                     help="how long a node holds a rejected/missing input before its failsafe (default 0.1)")
     ap.add_argument("--bridge", action="store_true",
                     help="replace the simulator by the stand-in hardware bridge (latency + noise)")
+    ap.add_argument("--bridge-fault", choices=("none", "latency", "nan", "drop", "frame"), default="none",
+                    help="with --bridge --mode free: a contract violation of the stand-in bridge for "
+                         "scripts/check_bridge.py to name (ftx8_sim/nodes/bridge_node.py)")
     ap.add_argument("--log", type=Path, help="write the metric time series (t, p_n, q_sp, f_T_n, xi, a_n) .npz")
     ap.add_argument("--namespace", default="ftx8", metavar="NS",
                     help="ROS namespace of every node and topic (default ftx8: /ftx8/odom, ...); /clock stays global")
@@ -229,6 +233,8 @@ def parse(argv=None):
     if args.single_process and args.layout not in (None, "single"):
         ap.error(f"--single-process is --layout single; it contradicts --layout {args.layout}")
     args.layout = "single" if args.single_process else (args.layout or "per-node")
+    if args.bridge_fault != "none" and not (args.bridge and args.mode == "free"):
+        ap.error(f"--bridge-fault {args.bridge_fault} needs --bridge --mode free")
     args.single_process = args.layout == "single"
     if not all(part.isidentifier() for part in args.namespace.strip("/").split("/")):
         ap.error(f"--namespace {args.namespace!r}: expected names of letters, digits and _ separated by /")

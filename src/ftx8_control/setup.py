@@ -30,5 +30,6 @@ setup(
         "position_node = ftx8_control.nodes.stages:main_position",
         "attitude_node = ftx8_control.nodes.stages:main_attitude",
         "controllers_node = ftx8_control.nodes.stages:main_controllers",
+        "bridge_template_node = ftx8_control.nodes.bridge_template:main",
     ]},
 )
