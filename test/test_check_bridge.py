@@ -85,5 +85,10 @@ def test_checker_sees_the_template_react_to_lost_commands(ros_domain):
 
 
 def test_bad_arguments_exit_2():
-    r = subprocess.run([sys.executable, str(CHECK), "--domain-id", "500"], capture_output=True, text=True)
+    out_of_range = str(233)  # rcl's ROS_DOMAIN_ID limit is 232; nothing is joined
+    r = subprocess.run([sys.executable, str(CHECK), "--domain-id", out_of_range], capture_output=True, text=True)
     assert r.returncode == 2 and "--domain-id" in r.stderr
+    # refused before any ROS start, so no domain is joined (the id is only parsed)
+    r = subprocess.run([sys.executable, str(CHECK), "--domain-id", out_of_range[:1], "--duration", "0"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "--duration" in r.stderr
