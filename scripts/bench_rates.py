@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The free-running controllers at other rates: odometry at 250 Hz, control at 500 Hz and 1 kHz.
 
-    scripts/bench_rates.py [--scenario yb] [--controller aa] [--t-end S] [--rates 1000,500]
+    scripts/bench_rates.py [--scenario yb] [--controller aa] [--t-end S (14)] [--rates 1000,500]
                            [--odom-hz 250] [--json PATH]
 
 The four controller nodes run unchanged in free-running mode (``mode:=free``, ``rate_hz``: they
@@ -38,7 +38,6 @@ def fly(scenario: str, controller: str, t_end: float, rate_hz: float, odom_hz: f
         timeout_s: float = 30.0) -> dict:
     """One flight of the four free-running controller nodes against the plant (module doc)."""
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.parameter import Parameter
     from geometry_msgs.msg import PoseStamped
@@ -85,7 +84,8 @@ def fly(scenario: str, controller: str, t_end: float, rate_hz: float, odom_hz: f
             sp["q"] = np.array(cv.pose4_from_cdr(data)[1])
         drv.create_subscription(JointState, topics.relative(topics.ROTOR_CMD), on_cmd, qos.CONTROL, raw=True)
         drv.create_subscription(PoseStamped, topics.relative(topics.SETPOINT_POSE), on_sp, qos.CONTROL, raw=True)
-        ex = SingleThreadedExecutor()
+        from rclpy.experimental import EventsExecutor
+        ex = EventsExecutor()  # as run_nodes: about 3x less overhead per callback than the SingleThreaded one
         for nd in nodes + [drv]:
             ex.add_node(nd)
         obs, adm, pos, att = nodes
@@ -144,7 +144,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenario", choices=("yb", "zb"), default="yb")
     ap.add_argument("--controller", choices=("fa", "aa"), default="aa")
-    ap.add_argument("--t-end", type=float, default=40.0, help="simulated seconds (default 40, the scenario)")
+    ap.add_argument("--t-end", type=float, default=14.0,
+                    help="simulated seconds (default 14: into the contact, T1 = 10 s; 40 = the whole scenario)")
     ap.add_argument("--rates", default="1000,500", help="controller rates in Hz, comma-separated (default 1000,500)")
     ap.add_argument("--odom-hz", type=float, default=250.0, help="odometry rate in Hz (default 250)")
     ap.add_argument("--json", type=Path, help="write the figures here")
