@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+SETTLE_S = 1.0  # s (wall) after every link of the chain is matched, before step 0
 
 
 def fly(scenario: str, controller: str, t_end: float, rate_hz: float, odom_hz: float, ref_file: Path,
@@ -96,6 +97,11 @@ def fly(scenario: str, controller: str, t_end: float, rate_hz: float, odom_hz: f
             ex.spin_once(timeout_sec=0.05)
             if time.monotonic() - t0 > timeout_s:
                 raise RuntimeError(f"graph not connected after {timeout_s} s")
+        # a writer can count a reader matched before the reader has matched the writer (it would drop
+        # step 0, and a free-running node does not take a repeated stamp): let discovery settle
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < SETTLE_S:
+            ex.spin_once(timeout_sec=0.01)
         x = plant.initial_state(pp, p_n0=sc.p_start, psi0=sc.psi0)
         w_cmd = np.array(x.w, float)
         rows = {k: [] for k in ("t", "p_n", "q_sp", "f_T_n", "xi", "a_n")}

@@ -6,7 +6,8 @@ What the code guarantees whatever the machine's load (the speed of each layout i
   four controller nodes), 1 (single); ``--single-process`` is ``--layout single``;
 - lock-step: every layout gives the batch runner's samples bit for bit (per-node and single are in
   test_graph.py; the controllers layout here, with the simulator and with the stand-in bridge);
-- free-running: the run ends by itself, complete (exit 0) or in a named failsafe (exit 1, the
+- free-running: the run ends by itself, complete (exit 0, or 3 when not clean: failsafe time,
+  rejected samples or slips, named in the record's status) or in a named failsafe (exit 1, the
   simulator's exit code 4), never hanging; a complete run passes nothing non-finite, and every
   controller node and the simulator report their loop figures (``loops`` of the record: steps on
   the trigger, measured period and latency; the simulator's latency is the whole chain's).
@@ -69,11 +70,15 @@ def test_free_running_layout_ends_by_itself_and_reports_every_controller_loop(tm
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
     assert len(kids) == N_PROC[layout], [cmdline(k) for k in kids]
-    if rc != 0:  # a machine too starved even for a 2 s hold: the failsafe is named
+    if rc not in (0, 3):  # a machine too starved even for a 2 s hold: the failsafe is named
         assert rc == 1 and "failsafe" in err and "died (exit code 4)" in err, err[-3000:]
         return
     rec = json.loads((tmp_path / "f.json").read_text())
     assert rec["mode"] == "free"
+    # exit 3: complete but not clean (failsafe time, rejected samples or slips under load), said so
+    assert (rc == 0) == (rec["status"] == "ok"), (rc, rec["status"])
+    if rc == 3:
+        assert "RUN NOT CLEAN" in out
     loops = rec["loops"]
     assert set(loops) == {"ftx8_sim", "observer", "admittance", "position", "attitude"}, loops.keys()
     assert loops["ftx8_sim"]["latency"]["n"] > 0  # the chain's: measurement stamp to its command back

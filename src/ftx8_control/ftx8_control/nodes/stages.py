@@ -328,8 +328,11 @@ class StageNode(RecordableNode, Node):
     def run_stats(self) -> dict:
         """Rejected samples per input topic and the time spent with an input in failsafe."""
         step = self.dt if self.lockstep else 1.0 / self.rp["rate_hz"]
-        return dict(rejected={tp: g.rejected for tp, g in self.in_guards.items()},
-                    failsafe_s=self.failsafe_count * step, steps=self.n_steps)
+        out = dict(rejected={tp: g.rejected for tp, g in self.in_guards.items()},
+                   failsafe_s=self.failsafe_count * step, steps=self.n_steps)
+        if not self.lockstep:  # free-running: gaps beyond max_age_s whose time was dropped (StepClock)
+            out["slips"] = self.clock.slips
+        return out
 
     def step(self, t_ns, t, vals, status):  # pragma: no cover - abstract
         raise NotImplementedError
