@@ -27,11 +27,11 @@ units       quaternion norm not 1; velocity not the body-frame (FRD) velocity of
 limits      a measured rotor speed outside [0, 1.05 w_max] (vehicle.yaml's w_max; 5 % for the speed
             sensor's noise at saturation), not 8 of them
 finite      a non-finite value in any measurement
-reaction    after NaN and out-of-range rotor commands (injected, stamped like the graph's): the bridge
-            stops publishing, or publishes non-finite or out-of-range rotor speeds, or (a bridge with
-            bridge/status) does not count them rejected. With no other rotor_cmd publisher in the
-            graph the checker also commands hover for 1 s and then falls silent: the bridge must react
-            (bridge/status state ``lost``, or stop publishing, as the simulator's failsafe does)
+reaction    only when nothing else commands the bridge (a second rotor_cmd publisher stops a run by
+            design, ftx8_interfaces_py.integrity): after NaN and out-of-range rotor commands the
+            bridge stops publishing, publishes non-finite or out-of-range rotor speeds, or (a bridge
+            with bridge/status) does not count them rejected; then the checker commands hover for 1 s
+            and falls silent: the bridge must react (bridge/status state ``lost``, or stop publishing)
 ==========  ===========================================================================================
 
 Prints one line per check (``ok`` or ``VIOLATION <check>: ...``); exits 1 naming each violation,
@@ -346,8 +346,13 @@ def main(argv=None) -> int:
         if rot:
             _rotor_report(rot, w_max, out)
         # -- reaction to bad and lost commands
-        if not args.no_inject and odom:
-            others = graph["cmd_pubs"]
+        others = graph["cmd_pubs"]
+        if others:
+            # a second publisher on a bridge input is a contract violation the graph stops on
+            # (ftx8_interfaces_py.integrity): the reaction is checked only with no controllers running
+            out["_notes"].append(f"command reactions not checked: {others} rotor_cmd publisher(s) in the graph "
+                                 "(a second one stops the run by design); run against a bridge without controllers")
+        if not args.no_inject and odom and not others:
             pub = ck.pub_cmd = node.create_publisher(JointState, T["rotor_cmd"], qos.CONTROL)
             t0 = time.monotonic()
             while pub.get_subscription_count() < 1 and time.monotonic() - t0 < 5.0:
@@ -374,24 +379,20 @@ def main(argv=None) -> int:
             if rej0 is not None and ck.status and ck.status[-1].get("cmd_rejected", 0) - rej0 < 20:
                 out["reaction"].append(f"bridge/status counts {ck.status[-1].get('cmd_rejected', 0) - rej0:.0f} "
                                        "rejected commands of the 20 bad ones sent")
-            if others == 0:
-                # the checker is the only commander: hover for 1 s, then silence; the bridge must react
-                t1 = time.monotonic()
-                while time.monotonic() - t1 < 1.0:
-                    pub.publish(_rotor_msg(time.time_ns(), w_hover.tolist()))  # the commander's clock
-                    spin(0.005)
-                ck.odom.clear()
-                ck.recording = True
-                spin(1.0)
-                ck.recording = False
-                lost = bool(ck.status) and ck.status[-1].get("state") == 3.0
-                tail = [r for r in ck.odom if r[0] > ck.odom[0][0] + 0.5e9] if ck.odom else []
-                if not lost and len(tail) > 0:
-                    out["reaction"].append("commands lost for 1 s: the bridge neither reported the loss "
-                                           "(bridge/status state lost) nor stopped")
-            else:
-                out["_notes"].append(f"loss-of-command reaction not checked: {others} other rotor_cmd "
-                                     "publisher(s) in the graph (run against a bridge without controllers)")
+            # the checker is the only commander: hover for 1 s, then silence; the bridge must react
+            t1 = time.monotonic()
+            while time.monotonic() - t1 < 1.0:
+                pub.publish(_rotor_msg(time.time_ns(), w_hover.tolist()))  # the commander's clock
+                spin(0.005)
+            ck.odom.clear()
+            ck.recording = True
+            spin(1.0)
+            ck.recording = False
+            lost = bool(ck.status) and ck.status[-1].get("state") == 3.0
+            tail = [r for r in ck.odom if r[0] > ck.odom[0][0] + 0.5e9] if ck.odom else []
+            if not lost and len(tail) > 0:
+                out["reaction"].append("commands lost for 1 s: the bridge neither reported the loss "
+                                       "(bridge/status state lost) nor stopped")
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

@@ -6,10 +6,12 @@ median age on arrival is then >= 15 ms, the contract allows 5), ``drop`` publish
 three (at most 333/s, the contract asks for 60 % of 1 kHz), ``nan`` a NaN velocity in every 20th
 odometry, ``frame`` ROS's map/base_link frame names. With ``none`` every check of the contract's
 content passes (types, QoS, monotonic stamps on the system clock, frames, units, limits, finite
-values, the reaction to NaN and out-of-range commands); the timing checks (rate, jitter, latency)
-are this 2-core machine's capacity under whatever else runs on it and are printed, not asserted
-here. The loss-of-command reaction is checked against the template with the plant as its vehicle
-and no controllers: the checker commands hover, falls silent, and the template reports the loss.
+values); the timing checks (rate, jitter, latency) are this 2-core machine's capacity under
+whatever else runs on it and are printed, not asserted here. With the controllers commanding the
+stand-in the checker sends no command (a second rotor_cmd publisher stops a run by design); the
+reactions to NaN, out-of-range and lost commands are checked against the template with the plant
+as its vehicle and no controllers: bad commands rejected and never applied, then hover, silence,
+and the template reports the loss.
 """
 import os
 import re
@@ -59,6 +61,7 @@ def test_checker_passes_the_stand_in_and_names_each_fault(fault, ros_domain):
         assert NAMED[fault] in r.stderr  # the summary line names it too
     if fault == "frame":
         assert "header.frame_id 'map'" in r.stdout
+    assert "command reactions not checked: 1 rotor_cmd publisher(s)" in r.stdout  # the controllers' one
 
 
 def test_checker_sees_the_template_react_to_lost_commands(ros_domain):
@@ -79,7 +82,7 @@ def test_checker_sees_the_template_react_to_lost_commands(ros_domain):
             os.killpg(p.pid, signal.SIGKILL)
             log, _ = p.communicate()
     assert "reaction" in ok, r.stdout
-    assert "loss-of-command reaction not checked" not in r.stdout
+    assert "command reactions not checked" not in r.stdout
     assert "armed -> lost" in log, log[-3000:]
     assert not bad & set(CONTENT), r.stdout
 

@@ -71,7 +71,7 @@ def test_free_running_layout_ends_by_itself_and_reports_every_controller_loop(tm
             os.killpg(p.pid, signal.SIGKILL)
     assert len(kids) == N_PROC[layout], [cmdline(k) for k in kids]
     if rc not in (0, 3):  # a machine too starved even for a 2 s hold: the failsafe is named
-        assert rc == 1 and "failsafe" in err and "died (exit code 4)" in err, err[-3000:]
+        assert rc == 1 and "failsafe" in err and "died (exit code 4" in err, err[-3000:]
         return
     rec = json.loads((tmp_path / "f.json").read_text())
     assert rec["mode"] == "free"
