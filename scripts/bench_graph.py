@@ -2,6 +2,7 @@
 """Real-time factor and per-step latency of the lock-step node graph, one process per node and one process.
 
     scripts/bench_graph.py [--scenario yb] [--controller aa] [--t-end S | --full] [--repeat N] [--no-free]
+        [--before DIR]
     scripts/bench_graph.py --mode free [--layouts per-node,controllers,single] [--busy N] [--t-end S | --full]
 
 ``--mode free``: one free-running run (wall clock, ``launch.py --mode free``) per process layout,
@@ -64,32 +65,40 @@ def bench_free(args, base, layouts) -> int:
             ref = json.loads(lock.read_text()) if r.returncode == 0 else None
             if ref:
                 print("lock-step reference: " + "  ".join(f"{k} {ref[k]:.4g}" for k in ("MAE_a", "F_max", "F_MA", "xi_max")))
+            from benchlib import tree_env
+            trees = [("", None)] if args.before is None else [("before ", args.before), ("after ", None)]
             for layout in layouts:
-                rec = Path(tmp) / f"{layout}.json"
-                t0 = time.perf_counter()
-                r = subprocess.run(base + ["--mode", "free", "--layout", layout, "--json", str(rec)],
-                                   capture_output=True, text=True)
-                wall = time.perf_counter() - t0
-                if r.returncode != 0 or not rec.exists():
-                    fs = "failsafe" if "failsafe" in r.stderr else "error"
-                    print(f"\n[{layout}] ended with exit {r.returncode} ({fs}) after {wall:.1f} s: "
-                          + " | ".join(ln for ln in r.stderr.strip().splitlines()[-3:]))
-                    results[layout] = dict(exit=r.returncode, stderr=r.stderr[-2000:])
-                    continue
-                m = json.loads(rec.read_text())
-                results[layout] = m
-                print(f"\n[{layout}] rtf {m['rtf']:.3f}, simulator slips {m['slips']}, wall {wall:.1f} s")
-                if ref:
-                    print("  metrics vs lock-step: " + "  ".join(
-                        f"{k} {m[k]:.4g} ({m[k] / ref[k] - 1:+.1%})" if ref[k] and m[k] == m[k] else f"{k} {m[k]:.4g}"
-                        for k in ("MAE_a", "F_max", "F_MA", "xi_max")))
-                print(f"  {'node':<11}{'steps':>7}  {'period ms: median p99 max':>26}  {'compute us: med p99':>19}  "
-                      f"{'latency ms: median p99 max':>27}  misses  failsafe  rejected")
-                for name, lp in m.get("loops", {}).items():
-                    print(f"  {name:<11}{lp['steps']:>7}  {_fmt_ms(lp['period']):>26}  "
-                          f"{lp['compute']['median_us']:8.0f} {lp['compute']['p99_us']:8.0f}     "
-                          f"{_fmt_ms(lp['latency']):>27}  {lp['deadline_misses']:>6}  {lp['failsafe_steps']:>8}  "
-                          f"{sum(lp['rejected'].values()):>8}")
+                for tag, tree in trees:  # before and after alternate: same machine state
+                    if tree is not None and layout == "controllers":
+                        print(f"\n[{tag}{layout}] not in the before tree (no controllers process)")
+                        continue
+                    rec = Path(tmp) / f"{tag.strip()}{layout}.json"
+                    t0 = time.perf_counter()
+                    r = subprocess.run(base + ["--mode", "free", "--layout", layout, "--json", str(rec)],
+                                       capture_output=True, text=True, env=tree_env(tree))
+                    wall = time.perf_counter() - t0
+                    if not rec.exists():
+                        fs = "failsafe" if "failsafe" in r.stderr else "error"
+                        print(f"\n[{tag}{layout}] ended with exit {r.returncode} ({fs}) after {wall:.1f} s: "
+                              + " | ".join(ln for ln in r.stderr.strip().splitlines()[-3:]))
+                        results[tag + layout] = dict(exit=r.returncode, stderr=r.stderr[-2000:])
+                        continue
+                    m = json.loads(rec.read_text())
+                    results[tag + layout] = m
+                    print(f"\n[{tag}{layout}] exit {r.returncode}, status {m.get('status', '?')}; rtf {m['rtf']:.3f}, "
+                          f"slips {m['slips']}, failsafe_s {m.get('failsafe_s', float('nan')):.3f}, rejected "
+                          f"{sum(m.get('rejected', {}).values())}; wall {wall:.1f} s")
+                    if ref:
+                        print("  metrics vs lock-step: " + "  ".join(
+                            f"{k} {m[k]:.4g} ({m[k] / ref[k] - 1:+.1%})" if ref[k] and m[k] == m[k] else f"{k} {m[k]:.4g}"
+                            for k in ("MAE_a", "F_max", "F_MA", "xi_max")))
+                    print(f"  {'node':<11}{'steps':>7}  {'period ms: median p99 max':>26}  {'compute us: med p99':>19}  "
+                          f"{'latency ms: median p99 max':>27}  misses  failsafe  rejected")
+                    for name, lp in m.get("loops", {}).items():
+                        print(f"  {name:<11}{lp['steps']:>7}  {_fmt_ms(lp['period']):>26}  "
+                              f"{lp['compute']['median_us']:8.0f} {lp['compute']['p99_us']:8.0f}     "
+                              f"{_fmt_ms(lp['latency']):>27}  {lp['deadline_misses']:>6}  {lp['failsafe_steps']:>8}  "
+                              f"{sum(lp['rejected'].values()):>8}")
     finally:
         for b in busy:
             b.kill()
@@ -108,6 +117,8 @@ def main(argv=None) -> int:
     ap.add_argument("--full", action="store_true", help="the full scenario (40 s)")
     ap.add_argument("--repeat", type=int, default=1, help="runs per mode; the median is printed too")
     ap.add_argument("--no-free", action="store_true", help="skip the free-running run")
+    ap.add_argument("--before", type=Path, help="also run the lock-step graph on this checkout (e.g. a worktree "
+                                                "of main), alternating with this one (scripts/benchlib.py)")
     ap.add_argument("--mode", choices=("lockstep", "free"), default="lockstep",
                     help="lockstep: real-time factor and latency per layout (default); free: loop figures per layout")
     ap.add_argument("--layouts", default="per-node,controllers,single", help="--mode free: layouts to run")
@@ -130,19 +141,25 @@ def main(argv=None) -> int:
     r = subprocess.run([sys.executable, str(ROOT / "scripts" / "simulate.py"), "--scenario", args.scenario,
                         "--controller", args.controller, "--quiet", *t_end], capture_output=True, text=True)
     print(f"batch runner:        {r.stdout.strip().splitlines()[-1] if r.stdout.strip() else r.stderr[-300:]}")
+    from benchlib import tree_env
+    trees = [("", None)] if args.before is None else [("before ", args.before), ("after  ", None)]
     for label, extra in (("one process per node", []), ("single process", ["--single-process"])):
-        rtfs = []
+        rtfs = {tag: [] for tag, _ in trees}
         for i in range(args.repeat):
-            r = subprocess.run(base + extra, capture_output=True, text=True)  # the launcher claims a domain
-            m = re.search(r"real-time factor ([\d.]+); step latency median (\d+) us, p99 (\d+) us", r.stdout)
-            if r.returncode != 0 or not m:
-                print(f"{label}: FAILED (exit {r.returncode})\n{r.stderr[-2000:]}")
-                return 1
-            rtfs.append(float(m.group(1)))
-            print(f"{label:<20} real-time factor {rtfs[-1]:.3f}x; step latency median "
-                  f"{m.group(2)} us, p99 {m.group(3)} us")
+            for tag, tree in trees:             # before and after alternate: same machine state
+                r = subprocess.run(base + extra, capture_output=True, text=True,
+                                   env=tree_env(tree))  # the launcher claims a domain
+                m = re.search(r"real-time factor ([\d.]+); step latency median (\d+) us, p99 (\d+) us", r.stdout)
+                if r.returncode != 0 or not m:
+                    print(f"{tag}{label}: FAILED (exit {r.returncode})\n{r.stderr[-2000:]}")
+                    return 1
+                rtfs[tag].append(float(m.group(1)))
+                print(f"{tag}{label:<20} real-time factor {rtfs[tag][-1]:.3f}x; step latency median "
+                      f"{m.group(2)} us, p99 {m.group(3)} us")
         if args.repeat > 1:
-            print(f"{label:<20} median of {args.repeat}: {statistics.median(rtfs):.3f}x")
+            for tag, _ in trees:
+                print(f"{tag}{label:<20} median of {args.repeat}: {statistics.median(rtfs[tag]):.3f}x, "
+                      f"min {min(rtfs[tag]):.3f}x, max {max(rtfs[tag]):.3f}x")
     if not args.no_free:
         import numpy as np
 
