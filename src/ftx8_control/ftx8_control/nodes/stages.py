@@ -338,6 +338,17 @@ class StageNode(RecordableNode, Node):
     def step(self, t_ns, t, vals, status):  # pragma: no cover - abstract
         raise NotImplementedError
 
+    def warm(self) -> None:
+        """Run the node's block once on a hover sample at start-up, result discarded: the compiled
+        core loads its machine code at a block's first call (seconds on a loaded machine), which
+        would otherwise stall the first free-running step, or the first lock-step one past its
+        timeout. The node's own state is untouched."""
+
+    def _hover(self):
+        from ..vehicle import hover_rotor_speeds
+        return (np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3), np.zeros(3),
+                hover_rotor_speeds(self.cp.vehicle, self.Lam))
+
 
 def _meas(v):
     """(p_n, q, v_b, omega_b) of the 13-vector read from odometry."""
@@ -358,6 +369,13 @@ class ObserverNode(StageNode):
         declare_readonly(self, "rotor_model", self.cp.rotor_model)
         self.pub = self.create_publisher(WrenchStamped, topics.WRENCH_ESTIMATE, qos.CONTROL)
         self.pub_state = self.create_publisher(Float64MultiArray, topics.OBSERVER_STATE, qos.TELEMETRY)
+        self.warm()
+
+    def warm(self):
+        p, q, v, om, w = self._hover()
+        inp = obs_mod.ObserverInputs(0.0, v, om, q, w)
+        st = obs_mod.observer_init(self.cp.observer, self.cp.vehicle, inp, Lam=self.Lam)
+        obs_mod.observer_step(st, inp, self.cp.observer, self.dt)
 
     def step(self, t_ns, t, vals, status):
         if status[topics.ODOM] == timing.FAILSAFE or status[topics.ROTOR_SPEED] == timing.FAILSAFE:
@@ -399,6 +417,15 @@ class AdmittanceNode(StageNode):
                          sa=mk(AccelStamped, topics.SETPOINT_ACCEL, qos.CONTROL),
                          state=mk(Float64MultiArray, topics.ADMITTANCE_STATE, qos.TELEMETRY))
         self._m = {}
+        self.warm()
+
+    def warm(self):
+        r0, rd0, rdd0 = reference_arrays(0.0, self.ref)
+        inp = adm_mod.AdmittanceInputs(r0, rd0, rdd0, np.zeros(4))
+        if self.aa:
+            adm_mod.aa_step(adm_mod.aa_init(self.cp.aa, self.cp.fa, r0, rd0, self.dt), inp, self.cp.aa, self.dt)
+        else:
+            adm_mod.fa_step(adm_mod.fa_init(self.cp.fa, self.dt), inp, self.cp.fa, self.dt)
 
     def _obj(self, key, writer, *args):
         """Telemetry as message objects (refilled in place); published every telemetry_every steps."""
@@ -443,6 +470,12 @@ class PositionNode(StageNode):
         declare_readonly(self, "rotor_model", self.cp.rotor_model)
         self.pub = self.create_publisher(AccelStamped, topics.ACCEL_CMD, qos.CONTROL)
         self.pub_state = self.create_publisher(Float64MultiArray, topics.POSITION_STATE, qos.TELEMETRY)
+        self.warm()
+
+    def warm(self):
+        p, q, v, om, w = self._hover()
+        st = pos_mod.position_init(self.cp.position, self.cp.vehicle, p, v, q, self.dt, Lam=self.Lam)
+        pos_mod.position_step(st, pos_mod.PositionInputs(p, p, v, q, w), self.cp.position, self.dt)
 
     def step(self, t_ns, t, vals, status):
         if (status[topics.ODOM] == timing.FAILSAFE or vals[topics.SETPOINT_POSE] is None
@@ -479,6 +512,13 @@ class AttitudeNode(StageNode):
         self.t_lost = None  # node time at which odometry or setpoint went into failsafe
         self.pub = self.create_publisher(JointState, topics.ROTOR_CMD, qos.CONTROL)
         self.pub_state = self.create_publisher(Float64MultiArray, topics.ATTITUDE_STATE, qos.TELEMETRY)
+        self.warm()
+
+    def warm(self):
+        p, q, v, om, w = self._hover()
+        st = att_mod.attitude_init(self.cp.attitude, self.cp.vehicle, om, Lam=self.Lam)
+        att_mod.attitude_step(st, att_mod.AttitudeInputs(np.zeros(3), 0.0, q, om), self.cp.attitude, self.dt)
+        failsafe_rotor_speeds(self.w_hover, 0.0, self.cp.vehicle)
 
     def step(self, t_ns, t, vals, status):
         if (status[topics.ODOM] == timing.FAILSAFE or status[topics.SETPOINT_POSE] == timing.FAILSAFE

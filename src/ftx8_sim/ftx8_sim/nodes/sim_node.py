@@ -162,6 +162,11 @@ class SimNode(RecordableNode, Node):
             self.loop = timing.LoopStats(self.dt)
             self.chain_latency = []
             self.create_timer(self.dt, guarded(self, self._free_tick), clock=_wall_clock())
+        # the compiled plant loads its machine code at the first call (seconds on a loaded machine):
+        # once here, result discarded, so the first free-running tick does not stall on it
+        self.plant.step(self.x, np.array(self.x.w, dtype=float), self.pp, self.dt)
+        self.plant.outputs(self.x, self.pp)
+        self.plant.contact_truth(self.x, self.pp)
         log.info(f"{self.sc.name} {rp['controller']} alpha={self.sc.alpha} t_end={self.sc.t_end} s "
                  f"dt={self.dt} s mode={rp['mode']}")
 
