@@ -22,8 +22,8 @@ latency     age on arrival (arrival - stamp) with a median above 5 ms or a p99 a
             beyond which the controllers treat an input as missing)
 frames      odom header.frame_id != ned or child_frame_id != base_link_frd; rotor_speed names not
             rotor_1..rotor_8 in order
-units       quaternion norm not 1; velocity not the body-frame (FRD) velocity of the pose (d p_n / dt
-            against R(q) v_b over 100 ms, beyond 0.1 m/s + 20 %)
+units       quaternion norm not 1; velocity not the body-frame (FRD) velocity of the pose (the
+            displacement of p_n over 100 ms against the integral of R(q) v_b, beyond 0.1 m/s + 20 %)
 limits      a measured rotor speed outside [0, 1.05 w_max] (vehicle.yaml's w_max; 5 % for the speed
             sensor's noise at saturation), not 8 of them
 finite      a non-finite value in any measurement
@@ -216,19 +216,21 @@ def _odom_report(rows, out):
     if np.any(np.abs(qn - 1.0) > 1e-3):
         out["units"].append(f"odom: quaternion norm {qn.min():.4f}..{qn.max():.4f}, not 1")
         return
-    # velocity frame: finite differences of p_n over V_WINDOW_S against R(q) v_b at the midpoint
+    # velocity frame: the displacement of p_n over a window of at least V_WINDOW_S against the time
+    # integral of R(q) v_b over the same samples (trapezoids): equal for the body-frame velocity of
+    # the pose whatever the sampling and the motion, up to the sensor noise
     st = np.array([r[1] for r in good], dtype=np.int64) * 1e-9
     p = np.array([r[3] for r in good])
+    v_n = np.array([np.array(R9_from_quat(*r[4])).reshape(3, 3) @ np.array(r[5]) for r in good])
     errs, speeds = [], []
     i = 0
     for j in range(1, len(good)):
         if st[j] - st[i] >= V_WINDOW_S:
-            k = (i + j) // 2
-            R = np.array(R9_from_quat(*good[k][4])).reshape(3, 3)
-            v_n = R @ np.array(good[k][5])
-            fd = (p[j] - p[i]) / (st[j] - st[i])
-            errs.append(np.linalg.norm(fd - v_n))
-            speeds.append(np.linalg.norm(v_n))
+            T = st[j] - st[i]
+            seg = np.diff(st[i:j + 1])[:, None]
+            v_avg = np.sum(0.5 * (v_n[i:j] + v_n[i + 1:j + 1]) * seg, axis=0) / T
+            errs.append(np.linalg.norm((p[j] - p[i]) / T - v_avg))
+            speeds.append(np.linalg.norm(v_avg))
             i = j
     if errs:
         e, s = float(np.sqrt(np.mean(np.square(errs)))), float(np.sqrt(np.mean(np.square(speeds))))
