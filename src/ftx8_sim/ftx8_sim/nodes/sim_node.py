@@ -100,6 +100,8 @@ class SimNode(RecordableNode, Node):
         self.n = int(round(self.sc.t_end / self.dt)) + 1
         self.lockstep = rp["mode"] == "lockstep"
         self.x = plant.initial_state(self.pp, p_n0=self.sc.p_start, psi0=self.sc.psi0)
+        plant.step(self.x, self.x.w, self.pp, self.dt)  # discarded: loads the compiled plant before the start
+        plant.outputs(self.x, self.pp)
         from ftx8_sim import sensor
         self.sensor = sensor   # the batch runner's sensor model (ftx8_sim.sensor), same call per step
         self.sensor_params = self.make_sensor_params()
@@ -162,10 +164,7 @@ class SimNode(RecordableNode, Node):
             self.loop = timing.LoopStats(self.dt)
             self.chain_latency = []
             self.create_timer(self.dt, guarded(self, self._free_tick), clock=_wall_clock())
-        # the compiled plant loads its machine code at the first call (seconds on a loaded machine):
-        # once here, result discarded, so the first free-running tick does not stall on it
-        self.plant.step(self.x, np.array(self.x.w, dtype=float), self.pp, self.dt)
-        self.plant.outputs(self.x, self.pp)
+        self.plant.outputs(self.x, self.pp)  # discarded, as plant.step above: loads their compiled code
         self.plant.contact_truth(self.x, self.pp)
         log.info(f"{self.sc.name} {rp['controller']} alpha={self.sc.alpha} t_end={self.sc.t_end} s "
                  f"dt={self.dt} s mode={rp['mode']}")
