@@ -317,7 +317,7 @@ def _flat_params(d, prefix=""):
 GRAPH_RUN_PARAMS = {
     "ftx8_sim": ("alpha", "clock_every", "log_npz", "metrics_json", "probe_s", "progress_s", "recorder_max_lag",
                  "recorder_timeout_s", "scenario", "startup_timeout_s", "step_timeout_s", "t_end"),
-    "ftx8_bridge": ("latency_steps", "noise_omega", "noise_p", "noise_v", "noise_w", "seed"),
+    "ftx8_bridge": ("fault", "latency_steps", "noise_omega", "noise_p", "noise_v", "noise_w", "seed"),
     "admittance": ("reference_file",),
 }
 
