@@ -61,6 +61,54 @@ NODES = (
     ("attitude", ["-m", "ftx8_control.nodes.stages", "attitude"]),
 )
 SINGLE = ("graph", ["-m", "ftx8_sim.nodes.graph"])
+CONTROLLERS = ("controllers", ["-m", "ftx8_control.nodes.stages", "controllers"])
+LAYOUTS = ("per-node", "controllers", "single")
+
+
+def layout_specs(layout: str, bridge: bool) -> list:
+    """(name, argv) of every process of a layout: ``per-node`` one per node, ``controllers`` the
+    simulator (or bridge) beside the four controller nodes in one process, ``single`` all in one.
+    The simulator (or bridge) comes first: the run ends when it exits."""
+    plant = ("ftx8_bridge", ["-m", "ftx8_sim.nodes.bridge_node"]) if bridge else NODES[0]
+    if layout == "single":
+        return [("graph", SINGLE[1] + (["--bridge"] if bridge else []))]
+    if layout == "controllers":
+        return [plant, CONTROLLERS]
+    return [plant] + list(NODES[1:])
+
+
+def format_loop(lp: dict) -> str:
+    """One line of a free-running node's LOOP figures (ftx8_control/nodes/stages.py)."""
+    per, lat, cmp_ = lp["period"], lp["latency"], lp["compute"]
+    return (f"loop {lp['node']:<10} {lp['rate_hz']:.0f} Hz, {lp['steps']} steps: period median "
+            f"{per['median_us'] / 1e3:.3f} p99 {per['p99_us'] / 1e3:.3f} max {per['max_us'] / 1e3:.1f} ms; "
+            f"compute median {cmp_['median_us']:.0f} p99 {cmp_['p99_us']:.0f} us; latency from the measurement "
+            f"median {lat['median_us'] / 1e3:.3f} p99 {lat['p99_us'] / 1e3:.3f} ms; deadline misses "
+            f"{lp['deadline_misses']}, slips {lp['slips']}, failsafe steps {lp['failsafe_steps']}")
+
+
+def thread_cpu(children, seen: dict) -> dict:
+    """CPU seconds (user + system) of every thread of every live child, by thread name (/proc);
+    merged into ``seen`` (the last reading of a process that has exited stays)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    for c in children:
+        by = {}
+        for task in Path(f"/proc/{c.proc.pid}/task").glob("*"):
+            try:
+                comm = (task / "comm").read_text().strip()
+                f = (task / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            by[comm] = by.get(comm, 0.0) + (int(f[11]) + int(f[12])) / tick
+        if by:
+            seen[c.name] = by
+    return seen
+
+
+def write_thread_cpu(seen: dict, path: Path) -> None:
+    lines = [f"{name}: {sum(by.values()):.2f} s CPU: " + ", ".join(
+        f"{k} {v:.2f}" for k, v in sorted(by.items(), key=lambda kv: -kv[1]) if v > 0) for name, by in seen.items()]
+    path.write_text("\n".join(lines) + "\n")
 
 
 def _pdeathsig():
@@ -98,8 +146,9 @@ def write_run_params(path: Path, args, metrics_json: Path) -> None:
     doc = {"/**": {"ros__parameters": common}, "/**/ftx8_sim": {"ros__parameters": sim},
            "/**/admittance": {"ros__parameters": {"reference_file": str(ref_file)}}}
     if args.bridge:
-        doc["/**/ftx8_bridge"] = {"ros__parameters": dict(sim)}
-    path.write_text(yaml.safe_dump(doc))
+        doc["/**/ftx8_bridge"] = {"ros__parameters": dict(sim, fault=args.bridge_fault)}
+    # rcl's YAML reads a bare nan as a double: the string parameter fault = "nan" is quoted
+    path.write_text(yaml.safe_dump(doc).replace("fault: nan\n", "fault: 'nan'\n"))
 
 
 # record.py prints this once its subscriptions to every ftx8 topic exist
@@ -212,7 +261,10 @@ def parse(argv=None):
     ap.add_argument("--scenario", choices=("yb", "zb"), default="yb", help="contact case (default yb)")
     ap.add_argument("--controller", choices=("fa", "aa"), default="aa", help="admittance (default aa)")
     ap.add_argument("--alpha", type=float, default=1.0, help="beam scaling alpha (default 1.0)")
-    ap.add_argument("--single-process", action="store_true", help="all nodes in one process")
+    ap.add_argument("--layout", choices=LAYOUTS, default=None,
+                    help="processes: per-node (one per node, default), controllers (the four controller nodes "
+                         "in one process beside the simulator or bridge), single (all in one)")
+    ap.add_argument("--single-process", action="store_true", help="all nodes in one process (= --layout single)")
     ap.add_argument("--json", type=Path, help="write the metrics record here (as scripts/simulate.py, plus mode, slips, rtf, latency)")
     ap.add_argument("--mode", choices=("lockstep", "free"), default="lockstep",
                     help="lockstep: sim time, deterministic (default); free: wall clock")
@@ -233,16 +285,28 @@ def parse(argv=None):
                     help="how long a node holds a rejected/missing input before its failsafe (default 0.1)")
     ap.add_argument("--bridge", action="store_true",
                     help="replace the simulator by the stand-in hardware bridge (latency + noise)")
+    ap.add_argument("--bridge-fault", choices=("none", "latency", "nan", "drop", "frame"), default="none",
+                    help="with --bridge --mode free: a contract violation of the stand-in bridge for "
+                         "scripts/check_bridge.py to name (ftx8_sim/nodes/bridge_node.py)")
     ap.add_argument("--log", type=Path, help="write the metric time series (t, p_n, q_sp, f_T_n, xi, a_n) .npz")
     ap.add_argument("--namespace", default="ftx8", metavar="NS",
                     help="ROS namespace of every node and topic (default ftx8: /ftx8/odom, ...); /clock stays global")
     ap.add_argument("--quiet", action="store_true", help="no node output except errors and the result")
     add_live_args(ap)
+    ap.add_argument("--profile", type=Path, metavar="DIR",
+                    help="profile every process: cProfile of its Python thread into DIR/<process>.prof, and "
+                         "the CPU seconds of each of its threads (DDS ones included) into DIR/threads.txt at the end")
     args = ap.parse_args(argv)
     if args.scene and not args.record:
         ap.error("--scene writes the 3D scene into the --record bag: give --record BAG_DIR too")
     if args.foxglove is not None and not 0 <= args.foxglove <= 65535:
         ap.error(f"--foxglove {args.foxglove}: port must be in 0..65535")
+    if args.single_process and args.layout not in (None, "single"):
+        ap.error(f"--single-process is --layout single; it contradicts --layout {args.layout}")
+    args.layout = "single" if args.single_process else (args.layout or "per-node")
+    if args.bridge_fault != "none" and not (args.bridge and args.mode == "free"):
+        ap.error(f"--bridge-fault {args.bridge_fault} needs --bridge --mode free")
+    args.single_process = args.layout == "single"
     if not all(part.isidentifier() for part in args.namespace.strip("/").split("/")):
         ap.error(f"--namespace {args.namespace!r}: expected names of letters, digits and _ separated by /")
     if args.t_end is not None and not 0 < args.t_end <= 3600:
@@ -287,10 +351,14 @@ def main(argv=None) -> int:
     state = {"progress": ""}
     lock = threading.Lock()
 
+    loops = state["loops"] = []
     seen_config = set()
 
     def out(name, line):
         with lock:
+            if line.startswith("LOOP "):  # a free-running node's loop figures, at exit
+                loops.append(json.loads(line[5:]))
+                return
             if "invalid parameter, stopping:" in line:  # every process of the run says the same once
                 what = line.split("invalid parameter, stopping:", 1)[1].strip()
                 what = what.split(": ", 1)[1] if what.startswith("node ") and ": " in what else what
@@ -339,19 +407,14 @@ def main(argv=None) -> int:
         if graph.exists():
             ros = ["--ros-args", "--params-file", str(graph), "--params-file", str(params)]
         ros += ["-r", f"__ns:=/{args.namespace.strip('/')}"]  # the nodes' topic names are relative
-        specs = [SINGLE] if args.single_process else list(NODES)
-        if args.bridge:
-            bridge = ("ftx8_bridge", ["-m", "ftx8_sim.nodes.bridge_node"])
-            if args.single_process:
-                specs = [("graph", ["-m", "ftx8_sim.nodes.graph", "--bridge"])]
-            else:
-                specs = [bridge] + [s for s in NODES if s[0] != "ftx8_sim"]
+        specs = layout_specs(args.layout, args.bridge)
         sys.stderr.write(f"ftx8 launch: {args.scenario} {args.controller} alpha={args.alpha:g} mode={args.mode} "
-                         f"{'1 process' if args.single_process else f'{len(specs)} processes'} "
+                         f"layout {args.layout} ({len(specs)} process{'es' if len(specs) > 1 else ''}) "
                          f"ROS_DOMAIN_ID={domain} run {args.run_id}\n")
         children = []
         rc = 0
         run_file = announce_run(args, domain)
+        cpu_seen = {}
         try:
             if args.record:
                 rec = Child("record", [str(ROOT / "scripts" / "record.py"), "--all", "--progress", "-o",
@@ -377,9 +440,16 @@ def main(argv=None) -> int:
             if rc == 0:
                 children += live_children(args, env, out)
                 for name, argv_ in specs:
+                    if args.profile:
+                        args.profile.mkdir(parents=True, exist_ok=True)
+                        argv_ = ["-m", "cProfile", "-o", str(args.profile / f"{name}.prof"), *argv_]
                     children.append(Child(name, argv_ + ros, env, out))
             main_name = specs[0][0]
+            cpu_seen, t_cpu = {}, 0.0
             while rc == 0:
+                if args.profile and time.monotonic() - t_cpu > 0.5:
+                    t_cpu = time.monotonic()
+                    thread_cpu(children, cpu_seen)
                 if stop_sig:
                     sys.stderr.write(f"\nftx8 launch: {signal.Signals(stop_sig[0]).name}, stopping all nodes\n")
                     rc = 128 + stop_sig[0]
@@ -406,6 +476,8 @@ def main(argv=None) -> int:
         finally:
             from ftx8_interfaces_py.runs import unregister
             unregister(run_file)
+            if args.profile:
+                write_thread_cpu(thread_cpu(children, cpu_seen), args.profile / "threads.txt")
             # the nodes first; the recorder a moment later, so the last steps still in flight reach it
             nodes = [c for c in children if c.name != "record"]
             stop_all(nodes)
@@ -426,9 +498,8 @@ def main(argv=None) -> int:
     record = {k: rec_all[k] for k in RECORD_KEYS}
     record["run_id"] = args.run_id
     record.update(run_status.merge_stats(stats))
-    expected = {s[0] for s in specs}
-    if args.single_process:
-        expected = {"ftx8_bridge" if args.bridge else "ftx8_sim", "observer", "admittance", "position", "attitude"}
+    # the nodes of the run whatever the layout (stats are written per node, not per process)
+    expected = {"ftx8_bridge" if args.bridge else "ftx8_sim", "observer", "admittance", "position", "attitude"}
     record["status"] = run_status.status_of(record, missing=expected - set(stats))
     for line in run_status.notes(record, rec_all.get("contact_window")):
         print(line)
@@ -437,8 +508,12 @@ def main(argv=None) -> int:
     print(f"real-time factor {rec_all.get('rtf', float('nan')):.3f}; step latency median "
           f"{lat.get('median_us', float('nan')):.0f} us, p99 {lat.get('p99_us', float('nan')):.0f} us"
           + (f"; slips {rec_all.get('slips', 0)} (real time dropped)" if args.mode == "free" else ""))
+    for lp in loops:
+        print(format_loop(lp))
     # the graph's own figures beside simulate.py's record: how the run went, not only what it gave
     record.update({k: rec_all[k] for k in ("mode", "slips", "rtf", "latency") if k in rec_all})
+    if loops:
+        record["loops"] = {lp["node"]: lp for lp in loops}
     if args.json is not None:
         try:
             write_json_atomic(args.json, record)

@@ -62,7 +62,8 @@ RUN_PARAMS = {
     "run_id": ("", "identity of the run (launch.py sets one; in the record and the nodes' logs)", None),
     "stats_dir": ("", "directory where each node writes its run statistics at exit (launch.py sets "
                       "it); empty = none", None),
-    "rate_hz": (1000.0, "Hz, free-running: controller/simulator rate", (1.0, 10000.0)),
+    "rate_hz": (1000.0, "Hz, free-running: a controller node's own rate (its blocks' dt = 1 / rate_hz; it steps on its "
+                         "trigger input, decimating a faster one; ftx8_control/nodes/stages.py)", (1.0, 10000.0)),
     "extra_subscribers": (0, "subscribers beyond the graph's own (e.g. a recorder) that every ftx8 topic "
                              "this node publishes must have matched before its first step, so they miss "
                              "no step (launch.py --record sets 1; waits at most MATCH_WAIT_S)", (0, 16)),
@@ -324,7 +325,7 @@ def _flat_params(d, prefix=""):
 GRAPH_RUN_PARAMS = {
     "ftx8_sim": ("alpha", "clock_every", "log_npz", "metrics_json", "probe_s", "progress_s", "recorder_max_lag",
                  "recorder_timeout_s", "scenario", "startup_timeout_s", "step_timeout_s", "t_end"),
-    "ftx8_bridge": ("latency_steps", "noise_omega", "noise_p", "noise_v", "noise_w", "seed"),
+    "ftx8_bridge": ("fault", "latency_steps", "noise_omega", "noise_p", "noise_v", "noise_w", "seed"),
     "admittance": ("reference_file",),
 }
 
