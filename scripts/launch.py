@@ -376,8 +376,8 @@ def main(argv=None) -> int:
                 return
             if args.quiet and not any(w in line for w in ("ERROR", "FATAL", "invalid", "Traceback")):
                 return
-            if name == "record" and "record.py: error: " in line:
-                return  # the launcher reports it itself, once
+            if name == "record" and ("record.py: error: " in line or "cannot write (" in line):
+                return  # a storage error: the launcher reports it itself, once
             line = _own_prefix(name, line)
             if line is None:
                 return

@@ -7,11 +7,14 @@ from __future__ import annotations
 
 import os
 import subprocess
+import signal
 import sys
 import time
 from pathlib import Path
 
 import pytest
+
+from graph_helpers import children_of, cmdline
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.graph
@@ -100,14 +103,21 @@ def test_external_recorder_joins_the_flow_control_and_loses_nothing_under_load(r
         while "t =    0.00" not in line and time.monotonic() - t0 < 120:  # the run has started
             line = launch.stderr.readline()
             assert line or launch.poll() is None
-        # attached to the running graph ...
-        rec = subprocess.Popen([sys.executable, str(ROOT / "scripts/record.py"), "--all",
-                                "--run", "latest", "--use-sim-time", "-o", str(bag)],
-                               env=env, stderr=subprocess.PIPE, text=True, cwd=ROOT)
-        line = ""
-        while "[record] writing" not in line and time.monotonic() - t0 < 180:
-            line = rec.stderr.readline()
-            assert line or rec.poll() is None
+        # attached to the running graph; the graph is paused (SIGSTOP) while the recorder starts, so
+        # that its start-up time on a loaded machine cannot outlast the short run
+        graph = [k for k in children_of(launch.pid) if ".nodes." in cmdline(k)]
+        assert len(graph) == 1, graph
+        os.kill(graph[0], signal.SIGSTOP)
+        try:
+            rec = subprocess.Popen([sys.executable, str(ROOT / "scripts/record.py"), "--all",
+                                    "--run", "latest", "--use-sim-time", "-o", str(bag)],
+                                   env=env, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+            line = ""
+            while "[record] writing" not in line and time.monotonic() - t0 < 180:
+                line = rec.stderr.readline()
+                assert line or rec.poll() is None
+        finally:
+            os.kill(graph[0], signal.SIGCONT)
         # ... beside two busy loops (both cores) from then on
         busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
         launch_err = launch.communicate(timeout=900)[1]

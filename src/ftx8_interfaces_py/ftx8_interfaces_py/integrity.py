@@ -22,6 +22,9 @@ __all__ = ["EXPECTED_PUBLISHER", "PublisherWatch", "graph_nodes", "WATCH_PERIOD_
 
 #: s (wall) between two checks of an input's publishers (a graph query: a few tens of us per topic)
 WATCH_PERIOD_S = 0.2
+#: s (wall): how long a second publisher whose node discovery has not yet named is given before the
+#: run stops anyway (so the error can name it; discovery names a node within a few hundred ms)
+NAME_GRACE_S = 2.0
 #: the node expected to publish each control input (None: the plant side, simulator or any bridge)
 EXPECTED_PUBLISHER = {topics.ODOM: None, topics.ROTOR_SPEED: None,
                       **{tp: node for tp, node in topics.LOCKSTEP_CHAIN}}
@@ -41,6 +44,7 @@ class PublisherWatch:
         self.inputs = tuple(tp for tp in inputs if tp in EXPECTED_PUBLISHER)
         self.period_s = period_s
         self.t_next = 0.0
+        self.unnamed_since: dict[str, float] = {}
 
     def _describe(self, topic: str) -> list[str]:
         infos = self.node.get_publishers_info_by_topic(self.node.resolve_topic_name(topics.relative(topic)))
@@ -61,6 +65,10 @@ class PublisherWatch:
             # discovery can report a publisher before its node's name ("_NODE_NAME_UNKNOWN_"):
             # such a one counts (n) but is named only once it is known
             foreign = [p for p in names if want is not None and p != _full(ns, want) and "_UNKNOWN_" not in p]
+            if n > 1 and not foreign and any("_UNKNOWN_" in p for p in names):
+                first = self.unnamed_since.setdefault(tp, now)
+                if now - first < NAME_GRACE_S:
+                    continue  # wait for discovery to name it, then stop naming it
             if n > 1 or foreign:
                 return (f"foreign publisher on {self.node.resolve_topic_name(topics.relative(tp))}: "
                         f"{len(names)} publishers {names}"

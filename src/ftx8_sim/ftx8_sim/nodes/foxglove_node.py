@@ -98,7 +98,9 @@ def _clock_ns(data: bytes) -> int:
 
 def attach(node, view: LiveView, log) -> None:
     """Subscribe ``node`` (raw) to every topic with a publisher, now and as they appear."""
-    from ftx8_interfaces_py.bag import msgdefs, qos as qosmod
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    from ftx8_interfaces_py.bag import msgdefs
     subs = {}
     own = set(view.channels)
 
@@ -106,8 +108,7 @@ def attach(node, view: LiveView, log) -> None:
         for topic, types in node.get_topic_names_and_types():
             if topic in subs or topic in own or _hidden(topic):
                 continue
-            offered = [qosmod.from_rclpy(i.qos_profile) for i in node.get_publishers_info_by_topic(topic)]
-            if not offered:
+            if not node.get_publishers_info_by_topic(topic):
                 continue
             try:
                 cls = msgdefs.message_class(types[0])
@@ -116,7 +117,11 @@ def attach(node, view: LiveView, log) -> None:
                 subs[topic] = None
                 log(f"[foxglove] not serving {topic}: {exc}")
                 continue
-            qos = qosmod.to_rclpy(qosmod.recording_profile(offered, depth=100))
+            # best effort, volatile: matches every writer whatever QoS discovery reports for it (a
+            # publisher seen before its QoS is known once gave an incompatible reader: a topic dead
+            # for the whole session); a live view may drop a sample under load, a recorder may not
+            qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
+                             durability=DurabilityPolicy.VOLATILE)
             subs[topic] = node.create_subscription(cls, topic, lambda data, t=topic: view.on_message(t, data),
                                                    qos, raw=True)
     discover()

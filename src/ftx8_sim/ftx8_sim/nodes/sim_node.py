@@ -365,7 +365,9 @@ class SimNode(RecordableNode, Node):
         if dup:
             raise GraphStop(EXIT_INTEGRITY, f"integrity: another ftx8 graph shares this domain and namespace "
                                             f"(nodes {dup} appear twice); not starting")
-        problem = PublisherWatch(self, EXPECTED_PUBLISHER, period_s=0.0).check()
+        if getattr(self, "_start_watch", None) is None:
+            self._start_watch = PublisherWatch(self, EXPECTED_PUBLISHER, period_s=0.0)
+        problem = self._start_watch.check()
         if problem:
             raise GraphStop(EXIT_INTEGRITY, f"integrity: {problem}; not starting")
         extra = self.rp["extra_subscribers"]
