@@ -84,7 +84,9 @@ def format_loop(lp: dict) -> str:
             f"{per['median_us'] / 1e3:.3f} p99 {per['p99_us'] / 1e3:.3f} max {per['max_us'] / 1e3:.1f} ms; "
             f"compute median {cmp_['median_us']:.0f} p99 {cmp_['p99_us']:.0f} us; latency from the measurement "
             f"median {lat['median_us'] / 1e3:.3f} p99 {lat['p99_us'] / 1e3:.3f} ms; deadline misses "
-            f"{lp['deadline_misses']}, slips {lp['slips']}, failsafe steps {lp['failsafe_steps']}")
+            f"{lp['deadline_misses']}, slips {lp['slips']}, failsafe steps {lp['failsafe_steps']}"
+            + (f"; kernels loaded mid-run (a stall each): {', '.join(lp['kernels_loaded'])}"
+               if lp.get("kernels_loaded") else ""))
 
 
 def thread_cpu(children, seen: dict) -> dict:

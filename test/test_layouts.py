@@ -89,6 +89,9 @@ def test_free_running_layout_ends_by_itself_and_reports_every_controller_loop(tm
         # stamps flow down the chain: a node's latency is measured from the measurement's stamp
         assert lp["latency"]["n"] == lp["steps"]
         assert lp["period"]["median_us"] > 0
+        # warm_core loaded every kernel the node's steps call before it started: none was loaded
+        # (a 0.1-0.2 s stall each) while it ran
+        assert lp["kernels_loaded"] == [], lp["kernels_loaded"]
         assert f"loop {name}" in out
     g = np.load(tmp_path / "f.npz")
     for k in ("p_n", "f_T_n", "xi", "a_n"):

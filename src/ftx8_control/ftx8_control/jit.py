@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numba
 
-__all__ = ["njit", "JIT_ENABLED", "cached_vector"]
+__all__ = ["njit", "JIT_ENABLED", "cached_vector", "KERNELS", "loaded_overloads"]
 
 #: False when NUMBA_DISABLE_JIT=1 (the same source runs interpreted)
 JIT_ENABLED = os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0")
@@ -88,6 +88,19 @@ def _tolerate_storage_errors(cache) -> None:
     cache.save_overload = save_overload
 
 
+#: every dispatcher :func:`njit` made in this process (compiled mode only), for :func:`loaded_overloads`
+KERNELS: list = []
+
+
+def loaded_overloads() -> dict:
+    """``{kernel qualname: number of compiled or cache-loaded signatures}`` in this process. A node
+    takes this snapshot when it starts stepping and compares at exit: a kernel loaded (from the
+    disk cache, ~0.1-0.2 s) or compiled in the middle of a free-running loop is a stall of that
+    length, past the 120 ms input age of its consumers (observed: the reference kernel, first
+    called by the admittance node's first step)."""
+    return {f"{d.py_func.__module__}.{d.py_func.__qualname__}": len(d.overloads) for d in KERNELS}
+
+
 def njit(fn=None, **kw):
     """``numba.njit(cache=True, ...)``: usable bare (``@njit``) or with options (``@njit(inline=...)``)."""
     kw.setdefault("cache", True)
@@ -96,6 +109,7 @@ def njit(fn=None, **kw):
         disp = numba.njit(**kw)(f)
         if JIT_ENABLED:
             _stamp(disp)
+            KERNELS.append(disp)
         return disp
     return deco if fn is None else deco(fn)
 

@@ -531,6 +531,20 @@ def drain_recorded_writers(nodes, budget_s: float = DRAIN_S) -> bool:
     return ok
 
 
+def quiet_gc() -> None:
+    """Keep the garbage collector out of the 1 kHz loop: one full collection after start-up, then
+    ``gc.freeze()`` moves every object that exists (modules, numba's dispatchers, rclpy, the
+    nodes: some 10^5 objects) to the permanent generation, which no later collection traverses.
+    Without it a full (generation 2) collection walked all of them in the middle of a run: measured
+    25-57 ms pauses per process in a 15-s free-running run, and stalls of 160 ms in the four
+    controllers' process, past max_age_s + hold_s, i.e. a failsafe. Collections of what the loop
+    allocates afterwards stay automatic (they cost microseconds). CPython's gc.freeze: "move them
+    to a permanent generation and ignore them in all the future collections"."""
+    import gc
+    gc.collect()
+    gc.freeze()
+
+
 def run_nodes(factories, args=None, executor: str = "events") -> int:
     """Create the nodes (``factories``: callables returning a Node), spin until one stops, clean up.
 
@@ -561,6 +575,7 @@ def run_nodes(factories, args=None, executor: str = "events") -> int:
         except ConfigError as exc:
             print(f"[ftx8] invalid parameter, stopping: {exc}", file=sys.stderr, flush=True)
             return EXIT_CONFIG
+        quiet_gc()
         if executor == "events":
             from rclpy.experimental import EventsExecutor
             ex = EventsExecutor()

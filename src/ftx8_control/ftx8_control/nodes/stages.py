@@ -65,6 +65,7 @@ from .. import observer as obs_mod
 from .. import position as pos_mod
 from ..chain import load_chain_params
 from ..failsafe import failsafe_rotor_speeds
+from ..jit import loaded_overloads
 from ..reference import load_reference_params, reference_arrays
 
 __all__ = ["ObserverNode", "AdmittanceNode", "PositionNode", "AttitudeNode", "NODE_CLASSES", "main"]
@@ -86,6 +87,8 @@ def warm_core(cp, Lam) -> None:
     m = Measurement(0.0, z3, z3, z3, np.array([1.0, 0.0, 0.0, 0.0]), hover_rotor_speeds(cp.vehicle, Lam))
     ref = Reference(z4, z4, z4)
     chain_step(chain_init(cp, m, ref), m, ref, cp, 1e-3)
+    from ..reference import ReferenceParams, reference_arrays   # the admittance node's own call
+    reference_arrays(0.0, ReferenceParams((0.0,) * 3, (1.0,) * 3, 1.0, 0.0))
 
 
 class StageNode(RecordableNode, Node):
@@ -150,6 +153,13 @@ class StageNode(RecordableNode, Node):
             self.create_timer(WATCHDOG_S, guarded(self, self._watchdog), clock=wall)
             self.fallback_timer = self.create_timer(self.dt, guarded(self, self._on_fallback), clock=wall)
             self.fallback_timer.cancel()
+            # the end of the run, as the simulator announces it (done = 1): this node's figures end
+            # there; its inputs then stop and it falls into its failsafe, which is after the run and
+            # not counted in it (a bridge sends no end: a flight's figures run to the node's exit)
+            self.final = None
+            self.create_subscription(Float64MultiArray, topics.SIM_STATUS, guarded(self, self._on_sim_status),
+                                     qos.TELEMETRY)
+            self.kernels0 = None   # jit.loaded_overloads() when the node started stepping
 
     def _on_input(self, topic, decode):
         """Raw callback of one input. Lock-step: a stamp older than the last computed step is
@@ -235,7 +245,25 @@ class StageNode(RecordableNode, Node):
             if self.t0_ns is None or any(g.t_good_ns is None for g in self.in_guards.values()):
                 return False
             self.running = True
+            self.kernels0 = loaded_overloads()
         return True
+
+    def _on_sim_status(self, msg):
+        """``/ftx8/sim/status`` [t, k, rtf, done]: at done, freeze this node's run figures."""
+        d = msg.data
+        if self.final is None and self.running and len(d) >= 4 and d[3] >= 1.0:
+            self.final = (self.run_stats(), self.loop_summary())
+            self.get_logger().info("run over (the simulator is done): figures frozen; what follows is "
+                                   "not part of the run")
+
+    def kernels_loaded_midrun(self) -> list:
+        """Compiled kernels this process loaded or compiled after this node started stepping (each
+        such load stalls the loop for 0.1-0.2 s; ``warm_core`` exists to make this empty)."""
+        if self.kernels0 is None:
+            return []
+        now = loaded_overloads()   # the controllers' kernels (the simulator of a single-process
+        # graph loads its metric kernels at the end of the run: not this node's)
+        return sorted(k for k, v in now.items() if k.startswith("ftx8_control.") and v > self.kernels0.get(k, 0))
 
     def _on_trigger(self, t_ns):
         """Free-running: a good trigger sample stamped t_ns arrived: step (unless decimated)."""
@@ -263,6 +291,9 @@ class StageNode(RecordableNode, Node):
         g = self.in_guards[self.TRIGGER]
         if g.status(self.now_ns()) == timing.FAILSAFE:
             self.fallback = True
+            if self.final is not None:   # the run is over: the simulator stopped publishing
+                self.fallback_timer.reset()
+                return
             self.get_logger().error(f"failsafe: no good {self.TRIGGER} for {g.max_age_s + g.hold_s:.3f} s; "
                                     f"stepping on the clock at {1.0 / self.dt:.0f} Hz")
             self.fallback_timer.reset()
@@ -280,7 +311,8 @@ class StageNode(RecordableNode, Node):
                 failed.append(tp)
         if failed:
             self.failsafe_count += 1
-            self.get_logger().error(f"failsafe: {failed}", throttle_duration_sec=1.0)
+            if getattr(self, "final", None) is None:
+                self.get_logger().error(f"failsafe: {failed}", throttle_duration_sec=1.0)
         if self.lockstep:
             k = timing.step_index(t_ns, self.dt)
             t = k * self.dt
@@ -307,11 +339,15 @@ class StageNode(RecordableNode, Node):
         return self.dt if self.lockstep else self.dt_meas
 
     def loop_summary(self) -> dict:
-        """Free-running figures of this node (the ``LOOP`` line at exit)."""
+        """Free-running figures of this node (the ``LOOP`` line at exit), up to the run's end when the
+        simulator announced it."""
+        if getattr(self, "final", None) is not None:
+            return self.final[1]
         out = dict(node=self.get_name(), rate_hz=1.0 / self.dt, steps=self.n_steps, **self.stats.summary(),
                    slips=self.clock.slips, dropped_s=self.clock.dropped_ns * 1e-9,
                    decimated=self.clock.decimated, late=self.late, failsafe_steps=self.failsafe_count)
         out["rejected"] = {tp: g.rejected for tp, g in self.in_guards.items()}
+        out["kernels_loaded"] = self.kernels_loaded_midrun()
         return out
 
     def destroy_node(self):
@@ -340,7 +376,10 @@ class StageNode(RecordableNode, Node):
         self.publish(pub, self._cdr[pub]((t, float(self.failsafe_count), *values.tolist())))
 
     def run_stats(self) -> dict:
-        """Rejected samples per input topic and the time spent with an input in failsafe."""
+        """Rejected samples per input topic and the time spent with an input in failsafe (free-running:
+        up to the run's end when the simulator announced it)."""
+        if getattr(self, "final", None) is not None:
+            return self.final[0]
         step = self.dt if self.lockstep else 1.0 / self.rp["rate_hz"]
         out = dict(rejected={tp: g.rejected for tp, g in self.in_guards.items()},
                    failsafe_s=self.failsafe_count * step, steps=self.n_steps)

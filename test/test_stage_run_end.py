@@ -1,0 +1,47 @@
+"""A free-running controller node's run figures end where the simulator says the run ends.
+
+After the simulator's last step (``/ftx8/sim/status`` done = 1) its topics stop and every controller
+falls, correctly, into its failsafe until the launcher stops it. That is after the run: the node's
+``run_stats`` (failsafe time, slips, rejected) and ``LOOP`` figures are frozen at the announcement,
+so a clean run is not reported unclean by its own end. Real rclpy node, no traffic needed.
+"""
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from rclpy.parameter import Parameter  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+
+pytestmark = pytest.mark.graph
+
+
+def _status(done: float) -> Float64MultiArray:
+    return Float64MultiArray(data=[40.0, 40000.0, 1.0, done])
+
+
+def test_figures_freeze_at_the_simulators_done_and_not_before(ros_domain):
+    from ftx8_control.nodes.stages import ObserverNode
+    rclpy.init(domain_id=ros_domain)
+    node = None
+    try:
+        node = ObserverNode(parameter_overrides=[Parameter("mode", value="free")])
+        dt = node.dt
+        node._on_sim_status(_status(1.0))          # not started yet: nothing to freeze
+        assert node.final is None
+        node.running, node.failsafe_count, node.n_steps = True, 3, 10
+        node.kernels0 = {}
+        node._on_sim_status(_status(0.0))          # a progress message, not the end
+        assert node.final is None
+        assert node.run_stats()["failsafe_s"] == pytest.approx(3 * dt)
+        node._on_sim_status(_status(1.0))
+        assert node.final is not None
+        node.failsafe_count += 250                 # what the failsafe after the end would add
+        node.clock.slips += 2
+        assert node.run_stats()["failsafe_s"] == pytest.approx(3 * dt)
+        assert node.run_stats()["slips"] == 0
+        assert node.loop_summary()["failsafe_steps"] == 3
+        node._on_sim_status(_status(1.0))          # a repeated end does not move the freeze
+        assert node.loop_summary()["failsafe_steps"] == 3
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
