@@ -62,7 +62,7 @@ NODES = (
 )
 SINGLE = ("graph", ["-m", "ftx8_sim.nodes.graph"])
 CONTROLLERS = ("controllers", ["-m", "ftx8_control.nodes.stages", "controllers"])
-LAYOUTS = ("per-node", "controllers", "single")
+from ftx8_interfaces_py.topics import LAYOUTS  # noqa: E402
 
 
 def layout_specs(layout: str, bridge: bool) -> list:
@@ -136,7 +136,7 @@ def write_run_params(path: Path, args, metrics_json: Path) -> None:
                   stats_dir=str(path.parent / "stats"),
                   config_dir=str(args.config_dir or ""), mode=args.mode,
                   use_sim_time=args.mode == "lockstep", telemetry_every=int(tele),
-                  extra_subscribers=1 if args.record else 0)
+                  extra_subscribers=1 if args.record else 0, layout=args.layout)
     if args.hold_s is not None:
         common["hold_s"] = float(args.hold_s)
     sim = dict(scenario=args.scenario, alpha=float(args.alpha), t_end=float(args.t_end) if args.t_end is not None else 0.0,

@@ -19,6 +19,7 @@ import signal
 import numpy as np
 import pytest
 
+from ftx8_interfaces_py import topics
 from ftx8_sim.batch import run
 from graph_helpers import LAUNCH, ROOT, cmdline, reap, run_launch, start_launch, wait_children
 
@@ -92,6 +93,10 @@ def test_free_running_layout_ends_by_itself_and_reports_every_controller_loop(tm
         # warm_core loaded every kernel the node's steps call before it started: none was loaded
         # (a 0.1-0.2 s stall each) while it ran
         assert lp["kernels_loaded"] == [], lp["kernels_loaded"]
+        # the chain's inner topics go in-process when the controllers share a process (localbus)
+        inner = {"observer": [], "admittance": [topics.WRENCH_ESTIMATE], "position": [topics.SETPOINT_POSE],
+                 "attitude": [topics.ACCEL_CMD, topics.SETPOINT_POSE]}[name]
+        assert sorted(lp["in_process"]) == (sorted(inner) if layout != "per-node" else []), (layout, lp)
         assert f"loop {name}" in out
     g = np.load(tmp_path / "f.npz")
     for k in ("p_n", "f_T_n", "xi", "a_n"):

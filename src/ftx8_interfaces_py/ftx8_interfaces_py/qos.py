@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["CONTROL", "TELEMETRY", "CLOCK", "SENSOR", "RECORDED_WRITER_DEPTH", "recorded_writer", "describe"]
+__all__ = ["CONTROL", "CONTROL_FREE", "control_reader", "TELEMETRY", "CLOCK", "SENSOR", "RECORDED_WRITER_DEPTH", "recorded_writer", "describe"]
 
 CONTROL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20,
                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
@@ -28,6 +28,14 @@ TELEMETRY = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+#: free-running readers of the per-step data flow: best effort, keep-last 20. A reliable reader
+#: stalls every later sample of its topic until a lost one is repaired (Fast DDS: until the next
+#: heartbeat, tens to hundreds of ms); measured here, the controllers' process went 120+ ms without
+#: a rotor speed and the simulator stopped in its failsafe, 3-19 s into quiet 40-s runs. At 1 kHz a
+#: lost sample is better skipped: the next comes 1 ms later, and the receivers' age checks judge
+#: what they get. Writers stay reliable (CONTROL), so a recorder still reads them reliably.
+CONTROL_FREE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20,
+                          reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
 SENSOR = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
                     reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
 
@@ -43,6 +51,12 @@ def recorded_writer(profile: QoSProfile) -> QoSProfile:
         return profile
     return QoSProfile(history=profile.history, depth=RECORDED_WRITER_DEPTH,
                       reliability=profile.reliability, durability=profile.durability)
+
+
+def control_reader(lockstep: bool) -> QoSProfile:
+    """The QoS of a subscription to the per-step data flow: ``CONTROL`` in lock-step (no step may
+    be lost), ``CONTROL_FREE`` free-running."""
+    return CONTROL if lockstep else CONTROL_FREE
 
 
 def describe(profile: QoSProfile) -> str:

@@ -64,6 +64,10 @@ RUN_PARAMS = {
                       "it); empty = none", None),
     "rate_hz": (1000.0, "Hz, free-running: a controller node's own rate (its blocks' dt = 1 / rate_hz; it steps on its "
                          "trigger input, decimating a faster one; ftx8_control/nodes/stages.py)", (1.0, 10000.0)),
+    "layout": ("per-node", "process layout (launch.py --layout): per-node, controllers or single; with "
+                           "the controllers in one process their inner topics are delivered in-process "
+                           "(ftx8_interfaces_py.localbus) and DDS counts fewer subscribers",
+               ("per-node", "controllers", "single")),
     "extra_subscribers": (0, "subscribers beyond the graph's own (e.g. a recorder) that every ftx8 topic "
                              "this node publishes must have matched before its first step, so they miss "
                              "no step (launch.py --record sets 1; waits at most MATCH_WAIT_S)", (0, 16)),
@@ -136,7 +140,9 @@ def unmatched_outputs(node, extra: int) -> list[str]:
         tp = pub.topic_name
         want = node.count_subscribers(tp)
         if extra > 0:
-            want = max(want, topics.GRAPH_SUBSCRIBERS.get(topics.canonical(tp, node.get_namespace()), 0) + extra)
+            layout = (getattr(node, "rp", None) or {}).get("layout", "per-node")
+            want = max(want, topics.graph_subscribers(layout).get(topics.canonical(tp, node.get_namespace()), 0)
+                       + extra)
         if pub.get_subscription_count() < want:
             short.append(tp)
     return short
@@ -562,6 +568,9 @@ def run_nodes(factories, args=None, executor: str = "events") -> int:
     # our own SIGINT/SIGTERM handling: rclpy's would shut the context down at once, and a recorded
     # node must first let its writers' last samples reach the recorder (drain_recorded_writers)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    from ftx8_interfaces_py.localbus import BUS
+    # what this process's nodes publish is read here, in-process (localbus); only run_nodes turns it on
+    BUS.reset(t for make in factories for t in getattr(make, "OUTPUTS", ()))
     stop_sig = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda num, _frame: stop_sig.append(num))

@@ -19,7 +19,7 @@ __all__ = [
     "REFERENCE_ACCEL", "SETPOINT_POSE", "SETPOINT_TWIST", "SETPOINT_ACCEL", "ACCEL_CMD",
     "OBSERVER_STATE", "ADMITTANCE_STATE", "POSITION_STATE", "ATTITUDE_STATE", "SIM_STATUS", "BRIDGE_STATUS", "BRIDGE_ARM",
     "NODE_SIM", "NODE_OBSERVER", "NODE_ADMITTANCE", "NODE_POSITION", "NODE_ATTITUDE", "NODE_BRIDGE",
-    "CONTROL_NODES", "LOCKSTEP_CHAIN", "GRAPH_SUBSCRIBERS", "TOPIC_TYPES", "ALL_TOPICS",
+    "CONTROL_NODES", "LOCKSTEP_CHAIN", "GRAPH_SUBSCRIBERS", "LAYOUTS", "IN_PROCESS_READERS", "graph_subscribers", "TOPIC_TYPES", "ALL_TOPICS",
     "RECORD_PROGRESS", "STAMPED_TOPICS", "NAMESPACE", "relative", "in_namespace", "canonical",
 ]
 
@@ -90,6 +90,23 @@ GRAPH_SUBSCRIBERS = {
     ACCEL_CMD: 1,       # attitude
     ROTOR_CMD: 1,       # simulator
 }
+
+#: process layouts of the graph (``launch.py --layout``)
+LAYOUTS = ("per-node", "controllers", "single")
+#: readers of the chain's inner topics that are controller nodes: in the ``controllers`` and
+#: ``single`` layouts they are delivered in-process (ftx8_interfaces_py.localbus), not over DDS
+IN_PROCESS_READERS = {WRENCH_ESTIMATE: 1, SETPOINT_POSE: 2, ACCEL_CMD: 1}
+
+
+def graph_subscribers(layout: str = "per-node") -> dict:
+    """GRAPH_SUBSCRIBERS as DDS sees them in ``layout``: without the in-process readers when the
+    controllers share one process."""
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout {layout!r} is not one of {LAYOUTS}")
+    if layout == "per-node":
+        return dict(GRAPH_SUBSCRIBERS)
+    return {tp: n - IN_PROCESS_READERS.get(tp, 0) for tp, n in GRAPH_SUBSCRIBERS.items()}
+
 
 #: topic -> "pkg/msg/Type" (standard common_interfaces types only)
 TOPIC_TYPES = {

@@ -52,6 +52,20 @@ def _one(job):
     return rec
 
 
+def _case_figures(job):
+    """Figures of one case (``yb``: 4-7, ``zb``: 8-11) from its alpha = 1 logs in ``out/logs``, in a
+    worker: the two cases' figures are drawn in parallel, each as soon as its logged runs are done."""
+    out, case = job
+    import numpy as np
+
+    from ftx8_sim.figures import paper_figures
+    runs = {}
+    for f in sorted((Path(out) / "logs").glob(f"{case}_*.npz")):
+        c, ctrl, alpha = f.stem.split("_")
+        runs[(c, ctrl, float(alpha))] = dict(np.load(f))
+    return [str(p) for p in paper_figures(runs, out)]
+
+
 def _fmt(v):
     return "nan" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.4g}"
 
@@ -245,11 +259,42 @@ def reproduce(out, jobs: int = 2, t_end: float | None = None,
     t0 = time.perf_counter()
     results = []
     failed = []
+    # the figures of a case are drawn by a worker as soon as both its alpha = 1 runs (the logged
+    # ones, scheduled first) are done, beside the remaining runs: on 2 cores the drawing, about as
+    # long as the twelve runs, no longer follows them
+    logged = {case: {"fa", "aa"} for case in ("yb", "zb")}
+    figs: list = []
     ctx = mp.get_context("fork")
-    with ctx.Pool(max(1, n_jobs)) as pool:
-        for i, rec in enumerate(pool.imap_unordered(_one, jobs), 1):
-            (failed if "error" in rec else results).append(rec)
-            progress(i, len(jobs), rec)
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    with ProcessPoolExecutor(max(1, n_jobs), mp_context=ctx) as pool:
+        todo = list(jobs)
+        ready_figs: list = []
+        running: dict = {}
+        done_runs = 0
+        while todo or running or ready_figs:
+            while len(running) < max(1, n_jobs) and (ready_figs or todo):
+                if ready_figs:
+                    case = ready_figs.pop(0)
+                    running[pool.submit(_case_figures, (str(out), case))] = ("figures", case)
+                else:
+                    j = todo.pop(0)
+                    running[pool.submit(_one, j)] = ("run", j)
+            finished, _ = wait(running, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                kind, what = running.pop(fut)
+                if kind == "figures":
+                    figs += fut.result()
+                    continue
+                rec = fut.result()
+                done_runs += 1
+                (failed if "error" in rec else results).append(rec)
+                progress(done_runs, len(jobs), rec)
+                case, ctrl, alpha = what[:3]
+                if abs(alpha - 1.0) < 1e-12 and "error" not in rec and case in logged:
+                    logged[case].discard(ctrl)
+                    if not logged[case]:
+                        del logged[case]
+                        ready_figs.append(case)
     wall = time.perf_counter() - t0
     results.sort(key=lambda r: order[(r["case"], r["controller"], r["alpha"])])
     (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
@@ -260,16 +305,7 @@ def reproduce(out, jobs: int = 2, t_end: float | None = None,
     (out / "table4.md").write_text(table_md(results, "zb", 4))
     (out / "claims.md").write_text(claims_md(results, NOTES))
 
-    import numpy as np
-
-    from ftx8_sim.figures import paper_figures
-
-    runs = {}
-    for f in sorted((out / "logs").glob("*.npz")):
-        case, ctrl, alpha = f.stem.split("_")
-        runs[(case, ctrl, float(alpha))] = dict(np.load(f))
-    figs = paper_figures(runs, out)
     n_pass = sum(1 for _, s, _ in claims(results) if s == "PASS")
     print(f"wrote {out}/results.json, table3.md, table4.md, claims.md ({n_pass}/{len(claims(results))} PASS), "
-          f"{len(figs)} figures; wall time {wall:.1f} s for {len(jobs)} runs")
+          f"{len(figs)} figures; wall time {wall:.1f} s for {len(jobs)} runs and the figures")
     return 0

@@ -55,6 +55,7 @@ from std_msgs.msg import Float64MultiArray
 
 from ftx8_interfaces_py import cdr, conversions as cv
 from ftx8_interfaces_py import qos, timing, topics
+from ftx8_interfaces_py.localbus import BUS
 from ftx8_interfaces_py.config import default_config_dir
 from ftx8_interfaces_py.runtime import (MATCH_WAIT_S, Flattener, RecordableNode, declare_readonly, declare_run_params, guarded,
                                    run_nodes, unmatched_outputs, watch_inputs)
@@ -75,6 +76,14 @@ ODOM_LO = np.r_[[-P_MAX] * 3, [-1.01] * 4, [-V_MAX] * 3, [-W_MAX_B] * 3]
 ODOM_HI = -ODOM_LO
 #: s (wall), free-running: period of the watchdog that looks for a trigger input in failsafe
 WATCHDOG_S = 0.01
+
+
+def _then_flush(cb):
+    """A DDS or timer callback, then the in-process deliveries it caused (localbus.BUS.flush)."""
+    def run(*a):
+        cb(*a)
+        BUS.flush()
+    return run
 
 
 def warm_core(cp, Lam) -> None:
@@ -101,6 +110,7 @@ class StageNode(RecordableNode, Node):
 
     INPUTS: dict = {}          # topic -> (msg type, raw decoder, size, lo, hi)
     TRIGGER = ""               # free-running: the input whose arrival steps the node
+    OUTPUTS: tuple = ()        # per-step topics it publishes that a controller node reads (localbus)
     EXTRA: dict = {}           # run parameters of this node besides runtime.RUN_PARAMS
     NAME = ""
 
@@ -120,12 +130,17 @@ class StageNode(RecordableNode, Node):
         self.tele_every = rp["telemetry_every"]
         log = self.get_logger()
         self.in_guards = {}
+        self.local_inputs = []
         for tp, (mt, decode, size, lo, hi) in self.INPUTS.items():
             self.in_guards[tp] = timing.InputGuard(tp, size, lo=lo, hi=hi, hold_s=rp["hold_s"],
                                                    max_age_s=0.0 if self.lockstep else rp["max_age_s"],
                                                    future_tol_s=rp["future_tol_s"], log=log.warn)
-            self.create_subscription(mt, tp, guarded(self, self._on_input(tp, decode)), qos.CONTROL,
-                                     raw=True)
+            cb = guarded(self, self._on_input(tp, decode))
+            if BUS.delivers(tp):   # published by a node of this process: in-process (localbus)
+                BUS.subscribe(tp, cb)
+                self.local_inputs.append(tp)
+            else:
+                self.create_subscription(mt, tp, _then_flush(cb), qos.control_reader(self.lockstep), raw=True)
         self.sync = timing.StampSync(tuple(self.INPUTS))
         self.state = None
         self.t_last = None
@@ -136,7 +151,7 @@ class StageNode(RecordableNode, Node):
         self.running = False
         self.gate_t0 = None  # wall time of the first input while outputs wait for expected subscribers
         self.gate_open = not (self.lockstep and self.recorded)
-        self._flat, self._cdr = {}, {}
+        self._flat, self._cdr, self._topic_of = {}, {}, {}
         self.n_sub, self.dt_meas = 1, self.dt
         # the node's clock in ns. Without use_sim_time, ROS time is the system clock: read it
         # directly (rclpy's Clock.now() builds a Time object, ~9 us, and was called on every input)
@@ -150,8 +165,9 @@ class StageNode(RecordableNode, Node):
             self.max_age_ns, self.late = int(rp["max_age_s"] * 1e9), 0
             self.clock = timing.StepClock(self.dt, max(1, int(rp["max_age_s"] / self.dt)))
             self.fallback = False
-            self.create_timer(WATCHDOG_S, guarded(self, self._watchdog), clock=wall)
-            self.fallback_timer = self.create_timer(self.dt, guarded(self, self._on_fallback), clock=wall)
+            self.create_timer(WATCHDOG_S, _then_flush(guarded(self, self._watchdog)), clock=wall)
+            self.fallback_timer = self.create_timer(self.dt, _then_flush(guarded(self, self._on_fallback)),
+                                                    clock=wall)
             self.fallback_timer.cancel()
             # the end of the run, as the simulator announces it (done = 1): this node's figures end
             # there; its inputs then stop and it falls into its failsafe, which is after the run and
@@ -348,6 +364,7 @@ class StageNode(RecordableNode, Node):
                    decimated=self.clock.decimated, late=self.late, failsafe_steps=self.failsafe_count)
         out["rejected"] = {tp: g.rejected for tp, g in self.in_guards.items()}
         out["kernels_loaded"] = self.kernels_loaded_midrun()
+        out["in_process"] = list(self.local_inputs)   # inputs delivered in-process (localbus)
         return out
 
     def destroy_node(self):
@@ -358,11 +375,19 @@ class StageNode(RecordableNode, Node):
 
     def publish(self, pub, data: bytes):
         pub.publish(data)
+        BUS.post(self._canonical(pub), data)
         self.cached.append((pub, data))
 
     def _republish(self):
         for pub, data in self.cached:
             pub.publish(data)
+            BUS.post(self._canonical(pub), data)
+
+    def _canonical(self, pub) -> str:
+        name = self._topic_of.get(pub)
+        if name is None:
+            name = self._topic_of[pub] = topics.canonical(pub.topic_name, self.get_namespace())
+        return name
 
     def publish_state(self, pub, t, out):
         """Labelled state message (telemetry steps only): t, failsafe count, every numeric field of ``out``."""
@@ -401,6 +426,7 @@ class ObserverNode(StageNode):
 
     NAME = topics.NODE_OBSERVER
     TRIGGER = topics.ROTOR_SPEED
+    OUTPUTS = (topics.WRENCH_ESTIMATE,)
 
     def __init__(self, **kw):
         self.INPUTS = {topics.ODOM: (Odometry, cdr.odom_from_cdr, 13, ODOM_LO, ODOM_HI),
@@ -431,6 +457,7 @@ class AdmittanceNode(StageNode):
 
     NAME = topics.NODE_ADMITTANCE
     TRIGGER = topics.WRENCH_ESTIMATE
+    OUTPUTS = (topics.SETPOINT_POSE,)
     EXTRA = {"reference_file": ("", "file of the reference r_q(t) (section reference, "
                                     "ftx8_control.reference.ReferenceParams); empty = config_dir/reference.yaml",
                                 None)}
@@ -485,6 +512,7 @@ class PositionNode(StageNode):
 
     NAME = topics.NODE_POSITION
     TRIGGER = topics.SETPOINT_POSE
+    OUTPUTS = (topics.ACCEL_CMD,)
 
     def __init__(self, **kw):
         self.INPUTS = {topics.SETPOINT_POSE: (PoseStamped, cdr.pose4_from_cdr, 4, -P_MAX, P_MAX),

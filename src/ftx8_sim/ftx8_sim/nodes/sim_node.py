@@ -131,10 +131,9 @@ class SimNode(RecordableNode, Node):
         self.m_tip = self.m_st = None
         self.cdr_cs = cdr.LabelledCdr(CONTACT_STATE_LABELS)
         self.n_pub = 0
-        self.create_subscription(JointState, topics.ROTOR_CMD, guarded(self, self._on_cmd), qos.CONTROL,
-                                 raw=True)
-        self.create_subscription(PoseStamped, topics.SETPOINT_POSE, guarded(self, self._on_sp), qos.CONTROL,
-                                 raw=True)
+        reader = qos.control_reader(self.lockstep)
+        self.create_subscription(JointState, topics.ROTOR_CMD, guarded(self, self._on_cmd), reader, raw=True)
+        self.create_subscription(PoseStamped, topics.SETPOINT_POSE, guarded(self, self._on_sp), reader, raw=True)
         # recorder flow control (lock-step): hold the next step ("step") or the end ("finish").
         # Every stamped topic carries the steps that are multiples of rec_every (telemetry and /clock
         # decimation), so the recorder's progress may trail by that much more than the allowed lag
@@ -371,7 +370,7 @@ class SimNode(RecordableNode, Node):
         if problem:
             raise GraphStop(EXIT_INTEGRITY, f"integrity: {problem}; not starting")
         extra = self.rp["extra_subscribers"]
-        for tp, subs in topics.GRAPH_SUBSCRIBERS.items():
+        for tp, subs in topics.graph_subscribers(self.rp["layout"]).items():
             pubs = 0 if tp in (topics.ODOM, topics.ROTOR_SPEED) else 1
             subs += extra
             if self.count_subscribers(topics.relative(tp)) < subs:

@@ -1,0 +1,86 @@
+"""In-process delivery between the nodes of one process: ROS 2's intra-process communication, which
+rclpy does not have.
+
+With the four controller nodes in one process (``launch.py --layout controllers``, as a component
+container on a vehicle, or ``single``), the chain's inner topics (wrench estimate -> admittance,
+setpoint -> position and attitude, acceleration command -> attitude) go from the publishing node to
+its readers in the same process as the same CDR bytes, without a DDS round trip: no DDS reader, no
+executor event, no queue in which a step can wait behind the next one. Every message is still
+published on DDS for everything outside the process (the simulator or bridge, a recorder, ``ros2
+topic echo``), and what comes from outside (odometry, rotor speeds) still arrives over DDS.
+
+Measured on the 2-core machine (``scripts/bench_graph.py --mode free``): over DDS, a 40-s 1 kHz
+free-running run of the controllers layout left the chain's latency p99 at 17-18 ms against the
+20 ms input age limit, and a backlog of that size made the simulator's failsafe fire 3-19 s into
+quiet runs; the chain in one callback is the cure (figures in docs/hardware_bridge.md).
+
+Delivery is breadth first and after the publishing callback has returned (:meth:`LocalBus.flush`
+runs at the end of every DDS or timer callback of a participating node), so each node's measured
+compute time is its own, and a node's step never runs inside another's. Integrity: a locally
+delivered topic has no DDS reader in the process, so a stray publisher on it cannot reach the chain
+at all; the nodes' publisher watch (``integrity.PublisherWatch``) still sees it in the graph and
+stops the run, naming it.
+
+Only :func:`ftx8_interfaces_py.runtime.run_nodes` turns the bus on: it declares what the node
+classes of the process publish (their ``OUTPUTS``) before constructing them; nodes constructed
+otherwise (tests that build a graph by hand) use DDS throughout.
+"""
+from __future__ import annotations
+
+from collections import deque
+
+__all__ = ["LocalBus", "BUS"]
+
+
+class LocalBus:
+    """Topic (canonical name, ``topics.*``) -> the raw callbacks of this process's readers."""
+
+    def __init__(self):
+        self.produced: frozenset = frozenset()
+        self.readers: dict = {}
+        self._queue: deque = deque()
+        self._busy = False
+        self.delivered = 0
+
+    def reset(self, produced=()) -> None:
+        """A fresh bus whose topics are ``produced`` (published by a node of this process)."""
+        self.produced = frozenset(produced)
+        self.readers = {}
+        self._queue.clear()
+        self._busy = False
+        self.delivered = 0
+
+    def delivers(self, topic: str) -> bool:
+        """True when a node of this process publishes ``topic``: read it here, not over DDS."""
+        return topic in self.produced
+
+    def subscribe(self, topic: str, callback) -> None:
+        if topic not in self.produced:
+            raise ValueError(f"local bus: no node of this process publishes {topic}")
+        self.readers.setdefault(topic, []).append(callback)
+
+    def post(self, topic: str, data) -> None:
+        """Queue ``data`` (what was just published on ``topic``) for the local readers, if any."""
+        readers = self.readers.get(topic)
+        if readers:
+            self._queue.append((readers, data))
+
+    def flush(self) -> None:
+        """Deliver everything queued, including what the readers publish while being delivered to
+        (the rest of the chain), in order. Re-entrant calls return at once."""
+        if self._busy:
+            return
+        self._busy = True
+        try:
+            q = self._queue
+            while q:
+                readers, data = q.popleft()
+                for cb in readers:
+                    cb(data)
+                    self.delivered += 1
+        finally:
+            self._busy = False
+
+
+#: the process's bus (one per process, like the rclpy context)
+BUS = LocalBus()
