@@ -58,7 +58,8 @@ def bench_free(args, base, layouts) -> int:
     results = {}
     try:
         print(f"load average (1, 5, 15 min) before: {load_average()} on {os.cpu_count()} cores; "
-              f"{args.busy} busy process(es) beside")
+              f"{args.busy} busy process(es) beside; node processes "
+              + f"at nice {args.nice}")
         with tempfile.TemporaryDirectory(prefix="ftx8_bench_free_") as tmp:
             lock = Path(tmp) / "lock.json"
             r = subprocess.run(base + ["--layout", "single", "--json", str(lock)], capture_output=True, text=True)
@@ -74,7 +75,8 @@ def bench_free(args, base, layouts) -> int:
                         continue
                     rec = Path(tmp) / f"{tag.strip()}{layout}.json"
                     t0 = time.perf_counter()
-                    r = subprocess.run(base + ["--mode", "free", "--layout", layout, "--json", str(rec)],
+                    rt = ["--nice", str(args.nice)] if args.nice else []
+                    r = subprocess.run(base + ["--mode", "free", "--layout", layout, "--json", str(rec)] + rt,
                                        capture_output=True, text=True, env=tree_env(tree))
                     wall = time.perf_counter() - t0
                     if not rec.exists():
@@ -123,6 +125,8 @@ def main(argv=None) -> int:
                     help="lockstep: real-time factor and latency per layout (default); free: loop figures per layout")
     ap.add_argument("--layouts", default="per-node,controllers,single", help="--mode free: layouts to run")
     ap.add_argument("--busy", type=int, default=0, metavar="N", help="--mode free: N CPU-bound processes beside")
+    ap.add_argument("--nice", type=int, default=0, metavar="N",
+                    help="--mode free: launch.py --nice N (the node processes' nice value)")
     ap.add_argument("--json", type=Path, help="--mode free: write every run's record here")
     args = ap.parse_args(argv)
     if args.repeat < 1:

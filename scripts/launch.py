@@ -121,6 +121,33 @@ def _pdeathsig():
         pass
 
 
+def nice_problem(nice: int) -> str:
+    """'' when this process may start children at ``nice``, else why not.
+
+    Why nice and not SCHED_FIFO: with the whole node process (Python, its executor and DDS
+    threads) under SCHED_FIFO, measured here, the simulator and controllers processes each spun at
+    95 % CPU for ten minutes without a step (a lock holder starved by its own process's real-time
+    threads). Nice keeps the fair scheduler: a nice -10 process weighs about 9x a nice 0 one."""
+    if not -20 <= nice <= 19:
+        return "must be in -20..19"
+    if nice < 0 and os.geteuid() != 0:
+        import resource
+        soft, _hard = resource.getrlimit(resource.RLIMIT_NICE)   # allows nice down to 20 - soft
+        if soft != resource.RLIM_INFINITY and 20 - soft > nice:
+            return (f"not permitted: the nice limit allows {20 - soft} at best (ulimit -e {soft}); run as root, "
+                    "grant CAP_SYS_NICE or raise the limit")
+    return ""
+
+
+def _niced(nice: int):
+    """preexec_fn: _pdeathsig, then nice ``nice`` for the child (the threads it starts, DDS ones
+    included, inherit it)."""
+    def pre():
+        _pdeathsig()
+        os.setpriority(os.PRIO_PROCESS, 0, nice)
+    return pre
+
+
 def write_run_params(path: Path, args, metrics_json: Path) -> None:
     """The run file every node reads (``--params-file``), and beside it ``reference.yaml``: the
     scenario's reference for the admittance node, so the controllers fly what the plant starts from."""
@@ -181,11 +208,12 @@ def _recorder_error(rec) -> str:
 
 
 class Child:
-    def __init__(self, name, argv, env, out):
+    def __init__(self, name, argv, env, out, nice: int = 0):
         self.name = name
         self.proc = subprocess.Popen([sys.executable, *argv], env=env, stdout=subprocess.PIPE,
-                                     stderr=subprocess.STDOUT, text=True, bufsize=1,
-                                     start_new_session=True, preexec_fn=_pdeathsig, cwd=str(ROOT))
+                                     stderr=subprocess.STDOUT, text=True, bufsize=1, start_new_session=True,
+                                     preexec_fn=_niced(nice) if nice else _pdeathsig,
+                                     cwd=str(ROOT))
         self.tail: list[str] = []
         self.ready = threading.Event()  # set when the child prints READY_MARK (the recorder)
         self.thread = threading.Thread(target=self._pump, args=(out,), daemon=True)
@@ -298,7 +326,15 @@ def parse(argv=None):
     ap.add_argument("--profile", type=Path, metavar="DIR",
                     help="profile every process: cProfile of its Python thread into DIR/<process>.prof, and "
                          "the CPU seconds of each of its threads (DDS ones included) into DIR/threads.txt at the end")
+    ap.add_argument("--nice", type=int, default=0, metavar="N",
+                    help="run the node processes (all their threads) at nice N, -20..19; negative puts the "
+                         "control loop ahead of other CPU load on the machine, as a flight computer would "
+                         "(needs root, CAP_SYS_NICE or a nice limit, ulimit -e). Default 0")
     args = ap.parse_args(argv)
+    if args.nice:
+        problem = nice_problem(args.nice)
+        if problem:
+            ap.error(f"--nice {args.nice}: {problem}")
     if args.scene and not args.record:
         ap.error("--scene writes the 3D scene into the --record bag: give --record BAG_DIR too")
     if args.foxglove is not None and not 0 <= args.foxglove <= 65535:
@@ -445,7 +481,7 @@ def main(argv=None) -> int:
                     if args.profile:
                         args.profile.mkdir(parents=True, exist_ok=True)
                         argv_ = ["-m", "cProfile", "-o", str(args.profile / f"{name}.prof"), *argv_]
-                    children.append(Child(name, argv_ + ros, env, out))
+                    children.append(Child(name, argv_ + ros, env, out, nice=args.nice))
             main_name = specs[0][0]
             cpu_seen, t_cpu = {}, 0.0
             while rc == 0:

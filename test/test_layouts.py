@@ -15,6 +15,8 @@ What the code guarantees whatever the machine's load (the speed of each layout i
 import json
 import os
 import signal
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -113,3 +115,29 @@ def test_single_process_is_the_single_layout_and_contradictions_are_refused():
     assert r.returncode == 2 and "--single-process is --layout single" in r.stderr
     r = subprocess.run([sys.executable, str(LAUNCH), "--layout", "bogus"], capture_output=True, text=True)
     assert r.returncode == 2 and "--layout" in r.stderr
+
+
+def test_nice_is_applied_to_every_node_thread_and_bad_values_are_refused(ros_domain):
+    import subprocess
+    import sys
+    r = subprocess.run([sys.executable, str(LAUNCH), "--nice", "30"], capture_output=True, text=True, cwd=str(ROOT))
+    assert r.returncode == 2 and "--nice 30: must be in -20..19" in r.stderr, r.stderr
+    # a positive nice needs no privilege: each node process and every thread it started (DDS too)
+    p = start_launch(ros_domain, "--layout", "controllers", "--nice", "7", "--t-end", "1.0", "--quiet")
+    try:
+        kids = wait_children(p, 2)
+        time.sleep(1.0)   # the executor and DDS threads exist once the nodes are up
+        nices = {}
+        for k in kids:
+            for task in Path(f"/proc/{k}/task").glob("*"):
+                try:
+                    nices[(k, task.name)] = int((task / "stat").read_text().rsplit(")", 1)[1].split()[16])
+                except (OSError, IndexError):
+                    pass
+        rc, out, err = reap(p, 120)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    assert rc == 0, err[-2000:]
+    assert len({k for k, _ in nices}) == 2 and len(nices) > 4, nices
+    assert set(nices.values()) == {7}, nices
