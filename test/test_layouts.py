@@ -141,3 +141,12 @@ def test_nice_is_applied_to_every_node_thread_and_bad_values_are_refused(ros_dom
     assert rc == 0, err[-2000:]
     assert len({k for k, _ in nices}) == 2 and len(nices) > 4, nices
     assert set(nices.values()) == {7}, nices
+
+
+def test_the_one_process_subscriber_counts_cover_every_control_topic():
+    # the simulator waits for these DDS subscriber counts before step 0 (topics.graph_subscribers)
+    assert set(topics.IN_ONE_PROCESS) == set(topics.GRAPH_SUBSCRIBERS)
+    for tp, n in topics.IN_ONE_PROCESS.items():
+        assert 0 <= n <= topics.GRAPH_SUBSCRIBERS[tp], tp
+    with pytest.raises(ValueError, match="layout"):
+        topics.graph_subscribers("bogus")

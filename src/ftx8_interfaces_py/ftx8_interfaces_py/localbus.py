@@ -21,9 +21,13 @@ delivered topic has no DDS reader in the process, so a stray publisher on it can
 at all; the nodes' publisher watch (``integrity.PublisherWatch``) still sees it in the graph and
 stops the run, naming it.
 
-Only :func:`ftx8_interfaces_py.runtime.run_nodes` turns the bus on: it declares what the node
-classes of the process publish (their ``OUTPUTS``) before constructing them; nodes constructed
-otherwise (tests that build a graph by hand) use DDS throughout.
+Inputs from outside the process (odometry and rotor speeds, read by three and two controllers) are
+read through ONE DDS subscription per process and fanned out (:meth:`LocalBus.subscribe_dds`).
+
+Only :func:`ftx8_interfaces_py.runtime.run_nodes` turns the bus on (:meth:`LocalBus.start`): it
+declares what the node classes of the process publish (their ``OUTPUTS``) before constructing
+them, and turns it off at the end; nodes constructed otherwise (tests that build a graph by hand)
+use one DDS subscription per node and input, as without the bus.
 """
 from __future__ import annotations
 
@@ -36,23 +40,57 @@ class LocalBus:
     """Topic (canonical name, ``topics.*``) -> the raw callbacks of this process's readers."""
 
     def __init__(self):
+        self.active = False
         self.produced: frozenset = frozenset()
         self.readers: dict = {}
+        self.dds_readers: dict = {}
+        self.dds_subs: dict = {}
         self._queue: deque = deque()
         self._busy = False
         self.delivered = 0
 
-    def reset(self, produced=()) -> None:
-        """A fresh bus whose topics are ``produced`` (published by a node of this process)."""
+    def start(self, produced=()) -> None:
+        """Turn the bus on for this process: ``produced`` = the topics its nodes publish."""
+        self.stop()
+        self.active = True
         self.produced = frozenset(produced)
-        self.readers = {}
+
+    def stop(self) -> None:
+        """Off: every node created afterwards subscribes over DDS by itself (as without the bus)."""
+        self.active = False
+        self.produced = frozenset()
+        self.readers, self.dds_readers, self.dds_subs = {}, {}, {}
         self._queue.clear()
         self._busy = False
         self.delivered = 0
 
+    def subscribe_dds(self, node, msg_type, topic: str, callback, qos) -> None:
+        """An input from outside the process (odometry, rotor speeds): while the bus is on, ONE DDS
+        subscription per topic and process (created on the first reader's node, raw CDR) fans each
+        sample out to every local reader, then flushes what they published. Three controllers
+        reading odometry cost the writer one delivery instead of three (measured: a raw publish took
+        63 us in the simulator with the controllers' five readers), and their process one executor
+        event. Bus off: a plain subscription of ``node``, followed by a flush."""
+        if not self.active:
+            def one(data, cb=callback):
+                cb(data)
+                self.flush()
+            node.create_subscription(msg_type, topic, one, qos, raw=True)
+            return
+        readers = self.dds_readers.get(topic)
+        if readers is None:
+            readers = self.dds_readers[topic] = []
+
+            def fan(data, readers=readers):
+                for cb in readers:
+                    cb(data)
+                self.flush()
+            self.dds_subs[topic] = node.create_subscription(msg_type, topic, fan, qos, raw=True)
+        readers.append(callback)
+
     def delivers(self, topic: str) -> bool:
         """True when a node of this process publishes ``topic``: read it here, not over DDS."""
-        return topic in self.produced
+        return self.active and topic in self.produced
 
     def subscribe(self, topic: str, callback) -> None:
         if topic not in self.produced:

@@ -28,13 +28,15 @@ TELEMETRY = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-#: free-running readers of the per-step data flow: best effort, keep-last 20. A reliable reader
-#: stalls every later sample of its topic until a lost one is repaired (Fast DDS: until the next
-#: heartbeat, tens to hundreds of ms); measured here, the controllers' process went 120+ ms without
-#: a rotor speed and the simulator stopped in its failsafe, 3-19 s into quiet 40-s runs. At 1 kHz a
-#: lost sample is better skipped: the next comes 1 ms later, and the receivers' age checks judge
-#: what they get. Writers stay reliable (CONTROL), so a recorder still reads them reliably.
-CONTROL_FREE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20,
+#: free-running readers of the per-step data flow: best effort, keep-last 1. A free-running
+#: controller wants the newest sample, never a queue of old ones: with keep-last 20 a reader that
+#: fell behind worked through up to 20 ms of backlog, and the chain's latency p99 sat at 17-19 ms
+#: against the 20 ms age limit (40-s 1 kHz runs, controllers layout, quiet machine); with keep-last
+#: 1 it is 1.7-3.7 ms. Best effort: a reliable reader delivers in order, holding later samples while
+#: a lost one is repaired; at 1 kHz a lost sample is better skipped (the next comes 1 ms later, and
+#: the receivers' age checks judge what they get). Writers stay reliable (CONTROL), so a recorder
+#: still reads them reliably and losslessly.
+CONTROL_FREE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                           reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
 SENSOR = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
                     reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)

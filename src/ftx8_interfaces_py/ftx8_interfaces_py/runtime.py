@@ -570,7 +570,7 @@ def run_nodes(factories, args=None, executor: str = "events") -> int:
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     from ftx8_interfaces_py.localbus import BUS
     # what this process's nodes publish is read here, in-process (localbus); only run_nodes turns it on
-    BUS.reset(t for make in factories for t in getattr(make, "OUTPUTS", ()))
+    BUS.start(t for make in factories for t in getattr(make, "OUTPUTS", ()))
     stop_sig = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda num, _frame: stop_sig.append(num))
@@ -624,6 +624,7 @@ def run_nodes(factories, args=None, executor: str = "events") -> int:
             except Exception:  # noqa: BLE001
                 pass
         rclpy.try_shutdown()
+        BUS.stop()
 
 
 def watch_inputs(node, inputs) -> None:

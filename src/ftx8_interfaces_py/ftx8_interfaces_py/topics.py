@@ -19,7 +19,7 @@ __all__ = [
     "REFERENCE_ACCEL", "SETPOINT_POSE", "SETPOINT_TWIST", "SETPOINT_ACCEL", "ACCEL_CMD",
     "OBSERVER_STATE", "ADMITTANCE_STATE", "POSITION_STATE", "ATTITUDE_STATE", "SIM_STATUS", "BRIDGE_STATUS", "BRIDGE_ARM",
     "NODE_SIM", "NODE_OBSERVER", "NODE_ADMITTANCE", "NODE_POSITION", "NODE_ATTITUDE", "NODE_BRIDGE",
-    "CONTROL_NODES", "LOCKSTEP_CHAIN", "GRAPH_SUBSCRIBERS", "LAYOUTS", "IN_PROCESS_READERS", "graph_subscribers", "TOPIC_TYPES", "ALL_TOPICS",
+    "CONTROL_NODES", "LOCKSTEP_CHAIN", "GRAPH_SUBSCRIBERS", "LAYOUTS", "IN_ONE_PROCESS", "graph_subscribers", "TOPIC_TYPES", "ALL_TOPICS",
     "RECORD_PROGRESS", "STAMPED_TOPICS", "NAMESPACE", "relative", "in_namespace", "canonical",
 ]
 
@@ -93,19 +93,17 @@ GRAPH_SUBSCRIBERS = {
 
 #: process layouts of the graph (``launch.py --layout``)
 LAYOUTS = ("per-node", "controllers", "single")
-#: readers of the chain's inner topics that are controller nodes: in the ``controllers`` and
-#: ``single`` layouts they are delivered in-process (ftx8_interfaces_py.localbus), not over DDS
-IN_PROCESS_READERS = {WRENCH_ESTIMATE: 1, SETPOINT_POSE: 2, ACCEL_CMD: 1}
+#: DDS subscribers of each control topic when the four controllers share one process (layouts
+#: ``controllers`` and ``single``, ftx8_interfaces_py.localbus): the chain's inner topics go
+#: in-process (the simulator's setpoint reader stays), odometry and rotor speeds are read once
+IN_ONE_PROCESS = {ODOM: 1, ROTOR_SPEED: 1, WRENCH_ESTIMATE: 0, SETPOINT_POSE: 1, ACCEL_CMD: 0, ROTOR_CMD: 1}
 
 
 def graph_subscribers(layout: str = "per-node") -> dict:
-    """GRAPH_SUBSCRIBERS as DDS sees them in ``layout``: without the in-process readers when the
-    controllers share one process."""
+    """GRAPH_SUBSCRIBERS as DDS sees them in ``layout``."""
     if layout not in LAYOUTS:
         raise ValueError(f"layout {layout!r} is not one of {LAYOUTS}")
-    if layout == "per-node":
-        return dict(GRAPH_SUBSCRIBERS)
-    return {tp: n - IN_PROCESS_READERS.get(tp, 0) for tp, n in GRAPH_SUBSCRIBERS.items()}
+    return dict(GRAPH_SUBSCRIBERS if layout == "per-node" else IN_ONE_PROCESS)
 
 
 #: topic -> "pkg/msg/Type" (standard common_interfaces types only)

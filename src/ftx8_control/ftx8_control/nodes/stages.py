@@ -140,7 +140,7 @@ class StageNode(RecordableNode, Node):
                 BUS.subscribe(tp, cb)
                 self.local_inputs.append(tp)
             else:
-                self.create_subscription(mt, tp, _then_flush(cb), qos.control_reader(self.lockstep), raw=True)
+                BUS.subscribe_dds(self, mt, tp, cb, qos.control_reader(self.lockstep))
         self.sync = timing.StampSync(tuple(self.INPUTS))
         self.state = None
         self.t_last = None
