@@ -81,3 +81,17 @@ def test_euler_project_is_proj_euler_per_element():
     for idx in np.ndindex(3, 7):
         assert got[idx] == proj_euler(theta[idx], rate[idx], box.bands[idx[0] * 7 + idx[1]], DT)
     assert np.all(got >= lo) and np.all(got <= hi)
+
+
+def test_init_matrices_are_memoised_as_copies_equal_to_the_direct_computation():
+    from ftx8_control import mrac
+    w, zeta, dt = np.array([2.0, 3.5]), np.array([0.7, 1.0]), 1e-3
+    Phi, Gam = mrac.second_order_zoh(w, zeta, dt)
+    P0, G0 = mrac._second_order_zoh(w, zeta, dt)
+    assert np.array_equal(Phi, P0) and np.array_equal(Gam, G0)
+    Phi[:] = 99.0                                  # a caller's copy: the memo is not touched
+    Phi2, _ = mrac.second_order_zoh(w, zeta, dt)
+    assert np.array_equal(Phi2, P0)
+    assert not np.array_equal(mrac.second_order_zoh(w, zeta, 2e-3)[0], P0)   # dt is part of the key
+    P = mrac.lyap(w, zeta, np.array([1.0, 2.0]))
+    assert np.array_equal(P, mrac._lyap(w, zeta, np.array([1.0, 2.0])))

@@ -41,11 +41,32 @@ __all__ = ["ProjBox", "inner_band", "proj_euler", "proj_step", "euler_project", 
            "sigma_and_quad"]
 
 
+_MEMO: dict = {}
+
+
+def _memo(name, key, compute):
+    """Results of the init-time matrix functions below, kept per process by their exact inputs
+    (floats): the same discretisation is asked for by ``warm_core`` at a node's construction and
+    again by the node's first step, which is then not a 10-60 ms scipy call inside the 1 kHz loop
+    (measured: the admittance's and position's first free-running steps, under load). Returned as
+    copies, so a caller may modify its arrays."""
+    k = (name, key)
+    v = _MEMO.get(k)
+    if v is None:
+        v = _MEMO[k] = compute()
+    return tuple(a.copy() for a in v) if isinstance(v, tuple) else v.copy()
+
+
 def second_order_zoh(w: np.ndarray, zeta: np.ndarray, dt: float):
     """Exact ZOH of x' = [[0, 1], [-w^2, -2 zeta w]] x + [0, 1] u per channel.
 
     Returns Phi (n, 2, 2) and Gamma (n, 2) (the input column for a unit input on x2).
     """
+    key = (tuple(float(v) for v in np.ravel(w)), tuple(float(v) for v in np.ravel(zeta)), float(dt))
+    return _memo("zoh", key, lambda: _second_order_zoh(np.asarray(w, float), np.asarray(zeta, float), float(dt)))
+
+
+def _second_order_zoh(w, zeta, dt):
     n = len(w)
     Phi = np.empty((n, 2, 2))
     Gam = np.empty((n, 2))
@@ -62,6 +83,11 @@ def second_order_zoh(w: np.ndarray, zeta: np.ndarray, dt: float):
 
 def lyap(w: np.ndarray, zeta: np.ndarray, Qd) -> np.ndarray:
     """P (n, 2, 2) solving P A + A^T P = -Q for each channel's A = [[0,1],[-w^2,-2 zeta w]]."""
+    key = tuple(tuple(float(v) for v in np.ravel(a)) for a in (w, zeta, Qd))
+    return _memo("lyap", key, lambda: _lyap(np.asarray(w, float), np.asarray(zeta, float), Qd))
+
+
+def _lyap(w, zeta, Qd):
     out = np.empty((len(w), 2, 2))
     for i in range(len(w)):
         A = np.array([[0.0, 1.0], [-w[i] ** 2, -2.0 * zeta[i] * w[i]]])

@@ -86,7 +86,7 @@ def _then_flush(cb):
     return run
 
 
-def warm_core(cp, Lam) -> None:
+def warm_core(cp, Lam, dt: float = 1e-3) -> None:
     """One chain step on a hover measurement, discarded: loads every block's compiled kernels (numba's
     disk cache, ftx8_control.jit) before the graph starts, so the first lock-step step does not pay
     for it (under load that took seconds, past a short step timeout)."""
@@ -95,7 +95,7 @@ def warm_core(cp, Lam) -> None:
     z3, z4 = np.zeros(3), np.zeros(4)
     m = Measurement(0.0, z3, z3, z3, np.array([1.0, 0.0, 0.0, 0.0]), hover_rotor_speeds(cp.vehicle, Lam))
     ref = Reference(z4, z4, z4)
-    chain_step(chain_init(cp, m, ref), m, ref, cp, 1e-3)
+    chain_step(chain_init(cp, m, ref, dt), m, ref, cp, dt)   # also memoises the blocks' init matrices for dt
     from ..reference import ReferenceParams, reference_arrays   # the admittance node's own call
     reference_arrays(0.0, ReferenceParams((0.0,) * 3, (1.0,) * 3, 1.0, 0.0))
 
@@ -126,7 +126,7 @@ class StageNode(RecordableNode, Node):
         self.dt = rp["dt"] if self.lockstep else 1.0 / rp["rate_hz"]
         from ..rotor_model import controller_lambda
         self.Lam = controller_lambda(self.cp.vehicle, self.cp.rotor_model)   # as chain.chain_init
-        warm_core(self.cp, self.Lam)
+        warm_core(self.cp, self.Lam, self.dt)
         self.tele_every = rp["telemetry_every"]
         log = self.get_logger()
         self.in_guards = {}
