@@ -62,7 +62,9 @@ def test_echo_joins_the_latest_run_keeps_up_and_says_when_the_publisher_goes(ros
     every message of the 1 kHz topic, and ends by itself once the simulator has gone."""
     env = dict(os.environ, FTX8_RUN_DIR=str(tmp_path), PYTHONUNBUFFERED="1")
     env.pop("ROS_DOMAIN_ID", None)
-    launch = subprocess.Popen([sys.executable, str(ROOT / "scripts/launch.py"), "--t-end", "3", "--single-process",
+    # 15 s of sim time: the single-process graph runs at 2-2.5x on a quiet machine (in-process
+    # delivery), and echo must join before the run is over (3 s were over before echo subscribed)
+    launch = subprocess.Popen([sys.executable, str(ROOT / "scripts/launch.py"), "--t-end", "15", "--single-process",
                                "--domain-id", str(ros_domain)], env=env, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     try:
         t0 = time.monotonic()
@@ -88,5 +90,5 @@ def test_echo_joins_the_latest_run_keeps_up_and_says_when_the_publisher_goes(ros
     # lock-step graph does not wait for echo), so that is measured, not asserted here
     ks = [round((int(s.split("sec: ")[1].split(",")[0]) * 1e9 + int(s.split("nanosec: ")[1].rstrip("}"))) / 1e6)
           for s in stamps]
-    assert ks == sorted(set(ks)) and ks[-1] == 3000
+    assert ks == sorted(set(ks)) and ks[-1] == 15000
     assert not list(tmp_path.glob("*.json"))  # the launcher removed its run file

@@ -91,7 +91,9 @@ class BridgeTemplateNode(RecordableNode, Node):
         self.pub_odom = self.create_publisher(Odometry, topics.ODOM, qos.CONTROL)
         self.pub_w = self.create_publisher(JointState, topics.ROTOR_SPEED, qos.CONTROL)
         self.pub_status = self.create_publisher(Float64MultiArray, topics.BRIDGE_STATUS, qos.TELEMETRY)
-        self.create_subscription(JointState, topics.ROTOR_CMD, guarded(self, self._on_cmd), qos.CONTROL_FREE, raw=True)
+        # reliable keep-last 20: the bridge judges (and counts, in bridge/status) every command it is
+        # sent; a command older than max_age_s is rejected by the age check anyway
+        self.create_subscription(JointState, topics.ROTOR_CMD, guarded(self, self._on_cmd), qos.CONTROL, raw=True)
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         self.create_subscription(Bool, topics.BRIDGE_ARM, guarded(self, self._on_arm),
                                  QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))

@@ -99,6 +99,10 @@ class SimNode(RecordableNode, Node):
                               f"scenario's dt = {self.dt}: give every node the scenario's dt")
         self.n = int(round(self.sc.t_end / self.dt)) + 1
         self.lockstep = rp["mode"] == "lockstep"
+        # the node's clock in ns: without use_sim_time ROS time is the system clock, read directly
+        # (rclpy's Clock.now() builds a Time object: 49,854 calls cost 0.87 s in a 20-s free run)
+        self.now_ns = (time.time_ns if not self.get_parameter("use_sim_time").value
+                       else lambda: self.get_clock().now().nanoseconds)
         self.x = plant.initial_state(self.pp, p_n0=self.sc.p_start, psi0=self.sc.psi0)
         plant.step(self.x, self.x.w, self.pp, self.dt)  # discarded: loads the compiled plant before the start
         plant.outputs(self.x, self.pp)
@@ -178,7 +182,7 @@ class SimNode(RecordableNode, Node):
         t = self.k * self.dt
         if x.t != t:  # the plant's clock is the run's clock (as in the batch runner)
             self.x = x = dataclasses.replace(x, t=t)
-        t_ns = timing.t_ns_of(self.k, self.dt) if self.lockstep else self.get_clock().now().nanoseconds
+        t_ns = timing.t_ns_of(self.k, self.dt) if self.lockstep else self.now_ns()
         self.t_ns = t_ns
         if self.lockstep and self.k % self.rp["clock_every"] == 0:
             self.pub_clock.publish(cdr.clock_cdr(t_ns))
@@ -340,8 +344,8 @@ class SimNode(RecordableNode, Node):
             self._try_advance()
         else:
             self.conductor.last[topics.ROTOR_CMD] = t_ns
-            if self.guard.offer(t_ns, w, now_ns=self.get_clock().now().nanoseconds) and self.started:
-                self.chain_latency.append((self.get_clock().now().nanoseconds - t_ns) * 1e-9)
+            if self.guard.offer(t_ns, w, now_ns=self.now_ns()) and self.started:
+                self.chain_latency.append((self.now_ns() - t_ns) * 1e-9)
 
     def _try_advance(self):
         if not self.conductor.complete(self.t_ns):
@@ -433,7 +437,7 @@ class SimNode(RecordableNode, Node):
             if time.monotonic() - self.t_wall0 > self.rp["startup_timeout_s"]:
                 st = timing.FAILSAFE
         else:
-            w_cmd, st = self.guard.get(self.get_clock().now().nanoseconds)
+            w_cmd, st = self.guard.get(self.now_ns())
         if st == timing.FAILSAFE:
             raise GraphStop(EXIT_FAILSAFE, f"failsafe: no valid {topics.ROTOR_CMD} for more than "
                                            f"{self.rp['hold_s']} s (last: {self.guard.last_reason or 'none'})")
@@ -445,7 +449,7 @@ class SimNode(RecordableNode, Node):
             self.x = self.plant.step(self.x, w_cmd, self.pp, self.dt)
             self.k += 1
             if i < due - 1:  # metric samples of the intermediate steps; the last one is published
-                self._truth(self.x, self.k * self.dt, self.get_clock().now().nanoseconds)
+                self._truth(self.x, self.k * self.dt, self.now_ns())
         t = self.k * self.dt
         if t >= self.next_progress:
             self._progress(t, done=False)
