@@ -9,10 +9,9 @@ executor event, no queue in which a step can wait behind the next one. Every mes
 published on DDS for everything outside the process (the simulator or bridge, a recorder, ``ros2
 topic echo``), and what comes from outside (odometry, rotor speeds) still arrives over DDS.
 
-Measured on the 2-core machine (``scripts/bench_graph.py --mode free``): over DDS, a 40-s 1 kHz
-free-running run of the controllers layout left the chain's latency p99 at 17-18 ms against the
-20 ms input age limit, and a backlog of that size made the simulator's failsafe fire 3-19 s into
-quiet runs; the chain in one callback is the cure (figures in docs/hardware_bridge.md).
+Measured on the 2-core machine (``scripts/bench_graph.py --mode free``, 40-s 1 kHz runs of the
+controllers layout, quiet): with every hop over DDS the simulator's failsafe fired 3-19 s in; with
+this bus and the other cuts of README "Free-running figures" the run is clean.
 
 Delivery is breadth first and after the publishing callback has returned (:meth:`LocalBus.flush`
 runs at the end of every DDS or timer callback of a participating node), so each node's measured
