@@ -1,9 +1,9 @@
 # The first robustness map (docs/beyond.md section 9), part 2: as studies/robustness.yaml plus sensor
-# noise. With the sensor model on, the batch runner steps in Python (the compiled fused loop has no
-# sensor model), about 6x the cost of a run of part 1, hence fewer points.
+# noise, 1000 points. With the sensor model on, the batch runner steps in Python (the compiled fused
+# loop has no sensor model): about 1 s per 40-s run in a worker, 4000 runs in about 40 min on 2 cores.
 #   .venv/bin/python scripts/montecarlo.py studies/robustness_noise.yaml --out results/robustness_noise --workers 2
 title: Robustness map over alpha, mass error, K_F and sensor noise
-samples: 12               # points; x 2 cases x 2 controllers = 48 runs
+samples: 1000             # points; x 2 cases x 2 controllers = 4000 runs
 sampling: lhs
 seed: 17
 cases: [yb, zb]
@@ -26,4 +26,4 @@ parameters:
 fixed:
   "sim.yaml:ftx8_sim.sensor.enabled": true          # noise 0 then measures the true state
 maps:
-  bins: 3
+  bins: 8
