@@ -50,6 +50,11 @@ def warm() -> None:
             plant_mod.outputs(x, pp)
             plant_mod.contact_truth(x, pp)
             x = plant_mod.step(x, co.w_cmd, pp, sc.dt)
+    # the sensor model as the simulator node calls it (one step per published measurement)
+    from ftx8_interfaces_py.config import with_overrides
+    from ftx8_sim import sensor as sensor_mod
+    sp = with_overrides(sensor_mod.load_sensor_params(ROOT / "config" / "sim.yaml"), enabled=True)
+    sensor_mod.sensor_step(sensor_mod.sensor_init(sp), x, sp, np.zeros(3))
     # the saturated allocation (bounded least squares), with an infeasible wrench
     u = np.array([25.0, 0.0, -cp.vehicle.mass * cp.vehicle.g, 0.0, 0.0, 0.0])
     allocation_step(cs.attitude.alloc, u, cp.attitude.allocation)

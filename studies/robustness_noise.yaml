@@ -1,6 +1,6 @@
 # The first robustness map (docs/beyond.md section 9), part 2: as studies/robustness.yaml plus sensor
-# noise, 1000 points. With the sensor model on, the batch runner steps in Python (the compiled fused
-# loop has no sensor model): about 1 s per 40-s run in a worker, 4000 runs in about 40 min on 2 cores.
+# noise, 1000 points. The sensor model runs inside the compiled fused loop (ftx8_sim.sensor.sensor_kernel),
+# so a sensor-on 40-s run costs what a sensor-off one does.
 #   .venv/bin/python scripts/montecarlo.py studies/robustness_noise.yaml --out results/robustness_noise --workers 2
 title: Robustness map over alpha, mass error, K_F and sensor noise
 samples: 1000             # points; x 2 cases x 2 controllers = 4000 runs

@@ -11,12 +11,12 @@ Data flow per 1 ms step k (docs/architecture.md), identical to the lock-step gra
 The truth needed by the metrics (contact force, beam deformation, arm axis) is read from
 ``plant.outputs(x_k)`` at the same sample as the setpoint computed from x_k.
 
-Fused loop: with the sensor model off (the paper's simulation, the default), the whole scenario
-runs inside one compiled function (:func:`fused_steps`) that calls the same kernels the block step
-functions (and so the nodes) call, in the order above, and logs each step into a preallocated
-array; Python only sets up, calls it once per simulated second (progress) and cuts the log into
-named arrays. With the sensor model on, the loop runs in Python through ``sensor_step``,
-``chain_step`` and ``plant.step`` (the sensor's random stream is numpy's).
+Fused loop: the whole scenario runs inside one compiled function (:func:`fused_steps`) that calls
+the same kernels the block step functions (and so the nodes) call, in the order above, and logs
+each step into a preallocated array; Python only sets up, calls it once per simulated second
+(progress) and cuts the log into named arrays. The sensor model, when on, is in the loop too
+(``ftx8_sim.sensor.sensor_kernel``, the simulator node's); its random stream is numpy's, drawn for
+the whole run before the loop (the same numbers as one draw per step).
 """
 from __future__ import annotations
 
@@ -30,6 +30,7 @@ from ftx8_sim import plant as plant_mod
 from ftx8_sim import sensor as sensor_mod
 from ftx8_sim.metrics import compute_metrics
 from ftx8_sim.plant import plant_outputs_kernel, plant_step_kernel
+from ftx8_sim.sensor import sensor_kernel
 from ftx8_sim.scenario import load_scenario
 
 from ftx8_control import chain as chain_mod
@@ -108,8 +109,8 @@ def _extra_fields(out) -> list[str]:
 
 # ------------------------------------------------------------------------------ the fused loop
 # one row per step: every quantity a log can hold, at these offsets (the kernels' output layouts)
-_R_T, _R_X, _R_OUT, _R_REF, _R_OBS, _R_ADM, _R_POS, _R_ATT, _R_ALLOC, _ROW = (
-    0, 1, 28, 91, 103, 142, 210, 258, 267, 290)
+_R_T, _R_X, _R_OUT, _R_REF, _R_OBS, _R_ADM, _R_POS, _R_ATT, _R_ALLOC, _R_MEAS, _ROW = (
+    0, 1, 28, 91, 103, 142, 210, 258, 267, 290, 314)
 
 
 def _cols(start, shape, step=None):
@@ -141,8 +142,9 @@ _LOG_COLS = {
     "a_cmd": _cols(_R_POS, (3,)),
     "omega": _cols(_R_OUT + 45, (8,)),
     "omega_cmd": _cols(_R_ALLOC + 8, (8,)),
-    "p_meas": _cols(_R_X + 0, (3,)),          # the sensor model is off in the fused loop
-    "w_meas": _cols(_R_X + 13, (8,)),
+    "p_meas": _cols(_R_MEAS + 0, (3,)),       # the measurement (ftx8_sim.sensor layout N_TRUTH)
+    "w_meas": _cols(_R_MEAS + 13, (8,)),
+    "f_s_b": _cols(_R_MEAS + 21, (3,)),
 }
 _POS_TH = _R_POS + 27                      # theta (3 x 7) used at t_k
 #: ChainOutputs internals (the extra log keys) -> (row columns, per-sample shape)
@@ -173,13 +175,17 @@ _METRIC_KEYS = ("t", "p_n", "q_sp", "f_T_n", "xi", "a_n")
 @njit
 def fused_steps(k0, k1, n, dt, is_aa, RC, pK, pB, pGk, X, oC, oLam, oP, O, faR, FX, fa_extra, aaR, aaB,
                 aaG, A, pax, pG, pKs, pbands, pLam, pgx, P, aC, aJ, agains, T, Lam, Lpinv, WLam, W, alim,
-                cols, L):
-    """Steps k0 .. k1 - 1 of a scenario of n samples, compiled end to end: reference, observer,
-    admittance (AA if ``is_aa`` else FA), position MRAC, attitude/rate, allocation, plant outputs
-    and the plant step, each through its block's kernel; row k of ``L`` gets the step's quantities
-    at ``cols`` (layout ``_R_*``). The states X (plant, t at 27), O (observer), FX (FA) or A (AA),
-    P (position), T (attitude) are updated in place. Returns -1, or the step whose plant clock left
-    the k dt grid (a bug), or -2 - k when a kernel met a non-finite input at step k."""
+                sens, SH, SK, SN, SP, Y, cols, L):
+    """Steps k0 .. k1 - 1 of a scenario of n samples, compiled end to end: plant outputs, sensor
+    model (if ``sens``), reference, observer, admittance (AA if ``is_aa`` else FA), position MRAC,
+    attitude/rate, allocation and the plant step, each through its block's kernel; row k of ``L``
+    gets the step's quantities at ``cols`` (layout ``_R_*``). The states X (plant, t at 27), O
+    (observer), FX (FA) or A (AA), P (position), T (attitude), the sensor's delay ring SH and step
+    count SK are updated in place; Y (24, ``ftx8_sim.sensor.N_TRUTH`` layout) is the measurement the
+    chain gets: the sensor's output (draws SN[k]; a step the sensor already took, step 0 for
+    chain_init, is not taken again) or, sensor off, the true state (f NaN). Returns -1, or the step
+    whose plant clock left the k dt grid (a bug), or -2 - k when a kernel met a non-finite input at
+    step k."""
     ref = np.empty(12)
     obuf = np.empty(39)
     fbuf = np.empty(20)
@@ -190,13 +196,30 @@ def fused_steps(k0, k1, n, dt, is_aa, RC, pK, pB, pGk, X, oC, oLam, oP, O, faR, 
     obs_out = np.empty(63)
     xbuf = np.empty(28)
     row = np.empty(_ROW)
+    truth = np.empty(24)
     adm = row[_R_ADM:_R_ADM + 68]
     ncol = cols.shape[0]
     for k in range(k0, k1):
         t = k * dt
         if X[27] != t:
             return k
-        p_n, v_b, q, om, w = X[0:3], X[3:6], X[6:10], X[10:13], X[13:21]
+        xp, xv, xq, xom, xw = X[0:3], X[3:6], X[6:10], X[10:13], X[13:21]
+        plant_outputs_kernel(t, xp, xv, xq, xom, xw, X[21:24], X[24:27], pK, pGk, obs_out)
+        if sens:
+            if SK[0] == k:
+                truth[0:6] = X[0:6]
+                truth[6:9] = xom
+                truth[9:13] = xq
+                truth[13:21] = xw
+                truth[21:24] = obs_out[27:30]
+                sensor_kernel(SH, SK, truth, SN[k], SP, Y)
+        else:
+            Y[0:6] = X[0:6]
+            Y[6:9] = xom
+            Y[9:13] = xq
+            Y[13:21] = xw
+            Y[21:24] = np.nan
+        p_n, v_b, om, q, w = Y[0:3], Y[3:6], Y[6:9], Y[9:13], Y[13:21]
         reference_kernel(t, RC, ref)
         r, rd, rdd = ref[0:4], ref[4:8], ref[8:12]
         ok = observer_kernel(oC, oLam, oP, O[0:3], O[3:6], O[6:9], O[9:12], O[12:15], O[15:18], O[18:21],
@@ -223,7 +246,6 @@ def fused_steps(k0, k1, n, dt, is_aa, RC, pK, pB, pGk, X, oC, oLam, oP, O, faR, 
         ok &= allocation_kernel(Lam, Lpinv, WLam, W, alim[0], alim[1], alim[2], alim[3], tbuf[0:6], lbuf)
         if not ok:
             return -2 - k
-        plant_outputs_kernel(t, p_n, v_b, q, om, w, X[21:24], X[24:27], pK, pGk, obs_out)
         row[_R_T] = t
         row[_R_X:_R_X + 27] = X[0:27]
         row[_R_OUT:_R_OUT + 63] = obs_out
@@ -232,10 +254,11 @@ def fused_steps(k0, k1, n, dt, is_aa, RC, pK, pB, pGk, X, oC, oLam, oP, O, faR, 
         row[_R_POS:_R_POS + 48] = pbuf[27:75]
         row[_R_ATT:_R_ATT + 9] = tbuf[0:9]
         row[_R_ALLOC:_R_ALLOC + 23] = lbuf
+        row[_R_MEAS:_R_MEAS + 24] = Y
         for j in range(ncol):
             L[k, j] = row[cols[j]]
         if k < n - 1:
-            if not plant_step_kernel(X[27], p_n, v_b, q, om, w, X[21:24], X[24:27], lbuf[8:16], dt,
+            if not plant_step_kernel(X[27], xp, xv, xq, xom, xw, X[21:24], X[24:27], lbuf[8:16], dt,
                                                pK, pB, pGk, xbuf):
                 return -2 - k
             X[:] = xbuf
@@ -293,39 +316,44 @@ def run(case: str = "yb", controller: str = "aa", alpha: float | None = None, *,
     n = int(round(sc.t_end / dt)) + 1
     x = plant_mod.initial_state(pp, p_n0=sc.p_start, psi0=sc.psi0)
     sp = sensor_mod.load_sensor_params(sc.path("sim_file", plant_config_dir or config_dir))
-    if sp.enabled:
-        arrays, wall = _run_with_sensor(sc, pp, cp, sp, x, n, log, log_internals, progress)
+    ss = sensor_mod.sensor_init(sp)
+    if sp.enabled:   # the whole run's draws at once: numpy gives the stream of n draws of 23 (sensor doc)
+        draws = ss.rng.standard_normal((n, sensor_mod.N_DRAWS))
+        _, y0 = sensor_mod.sensor_step(ss, x, sp, plant_mod.outputs(x, pp).w_e_b[:3], draws=draws[0])
     else:
-        cs = chain_mod.chain_init(cp, measure(x), reference(0.0, sc.reference))
-        keys = list(LOG_DOC) if log else list(_METRIC_KEYS)
-        spec = {k: _LOG_COLS[k] for k in keys if k in _LOG_COLS}
-        if log and log_internals:
-            spec.update(_EXTRA_COLS)
-        cols = np.array([c for cs_, _ in spec.values() for c in cs_], dtype=np.int64)
-        L = np.empty((n, len(cols)))
-        args = _pack_fused(sc, pp, cp, x, cs)
-        every = max(1, int(round(1.0 / dt)))
-        fused_steps(0, 0, n, dt, *args, cols, L)     # compiles or loads the cached code: not timed
-        wall0 = time.perf_counter()
-        for k0 in range(0, n, every):
-            k1 = min(n, k0 + every)
-            if progress is not None:
-                progress(k0 * dt, sc.t_end)
-            status = fused_steps(k0, k1, n, dt, *args, cols, L)
-            if status == -1:
-                continue
-            if status >= 0:
-                raise RuntimeError(f"plant clock {args[5][27]!r} left the step grid at k = {status}")
-            raise FloatingPointError(f"{sc.name} {controller}: a block met a non-finite input at step "
-                                     f"k = {-2 - status} (t = {(-2 - status) * dt:.3f} s)")
-        wall = time.perf_counter() - wall0
-        arrays = {}
-        j = 0
-        for key, (c_, shape) in spec.items():
-            arrays[key] = L[:, j:j + len(c_)].reshape((n, *shape)).copy()
-            j += len(c_)
-        if log:
-            arrays["f_s_b"] = np.full((n, 3), np.nan)
+        draws, y0 = np.zeros((1, sensor_mod.N_DRAWS)), x
+    cs = chain_mod.chain_init(cp, measure(y0), reference(0.0, sc.reference))
+    keys = list(LOG_DOC) if log else list(_METRIC_KEYS)
+    spec = {k: _LOG_COLS[k] for k in keys if k in _LOG_COLS}
+    if log and log_internals:
+        spec.update(_EXTRA_COLS)
+    cols = np.array([c for cs_, _ in spec.values() for c in cs_], dtype=np.int64)
+    L = np.empty((n, len(cols)))
+    Y = np.empty(sensor_mod.N_TRUTH)
+    if sp.enabled:
+        Y[0:3], Y[3:6], Y[6:9], Y[9:13], Y[13:21], Y[21:24] = y0.p_n, y0.v_b, y0.omega_b, y0.q, y0.w, y0.f_s_b
+    args = (*_pack_fused(sc, pp, cp, x, cs), sp.enabled, ss.hist, ss.k, draws,
+            cached_vector(sp, sensor_mod.params_vector), Y)
+    every = max(1, int(round(1.0 / dt)))
+    fused_steps(0, 0, n, dt, *args, cols, L)     # compiles or loads the cached code: not timed
+    wall0 = time.perf_counter()
+    for k0 in range(0, n, every):
+        k1 = min(n, k0 + every)
+        if progress is not None:
+            progress(k0 * dt, sc.t_end)
+        status = fused_steps(k0, k1, n, dt, *args, cols, L)
+        if status == -1:
+            continue
+        if status >= 0:
+            raise RuntimeError(f"plant clock {args[5][27]!r} left the step grid at k = {status}")
+        raise FloatingPointError(f"{sc.name} {controller}: a block met a non-finite input at step "
+                                 f"k = {-2 - status} (t = {(-2 - status) * dt:.3f} s)")
+    wall = time.perf_counter() - wall0
+    arrays = {}
+    j = 0
+    for key, (c_, shape) in spec.items():
+        arrays[key] = L[:, j:j + len(c_)].reshape((n, *shape)).copy()
+        j += len(c_)
     m = compute_metrics(arrays["t"], arrays["a_n"], arrays["p_n"], arrays["q_sp"], arrays["f_T_n"],
                         arrays["xi"], pp.arm)
     record = dict(case=sc.name, controller=controller, alpha=float(sc.alpha), **m,
@@ -336,66 +364,3 @@ def run(case: str = "yb", controller: str = "aa", alpha: float | None = None, *,
     if not log:
         return record, None
     return record, arrays
-
-
-def _run_with_sensor(sc, pp, cp, sp, x, n, log, log_internals, progress):
-    """The loop in Python (sensor model on): the same block step functions, one call per block."""
-    dt = sc.dt
-    ss = sensor_mod.sensor_init(sp)
-    nan3 = np.full(3, np.nan)
-
-    def sense(x):
-        nonlocal ss
-        f_e_b = plant_mod.outputs(x, pp).w_e_b[:3]
-        ss, y = sensor_mod.sensor_step(ss, x, sp, f_e_b)
-        return y
-    y = sense(x)
-    ref_p = sc.reference  # the controllers' reference parameters of this scenario
-    cs = chain_mod.chain_init(cp, measure(y), reference(0.0, ref_p))
-    keep = ("t", "p_n", "q_sp", "f_T_n", "xi", "a_n")
-    T = {k: [] for k in (LOG_DOC if log else keep)}
-    extra: dict[str, list] = {}
-    wall0 = time.perf_counter()
-    every = max(1, int(round(1.0 / dt)))
-    for k in range(n):
-        t = k * dt
-        if x.t != t:  # plant.step keeps t on the k*dt grid; anything else is a bug, not drift
-            raise RuntimeError(f"plant clock {x.t!r} left the step grid at k = {k} (t = {t!r})")
-        ref = reference(t, ref_p)
-        if k > 0:
-            y = sense(x)      # step 0's measurement was taken for chain_init
-        cs, co = chain_mod.chain_step(cs, measure(y), ref, cp, dt)
-        o = plant_mod.outputs(x, pp)
-        T["t"].append(t)
-        T["p_n"].append(x.p_n)
-        T["q_sp"].append(co.q_sp)
-        T["xi"].append(x.xi)
-        T["f_T_n"].append(o.f_T_n)
-        T["a_n"].append(o.a_n)
-        if log:
-            T["v_n"].append(o.v_n)
-            T["eta"].append(o.eta)
-            T["omega_b"].append(o.omega_b)
-            T["r"].append(ref.r)
-            T["q_sp_dot"].append(co.q_sp_dot)
-            T["w_hat"].append(co.w_hat)
-            T["s"].append(o.s)
-            T["delta"].append(o.delta)
-            T["a_cmd"].append(co.a_cmd)
-            T["omega"].append(o.w)
-            T["omega_cmd"].append(co.w_cmd)
-            T["p_meas"].append(y.p_n)
-            T["w_meas"].append(y.w)
-            T["f_s_b"].append(nan3 if y.f_s_b is None else y.f_s_b)
-            if k == 0 and log_internals:
-                extra = {name: [] for name in _extra_fields(co)}
-            for name, buf in extra.items():
-                buf.append(np.array(getattr(co, name), dtype=float))
-        if progress is not None and k % every == 0:
-            progress(t, sc.t_end)
-        if k < n - 1:
-            x = plant_mod.step(x, co.w_cmd, pp, dt)
-    wall = time.perf_counter() - wall0
-    arrays = {k: np.array(v, dtype=float) for k, v in T.items()}
-    arrays.update({name: np.array(buf) for name, buf in extra.items()})
-    return arrays, wall

@@ -23,23 +23,29 @@ drawn every step in a fixed order (p, att, v, omega, w, f: 23 numbers) from
 ``numpy.random.default_rng(seed)``, so runs repeat bit for bit. With ``enabled: false`` the
 measurement is the true state of the same step (no draw, no copy): the default, as the paper.
 
-Numpy only; no rclpy.
+One source, compiled (:func:`sensor_kernel`, ``ftx8_control.jit``): ``sensor_step`` (the simulator
+node, one draw of 23 per step) and the fused batch loop (the same stream drawn for the whole run
+at once, ``rng.standard_normal((n, 23))``, which numpy makes equal to n draws of 23) call it.
+
+Numpy and numba only; no rclpy.
 """
 from __future__ import annotations
 
-import collections
 import dataclasses
+import math
 
 import numpy as np
 
 from ftx8_interfaces_py.config import load_section, param
-from ftx8_control.rotation import quat_mul
+from ftx8_control.jit import cached_vector, njit
 
 __all__ = ["SensorParams", "SensorState", "SensorOutputs", "load_sensor_params", "sensor_init", "sensor_step",
-           "N_DRAWS"]
+           "sensor_kernel", "params_vector", "N_DRAWS", "N_TRUTH"]
 
 #: Gaussian samples drawn per step (p 3, att 3, v 3, omega 3, w 8, f 3)
 N_DRAWS = 23
+#: values of one true (and measured) sample: p_n 3, v_b 3, omega_b 3, q 4, w 8, f 3
+N_TRUTH = 24
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,10 +70,13 @@ class SensorParams:
 
 @dataclasses.dataclass(slots=True)
 class SensorState:
-    """Noise generator and the delay line of past true samples (mutated in place by sensor_step)."""
+    """Noise generator, the delay line of past true samples (``hist``: ring buffer of L + 1 rows of
+    :data:`N_TRUTH` values) and the step count (``k``: 1-element int64 array); mutated in place by
+    sensor_step (and by the fused batch loop, which runs the same :func:`sensor_kernel`)."""
 
     rng: np.random.Generator
-    hist: collections.deque
+    hist: np.ndarray
+    k: np.ndarray
 
 
 @dataclasses.dataclass(slots=True)
@@ -90,30 +99,64 @@ def load_sensor_params(sim_yaml) -> SensorParams:
 
 
 def sensor_init(params: SensorParams) -> SensorState:
-    return SensorState(rng=np.random.default_rng(params.seed),
-                       hist=collections.deque(maxlen=params.latency_steps + 1))
+    return SensorState(rng=np.random.default_rng(params.seed), hist=np.zeros((params.latency_steps + 1, N_TRUTH)),
+                       k=np.zeros(1, dtype=np.int64))
 
 
-def sensor_step(state: SensorState, x, params: SensorParams, f_e_b=None):
+def params_vector(params: SensorParams) -> np.ndarray:
+    """The kernel's parameter vector: bias_p bias_v bias_omega bias_f (3 each), noise_p noise_att
+    noise_v noise_omega noise_w noise_f bias_w."""
+    P = params
+    return np.array([*P.bias_p, *P.bias_v, *P.bias_omega, *P.bias_f, P.noise_p, P.noise_att, P.noise_v,
+                     P.noise_omega, P.noise_w, P.noise_f, P.bias_w], dtype=float)
+
+
+@njit
+def sensor_kernel(H, kc, truth, n, P, out):
+    """One step of the model (module doc) over arrays: ``truth`` (24) = p_n v_b omega_b q w f_e_b of
+    this step (f NaN: no force sensor), ``n`` (23) this step's standard normal draws, ``P`` of
+    :func:`params_vector`; ``H`` the (L + 1, 24) delay ring and ``kc[0]`` the step count, both
+    advanced. Writes the measurement (the same 24 layout, q renormalised) into ``out``."""
+    m = H.shape[0]
+    k = kc[0]
+    H[k % m, :] = truth
+    y = H[(k - (m - 1)) % m] if k >= m - 1 else H[0]
+    kc[0] = k + 1
+    for i in range(3):
+        out[i] = y[i] + P[i] + P[12] * n[i]                       # p_n
+        out[3 + i] = y[3 + i] + P[3 + i] + P[14] * n[6 + i]       # v_b
+        out[6 + i] = y[6 + i] + P[6 + i] + P[15] * n[9 + i]       # omega_b
+        out[21 + i] = y[21 + i] + P[9 + i] + P[17] * n[20 + i]    # f_s,b
+    # q_m = q (x) [1, da], da = noise_att n_att / 2, renormalised
+    aw, ax, ay, az = y[9], y[10], y[11], y[12]
+    bx, by, bz = 0.5 * P[13] * n[3], 0.5 * P[13] * n[4], 0.5 * P[13] * n[5]
+    qw = aw - ax * bx - ay * by - az * bz
+    qx = aw * bx + ax + ay * bz - az * by
+    qy = aw * by - ax * bz + ay + az * bx
+    qz = aw * bz + ax * by - ay * bx + az
+    s = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    out[9], out[10], out[11], out[12] = qw / s, qx / s, qy / s, qz / s
+    for i in range(8):
+        out[13 + i] = max(0.0, y[13 + i] * (1.0 + P[18]) + P[16] * n[12 + i])   # w
+    return out
+
+
+def sensor_step(state: SensorState, x, params: SensorParams, f_e_b=None, draws=None):
     """Measurement of plant state ``x`` (a ``plant.PlantState``) at its step (module doc).
 
     ``f_e_b`` (3, N, F_b): the true external force on the vehicle for the force sensor (``None``:
     no force sensor output). Call once per step, in step order (the delay line and the noise
-    stream advance by one). Returns ``(state, SensorOutputs)``; the true state is not modified.
+    stream advance by one). ``draws`` (23): this step's normal draws when the caller drew the stream
+    ahead (the batch runner); ``None`` draws them from ``state.rng``. Returns ``(state,
+    SensorOutputs)``; the true state is not modified.
     """
     if not params.enabled:
         return state, SensorOutputs(x.t, x.p_n, x.v_b, x.omega_b, x.q, x.w, None)
-    f_true = None if f_e_b is None else np.array(f_e_b, dtype=float)
-    state.hist.append((x.p_n, x.v_b, x.omega_b, x.q, x.w, f_true))
-    p, v, om, q, w, f = state.hist[0]
-    n = state.rng.standard_normal(N_DRAWS)
-    P = params
-    p_m = p + np.asarray(P.bias_p) + P.noise_p * n[0:3]
-    da = 0.5 * P.noise_att * n[3:6]
-    q_m = quat_mul(q, np.array([1.0, da[0], da[1], da[2]]))
-    q_m = q_m / np.linalg.norm(q_m)
-    v_m = v + np.asarray(P.bias_v) + P.noise_v * n[6:9]
-    om_m = om + np.asarray(P.bias_omega) + P.noise_omega * n[9:12]
-    w_m = np.maximum(0.0, w * (1.0 + P.bias_w) + P.noise_w * n[12:20])
-    f_m = None if f is None else f + np.asarray(P.bias_f) + P.noise_f * n[20:23]
-    return state, SensorOutputs(x.t, p_m, v_m, om_m, q_m, w_m, f_m)
+    truth = np.empty(N_TRUTH)
+    truth[0:3], truth[3:6], truth[6:9], truth[9:13], truth[13:21] = x.p_n, x.v_b, x.omega_b, x.q, x.w
+    truth[21:24] = np.nan if f_e_b is None else f_e_b
+    n = state.rng.standard_normal(N_DRAWS) if draws is None else np.asarray(draws, dtype=float)
+    out = sensor_kernel(state.hist, state.k, truth, n,
+                        cached_vector(params, params_vector), np.empty(N_TRUTH))
+    return state, SensorOutputs(x.t, out[0:3], out[3:6], out[6:9], out[9:13], out[13:21],
+                                None if f_e_b is None else out[21:24])

@@ -110,6 +110,7 @@ class SimNode(RecordableNode, Node):
         self.sensor = sensor   # the batch runner's sensor model (ftx8_sim.sensor), same call per step
         self.sensor_params = self.make_sensor_params()
         declare_readonly(self, "sensor", self.sensor_params)
+        sensor.sensor_step(sensor.sensor_init(self.sensor_params), self.x, self.sensor_params)  # discarded: loads it
         self.sensor_state = sensor.sensor_init(self.sensor_params)
         self.y, self.y_k = None, -1
         self.k = 0
