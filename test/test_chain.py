@@ -194,8 +194,8 @@ def _moving_meas(k, w_h):
 
 @pytest.mark.parametrize("ctrl", ["fa", "aa"])
 def test_chain_outputs_are_the_block_outputs(ctrl):
-    """chain_step builds ChainOutputs positionally (speed): every field must be the block output of
-    the same name, checked against the blocks called by hand in the data-flow order."""
+    """chain_step's ChainOutputs reads the block outputs by name: every field must be the block output
+    of the same name, checked against the blocks called by hand in the data-flow order."""
     from ftx8_control.admittance import AdmittanceInputs, aa_step, fa_step
     from ftx8_control.attitude import AttitudeInputs, attitude_step
     from ftx8_control.observer import ObserverInputs, observer_step
@@ -227,7 +227,7 @@ def test_chain_outputs_are_the_block_outputs(ctrl):
         expect[name] = getattr(a, name)
     for name in ("K_x", "K_r", "Theta", "K_d", "e_p", "V_p"):
         expect[name] = getattr(p, name)
-    assert set(expect) == {f.name for f in dataclasses.fields(co)}
+    assert set(expect) == set(co.FIELDS)
     for name, val in expect.items():
         assert np.array_equal(np.asarray(getattr(co, name)), np.asarray(val), equal_nan=True), name
     # the fields are distinct signals here, so a swapped pair of equal shape would have been seen
@@ -245,13 +245,17 @@ def test_outputs_and_states_are_not_overwritten_by_later_steps(ctrl):
     st = chain_init(P, _moving_meas(0, w_h), ref, DT)
 
     def snapshot(obj):
+        """Every array a caller can read: dataclass fields, the named views of flat states and
+        outputs (ftx8_control.flat), the names of ChainOutputs."""
+        names = (list(obj.FIELDS) if hasattr(obj, "FIELDS") else
+                 [f.name for f in dataclasses.fields(obj)] + list(getattr(type(obj), "LAYOUT", ())))
         out = {}
-        for f in dataclasses.fields(obj):
-            v = getattr(obj, f.name)
+        for name in names:
+            v = getattr(obj, name)
             if isinstance(v, np.ndarray):
-                out[f.name] = (v, v.copy())
+                out[name] = (v, v.copy())
             elif dataclasses.is_dataclass(v) and not isinstance(v, type):
-                out.update({f"{f.name}.{k}": x for k, x in snapshot(v).items()})
+                out.update({f"{name}.{k}": x for k, x in snapshot(v).items()})
         return out
 
     kept = []

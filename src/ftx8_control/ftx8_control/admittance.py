@@ -44,6 +44,7 @@ import numpy as np
 from ftx8_interfaces_py.config import ConfigError, param
 
 from .checks import check_finite
+from .flat import flat_fields, pack
 from .jit import cached_vector, njit
 from .mrac import ProjBox, inner_band, lyap, proj_step, second_order_zoh, sigma_and_quad
 
@@ -123,41 +124,27 @@ class AdmittanceInputs:
     w_hat: np.ndarray
 
 
+@flat_fields([("q_sp", (4,)), ("q_sp_dot", (4,)), ("q_sp_ddot", (4,)), ("K_q1", (4,)), ("K_q2", (4,)),
+              ("K_qr", (4,)), ("K_qd", (4,)), ("a1", (4,)), ("a0", (4,)), ("b", (4,)), ("M_hat", (4,)),
+              ("C_hat", (4,)), ("K_hat", (4,)), ("e_m", (4, 2)), ("V_m", (4,)), ("V_c", (4,))])
 @dataclasses.dataclass(slots=True)
 class AdmittanceOutputs:
-    """q_sp, q_sp_dot, q_sp_ddot (4) and, for AA, the adapted internals (NaN for FA)."""
+    """q_sp, q_sp_dot, q_sp_ddot (4) and the adapted internals K_q1, K_q2, K_qr, K_qd, a1, a0, b,
+    M_hat, C_hat, K_hat (4 each), e_m (4, 2), V_m, V_c (4 each): views of ``S`` (68); for FA the
+    MRAC gains, e_m, V_m and V_c are NaN and a1, a0, b, M_hat, C_hat, K_hat the fixed values."""
 
-    q_sp: np.ndarray
-    q_sp_dot: np.ndarray
-    q_sp_ddot: np.ndarray
-    K_q1: np.ndarray
-    K_q2: np.ndarray
-    K_qr: np.ndarray
-    K_qd: np.ndarray
-    a1: np.ndarray
-    a0: np.ndarray
-    b: np.ndarray
-    M_hat: np.ndarray
-    C_hat: np.ndarray
-    K_hat: np.ndarray
-    e_m: np.ndarray     # (4, 2)
-    V_m: np.ndarray     # (4,)
-    V_c: np.ndarray     # (4,)
+    S: np.ndarray
 
 
 def _check_inputs(block, inp: AdmittanceInputs):
     check_finite(block, r=inp.r, r_dot=inp.r_dot, r_ddot=inp.r_ddot, w_hat=inp.w_hat)
 
 
-_NAN4 = np.full(4, np.nan)
-_NAN42 = np.full((4, 2), np.nan)
-
-
 # ------------------------------------------------------------------------------------------- FA
+@flat_fields([("e", (4,)), ("e_dot", (4,))])
 @dataclasses.dataclass(slots=True)
 class FAState:
-    e: np.ndarray        # e^c = q_sp - r (4)
-    e_dot: np.ndarray    # e^c' (4)
+    S: np.ndarray        # e = e^c = q_sp - r (4), e_dot = e^c' (4)
     Phi: np.ndarray      # (4, 2, 2) exact ZOH
     Gam: np.ndarray      # (4, 2), input f / M
     M: np.ndarray
@@ -172,17 +159,19 @@ def fa_init(params: FAParams, dt: float) -> FAState:
     """FA filter at rest (q_sp = r), with its exact ZOH discretisation for step dt."""
     M, C, K, w = fa_gains(params)
     Phi, Gam = second_order_zoh(w, np.array(params.zeta, float), dt)
-    st = FAState(e=np.zeros(4), e_dot=np.zeros(4), Phi=Phi, Gam=Gam / M[:, None], M=M, C=C, K=K)
+    st = FAState(S=np.zeros(8), Phi=Phi, Gam=Gam / M[:, None], M=M, C=C, K=K)
     st.fast = _fa_fast(st)
     return st
 
 
 @njit
-def fa_kernel(rows, e, e_dot, r, r_dot, r_ddot, f_hat, out):
-    """Eq. (5) per channel over arrays, into ``out`` (20): q_sp, q_sp', q_sp'' at t_k, then the
-    filter state e, e' at t_{k+1}: ``e+ = Phi00 e + Phi01 e' + Gam0 f``, ``e'+ = Phi10 e + Phi11 e' +
-    Gam1 f``, ``e'' = (f - C e' - K e) / M``. ``rows`` (4, 9): Phi00 Phi01 Phi10 Phi11 Gam0 Gam1 M C K.
-    Returns False (``out`` untouched) when an input is not finite."""
+def fa_kernel(rows, S, r, r_dot, r_ddot, f_hat, extra, out):
+    """Eq. (5) per channel over arrays, into ``out`` (76): the filter state e, e' at t_{k+1} (the 8
+    values of ``FAState.S``): ``e+ = Phi00 e + Phi01 e' + Gam0 f``, ``e'+ = Phi10 e + Phi11 e' + Gam1
+    f``, then the outputs (``AdmittanceOutputs.S``): q_sp, q_sp', q_sp'' at t_k with ``e'' = (f - C
+    e' - K e) / M``, then ``extra`` (56, the constant internals). ``S`` = [e, e'] at t_k; ``rows``
+    (4, 9): Phi00 Phi01 Phi10 Phi11 Gam0 Gam1 M C K. Returns False (``out`` untouched) when an input
+    is not finite."""
     tot = 0.0
     for i in range(4):
         tot += r[i] + r_dot[i] + r_ddot[i] + f_hat[i]
@@ -191,12 +180,13 @@ def fa_kernel(rows, e, e_dot, r, r_dot, r_ddot, f_hat, out):
     for i in range(4):
         P00, P01, P10, P11, G0, G1, M, C, K = (rows[i, 0], rows[i, 1], rows[i, 2], rows[i, 3], rows[i, 4],
                                                rows[i, 5], rows[i, 6], rows[i, 7], rows[i, 8])
-        ei, edi, f = e[i], e_dot[i], f_hat[i]
-        out[i] = r[i] + ei
-        out[4 + i] = r_dot[i] + edi
-        out[8 + i] = r_ddot[i] + (f - C * edi - K * ei) / M
-        out[12 + i] = P00 * ei + P01 * edi + G0 * f
-        out[16 + i] = P10 * ei + P11 * edi + G1 * f
+        ei, edi, f = S[i], S[4 + i], f_hat[i]
+        out[i] = P00 * ei + P01 * edi + G0 * f
+        out[4 + i] = P10 * ei + P11 * edi + G1 * f
+        out[8 + i] = r[i] + ei
+        out[12 + i] = r_dot[i] + edi
+        out[16 + i] = r_ddot[i] + (f - C * edi - K * ei) / M
+    out[20:76] = extra
     return True
 
 
@@ -208,26 +198,25 @@ def fa_step(state: FAState, inputs: AdmittanceInputs, params: FAParams, dt: floa
     k = state.fast
     if k is None:
         k = _fa_fast(state)
-    rows, a1, a0, b = k
-    ob = np.empty(20)
-    if not fa_kernel(rows, state.e, state.e_dot, inputs.r, inputs.r_dot, inputs.r_ddot, inputs.w_hat, ob):
+    ob = np.empty(76)
+    if not fa_kernel(k[0], state.S, inputs.r, inputs.r_dot, inputs.r_ddot, inputs.w_hat, k[1], ob):
         _check_inputs("fa_admittance", inputs)
-    # FAState(e, e_dot, Phi, Gam, M, C, K, fast)
-    new = FAState(ob[12:16], ob[16:20], state.Phi, state.Gam, state.M, state.C, state.K, k)
-    # AdmittanceOutputs(q_sp, q_sp_dot, q_sp_ddot, K_q1, K_q2, K_qr, K_qd, a1, a0, b, M_hat, C_hat,
-    # K_hat, e_m, V_m, V_c); a1, a0, b are constant arrays shared between steps, as M_hat, C_hat,
-    # K_hat always were
-    res = AdmittanceOutputs(ob[0:4], ob[4:8], ob[8:12], _NAN4, _NAN4, _NAN4, _NAN4, a1, a0, b, state.M,
-                            state.C, state.K, _NAN42, _NAN4, _NAN4)
-    return new, res
+    # FAState(S, Phi, Gam, M, C, K, fast)
+    return (FAState(ob[0:8], state.Phi, state.Gam, state.M, state.C, state.K, k),
+            AdmittanceOutputs(ob[8:76]))
 
 
 def _fa_fast(state: FAState):
-    """(rows (4, 9), a1 = C/M, a0 = K/M, b = 1/M): the constants of :func:`fa_kernel`."""
+    """(rows (4, 9), extra (56)): the constants of :func:`fa_kernel`; extra = the internals of
+    ``AdmittanceOutputs`` from K_q1 on: NaN for the MRAC gains, a1 = C/M, a0 = K/M, b = 1/M, M, C,
+    K, NaN for e_m, V_m, V_c."""
     P, G = state.Phi, state.Gam
     rows = np.array([[P[i, 0, 0], P[i, 0, 1], P[i, 1, 0], P[i, 1, 1], G[i, 0], G[i, 1], state.M[i],
                       state.C[i], state.K[i]] for i in range(len(state.M))], float)
-    return rows, state.C / state.M, state.K / state.M, 1.0 / state.M
+    nan = np.full(16, np.nan)
+    extra = np.concatenate([nan, state.C / state.M, state.K / state.M, 1.0 / state.M, state.M, state.C,
+                            state.K, nan])
+    return rows, extra
 
 
 # ------------------------------------------------------------------------------------------- AA
@@ -252,17 +241,16 @@ class _AAConsts:
     fast: object = None    # _FastAA: the arrays aa_kernel takes
 
 
+@flat_fields([("origin", (4,)), ("x1", (4,)), ("x2", (4,)), ("xr1", (4,)), ("xr2", (4,)), ("xm1", (4,)),
+              ("xm2", (4,)), ("theta", (7, 4))])
 @dataclasses.dataclass(slots=True)
 class AAState:
+    """One flat vector ``S`` (56) viewed as origin = r(0) (task-relative coordinates), x1 = q_sp -
+    origin, x2 = q_sp', xr1, xr2 (reference model state), xm1, xm2 (compliance reference model
+    state), 4 each, and theta (7, 4): the adapted K1, K2, Kr, Kd, a1, a0, b per channel."""
+
     consts: _AAConsts
-    origin: np.ndarray     # r(0): task-relative coordinates
-    x1: np.ndarray         # q_sp - origin
-    x2: np.ndarray         # q_sp'
-    xr1: np.ndarray        # reference model state
-    xr2: np.ndarray
-    xm1: np.ndarray        # compliance reference model state
-    xm2: np.ndarray
-    theta: np.ndarray      # (7, 4) adapted K1, K2, Kr, Kd, a1, a0, b per channel
+    S: np.ndarray
 
     K1 = property(lambda s: s.theta[0])
     K2 = property(lambda s: s.theta[1])
@@ -340,9 +328,8 @@ def aa_init(params: AAParams, fa: FAParams, r0, r_dot0, dt: float) -> AAState:
         if np.any(val < lo[name]) or np.any(val > hi[name]):
             raise ConfigError(f"aa: ideal {name} = {val.tolist()} outside {name}_bounds")
     z = np.zeros(4)
-    return AAState(consts=c, origin=r0.copy(), x1=z.copy(), x2=r_dot0.copy(), xr1=z.copy(),
-                   xr2=r_dot0.copy(), xm1=z.copy(), xm2=z.copy(),
-                   theta=np.array([K1, K2, Kr, Kd, a1, a0, b]))
+    return AAState(c, pack(AAState, origin=r0, x1=z, x2=r_dot0, xr1=z, xr2=r_dot0, xm1=z, xm2=z,
+                           theta=np.array([K1, K2, Kr, Kd, a1, a0, b])))
 
 
 def _aa_gains(p: AAParams) -> np.ndarray:
@@ -350,12 +337,13 @@ def _aa_gains(p: AAParams) -> np.ndarray:
 
 
 @njit
-def aa_kernel(rows, bands, G, origin, x1, x2, xr1, xr2, xm1, xm2, theta, r, r_dot, r_ddot, f_hat, dt, out):
-    """One AA sample over arrays (module doc), into ``out`` (120): the new state x1, x2, xr1, xr2,
-    xm1, xm2 (4 each), theta (7 x 4, row-major) at 0..51, then the outputs at t_k: q_sp, q_sp',
-    q_sp'' (4 each), theta (28, the gains used), M_hat, C_hat, K_hat (4 each), e_m (4 x 2), V_m, V_c.
-    ``G`` = the seven adaptation gains Gamma_1, Gamma_2, Gamma_r, Gamma_d, Gamma_a1, Gamma_a0,
-    Gamma_b. Returns False (``out`` untouched) when an input is not finite."""
+def aa_kernel(rows, bands, G, S, r, r_dot, r_ddot, f_hat, dt, out):
+    """One AA sample over arrays (module doc), into ``out`` (124): the new state (the 56 values of
+    ``AAState.S``: origin, x1, x2, xr1, xr2, xm1, xm2 (4 each), theta (7 x 4, row-major)), then the
+    outputs at t_k (``AdmittanceOutputs.S``, 68): q_sp, q_sp', q_sp'' (4 each), theta (28, the gains
+    used), M_hat, C_hat, K_hat (4 each), e_m (4 x 2), V_m, V_c. ``S`` the state at t_k; ``G`` = the
+    seven adaptation gains Gamma_1, Gamma_2, Gamma_r, Gamma_d, Gamma_a1, Gamma_a0, Gamma_b. Returns
+    False (``out`` untouched) when an input is not finite."""
     tot = 0.0
     for i in range(4):
         tot += r[i] + r_dot[i] + r_ddot[i] + f_hat[i]
@@ -363,7 +351,11 @@ def aa_kernel(rows, bands, G, origin, x1, x2, xr1, xr2, xm1, xm2, theta, r, r_do
         return False
     G1, G2, Gr_, Gd, Ga1, Ga0, Gb = G[0], G[1], G[2], G[3], G[4], G[5], G[6]
     iG1, iG2, iGr, iGd = 1.0 / G1, 1.0 / G2, 1.0 / Gr_, 1.0 / Gd
+    origin, x1, x2, xr1, xr2, xm1, xm2 = S[0:4], S[4:8], S[8:12], S[12:16], S[16:20], S[20:24], S[24:28]
+    theta = S[28:56].reshape((7, 4))
+    o = out[4:]           # after the origin: the layout of the new state and outputs from x1 on
     for i in range(4):
+        out[i] = origin[i]
         w, zeta, P00, P01, P11, Pc00, Pc01, Pc11 = (rows[i, 0], rows[i, 1], rows[i, 2], rows[i, 3], rows[i, 4],
                                                     rows[i, 5], rows[i, 6], rows[i, 7])
         F00, F01, F10, F11, R0, R1, U0, U1 = (rows[i, 8], rows[i, 9], rows[i, 10], rows[i, 11], rows[i, 12],
@@ -397,32 +389,32 @@ def aa_kernel(rows, bands, G, origin, x1, x2, xr1, xr2, xm1, xm2, theta, r, r_do
         d1 = K1 - (K_hat - M_hat * w2)
         d2 = K2 - (C_hat - tzw * M_hat)
         d3 = Kr - M_hat * w2
-        out[112 + i] = V_e + d1 * d1 * iG1 + d2 * d2 * iG2 + d3 * d3 * iGr + Kd * Kd * iGd
+        o[112 + i] = V_e + d1 * d1 * iG1 + d2 * d2 * iG2 + d3 * d3 * iGr + Kd * Kd * iGd
         if Ga1 > 0.0:
             vc += (a1 - a1s) * (a1 - a1s) / Ga1
         if Ga0 > 0.0:
             vc += (a0 - a0s) * (a0 - a0s) / Ga0
         if Gb > 0.0:
             vc += (b - bs) * (b - bs) / Gb
-        out[116 + i] = vc
+        o[116 + i] = vc
         # advance: filter around the reference model, both reference models exactly
-        out[i] = F00 * q + F01 * qd + R0 * rr + U0 * delta
-        out[4 + i] = F10 * q + F11 * qd + R1 * rr + U1 * delta
-        out[8 + i] = F00 * xr1[i] + F01 * xr2[i] + R0 * rr
-        out[12 + i] = F10 * xr1[i] + F11 * xr2[i] + R1 * rr
-        out[16 + i] = C00 * xm1[i] + C01 * xm2[i] + M0 * f
-        out[20 + i] = C10 * xm1[i] + C11 * xm2[i] + M1 * f
-        out[52 + i] = q + oi
-        out[56 + i] = qd
-        out[60 + i] = qdd
-        out[92 + i], out[96 + i], out[100 + i] = M_hat, C_hat, K_hat
-        out[104 + 2 * i], out[105 + 2 * i] = e1, e2
+        o[i] = F00 * q + F01 * qd + R0 * rr + U0 * delta
+        o[4 + i] = F10 * q + F11 * qd + R1 * rr + U1 * delta
+        o[8 + i] = F00 * xr1[i] + F01 * xr2[i] + R0 * rr
+        o[12 + i] = F10 * xr1[i] + F11 * xr2[i] + R1 * rr
+        o[16 + i] = C00 * xm1[i] + C01 * xm2[i] + M0 * f
+        o[20 + i] = C10 * xm1[i] + C11 * xm2[i] + M1 * f
+        o[52 + i] = q + oi
+        o[56 + i] = qd
+        o[60 + i] = qdd
+        o[92 + i], o[96 + i], o[100 + i] = M_hat, C_hat, K_hat
+        o[104 + 2 * i], o[105 + 2 * i] = e1, e2
         # adaptive laws (module doc): one forward Euler step through Proj each, then the clamp
         rates = ((-G1) * q * sigma, (-G2) * qd * sigma, (-Gr_) * rr * sigma, Gd * sigma,
                  Ga1 * ecd * sigma_c, Ga0 * ec * sigma_c, (-Gb) * f * sigma_c)
         for j in range(7):
-            out[64 + 4 * j + i] = theta[j, i]
-            out[24 + 4 * j + i] = proj_step(theta[j, i], rates[j], bands[i, j, 0], bands[i, j, 1], bands[i, j, 2],
+            o[64 + 4 * j + i] = theta[j, i]
+            o[24 + 4 * j + i] = proj_step(theta[j, i], rates[j], bands[i, j, 0], bands[i, j, 1], bands[i, j, 2],
                                             bands[i, j, 3], bands[i, j, 4], bands[i, j, 5], bands[i, j, 6], dt)
     return True
 
@@ -434,19 +426,9 @@ def aa_step(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: floa
     step (never shared with another step).
     """
     c = state.consts
-    s = state
     k = c.fast
-    nb = np.empty(120)
-    if not aa_kernel(k.rows, k.bands, cached_vector(params, _aa_gains), s.origin, s.x1, s.x2, s.xr1, s.xr2,
-                     s.xm1, s.xm2, s.theta, inputs.r, inputs.r_dot, inputs.r_ddot, inputs.w_hat, float(dt), nb):
+    nb = np.empty(124)
+    if not aa_kernel(k.rows, k.bands, cached_vector(params, _aa_gains), state.S, inputs.r, inputs.r_dot,
+                     inputs.r_ddot, inputs.w_hat, float(dt), nb):
         _check_inputs("aa_admittance", inputs)
-    # AAState(consts, origin, x1, x2, xr1, xr2, xm1, xm2, theta)
-    new = AAState(c, s.origin, nb[0:4], nb[4:8], nb[8:12], nb[12:16], nb[16:20], nb[20:24],
-                  nb[24:52].reshape(7, 4))
-    T = nb[64:92].reshape(7, 4)             # outputs: the gains used at t_k
-    # AdmittanceOutputs(q_sp, q_sp_dot, q_sp_ddot, K_q1, K_q2, K_qr, K_qd, a1, a0, b, M_hat, C_hat,
-    # K_hat, e_m, V_m, V_c)
-    res = AdmittanceOutputs(nb[52:56], nb[56:60], nb[60:64], T[0], T[1], T[2], T[3], T[4], T[5], T[6],
-                            nb[92:96], nb[96:100], nb[100:104], nb[104:112].reshape(4, 2), nb[112:116],
-                            nb[116:120])
-    return new, res
+    return AAState(c, nb[0:56]), AdmittanceOutputs(nb[56:124])

@@ -25,6 +25,7 @@ import math
 import numpy as np
 
 from ftx8_interfaces_py.config import param
+from .flat import flat_fields
 from .jit import njit
 from .vehicle import VehicleParams
 
@@ -53,14 +54,18 @@ class AllocationState:
     f_min: float
     f_max: float
     k_f: float
+    AL: np.ndarray = None  # [f_min, f_max, k_f]: what the attitude kernel takes
 
 
+@flat_fields([("f_r_cmd", (8,)), ("w_cmd", (8,)), ("u_b_alloc", (6,)), ("sat", ())])
 @dataclasses.dataclass(slots=True)
 class AllocationOutputs:
-    f_r_cmd: np.ndarray    # (8,) N
-    w_cmd: np.ndarray      # (8,) rad/s
-    u_b_alloc: np.ndarray  # (6,) Lambda f_r_cmd: the wrench actually requested of the rotors
-    saturated: bool
+    """Views of ``S`` (23): f_r_cmd (8, N), w_cmd (8, rad/s), u_b_alloc (6): Lambda f_r_cmd, the
+    wrench actually requested of the rotors; saturated: the bounded least-squares fallback ran."""
+
+    S: np.ndarray
+
+    saturated = property(lambda s: bool(s.S[22]))
 
 
 def allocation_init(params: AllocationParams, vehicle: VehicleParams, *, Lam: np.ndarray) -> AllocationState:
@@ -69,7 +74,8 @@ def allocation_init(params: AllocationParams, vehicle: VehicleParams, *, Lam: np
     W = np.array(params.weights, float)
     return AllocationState(Lam=Lam, Lam_pinv=np.ascontiguousarray(np.linalg.pinv(Lam)),
                            WLam=np.ascontiguousarray(W[:, None] * Lam), W=W,
-                           f_min=vehicle.f_min, f_max=vehicle.f_max, k_f=vehicle.k_f)
+                           f_min=vehicle.f_min, f_max=vehicle.f_max, k_f=vehicle.k_f,
+                           AL=np.array([vehicle.f_min, vehicle.f_max, vehicle.k_f], float))
 
 
 @njit
@@ -242,5 +248,4 @@ def allocation_step(state: AllocationState, u_b_cmd: np.ndarray, params: Allocat
     s = state
     if not allocation_kernel(s.Lam, s.Lam_pinv, s.WLam, s.W, s.f_min, s.f_max, s.k_f, params.tol, u, out):
         check_finite("allocation", u_b_cmd=u)
-    # AllocationOutputs(f_r_cmd, w_cmd, u_b_alloc, saturated)
-    return state, AllocationOutputs(out[0:8], out[8:16], out[16:22], bool(out[22]))
+    return state, AllocationOutputs(out)

@@ -26,10 +26,11 @@ import numpy as np
 
 from ftx8_interfaces_py.config import param
 from ftx8_interfaces_py.quaternion import yaw_from_xyzw
-from .jit import njit
+from .flat import flat_fields, pack
+from .jit import cached_vector, njit
 from .vehicle import VehicleParams
 
-from .allocation import AllocationOutputs, AllocationParams, AllocationState, allocation_init, allocation_step
+from .allocation import AllocationOutputs, AllocationParams, AllocationState, allocation_init, allocation_kernel
 from .checks import check_finite
 
 __all__ = ["AttitudeParams", "AttitudeInputs", "AttitudeState", "AttitudeOutputs", "attitude_init",
@@ -67,22 +68,29 @@ class _AttConsts:
     J: np.ndarray
     Jl: tuple
     gains: np.ndarray   # (3, 6) per axis: att_P, rate_P, rate_I, rate_D, rate_int_limit, rate_max
+    C: np.ndarray       # [m, g, J (3)]: what the kernel takes
 
 
+@flat_fields([("integ", (3,)), ("omega_prev", (3,)), ("omega_dot_f", (3,))])
 @dataclasses.dataclass(slots=True)
 class AttitudeState:
+    """``S`` (9) viewed as integ (the rate integral term, 3, rad/s^2), omega_prev (the previous
+    measured rate, 3) and omega_dot_f (its filtered derivative, 3); ``alloc`` the allocator."""
+
     consts: _AttConsts
     alloc: AllocationState
-    integ: np.ndarray       # integral term (3), rad/s^2
-    omega_prev: np.ndarray
-    omega_dot_f: np.ndarray
+    S: np.ndarray
 
 
+@flat_fields([("u_b_cmd", (6,)), ("omega_sp", (3,))])
 @dataclasses.dataclass(slots=True)
 class AttitudeOutputs:
-    u_b_cmd: np.ndarray     # (6,) requested wrench
-    omega_sp: np.ndarray    # (3,)
-    alloc: AllocationOutputs
+    """Views of ``S`` (32): u_b_cmd (6, the requested wrench), omega_sp (3), then the allocation's
+    outputs (``alloc``: :class:`.allocation.AllocationOutputs` over S[9:32])."""
+
+    S: np.ndarray
+
+    alloc = property(lambda s: AllocationOutputs(s.S[9:32]))
 
 
 def attitude_init(params: AttitudeParams, vehicle: VehicleParams, omega_b0, *, Lam: np.ndarray) -> AttitudeState:
@@ -90,26 +98,37 @@ def attitude_init(params: AttitudeParams, vehicle: VehicleParams, omega_b0, *, L
     check_finite("attitude_init", omega_b0=omega_b0)
     c = _AttConsts(mass=vehicle.mass, g=vehicle.g, J=np.array(vehicle.J), Jl=tuple(vehicle.J),
                    gains=np.array([params.att_P, params.rate_P, params.rate_I, params.rate_D,
-                                   params.rate_int_limit, params.rate_max], float).T.copy())
-    return AttitudeState(consts=c, alloc=allocation_init(params.allocation, vehicle, Lam=Lam),
-                         integ=np.zeros(3), omega_prev=np.array(omega_b0, float),
-                         omega_dot_f=np.zeros(3))
+                                   params.rate_int_limit, params.rate_max], float).T.copy(),
+                   C=np.array([vehicle.mass, vehicle.g, *vehicle.J], float))
+    return AttitudeState(c, allocation_init(params.allocation, vehicle, Lam=Lam),
+                         pack(AttitudeState, integ=np.zeros(3), omega_prev=omega_b0, omega_dot_f=np.zeros(3)))
 
 
 _yaw_from_xyzw = njit(yaw_from_xyzw)
 
 
+def _params_vector(p: AttitudeParams) -> np.ndarray:
+    return np.array([p.d_filter_tau, p.allocation.tol], float)
+
+
 @njit
-def attitude_kernel(m, g, J, gains, d_tau, integ, omega_prev, omega_dot_f, a_cmd, psi_sp, q, omega_b, dt, out):
-    """Body wrench from (a_cmd, psi_sp) (module doc) into ``out`` (18): u_b_cmd (6), omega_sp,
-    then the new integ, omega_prev, omega_dot_f (3 each). ``gains`` (3, 6) per axis: att_P, rate_P,
-    rate_I, rate_D, rate_int_limit, rate_max; ``d_tau`` the D filter's time constant. Returns False
-    (``out`` untouched) when an input is not finite."""
+def attitude_kernel(C, P, gains, Lam, Lam_pinv, WLam, W, AL, S, a_cmd, psi_sp, q, omega_b, dt, out):
+    """Body wrench from (a_cmd, psi_sp) (module doc), then its allocation, into ``out`` (41): the
+    new state (the 9 values of ``AttitudeState.S``: integ, omega_prev, omega_dot_f), then the
+    outputs (``AttitudeOutputs.S``): u_b_cmd (6), omega_sp (3), and the allocation's 23
+    (:func:`.allocation.allocation_kernel`: f_r_cmd, w_cmd, u_b_alloc, saturated). ``C`` = [m, g,
+    J (3)]; ``P`` = [d_filter_tau, allocation tol]; ``gains`` (3, 6) per axis: att_P, rate_P,
+    rate_I, rate_D, rate_int_limit, rate_max; the allocator's Lam, Lam_pinv, WLam, W and ``AL`` =
+    [f_min, f_max, k_f]; ``S`` the state. Returns False (``out`` untouched) when an input is not
+    finite."""
     tot = psi_sp + q[0] + q[1] + q[2] + q[3]
     for i in range(3):
         tot += omega_b[i] + a_cmd[i]
     if not math.isfinite(tot):
         return False
+    m, g, d_tau = C[0], C[1], P[0]
+    J = C[2:5]
+    integ, omega_prev, omega_dot_f = S[0:3], S[3:6], S[6:9]
     w, x, y, z = q[0], q[1], q[2], q[3]
     # level frame with the current heading: R_level = Rz(psi), psi the ZYX yaw of q (the one
     # yaw-from-quaternion, ftx8_interfaces_py.quaternion, compiled in)
@@ -123,9 +142,9 @@ def attitude_kernel(m, g, J, gains, d_tau, integ, omega_prev, omega_dot_f, a_cmd
     ev = (-x * ch - y * sh, x * sh - y * ch, w * sh - z * ch)
     kf = dt / (d_tau + dt)
     # body force f_b,cmd = m R_z(psi)^T (a_cmd - g z_n)
-    out[0] = m * (cp * ax + sp * ay)
-    out[1] = m * (-sp * ax + cp * ay)
-    out[2] = m * az
+    out[9] = m * (cp * ax + sp * ay)
+    out[10] = m * (-sp * ax + cp * ay)
+    out[11] = m * az
     om = omega_b
     Jw = (J[0] * om[0], J[1] * om[1], J[2] * om[2])
     wxJw = (om[1] * Jw[2] - om[2] * Jw[1], om[2] * Jw[0] - om[0] * Jw[2], om[0] * Jw[1] - om[1] * Jw[0])
@@ -134,32 +153,32 @@ def attitude_kernel(m, g, J, gains, d_tau, integ, omega_prev, omega_dot_f, a_cmd
         # attitude P: w_sp = 2 K_att sgn(q_e,w) vec(q_e), clamped
         wsp = sgn * kp_att * ev[i]
         wsp = -rmax if wsp < -rmax else (rmax if wsp > rmax else wsp)
-        out[6 + i] = wsp
+        out[15 + i] = wsp
         # rate PID: m_b = J (K_p e + K_i int e - K_d w'_f) + w x J w
         e = wsp - om[i]
         v = integ[i] + dt * ki * e
         I = -lim if v < -lim else (lim if v > lim else v)
         wdf = omega_dot_f[i] + kf * ((om[i] - omega_prev[i]) / dt - omega_dot_f[i])
-        out[9 + i] = I
-        out[12 + i] = om[i]
-        out[15 + i] = wdf
-        out[3 + i] = J[i] * (kp * e + I - kd * wdf) + wxJw[i]
-    return True
+        out[i] = I
+        out[3 + i] = om[i]
+        out[6 + i] = wdf
+        out[12 + i] = J[i] * (kp * e + I - kd * wdf) + wxJw[i]
+    return allocation_kernel(Lam, Lam_pinv, WLam, W, AL[0], AL[1], AL[2], P[1], out[9:15], out[18:41])
 
 
 def attitude_step(state: AttitudeState, inputs: AttitudeInputs, params: AttitudeParams, dt: float):
     """Body wrench from (a_cmd, psi_sp), then allocation (module doc). Returns (state, outputs).
 
-    Compiled (:func:`attitude_kernel`, then :func:`.allocation.allocation_kernel`).
+    Compiled (:func:`attitude_kernel`, which calls :func:`.allocation.allocation_kernel`); the
+    outputs and the new state are views of one fresh array per step. The allocator is static
+    (its state is carried over unchanged).
     """
-    c, s = state.consts, state
-    buf = np.empty(18)
-    if not attitude_kernel(c.mass, c.g, c.J, c.gains, params.d_filter_tau, s.integ, s.omega_prev, s.omega_dot_f,
-                           inputs.a_cmd, float(inputs.psi_sp), inputs.q, inputs.omega_b, float(dt), buf):
+    c, al = state.consts, state.alloc
+    buf = np.empty(41)
+    if not attitude_kernel(c.C, cached_vector(params, _params_vector), c.gains, al.Lam, al.Lam_pinv, al.WLam,
+                           al.W, al.AL, state.S, inputs.a_cmd, float(inputs.psi_sp), inputs.q, inputs.omega_b,
+                           float(dt), buf):
         check_finite("attitude", a_cmd=inputs.a_cmd, psi_sp=inputs.psi_sp, q=inputs.q,
                      omega_b=inputs.omega_b)
-    u = buf[0:6]
-    alloc_state, aout = allocation_step(s.alloc, u, params.allocation, dt)
-    # AttitudeState(consts, alloc, integ, omega_prev, omega_dot_f), AttitudeOutputs(u_b_cmd, omega_sp, alloc)
-    new = AttitudeState(c, alloc_state, buf[9:12], buf[12:15], buf[15:18])
-    return new, AttitudeOutputs(u, buf[6:9], aout)
+        check_finite("allocation", u_b_cmd=buf[9:15])     # the inputs were finite: u overflowed
+    return AttitudeState(c, al, buf[0:9]), AttitudeOutputs(buf[9:41])

@@ -111,41 +111,37 @@ class ChainState:
     attitude: AttitudeState
 
 
-@dataclasses.dataclass(slots=True)
-class ChainOutputs:
-    w_hat: np.ndarray
-    q_sp: np.ndarray
-    q_sp_dot: np.ndarray
-    q_sp_ddot: np.ndarray
-    a_cmd: np.ndarray
-    psi_sp: float
-    u_b_cmd: np.ndarray
-    f_r_cmd: np.ndarray
-    w_cmd: np.ndarray
-    saturated: bool
+#: ChainOutputs' names, in order -> (the block output holding it: o observer, a admittance, p position,
+#: t attitude, l allocation; its name there)
+_CHAIN_OUT = {
+    "w_hat": ("o", "w_hat"), "q_sp": ("a", "q_sp"), "q_sp_dot": ("a", "q_sp_dot"),
+    "q_sp_ddot": ("a", "q_sp_ddot"), "a_cmd": ("p", "a_cmd"), "psi_sp": ("", "psi_sp"),
+    "u_b_cmd": ("t", "u_b_cmd"), "f_r_cmd": ("l", "f_r_cmd"), "w_cmd": ("l", "w_cmd"),
+    "saturated": ("l", "saturated"),
     # admittance internals (AA; NaN for the adaptive gains under FA)
-    K_q1: np.ndarray
-    K_q2: np.ndarray
-    K_qr: np.ndarray
-    K_qd: np.ndarray
-    a1: np.ndarray
-    a0: np.ndarray
-    b: np.ndarray
-    M_hat: np.ndarray
-    C_hat: np.ndarray
-    K_hat: np.ndarray
-    e_m: np.ndarray
-    V_m: np.ndarray
-    V_c: np.ndarray
+    **{n: ("a", n) for n in ("K_q1", "K_q2", "K_qr", "K_qd", "a1", "a0", "b", "M_hat", "C_hat", "K_hat",
+                             "e_m", "V_m", "V_c")},
     # position MRAC internals
-    K_x: np.ndarray
-    K_r: np.ndarray
-    Theta: np.ndarray
-    K_d: np.ndarray
-    e_p: np.ndarray
-    V_p: np.ndarray
-    x_ref_p: np.ndarray
-    w_hat_raw: np.ndarray
+    **{n: ("p", n) for n in ("K_x", "K_r", "Theta", "K_d", "e_p", "V_p")},
+    "x_ref_p": ("p", "x_ref"), "w_hat_raw": ("o", "w_hat_raw"),
+}
+
+
+class ChainOutputs:
+    """What one chain step produced: the block outputs (observer ``o``, admittance ``a``, position
+    ``p``, attitude ``t`` with its allocation ``l``) and psi_sp, read through the names of
+    :data:`FIELDS` (views, built when read: a step that only needs w_cmd pays for nothing else)."""
+
+    __slots__ = ("o", "a", "p", "t", "l", "psi_sp")
+    FIELDS = tuple(_CHAIN_OUT)
+
+    def __init__(self, o, a, p, t, psi_sp):
+        self.o, self.a, self.p, self.t, self.l, self.psi_sp = o, a, p, t, t.alloc, psi_sp
+
+
+for _name, (_src, _attr) in _CHAIN_OUT.items():
+    if _src:
+        setattr(ChainOutputs, _name, property(lambda s, src=_src, attr=_attr: getattr(getattr(s, src), attr)))
 
 
 def chain_init(params: ChainParams, meas0: Measurement, ref0: Reference, dt: float = 1e-3) -> ChainState:
@@ -170,7 +166,8 @@ def chain_init(params: ChainParams, meas0: Measurement, ref0: Reference, dt: flo
 def chain_step(state: ChainState, meas: Measurement, ref: Reference, params: ChainParams, dt: float):
     """observer -> admittance -> position -> attitude/allocation, one 1 ms sample.
 
-    Every dataclass is built positionally, in field order.
+    Every dataclass is built positionally, in field order; the outputs are read through
+    :class:`ChainOutputs`.
     """
     if dt != state.dt:
         raise ValueError(f"chain_step: dt = {dt} differs from the dt = {state.dt} of chain_init")
@@ -188,12 +185,5 @@ def chain_step(state: ChainState, meas: Measurement, ref: Reference, params: Cha
                            params.position, dt)
     att, t = attitude_step(state.attitude, AttitudeInputs(p.a_cmd, psi_sp, q, omega_b),
                            params.attitude, dt)
-    al = t.alloc
     # ChainState(dt, observer, admittance, position, attitude)
-    new = ChainState(dt, obs, adm, pos, att)
-    # ChainOutputs in field order: w_hat .. saturated, the admittance internals, the position ones
-    out = ChainOutputs(o.w_hat, q_sp, a.q_sp_dot, a.q_sp_ddot, p.a_cmd, psi_sp, t.u_b_cmd, al.f_r_cmd,
-                       al.w_cmd, al.saturated, a.K_q1, a.K_q2, a.K_qr, a.K_qd, a.a1, a.a0, a.b,
-                       a.M_hat, a.C_hat, a.K_hat, a.e_m, a.V_m, a.V_c, p.K_x, p.K_r, p.Theta, p.K_d,
-                       p.e_p, p.V_p, p.x_ref, o.w_hat_raw)
-    return new, out
+    return ChainState(dt, obs, adm, pos, att), ChainOutputs(o, a, p, t, psi_sp)

@@ -35,6 +35,7 @@ import math
 import numpy as np
 
 from ftx8_interfaces_py.config import ConfigError, param
+from .flat import flat_fields, pack
 from .jit import cached_vector, njit
 from .rotation import R9_from_quat
 from .rotor_model import lambda_w2
@@ -85,30 +86,26 @@ class _ObserverConsts:
     C: np.ndarray         # [m, m g, C_t, J, C_r]: what the kernel takes
 
 
+@flat_fields([("h0", (3,)), ("L0", (3,)), ("I_f", (3,)), ("I_t", (3,)), ("f_hat", (3,)), ("tau_hat", (3,)),
+              ("known_f", (3,)), ("known_t", (3,)), ("bias", (4,))])
 @dataclasses.dataclass(slots=True)
 class ObserverState:
-    """Observer integrals and estimates (float64 arrays)."""
+    """Observer integrals and estimates: one flat vector ``S`` (:mod:`.flat`) viewed as h0 = m R_0
+    v_b,0 (3), L0 = J omega_0 (3), I_f, I_t (3 each), f_hat (raw force estimate, F_n, 3), tau_hat
+    (raw moment estimate, F_b, 3), known_f (F_n), known_t (F_b): the known terms of the previous
+    sample (3 each), bias: the tare bias of [f_n, m_psi] (4)."""
 
     consts: _ObserverConsts
-    h0: np.ndarray          # m R_0 v_b,0 (3)
-    L0: np.ndarray          # J omega_0 (3)
-    I_f: np.ndarray
-    I_t: np.ndarray
-    f_hat: np.ndarray       # raw force estimate F_n (3)
-    tau_hat: np.ndarray     # raw moment estimate F_b (3)
-    known_f: np.ndarray     # known force terms of the previous sample (3, F_n)
-    known_t: np.ndarray     # known moment terms of the previous sample (3, F_b)
-    bias: np.ndarray        # tare bias of [f_n, m_psi] (4)
+    S: np.ndarray
 
 
+@flat_fields([("w_hat", (4,)), ("w_hat_raw", (4,)), ("tau_hat_b", (3,)), ("wrench_b", (6,))])
 @dataclasses.dataclass(slots=True)
 class ObserverOutputs:
-    """w_hat (4): [f_x,n f_y,n f_z,n m_psi] after the tare; raw (4) before it; f_b, m_b of the rotors."""
+    """w_hat (4): [f_x,n f_y,n f_z,n m_psi] after the tare; w_hat_raw (4) before it; tau_hat_b (3);
+    wrench_b (6): f_b, m_b of the rotors. Views of ``S``."""
 
-    w_hat: np.ndarray
-    w_hat_raw: np.ndarray
-    tau_hat_b: np.ndarray
-    wrench_b: np.ndarray
+    S: np.ndarray
 
 
 def rotor_wrench(Lam_kf: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -159,18 +156,21 @@ def observer_init(params: ObserverParams, vehicle: VehicleParams, inputs: Observ
     kf, kt = _known_terms(R, v_b, om, wb, c.C)
     Rm = np.array(R).reshape(3, 3)
     z3 = np.zeros(3)
-    return ObserverState(consts=c, h0=c.mass * (Rm @ v_b), L0=c.J * om, I_f=z3.copy(), I_t=z3.copy(),
-                         f_hat=z3.copy(), tau_hat=z3.copy(), known_f=np.array(kf), known_t=np.array(kt),
-                         bias=np.zeros(4))
+    return ObserverState(c, pack(ObserverState, h0=c.mass * (Rm @ v_b), L0=c.J * om, I_f=z3, I_t=z3, f_hat=z3,
+                                 tau_hat=z3, known_f=kf, known_t=kt, bias=np.zeros(4)))
+
+
+#: the kernel's buffer: the new state (ObserverState.S), then the outputs (ObserverOutputs.S)
+_NS, _NOUT = 28, 45
 
 
 @njit
-def observer_kernel(C, Lam_kf, P, h0, L0, I_f, I_t, f_hat, tau_hat, known_f, known_t, bias,
-                    t, v_b, omega_b, q, w, dt, out):
-    """One observer sample over arrays (module doc equations), into ``out`` (39): new I_f, I_t,
-    f_hat, tau_hat, known_f, known_t (3 each), bias (4), then w_hat (4), w_hat_raw (4), tau_hat (3),
-    rotor wrench (6). ``C`` see :func:`_known_terms`; ``P`` = [K_F, K_tau, bias_freeze_time,
-    bias_tau]. Returns False (``out`` untouched) when an input is not finite."""
+def observer_kernel(C, Lam_kf, P, S, t, v_b, omega_b, q, w, dt, out):
+    """One observer sample over arrays (module doc equations), into ``out`` (45): the new state
+    (the 28 values of ``ObserverState.S``: h0, L0, I_f, I_t, f_hat, tau_hat, known_f, known_t,
+    bias), then w_hat (4), w_hat_raw (4), tau_hat (3), rotor wrench (6). ``S`` the state, ``C``
+    see :func:`_known_terms`; ``P`` = [K_F, K_tau, bias_freeze_time, bias_tau]. Returns False
+    (``out`` untouched) when an input is not finite."""
     tot = t + q[0] + q[1] + q[2] + q[3]
     for i in range(3):
         tot += v_b[i] + omega_b[i]
@@ -182,32 +182,35 @@ def observer_kernel(C, Lam_kf, P, h0, L0, I_f, I_t, f_hat, tau_hat, known_f, kno
     KF, Kt = P[0], P[1]
     R = R9_from_quat(q[0], q[1], q[2], q[3])
     wb = lambda_w2(Lam_kf, w)
+    for i in range(6):
+        out[i] = S[i]                                                         # h0, L0
     # integrals of the known terms of the previous sample plus the previous estimate
     for i in range(3):
-        out[i] = I_f[i] + dt * (known_f[i] + f_hat[i])
-        out[3 + i] = I_t[i] + dt * (known_t[i] + tau_hat[i])
+        out[6 + i] = S[6 + i] + dt * (S[18 + i] + S[12 + i])                  # I_f
+        out[9 + i] = S[9 + i] + dt * (S[21 + i] + S[15 + i])                  # I_t
     v_n = (R[0] * v_b[0] + R[1] * v_b[1] + R[2] * v_b[2], R[3] * v_b[0] + R[4] * v_b[1] + R[5] * v_b[2],
            R[6] * v_b[0] + R[7] * v_b[1] + R[8] * v_b[2])
     for i in range(3):
-        out[6 + i] = KF * (m * v_n[i] - h0[i] - out[i])                       # f_hat = K_F (p - p_0 - I_f)
-        out[9 + i] = Kt * (C[5 + i] * omega_b[i] - L0[i] - out[3 + i])        # tau_hat = K_tau (L - L_0 - I_t)
+        out[12 + i] = KF * (m * v_n[i] - S[i] - out[6 + i])                  # f_hat = K_F (p - p_0 - I_f)
+        out[15 + i] = Kt * (C[5 + i] * omega_b[i] - S[3 + i] - out[9 + i])   # tau_hat = K_tau (L - L_0 - I_t)
     kf, kt = _known_terms(R, v_b, omega_b, wb, C)
     for i in range(3):
-        out[12 + i] = kf[i]
-        out[15 + i] = kt[i]
-    raw3 = R[6] * out[9] + R[7] * out[10] + R[8] * out[11]                    # m_psi = z_n^T R tau_hat
-    raw = (out[6], out[7], out[8], raw3)
+        out[18 + i] = kf[i]
+        out[21 + i] = kt[i]
+    raw3 = R[6] * out[15] + R[7] * out[16] + R[8] * out[17]                  # m_psi = z_n^T R tau_hat
+    raw = (out[12], out[13], out[14], raw3)
     a = dt / (P[3] + dt)
     track = t < P[2]
     for i in range(4):
-        b = bias[i] + a * (raw[i] - bias[i]) if track else bias[i]
-        out[18 + i] = b
-        out[22 + i] = raw[i] - b
-        out[26 + i] = raw[i]
+        bias = S[24 + i]
+        b = bias + a * (raw[i] - bias) if track else bias
+        out[24 + i] = b
+        out[28 + i] = raw[i] - b
+        out[32 + i] = raw[i]
     for i in range(3):
-        out[30 + i] = out[9 + i]
+        out[36 + i] = out[15 + i]
     for i in range(6):
-        out[33 + i] = wb[i]
+        out[39 + i] = wb[i]
     return True
 
 
@@ -218,13 +221,9 @@ def observer_step(state: ObserverState, inputs: ObserverInputs, params: Observer
     array per step (never shared with another step).
     """
     c = state.consts
-    s = state
-    b = np.empty(39)
-    if not observer_kernel(c.C, c.Lam_kf, cached_vector(params, _params_vector), s.h0, s.L0, s.I_f, s.I_t,
-                           s.f_hat, s.tau_hat, s.known_f, s.known_t, s.bias, float(inputs.t), inputs.v_b,
-                           inputs.omega_b, inputs.q, inputs.w, float(dt), b):
+    b = np.empty(_NOUT)
+    if not observer_kernel(c.C, c.Lam_kf, cached_vector(params, _params_vector), state.S, float(inputs.t),
+                           inputs.v_b, inputs.omega_b, inputs.q, inputs.w, float(dt), b):
         check_finite("observer", t=inputs.t, v_b=inputs.v_b, omega_b=inputs.omega_b, q=inputs.q,
                      w=inputs.w)
-    # positional construction, in field order
-    new = ObserverState(c, s.h0, s.L0, b[0:3], b[3:6], b[6:9], b[9:12], b[12:15], b[15:18], b[18:22])
-    return new, ObserverOutputs(b[22:26], b[26:30], b[30:33], b[33:39])
+    return ObserverState(c, b[:_NS]), ObserverOutputs(b[_NS:])

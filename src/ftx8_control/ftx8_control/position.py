@@ -26,6 +26,7 @@ import math
 import numpy as np
 
 from ftx8_interfaces_py.config import ConfigError, param
+from .flat import flat_fields, pack
 from .jit import cached_vector, njit
 from .rotation import R9_from_quat, R_from_quat
 from .rotor_model import lambda_w2
@@ -100,12 +101,15 @@ class _PosConsts:
     fast: object = None    # _FastPos: the arrays position_kernel takes
 
 
+@flat_fields([("origin", (3,)), ("xr", (3, 2)), ("theta", (3, 7))])
 @dataclasses.dataclass(slots=True)
 class PositionState:
+    """One flat vector ``S`` (30) viewed as origin (3, the initial position: task-relative
+    coordinates), xr (3, 2): the reference model state, theta (3, 7): per axis [K_x (2), K_r,
+    Theta_q (3), K_d]."""
+
     consts: _PosConsts
-    origin: np.ndarray
-    xr: np.ndarray         # (3, 2) reference model state
-    theta: np.ndarray      # (3, 7): per axis [K_x (2), K_r, Theta_q (3), K_d]
+    S: np.ndarray
 
     Kx = property(lambda s: s.theta[:, 0:2])
     Kr = property(lambda s: s.theta[:, 2])
@@ -113,26 +117,28 @@ class PositionState:
     Kd = property(lambda s: s.theta[:, 6])
 
 
+@flat_fields([("a_cmd", (3,)), ("e_p", (3, 2)), ("V_p", (3,)), ("Phi", (3, 3)), ("x_ref", (3, 2)),
+              ("theta", (3, 7))])
 @dataclasses.dataclass(slots=True)
 class PositionOutputs:
-    a_cmd: np.ndarray      # (3,) m/s^2, F_n
-    x_ref: np.ndarray      # (3, 2), task-relative... plus origin in column 0
-    e_p: np.ndarray        # (3, 2)
-    V_p: np.ndarray        # (3,)
-    K_x: np.ndarray
-    K_r: np.ndarray
-    Theta: np.ndarray
-    K_d: np.ndarray
-    Phi: np.ndarray        # (3, 3)
+    """Views of ``S`` (48): a_cmd (3, m/s^2, F_n), e_p (3, 2), V_p (3), Phi (3, 3: the regressor
+    per axis), x_ref (3, 2: the reference model state, origin added to column 0), theta (3, 7: the
+    gains used at t_k), and its columns K_x (3, 2), K_r, Theta (3, 3), K_d."""
+
+    S: np.ndarray
+
+    K_x = property(lambda s: s.theta[:, 0:2])
+    K_r = property(lambda s: s.theta[:, 2])
+    Theta = property(lambda s: s.theta[:, 3:6])
+    K_d = property(lambda s: s.theta[:, 6])
 
 
 @dataclasses.dataclass(frozen=True)
 class _FastPos:
     """What :func:`position_kernel` takes (float64 arrays)."""
 
-    G: np.ndarray
-    Kx_star: np.ndarray    # K_x* (2), K_r*
-    ax: np.ndarray         # P00, P01, P11, Phi_r (4), Gamma_r (2): identical for the three axes
+    KC: np.ndarray         # P00, P01, P11, Phi_r (4), Gamma_r (2) (identical for the three axes), then
+    #                        G (7, the signed adaptation gains of theta's columns), K_x* (2), K_r*
     bands: np.ndarray      # (3, 7, 7): mrac.inner_band of each element's box
 
 
@@ -161,9 +167,8 @@ def position_init(params: PositionParams, vehicle: VehicleParams, p_n0, v_b0, q0
                    P01=P[:, 0, 1].copy(), P11=P[:, 1, 1].copy(),
                    Lam_f=np.asarray(Lam, float)[:3] * (vehicle.k_f / (vehicle.mass * vehicle.g)),
                    Kx_star=Kx_s, Kr_star=Kr_s, box=box, G=G, fast=_FastPos(
-                       G=np.array(G, float), Kx_star=np.array([Kx_s[0], Kx_s[1], Kr_s], float),
-                       ax=np.array([P[0, 0, 0], P[0, 0, 1], P[0, 1, 1], *Phi_r[0].ravel(),
-                                    *(Gam[0] * w[0] ** 2)], float),
+                       KC=np.array([P[0, 0, 0], P[0, 0, 1], P[0, 1, 1], *Phi_r[0].ravel(), *(Gam[0] * w[0] ** 2),
+                                    *G, Kx_s[0], Kx_s[1], Kr_s], float),
                        bands=np.array(flat_box, float).reshape(3, 7, 7)))
     p0 = np.asarray(p_n0, float)
     v_n0 = R_from_quat(q0) @ np.asarray(v_b0, float)
@@ -171,7 +176,7 @@ def position_init(params: PositionParams, vehicle: VehicleParams, p_n0, v_b0, q0
     theta = np.zeros((3, 7))
     theta[:, 0:2] = Kx_s
     theta[:, 2] = Kr_s
-    return PositionState(consts=c, origin=p0.copy(), xr=xr, theta=theta)
+    return PositionState(c, pack(PositionState, origin=p0, xr=xr, theta=theta))
 
 
 def _pos_gains(p: PositionParams) -> np.ndarray:
@@ -179,13 +184,14 @@ def _pos_gains(p: PositionParams) -> np.ndarray:
 
 
 @njit
-def position_kernel(ax, G, K_star, bands, Lam_f, gx, origin, xr, theta, q_sp, p_n, v_b, q, w, dt, out):
-    """One MRAC sample over arrays (module doc), into ``out`` (75): new theta (3 x 7) and x_ref
-    (3 x 2) at 0..26, then a_cmd (3), e_p (3 x 2), V_p (3), Phi (3 x 3), x_ref at t_k (3 x 2, origin
-    added), theta used (3 x 7). ``ax`` = P00 P01 P11, Phi_r (4), Gamma_r (2) (the same for the
-    three axes); ``G`` the signed adaptation gains of theta's columns; ``K_star`` = K_x* (2), K_r*;
-    ``bands`` (3, 7, 7) the inner bands of the boxes; ``gx`` = Gamma_x (2), Gamma_r. Returns False
-    (``out`` untouched) when an input is not finite."""
+def position_kernel(KC, bands, Lam_f, gx, S, q_sp, p_n, v_b, q, w, dt, out):
+    """One MRAC sample over arrays (module doc), into ``out`` (78): the new state (the 30 values of
+    ``PositionState.S``: origin, x_ref (3 x 2), theta (3 x 7)), then the outputs
+    (``PositionOutputs.S``, 48): a_cmd (3), e_p (3 x 2), V_p (3), Phi (3 x 3), x_ref at t_k (3 x 2,
+    origin added), theta used (3 x 7). ``S`` the state at t_k; ``KC`` = P00 P01 P11, Phi_r (4),
+    Gamma_r (2) (the same for the three axes), G (7: the signed adaptation gains of theta's
+    columns), K_x* (2), K_r*; ``bands`` (3, 7, 7) the inner bands of the boxes; ``gx`` = Gamma_x
+    (2), Gamma_r. Returns False (``out`` untouched) when an input is not finite."""
     tot = q[0] + q[1] + q[2] + q[3]
     for i in range(3):
         tot += v_b[i] + p_n[i] + q_sp[i]
@@ -196,11 +202,16 @@ def position_kernel(ax, G, K_star, bands, Lam_f, gx, origin, xr, theta, q_sp, p_
     R = R9_from_quat(q[0], q[1], q[2], q[3])
     # f_b / (m g) of the measured rotor speeds through the controllers' rotor model
     fb = lambda_w2(Lam_f, w)
-    P00, P01, P11, F00, F01, F10, F11, R0, R1 = ax[0], ax[1], ax[2], ax[3], ax[4], ax[5], ax[6], ax[7], ax[8]
-    kx0, kx1, krs = K_star[0], K_star[1], K_star[2]
+    P00, P01, P11, F00, F01, F10, F11, R0, R1 = KC[0], KC[1], KC[2], KC[3], KC[4], KC[5], KC[6], KC[7], KC[8]
+    G = KC[9:16]
+    kx0, kx1, krs = KC[16], KC[17], KC[18]
     gx0, gx1, gr = gx[0], gx[1], gx[2]
+    origin, xr, theta = S[0:3], S[3:9].reshape((3, 2)), S[9:30].reshape((3, 7))
+    nst = out[9:30]        # the new theta (3 x 7)
+    o = out[3:]            # the outputs, at 27 + 3 = 30 on
     for i in range(3):
         oi = origin[i]
+        out[i] = oi
         Ri = (R[3 * i], R[3 * i + 1], R[3 * i + 2])
         x1 = p_n[i] - oi
         x2 = Ri[0] * v_b[0] + Ri[1] * v_b[1] + Ri[2] * v_b[2]        # i_q^T R_b^n v_b
@@ -208,10 +219,10 @@ def position_kernel(ax, G, K_star, bands, Lam_f, gx, origin, xr, theta, q_sp, p_
         ph = (Ri[0] * fb[0], Ri[1] * fb[1], Ri[2] * fb[2])            # regressor Phi_q
         t = (theta[i, 0], theta[i, 1], theta[i, 2], theta[i, 3], theta[i, 4], theta[i, 5], theta[i, 6])
         # u^p = K_x^T x_q + K_r q_sp - Theta^T Phi_q - K_d
-        out[27 + i] = t[0] * x1 + t[1] * x2 + t[2] * qsp - (t[3] * ph[0] + t[4] * ph[1] + t[5] * ph[2]) - t[6]
+        o[27 + i] = t[0] * x1 + t[1] * x2 + t[2] * qsp - (t[3] * ph[0] + t[4] * ph[1] + t[5] * ph[2]) - t[6]
         r1, r2 = xr[i, 0], xr[i, 1]
         e1, e2 = x1 - r1, x2 - r2
-        out[30 + 2 * i], out[31 + 2 * i] = e1, e2
+        o[30 + 2 * i], o[31 + 2 * i] = e1, e2
         sigma, V = sigma_and_quad(P00, P01, P11, e1, e2)
         if gx0 > 0:
             V += (t[0] - kx0) * (t[0] - kx0) / gx0
@@ -219,17 +230,17 @@ def position_kernel(ax, G, K_star, bands, Lam_f, gx, origin, xr, theta, q_sp, p_
             V += (t[1] - kx1) * (t[1] - kx1) / gx1
         if gr > 0:
             V += (t[2] - krs) * (t[2] - krs) / gr
-        out[36 + i] = V
-        out[39 + 3 * i], out[40 + 3 * i], out[41 + 3 * i] = ph[0], ph[1], ph[2]
-        out[48 + 2 * i], out[49 + 2 * i] = r1 + oi, r2
-        out[21 + 2 * i] = F00 * r1 + F01 * r2 + R0 * qsp
-        out[22 + 2 * i] = F10 * r1 + F11 * r2 + R1 * qsp
+        o[36 + i] = V
+        o[39 + 3 * i], o[40 + 3 * i], o[41 + 3 * i] = ph[0], ph[1], ph[2]
+        o[48 + 2 * i], o[49 + 2 * i] = r1 + oi, r2
+        out[3 + 2 * i] = F00 * r1 + F01 * r2 + R0 * qsp
+        out[4 + 2 * i] = F10 * r1 + F11 * r2 + R1 * qsp
         # adaptive laws (eq. 14): one forward Euler step through Proj each, then the clamp
         rates = (G[0] * x1 * sigma, G[1] * x2 * sigma, G[2] * qsp * sigma, G[3] * ph[0] * sigma,
                  G[4] * ph[1] * sigma, G[5] * ph[2] * sigma, G[6] * 1.0 * sigma)
         for j in range(7):
-            out[54 + 7 * i + j] = t[j]
-            out[7 * i + j] = proj_step(t[j], rates[j], bands[i, j, 0], bands[i, j, 1], bands[i, j, 2], bands[i, j, 3],
+            o[54 + 7 * i + j] = t[j]
+            nst[7 * i + j] = proj_step(t[j], rates[j], bands[i, j, 0], bands[i, j, 1], bands[i, j, 2], bands[i, j, 3],
                                        bands[i, j, 4], bands[i, j, 5], bands[i, j, 6], dt)
     return True
 
@@ -239,17 +250,11 @@ def position_step(state: PositionState, inputs: PositionInputs, params: Position
 
     Compiled (:func:`position_kernel`); outputs and new state are views of one fresh array per step.
     """
-    c, s = state.consts, state
+    c = state.consts
     k = c.fast
-    nb = np.empty(75)
-    if not position_kernel(k.ax, k.G, k.Kx_star, k.bands, c.Lam_f, cached_vector(params, _pos_gains), s.origin,
-                           s.xr, s.theta, inputs.q_sp, inputs.p_n, inputs.v_b, inputs.q, inputs.w, float(dt), nb):
+    nb = np.empty(78)
+    if not position_kernel(k.KC, k.bands, c.Lam_f, cached_vector(params, _pos_gains), state.S, inputs.q_sp,
+                           inputs.p_n, inputs.v_b, inputs.q, inputs.w, float(dt), nb):
         check_finite("position", q_sp=inputs.q_sp, p_n=inputs.p_n, v_b=inputs.v_b, q=inputs.q,
                      w=inputs.w)
-    # PositionState(consts, origin, xr, theta)
-    new = PositionState(c, s.origin, nb[21:27].reshape(3, 2), nb[0:21].reshape(3, 7))
-    T = nb[54:75].reshape(3, 7)
-    # PositionOutputs(a_cmd, x_ref, e_p, V_p, K_x, K_r, Theta, K_d, Phi)
-    res = PositionOutputs(nb[27:30], nb[48:54].reshape(3, 2), nb[30:36].reshape(3, 2), nb[36:39], T[:, 0:2],
-                          T[:, 2], T[:, 3:6], T[:, 6], nb[39:48].reshape(3, 3))
-    return new, res
+    return PositionState(c, nb[0:30]), PositionOutputs(nb[30:78])

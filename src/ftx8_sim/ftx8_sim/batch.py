@@ -20,7 +20,6 @@ the whole run before the loop (the same numbers as one draw per step).
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 
@@ -35,8 +34,7 @@ from ftx8_sim.scenario import load_scenario
 
 from ftx8_control import chain as chain_mod
 from ftx8_control.admittance import _aa_gains, aa_kernel, fa_kernel
-from ftx8_control.allocation import allocation_kernel
-from ftx8_control.attitude import attitude_kernel
+from ftx8_control.attitude import _params_vector as _att_params, attitude_kernel
 from ftx8_control.jit import cached_vector, njit
 from ftx8_control.observer import _params_vector as _obs_params, observer_kernel
 from ftx8_control.position import _pos_gains, position_kernel
@@ -90,21 +88,6 @@ def measure(x) -> "chain_mod.Measurement":
     """What the simulator publishes (odometry + rotor speeds) of a plant state or of the sensor
     model's output (``ftx8_sim.sensor.SensorOutputs``: the same field names)."""
     return chain_mod.Measurement(x.t, x.p_n, x.v_b, x.omega_b, x.q, x.w)  # positional: field order t, p_n, v_b, omega_b, q, w
-
-
-def _extra_fields(out) -> list[str]:
-    """ChainOutputs fields logged besides the fixed ones (adapted parameters, errors, Lyapunov)."""
-    fixed = {"w_hat", "q_sp", "q_sp_dot", "q_sp_ddot", "a_cmd", "w_cmd"}
-    names = []
-    for f in dataclasses.fields(out):
-        if f.name in fixed:
-            continue
-        v = getattr(out, f.name)
-        if v is None or isinstance(v, (str, bool)):
-            continue
-        if isinstance(v, (float, int, np.floating, np.ndarray)):
-            names.append(f.name)
-    return names
 
 
 # ------------------------------------------------------------------------------ the fused loop
@@ -174,7 +157,7 @@ _METRIC_KEYS = ("t", "p_n", "q_sp", "f_T_n", "xi", "a_n")
 
 @njit
 def fused_steps(k0, k1, n, dt, is_aa, RC, pK, pB, pGk, X, oC, oLam, oP, O, faR, FX, fa_extra, aaR, aaB,
-                aaG, A, pax, pG, pKs, pbands, pLam, pgx, P, aC, aJ, agains, T, Lam, Lpinv, WLam, W, alim,
+                aaG, A, pKC, pbands, pLam, pgx, P, aC, aP, agains, T, Lam, Lpinv, WLam, W, AL,
                 sens, SH, SK, SN, SP, Y, cols, L):
     """Steps k0 .. k1 - 1 of a scenario of n samples, compiled end to end: plant outputs, sensor
     model (if ``sens``), reference, observer, admittance (AA if ``is_aa`` else FA), position MRAC,
@@ -187,12 +170,11 @@ def fused_steps(k0, k1, n, dt, is_aa, RC, pK, pB, pGk, X, oC, oLam, oP, O, faR, 
     whose plant clock left the k dt grid (a bug), or -2 - k when a kernel met a non-finite input at
     step k."""
     ref = np.empty(12)
-    obuf = np.empty(39)
-    fbuf = np.empty(20)
-    abuf = np.empty(120)
-    pbuf = np.empty(75)
-    tbuf = np.empty(18)
-    lbuf = np.empty(23)
+    obuf = np.empty(45)
+    fbuf = np.empty(76)
+    abuf = np.empty(124)
+    pbuf = np.empty(78)
+    tbuf = np.empty(41)
     obs_out = np.empty(63)
     xbuf = np.empty(28)
     row = np.empty(_ROW)
@@ -222,43 +204,35 @@ def fused_steps(k0, k1, n, dt, is_aa, RC, pK, pB, pGk, X, oC, oLam, oP, O, faR, 
         p_n, v_b, om, q, w = Y[0:3], Y[3:6], Y[6:9], Y[9:13], Y[13:21]
         reference_kernel(t, RC, ref)
         r, rd, rdd = ref[0:4], ref[4:8], ref[8:12]
-        ok = observer_kernel(oC, oLam, oP, O[0:3], O[3:6], O[6:9], O[9:12], O[12:15], O[15:18], O[18:21],
-                             O[21:24], O[24:28], t, v_b, om, q, w, dt, obuf)
-        O[6:28] = obuf[0:22]
-        w_hat = obuf[22:26]
+        ok = observer_kernel(oC, oLam, oP, O, t, v_b, om, q, w, dt, obuf)
+        O[:] = obuf[0:28]
+        w_hat = obuf[28:32]
         if is_aa:
-            ok &= aa_kernel(aaR, aaB, aaG, A[0:4], A[4:8], A[8:12], A[12:16], A[16:20], A[20:24], A[24:28],
-                            A[28:56].reshape(7, 4), r, rd, rdd, w_hat, dt, abuf)
-            A[4:56] = abuf[0:52]
-            adm[:] = abuf[52:120]
+            ok &= aa_kernel(aaR, aaB, aaG, A, r, rd, rdd, w_hat, dt, abuf)
+            A[:] = abuf[0:56]
+            adm[:] = abuf[56:124]
         else:
-            ok &= fa_kernel(faR, FX[0:4], FX[4:8], r, rd, rdd, w_hat, fbuf)
-            FX[:] = fbuf[12:20]
-            adm[0:12] = fbuf[0:12]
-            adm[12:68] = fa_extra
-        ok &= position_kernel(pax, pG, pKs, pbands, pLam, pgx, P[0:3], P[3:9].reshape(3, 2),
-                              P[9:30].reshape(3, 7), adm[0:3], p_n, v_b, q, w, dt, pbuf)
-        P[3:9] = pbuf[21:27]
-        P[9:30] = pbuf[0:21]
-        ok &= attitude_kernel(aC[0], aC[1], aJ, agains, aC[2], T[0:3], T[3:6], T[6:9], pbuf[27:30], adm[3], q,
-                              om, dt, tbuf)
-        T[:] = tbuf[9:18]
-        ok &= allocation_kernel(Lam, Lpinv, WLam, W, alim[0], alim[1], alim[2], alim[3], tbuf[0:6], lbuf)
+            ok &= fa_kernel(faR, FX, r, rd, rdd, w_hat, fa_extra, fbuf)
+            FX[:] = fbuf[0:8]
+            adm[:] = fbuf[8:76]
+        ok &= position_kernel(pKC, pbands, pLam, pgx, P, adm[0:3], p_n, v_b, q, w, dt, pbuf)
+        P[:] = pbuf[0:30]
+        ok &= attitude_kernel(aC, aP, agains, Lam, Lpinv, WLam, W, AL, T, pbuf[30:33], adm[3], q, om, dt, tbuf)
+        T[:] = tbuf[0:9]
         if not ok:
             return -2 - k
         row[_R_T] = t
         row[_R_X:_R_X + 27] = X[0:27]
         row[_R_OUT:_R_OUT + 63] = obs_out
         row[_R_REF:_R_REF + 12] = ref
-        row[_R_OBS:_R_OBS + 39] = obuf
-        row[_R_POS:_R_POS + 48] = pbuf[27:75]
-        row[_R_ATT:_R_ATT + 9] = tbuf[0:9]
-        row[_R_ALLOC:_R_ALLOC + 23] = lbuf
+        row[_R_OBS:_R_OBS + 39] = obuf[6:45]
+        row[_R_POS:_R_POS + 48] = pbuf[30:78]
+        row[_R_ATT:_R_ATT + 32] = tbuf[9:41]      # attitude outputs, then the allocation's (_R_ALLOC)
         row[_R_MEAS:_R_MEAS + 24] = Y
         for j in range(ncol):
             L[k, j] = row[cols[j]]
         if k < n - 1:
-            if not plant_step_kernel(X[27], xp, xv, xq, xom, xw, X[21:24], X[24:27], lbuf[8:16], dt,
+            if not plant_step_kernel(X[27], xp, xv, xq, xom, xw, X[21:24], X[24:27], tbuf[26:34], dt,
                                                pK, pB, pGk, xbuf):
                 return -2 - k
             X[:] = xbuf
@@ -271,33 +245,30 @@ def _pack_fused(sc, pp, cp, x, cs):
     c = pp._derived.coeffs(pp, dt / pp.substeps)
     X = np.concatenate([x.p_n, x.v_b, x.q, x.omega_b, x.w, x.xi, x.xi_dot, [x.t]]).astype(float)
     ob = cs.observer
-    O = np.concatenate([ob.h0, ob.L0, ob.I_f, ob.I_t, ob.f_hat, ob.tau_hat, ob.known_f, ob.known_t, ob.bias])
+    O = ob.S.copy()
     is_aa = cp.controller == "aa"
     adm = cs.admittance
     if is_aa:
         k = adm.consts.fast
-        A = np.concatenate([adm.origin, adm.x1, adm.x2, adm.xr1, adm.xr2, adm.xm1, adm.xm2, adm.theta.ravel()])
+        A = adm.S.copy()
         aa = (k.rows, k.bands, cached_vector(cp.aa, _aa_gains), A)
         fa = (np.zeros((4, 9)), np.zeros(8), np.zeros(56))
     else:
-        rows, a1, a0, b = adm.fast
-        nan4 = np.full(4, np.nan)
-        extra = np.concatenate([nan4, nan4, nan4, nan4, a1, a0, b, adm.M, adm.C, adm.K, np.full(8, np.nan),
-                                nan4, nan4])
-        fa = (rows, np.concatenate([adm.e, adm.e_dot]), extra)
+        rows, extra = adm.fast
+        fa = (rows, adm.S.copy(), extra)
         aa = (np.zeros((4, 25)), np.zeros((4, 7, 7)), np.zeros(7), np.zeros(56))
     po = cs.position
     pk = po.consts.fast
-    P = np.concatenate([po.origin, po.xr.ravel(), po.theta.ravel()])
+    P = po.S.copy()
     at = cs.attitude
     al = at.alloc
-    T = np.concatenate([at.integ, at.omega_prev, at.omega_dot_f])
+    T = at.S.copy()
     return (is_aa, reference_vector(sc.reference), c.K, c.B, c.Gk, X,
             ob.consts.C, ob.consts.Lam_kf, cached_vector(cp.observer, _obs_params), O,
             fa[0], fa[1], fa[2], aa[0], aa[1], aa[2], aa[3],
-            pk.ax, pk.G, pk.Kx_star, pk.bands, po.consts.Lam_f, cached_vector(cp.position, _pos_gains), P,
-            np.array([at.consts.mass, at.consts.g, cp.attitude.d_filter_tau]), at.consts.J, at.consts.gains, T,
-            al.Lam, al.Lam_pinv, al.WLam, al.W, np.array([al.f_min, al.f_max, al.k_f, cp.attitude.allocation.tol]))
+            pk.KC, pk.bands, po.consts.Lam_f, cached_vector(cp.position, _pos_gains), P,
+            at.consts.C, cached_vector(cp.attitude, _att_params), at.consts.gains, T,
+            al.Lam, al.Lam_pinv, al.WLam, al.W, al.AL)
 
 
 def run(case: str = "yb", controller: str = "aa", alpha: float | None = None, *, log: bool = False,

@@ -49,6 +49,7 @@ import numpy as np
 
 from . import plant as plant_mod
 from ftx8_control.rotation import quat_mul
+from ftx8_control import flat
 
 __all__ = ["jacobian", "continuous_poles", "Mode", "modes", "Linearisation", "StatePacker",
            "setup", "hold_state", "linearise", "linearise_hold", "sweep", "onset", "non_neutral",
@@ -246,10 +247,10 @@ class StatePacker:
         x = dataclasses.replace(x_template, **new["plant"])
         cs = cs_template
         cs = dataclasses.replace(
-            cs, observer=dataclasses.replace(cs.observer, **new["observer"]),
-            admittance=dataclasses.replace(cs.admittance, **new["admittance"]),
-            position=dataclasses.replace(cs.position, **new["position"]),
-            attitude=dataclasses.replace(cs.attitude, **new["attitude"]))
+            cs, observer=flat.replace(cs.observer, **new["observer"]),
+            admittance=flat.replace(cs.admittance, **new["admittance"]),
+            position=flat.replace(cs.position, **new["position"]),
+            attitude=flat.replace(cs.attitude, **new["attitude"]))
         return x, cs
 
     @staticmethod
