@@ -96,8 +96,12 @@ def test_free_running_layout_ends_by_itself_and_reports_every_controller_loop(tm
         # (a 0.1-0.2 s stall each) while it ran
         assert lp["kernels_loaded"] == [], lp["kernels_loaded"]
         # the chain's inner topics go in-process when the controllers share a process (localbus)
+        # (and with the simulator in the process too, its measurement: every input of every node)
         inner = {"observer": [], "admittance": [topics.WRENCH_ESTIMATE], "position": [topics.SETPOINT_POSE],
                  "attitude": [topics.ACCEL_CMD, topics.SETPOINT_POSE]}[name]
+        if layout == "single":
+            inner += {"observer": [topics.ODOM, topics.ROTOR_SPEED], "admittance": [],
+                      "position": [topics.ODOM, topics.ROTOR_SPEED], "attitude": [topics.ODOM]}[name]
         assert sorted(lp["in_process"]) == (sorted(inner) if layout != "per-node" else []), (layout, lp)
         assert f"loop {name}" in out
     g = np.load(tmp_path / "f.npz")
@@ -145,8 +149,8 @@ def test_nice_is_applied_to_every_node_thread_and_bad_values_are_refused(ros_dom
 
 def test_the_one_process_subscriber_counts_cover_every_control_topic():
     # the simulator waits for these DDS subscriber counts before step 0 (topics.graph_subscribers)
-    assert set(topics.IN_ONE_PROCESS) == set(topics.GRAPH_SUBSCRIBERS)
+    assert set(topics.IN_ONE_PROCESS) == set(topics.GRAPH_SUBSCRIBERS) == set(topics.IN_SINGLE_PROCESS)
     for tp, n in topics.IN_ONE_PROCESS.items():
-        assert 0 <= n <= topics.GRAPH_SUBSCRIBERS[tp], tp
+        assert 0 <= topics.IN_SINGLE_PROCESS[tp] <= n <= topics.GRAPH_SUBSCRIBERS[tp], tp
     with pytest.raises(ValueError, match="layout"):
         topics.graph_subscribers("bogus")

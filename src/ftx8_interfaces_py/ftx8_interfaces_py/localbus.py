@@ -23,6 +23,13 @@ stops the run, naming it.
 Inputs from outside the process (odometry and rotor speeds, read by three and two controllers) are
 read through ONE DDS subscription per process and fanned out (:meth:`LocalBus.subscribe_dds`).
 
+With the simulator in the process too (layout ``single``) its measurement (odometry, rotor speeds)
+goes to the controllers and their answers (rotor command, setpoint) back to it in-process as well:
+no DDS hop is left in a step. The simulator takes its inputs one executor turn later (a cancelled
+zero-period timer, reset on delivery: 7 us per hop with the EventsExecutor; rclpy's
+EventsExecutor has no guard conditions), so a lock-step run is a sequence of steps through the
+executor, not one callback: its timers (watchdog, recorder joins) and signals are served.
+
 Only :func:`ftx8_interfaces_py.runtime.run_nodes` turns the bus on (:meth:`LocalBus.start`): it
 declares what the node classes of the process publish (their ``OUTPUTS``) before constructing
 them, and turns it off at the end; nodes constructed otherwise (tests that build a graph by hand)
@@ -32,7 +39,7 @@ from __future__ import annotations
 
 from collections import deque
 
-__all__ = ["LocalBus", "BUS"]
+__all__ = ["LocalBus", "BUS", "then_flush"]
 
 
 class LocalBus:
@@ -121,3 +128,11 @@ class LocalBus:
 
 #: the process's bus (one per process, like the rclpy context)
 BUS = LocalBus()
+
+
+def then_flush(cb):
+    """A DDS or timer callback, then the in-process deliveries it caused (:meth:`LocalBus.flush`)."""
+    def run(*a):
+        cb(*a)
+        BUS.flush()
+    return run

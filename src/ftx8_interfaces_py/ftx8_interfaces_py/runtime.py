@@ -169,7 +169,9 @@ def raw_sim_clock(node) -> None:
     rclpy's TimeSource deserialises every /clock message into Python objects before setting the
     node's ROS time; at 1 kHz on five nodes that was the largest single cost of a lock-step step.
     This keeps rclpy's TimeSource (parameter handling, attached clocks, its best-effort depth-1
-    subscription) and replaces only its subscription callback. Uses rclpy 7.1.6 internals
+    subscription) and replaces only its subscription callback; when the clock's publisher is a node
+    of the same process (layout ``single``), /clock is delivered in-process instead (localbus).
+    Uses rclpy 7.1.6 internals
     (``Node._time_source``, ``TimeSource._clock_sub``), pinned in requirements.txt; if they are
     not there, the node keeps rclpy's own subscription.
     """
@@ -188,6 +190,24 @@ def raw_sim_clock(node) -> None:
         ts._last_time_set = t
         for clock in ts._associated_clocks:
             clock.set_ros_time_override(t)
+
+    from ftx8_interfaces_py import topics
+    from ftx8_interfaces_py.localbus import BUS
+    if BUS.delivers(topics.CLOCK):
+        # the clock's publisher (the simulator) is in this process: take /clock in-process (localbus),
+        # in order before the step's measurement, instead of rclpy's DDS subscription
+        local = []
+
+        def subscribe_local() -> None:
+            if not local:
+                local.append(True)
+                BUS.subscribe(topics.CLOCK, on_clock)
+        ts._subscribe_to_clock_topic = subscribe_local   # if use_sim_time is switched on later
+        if ts._clock_sub is not None:
+            node.destroy_subscription(ts._clock_sub)
+            ts._clock_sub = None
+            subscribe_local()
+        return
 
     def subscribe() -> None:
         if ts._clock_sub is None:

@@ -99,11 +99,16 @@ LAYOUTS = ("per-node", "controllers", "single")
 IN_ONE_PROCESS = {ODOM: 1, ROTOR_SPEED: 1, WRENCH_ESTIMATE: 0, SETPOINT_POSE: 1, ACCEL_CMD: 0, ROTOR_CMD: 1}
 
 
+#: ... and with the simulator in that process too (layout ``single``): every control topic is read
+#: in-process, none by a DDS subscriber of the graph (recorders and echo still subscribe over DDS)
+IN_SINGLE_PROCESS = {tp: 0 for tp in GRAPH_SUBSCRIBERS}
+
+
 def graph_subscribers(layout: str = "per-node") -> dict:
     """GRAPH_SUBSCRIBERS as DDS sees them in ``layout``."""
     if layout not in LAYOUTS:
         raise ValueError(f"layout {layout!r} is not one of {LAYOUTS}")
-    return dict(GRAPH_SUBSCRIBERS if layout == "per-node" else IN_ONE_PROCESS)
+    return dict({"per-node": GRAPH_SUBSCRIBERS, "controllers": IN_ONE_PROCESS, "single": IN_SINGLE_PROCESS}[layout])
 
 
 #: topic -> "pkg/msg/Type" (standard common_interfaces types only)

@@ -55,7 +55,7 @@ from std_msgs.msg import Float64MultiArray
 
 from ftx8_interfaces_py import cdr, conversions as cv
 from ftx8_interfaces_py import qos, timing, topics
-from ftx8_interfaces_py.localbus import BUS
+from ftx8_interfaces_py.localbus import BUS, then_flush
 from ftx8_interfaces_py.config import default_config_dir
 from ftx8_interfaces_py.runtime import (MATCH_WAIT_S, Flattener, RecordableNode, declare_readonly, declare_run_params, guarded,
                                    run_nodes, unmatched_outputs, watch_inputs)
@@ -76,14 +76,6 @@ ODOM_LO = np.r_[[-P_MAX] * 3, [-1.01] * 4, [-V_MAX] * 3, [-W_MAX_B] * 3]
 ODOM_HI = -ODOM_LO
 #: s (wall), free-running: period of the watchdog that looks for a trigger input in failsafe
 WATCHDOG_S = 0.01
-
-
-def _then_flush(cb):
-    """A DDS or timer callback, then the in-process deliveries it caused (localbus.BUS.flush)."""
-    def run(*a):
-        cb(*a)
-        BUS.flush()
-    return run
 
 
 def warm_core(cp, Lam, dt: float = 1e-3) -> None:
@@ -165,8 +157,8 @@ class StageNode(RecordableNode, Node):
             self.max_age_ns, self.late = int(rp["max_age_s"] * 1e9), 0
             self.clock = timing.StepClock(self.dt, max(1, int(rp["max_age_s"] / self.dt)))
             self.fallback = False
-            self.create_timer(WATCHDOG_S, _then_flush(guarded(self, self._watchdog)), clock=wall)
-            self.fallback_timer = self.create_timer(self.dt, _then_flush(guarded(self, self._on_fallback)),
+            self.create_timer(WATCHDOG_S, then_flush(guarded(self, self._watchdog)), clock=wall)
+            self.fallback_timer = self.create_timer(self.dt, then_flush(guarded(self, self._on_fallback)),
                                                     clock=wall)
             self.fallback_timer.cancel()
             # the end of the run, as the simulator announces it (done = 1): this node's figures end

@@ -31,6 +31,7 @@ import dataclasses
 import math
 import sys
 import time
+from collections import deque
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, WrenchStamped
@@ -40,6 +41,7 @@ from sensor_msgs.msg import JointState
 from ftx8_interfaces_py import cdr, conversions as cv
 from ftx8_interfaces_py import qos, timing, topics
 from ftx8_interfaces_py.config import ConfigError
+from ftx8_interfaces_py.localbus import BUS, then_flush
 from ftx8_interfaces_py.runtime import (EXIT_FAILSAFE, EXIT_INTEGRITY, EXIT_OK, EXIT_TIMEOUT, MATCH_WAIT_S, GraphStop,
                                    RecordableNode, declare_readonly, declare_run_params, guarded, run_nodes,
                                    unmatched_outputs, watch_inputs)
@@ -80,7 +82,16 @@ SIM_EXTRA = {
 }
 
 
+#: s (wall): how long the simulator takes in-process answers inside the delivering flush before it
+#: lets the executor run (layout single, _defer)
+INLINE_S = 0.005
+
+
 class SimNode(RecordableNode, Node):
+    #: the per-step topics it publishes that controller nodes read: in-process when they share its
+    #: process (layout ``single``, ftx8_interfaces_py.localbus)
+    OUTPUTS = (topics.CLOCK, topics.ODOM, topics.ROTOR_SPEED)
+
     def __init__(self, name: str = topics.NODE_SIM, **kw):
         super().__init__(name, **kw)
         from ftx8_sim.batch import setup  # same loader as the batch runner
@@ -137,8 +148,20 @@ class SimNode(RecordableNode, Node):
         self.cdr_cs = cdr.LabelledCdr(CONTACT_STATE_LABELS)
         self.n_pub = 0
         reader = qos.control_reader(self.lockstep)
-        self.create_subscription(JointState, topics.ROTOR_CMD, guarded(self, self._on_cmd), reader, raw=True)
-        self.create_subscription(PoseStamped, topics.SETPOINT_POSE, guarded(self, self._on_sp), reader, raw=True)
+        # the chain's answers: in-process when the controllers share the process (localbus), taken one
+        # executor turn later (a cancelled zero-period timer, reset on delivery), else over DDS
+        self._pending: deque = deque()
+        self._hop = None
+        self._inline_until = 0.0
+        self._guarded_call = guarded(self, lambda fn, data: fn(data))
+        for mt, tp, fn in ((JointState, topics.ROTOR_CMD, self._on_cmd), (PoseStamped, topics.SETPOINT_POSE, self._on_sp)):
+            if BUS.delivers(tp):
+                if self._hop is None:
+                    self._hop = self.create_timer(0.0, self._cb(self._take_pending), clock=_wall_clock())
+                    self._hop.cancel()
+                BUS.subscribe(tp, lambda data, fn=fn: self._defer(fn, data))
+            else:
+                self.create_subscription(mt, tp, self._cb(fn), reader, raw=True)
         # recorder flow control (lock-step): hold the next step ("step") or the end ("finish").
         # Every stamped topic carries the steps that are multiples of rec_every (telemetry and /clock
         # decimation), so the recorder's progress may trail by that much more than the allowed lag
@@ -146,7 +169,7 @@ class SimNode(RecordableNode, Node):
                                  rp["recorder_max_lag"] if self.lockstep else 0, rp["recorder_timeout_s"], log)
         if self.flow.active:
             from rclpy.qos import QoSProfile, ReliabilityPolicy
-            self.create_subscription(Clock, topics.RECORD_PROGRESS, guarded(self, self._on_rec_progress),
+            self.create_subscription(Clock, topics.RECORD_PROGRESS, self._cb(self._on_rec_progress),
                                      QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE), raw=True)
         self.conductor = LockstepConductor(self, rp["step_timeout_s"], rp["probe_s"])
         self.record = RunRecord(self.pp.arm, self.dt, log_npz=rp["log_npz"], metrics_json=rp["metrics_json"])
@@ -161,20 +184,49 @@ class SimNode(RecordableNode, Node):
         self.t_boot = time.monotonic()
         self.next_progress = 0.0
         watch_inputs(self, (topics.ROTOR_CMD, topics.SETPOINT_POSE))
-        self.create_timer(0.02, guarded(self, self._watchdog), clock=_wall_clock())
+        self.create_timer(0.02, self._cb(self._watchdog), clock=_wall_clock())
         if self.lockstep:  # recorders that join the running graph (record.py attached later)
             self.joined_subs: dict = {}
-            self.create_timer(0.2, guarded(self, self._join_recorders), clock=_wall_clock())
+            self.create_timer(0.2, self._cb(self._join_recorders), clock=_wall_clock())
         if not self.lockstep:
             # free-running figures (LOOP line at exit): publication period, plant-step compute, and
             # the chain latency, from a measurement's stamp to the rotor command carrying it arriving
             self.loop = timing.LoopStats(self.dt)
             self.chain_latency = []
-            self.create_timer(self.dt, guarded(self, self._free_tick), clock=_wall_clock())
+            self.create_timer(self.dt, self._cb(self._free_tick), clock=_wall_clock())
         self.plant.outputs(self.x, self.pp)  # discarded, as plant.step above: loads their compiled code
         self.plant.contact_truth(self.x, self.pp)
         log.info(f"{self.sc.name} {rp['controller']} alpha={self.sc.alpha} t_end={self.sc.t_end} s "
                  f"dt={self.dt} s mode={rp['mode']}")
+
+    # -- in-process delivery (localbus) ------------------------------------------------------------
+    def _cb(self, fn):
+        """A callback of this node: errors stop the run (``guarded``), then what it published goes to
+        the in-process readers (``then_flush``; nothing to do without the bus)."""
+        return then_flush(guarded(self, fn))
+
+    def _defer(self, fn, data):
+        """An in-process answer of the chain: taken at once, inside the flush that delivered it, for
+        up to INLINE_S of wall time since the executor last ran this node; then at the next executor
+        turn (else a lock-step run would be one callback, deaf to timers and signals)."""
+        if not self._pending and time.monotonic() < self._inline_until:
+            self._guarded_call(fn, data)
+            return
+        self._pending.append((fn, data))
+        if len(self._pending) == 1:
+            self._hop.reset()
+
+    def _take_pending(self):
+        self._hop.cancel()
+        self._inline_until = time.monotonic() + INLINE_S
+        q = self._pending
+        while q and self.stop_code is None:
+            fn, data = q.popleft()
+            fn(data)
+
+    def _publish(self, pub, topic: str, data: bytes) -> None:
+        pub.publish(data)
+        BUS.post(topic, data)
 
     # -- publishing ------------------------------------------------------------------------------
     def _publish_step(self):
@@ -186,14 +238,14 @@ class SimNode(RecordableNode, Node):
         t_ns = timing.t_ns_of(self.k, self.dt) if self.lockstep else self.now_ns()
         self.t_ns = t_ns
         if self.lockstep and self.k % self.rp["clock_every"] == 0:
-            self.pub_clock.publish(cdr.clock_cdr(t_ns))
+            self._publish(self.pub_clock, topics.CLOCK, cdr.clock_cdr(t_ns))
         if self.y_k != self.k:  # one sensor sample per step (a resend of step 0 must not draw again)
             self.sensor_state, self.y = self.sensor.sensor_step(self.sensor_state, x, self.sensor_params)
             self.y_k = self.k
         y = self.y
         self.meas_bytes = (self.odom_bytes(t_ns, y), self.rotor_bytes(t_ns, y))
-        self.pub_odom.publish(self.meas_bytes[0])
-        self.pub_w.publish(self.meas_bytes[1])
+        self._publish(self.pub_odom, topics.ODOM, self.meas_bytes[0])
+        self._publish(self.pub_w, topics.ROTOR_SPEED, self.meas_bytes[1])
         self.t_pub = time.monotonic()
         self._truth(x, t, t_ns)
 
@@ -264,7 +316,7 @@ class SimNode(RecordableNode, Node):
                 def cb(data, source=name):
                     self._released(self.flow.progress(data, self.k, source))
                 self.joined_subs[name] = self.create_subscription(
-                    Clock, name, guarded(self, cb), QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE),
+                    Clock, name, self._cb(cb), QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE),
                     raw=True)
                 self.flow.join(name, timing.t_ns_of(self.k, self.dt))
         for name in [n for n in self.joined_subs if not self.count_publishers(n)]:
@@ -311,8 +363,8 @@ class SimNode(RecordableNode, Node):
     def _resend(self):
         """Republish step k's measurement (same stamp): nodes that computed it republish their outputs."""
         if self.meas_bytes:
-            self.pub_odom.publish(self.meas_bytes[0])
-            self.pub_w.publish(self.meas_bytes[1])
+            self._publish(self.pub_odom, topics.ODOM, self.meas_bytes[0])
+            self._publish(self.pub_w, topics.ROTOR_SPEED, self.meas_bytes[1])
 
     def _on_sp(self, data):
         try:
