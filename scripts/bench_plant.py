@@ -32,6 +32,16 @@ ROOT = Path(__file__).resolve().parents[1]
 AXES = {"yb": (0.0, 1.0, 0.0), "zb": (0.0, 0.0, 1.0)}
 
 
+def _replace(x, **values):
+    """A plant state with some pieces changed (flat states since issue 11; dataclass fields before:
+    ``--before`` runs this script on an older checkout)."""
+    try:
+        from ftx8_control import flat
+    except ImportError:
+        return dataclasses.replace(x, **values)
+    return flat.replace(x, **values)
+
+
 def _speeds_for(pp, wrench) -> np.ndarray:
     f = np.clip(np.linalg.pinv(pp.G) @ np.asarray(wrench, float), pp.vehicle.f_min, pp.vehicle.f_max)
     return np.sqrt(f / pp.vehicle.k_f)
@@ -51,7 +61,7 @@ def bench(case: str = "yb", steps: int = 3000, repeats: int = 7, dt: float = 1e-
     K = pp.alpha * np.array(pp.beam.K_B)
     xi = F * a / K  # beam statically deflected by F, arm tip penetrating by F / k_c
     p0 = np.array(pp.p_T0) + xi + (F / pp.contact.k_c - pp.arm.s_star) * a
-    x_contact = dataclasses.replace(initial_state(pp, p_n0=p0), t=round(t_hold / dt) * dt, xi=xi)
+    x_contact = _replace(initial_state(pp, p_n0=p0), t=round(t_hold / dt) * dt, xi=xi)
     x_free = initial_state(pp, p_n0=(0.0, 0.0, -1.0))
     step(x_free, x_free.w, pp, dt)  # warm-up: builds the per-dt constants (matrix exponentials)
     res: dict = {}

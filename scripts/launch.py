@@ -252,7 +252,7 @@ def stop_all(children, grace=5.0):
             c.proc.wait(timeout=1.0)
         except subprocess.TimeoutExpired:
             pass
-        c.thread.join(timeout=1.0)
+        c.thread.join(timeout=5.0)   # the last lines (LOOP figures) of a process that just exited
 
 
 # -- live view (issue 15): --foxglove [PORT], --scene ------------------------------------------------
@@ -434,7 +434,15 @@ def main(argv=None) -> int:
         params = tmp / "run.yaml"
         (tmp / "stats").mkdir()
         write_run_params(params, args, metrics)
-        others = existing_graph(env, args.namespace)
+        # a run the launchers of this machine registered on the same domain and namespace
+        # (ftx8_interfaces_py.runs): look longer for its nodes (discovery under load can take more
+        # than the usual 0.8 s), and refuse even if they are not seen
+        from ftx8_interfaces_py.runs import live_runs
+        ns = "/" + args.namespace.strip("/")
+        known = [r for r in live_runs() if r.get("domain") == domain and "/" + str(r.get("namespace", "")).strip("/") == ns]
+        others = existing_graph(env, args.namespace, 3.0 if known else 0.8)
+        if known and not others:
+            others = [f"run {r.get('run_id')} (launcher pid {r.get('pid')})" for r in known]
         if others:
             sys.stderr.write(f"launch.py: error: an ftx8 graph already runs on ROS_DOMAIN_ID={domain} in namespace "
                              f"/{args.namespace.strip('/')} (nodes {others}); choose another --domain-id or "
@@ -561,9 +569,10 @@ def main(argv=None) -> int:
     return 0 if record["status"] == "ok" else run_status.EXIT_UNCLEAN
 
 
-def existing_graph(env, namespace: str) -> list:
-    """ftx8 graph nodes already in ``namespace`` on the run's domain (ftx8_interfaces_py.integrity)."""
-    p = subprocess.run([sys.executable, "-m", "ftx8_interfaces_py.integrity", namespace.strip("/"), "0.8"],
+def existing_graph(env, namespace: str, wait_s: float = 0.8) -> list:
+    """ftx8 graph nodes already in ``namespace`` on the run's domain (ftx8_interfaces_py.integrity),
+    looked for up to ``wait_s``."""
+    p = subprocess.run([sys.executable, "-m", "ftx8_interfaces_py.integrity", namespace.strip("/"), str(wait_s)],
                        env=env, capture_output=True, text=True, timeout=60, cwd=str(ROOT))
     try:
         return json.loads(p.stdout.strip().splitlines()[-1])

@@ -6,6 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ftx8_control import flat
+
 from ftx8_interfaces_py.config import with_overrides
 from ftx8_sim.plant import PlantInputError, initial_state, load_plant_params, outputs, step
 from ftx8_control.rotation import R_from_quat
@@ -142,7 +144,7 @@ def test_gyroscopic_coupling_conserves_angular_momentum(pp):
     vp = with_overrides(pp.vehicle, C_r=[0.0, 0.0, 0.0], C_t=[0.0, 0.0, 0.0])
     p0 = dataclasses.replace(pp, vehicle=vp)
     x = initial_state(p0)
-    x = dataclasses.replace(x, omega_b=np.array([1.0, 0.2, 2.0]))
+    x = flat.replace(x, omega_b=np.array([1.0, 0.2, 2.0]))
     J = np.array(vp.J)
     L0, E0 = np.linalg.norm(J * x.omega_b), 0.5 * x.omega_b @ (J * x.omega_b)
     x = _run(x, x.w, p0, 2000)
@@ -216,14 +218,14 @@ def test_bad_inputs_are_rejected(pp):
     for dt in (0.0, -1e-3, float("nan"), "x"):
         with pytest.raises(PlantInputError, match="dt"):
             step(x, x.w, pp, dt)
-    bad = dataclasses.replace(x, v_b=np.array([0.0, np.nan, 0.0]))
+    bad = flat.replace(x, v_b=np.array([0.0, np.nan, 0.0]))
     with pytest.raises(PlantInputError, match="state"):
         step(bad, x.w, pp, DT)
     with pytest.raises(PlantInputError, match="w0"):
         initial_state(pp, w0=np.full(8, 10.0))
     # plain sequences are accepted and give the same result as arrays
     a = step(x, x.w, pp, DT)
-    b = step(dataclasses.replace(x, p_n=list(x.p_n)), list(x.w), pp, DT)
+    b = step(dataclasses.replace(x, S=list(x.S)), list(x.w), pp, DT)
     assert np.array_equal(a.p_n, b.p_n) and np.array_equal(a.w, b.w)
 
 

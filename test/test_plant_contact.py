@@ -5,6 +5,8 @@ import math
 from pathlib import Path
 
 import numpy as np
+
+from ftx8_control import flat
 import pytest
 
 from ftx8_interfaces_py.config import with_overrides
@@ -70,7 +72,7 @@ def _state_at(pp, t, eta, pen, v_b=(0.0, 0.0, 0.0)):
     r_c = np.array(pp.arm.r_a_b) + s * np.array(pp.a_b)
     p_n = np.array(pp.p_T0) + pen * a_n - R @ r_c
     x = initial_state(pp)
-    return dataclasses.replace(x, t=t, p_n=p_n, q=quat_from_euler(*eta), v_b=np.array(v_b, float)), R
+    return flat.replace(x, t=t, p_n=p_n, q=quat_from_euler(*eta), v_b=np.array(v_b, float)), R
 
 
 def test_external_wrench_uses_R_n_b_and_r_c_cross_f():
@@ -155,7 +157,7 @@ def _bounce(a_b, alpha, conservative, v0=0.3, T=2.5):
         pp = dataclasses.replace(pp, arm=arm)
     a = np.array(a_b, float)
     x = initial_state(pp, p_n0=np.array(pp.p_T0) - 0.01 * a)
-    x = dataclasses.replace(x, v_b=v0 * a)
+    x = flat.replace(x, v_b=v0 * a)
     E0, _ = _energy(x, pp)
     Es, F = [], []
     for _ in range(int(T / DT)):
@@ -214,7 +216,7 @@ def test_contact_truth_equals_outputs():
     t = pp.arm.T1 + 1.0  # on the ramp: s' > 0 enters through b_c
     for eta, pen in (((0.2, -0.1, 0.5), 0.004), ((0.0, 0.0, 0.0), -0.01), ((0.1, 0.0, 0.0), 0.03)):
         x, _ = _state_at(pp, t, eta, pen, v_b=(0.01, -0.02, 0.03))
-        x = dataclasses.replace(x, xi=np.array([1e-6, 2e-3, -1e-3]), xi_dot=np.array([0.0, 0.01, 0.0]))
+        x = flat.replace(x, xi=np.array([1e-6, 2e-3, -1e-3]), xi_dot=np.array([0.0, 0.01, 0.0]))
         f, a = contact_truth(x, pp)
         o = outputs(x, pp)
         np.testing.assert_allclose(f, o.f_T_n, rtol=1e-12, atol=1e-15)

@@ -22,7 +22,9 @@ def test_default_is_off_and_returns_the_true_state(pp):
     assert sp.enabled is False
     x = plant.initial_state(pp)
     _, y = sensor_step(sensor_init(sp), x, sp)
-    assert y.p_n is x.p_n and y.w is x.w and y.q is x.q and y.f_s_b is None
+    # the true state itself, not a copy: views of the plant state's vector
+    assert all(np.shares_memory(v, x.S) for v in (y.p_n, y.w, y.q)) and y.f_s_b is None
+    assert np.array_equal(y.p_n, x.p_n) and np.array_equal(y.q, x.q)
 
 
 def test_strict_loading():
@@ -38,7 +40,7 @@ def _states(pp, n):
     x = plant.initial_state(pp)
     out = []
     for k in range(n):
-        out.append(plant.PlantState(k * 1e-3, x.p_n + np.array([k * 1e-3, 0, 0]), x.v_b + 1.0, x.q, x.omega_b,
+        out.append(plant.make_state(k * 1e-3, x.p_n + np.array([k * 1e-3, 0, 0]), x.v_b + 1.0, x.q, x.omega_b,
                                     x.w + k, x.xi, x.xi_dot))
     return out
 

@@ -2,18 +2,21 @@
 
     observer -> admittance (FA | AA) -> MRAC position -> attitude/rate + allocation
 
-``chain_step`` is nothing but the block step functions called with the inputs the ROS nodes get
-from their messages (measurement, reference, wrench estimate, setpoint, acceleration command), so
-the nodes and the tests run the same code (the batch runner calls the same kernels in one compiled
-loop, ``ftx8_sim.batch.fused_steps``). Numpy/scipy/numba; no rclpy.
+``chain_step`` is the four blocks in one compiled call, :func:`chain_kernel`: the block kernels the
+ROS nodes' step functions call, each with the inputs the node gets from its messages (measurement,
+reference, wrench estimate, setpoint, acceleration command), in the graph's order; the batch
+runner's fused loop (``ftx8_sim.batch.fused_steps``) runs the same kernels in the same order every
+step. ``test_chain.py`` checks chain_step against the block step functions called one by one,
+``test_jit.py`` the fused loop against chain_step. Numpy/scipy/numba;
+no rclpy.
 
 Each ``<block>_init`` precomputes from its parameters (exact discretisations for ``dt``, Lyapunov
 solutions, projection boxes, the attitude gains): after a parameter change, call the block's init
 again (a node's set-parameters callback should do so) rather than passing new params to ``step``.
 
 Cost (``scripts/bench_control.py``, README): each block is a compiled kernel behind its Python
-step function; the cost of a call from Python is the call and the dataclasses of array views it
-returns, not the arithmetic. Every array of a step is a view of one fresh buffer: outputs and
+step function; the cost of a call from Python is the call (numba checks every array argument)
+and the small objects of array views it returns, not the arithmetic. Every array of a step is a view of one fresh buffer: outputs and
 states of step k are never written by step k + 1, but the views of one step share memory, and a
 few constant arrays (FA gains, M_hat/C_hat/K_hat of FA, the NaN placeholders) are shared by all
 steps, so treat outputs as read-only.
@@ -30,15 +33,21 @@ from ftx8_interfaces_py.config import ConfigError, load_section, param
 from .feasibility import check_vehicle  # hover inside the rotor limits (issue 12)
 from .vehicle import VehicleParams
 
-from .admittance import (AAParams, AAState, AdmittanceInputs, FAParams, FAState, aa_init, aa_step,
-                         fa_init, fa_step)
-from .attitude import AttitudeInputs, AttitudeParams, AttitudeState, attitude_init, attitude_step
-from .observer import ObserverInputs, ObserverParams, ObserverState, observer_init, observer_step
-from .position import PositionInputs, PositionParams, PositionState, position_init, position_step
+from .admittance import (AAParams, AAState, AdmittanceInputs, AdmittanceOutputs, FAParams, FAState, _aa_gains,
+                         _fa_fast, aa_init, aa_kernel, aa_step, fa_init, fa_kernel, fa_step)
+from .allocation import AllocationOutputs
+from .attitude import (AttitudeInputs, AttitudeOutputs, AttitudeParams, AttitudeState, _params_vector as _att_params,
+                       attitude_init, attitude_kernel, attitude_step)
+from .jit import cached_vector, njit
+from .observer import (ObserverInputs, ObserverOutputs, ObserverParams, ObserverState, _params_vector as _obs_params,
+                       observer_init, observer_kernel, observer_step)
+from .position import (PositionInputs, PositionOutputs, PositionParams, PositionState, _pos_gains, position_init,
+                       position_kernel, position_step)
 from .rotor_model import RotorModelParams, controller_lambda
 
 __all__ = ["Measurement", "Reference", "ChainParams", "ChainState", "ChainOutputs", "load_chain_params",
-           "chain_init", "chain_step", "NODE_SECTIONS"]
+           "chain_init", "chain_step", "chain_kernel", "kv_views", "kernel_consts", "NODE_SECTIONS",
+           "B_LAYOUT", "KV_LAYOUT"]
 
 # control.yaml layout: node name -> (section, dataclass)
 NODE_SECTIONS = {
@@ -109,6 +118,8 @@ class ChainState:
     admittance: Union[FAState, AAState]
     position: PositionState
     attitude: AttitudeState
+    # (params, kernel_consts(state, params)) of the last step: the constants change only with params
+    kc: object = dataclasses.field(default=None, repr=False, compare=False)
 
 
 #: ChainOutputs' names, in order -> (the block output holding it: o observer, a admittance, p position,
@@ -128,15 +139,24 @@ _CHAIN_OUT = {
 
 
 class ChainOutputs:
-    """What one chain step produced: the block outputs (observer ``o``, admittance ``a``, position
-    ``p``, attitude ``t`` with its allocation ``l``) and psi_sp, read through the names of
-    :data:`FIELDS` (views, built when read: a step that only needs w_cmd pays for nothing else)."""
+    """What one chain step produced, read through the names of :data:`FIELDS` from the chain's
+    buffer ``B`` (:data:`B_LAYOUT`): each name is a view of the block output of its name
+    (:data:`_CHAIN_OUT`), built when read, so a step that only needs w_cmd pays for nothing else.
+    ``o``, ``a``, ``p``, ``t``, ``l``: the observer, admittance, position, attitude and allocation
+    outputs themselves."""
 
-    __slots__ = ("o", "a", "p", "t", "l", "psi_sp")
+    __slots__ = ("B", "aa")
     FIELDS = tuple(_CHAIN_OUT)
 
-    def __init__(self, o, a, p, t, psi_sp):
-        self.o, self.a, self.p, self.t, self.l, self.psi_sp = o, a, p, t, t.alloc, psi_sp
+    def __init__(self, B, aa: bool):
+        self.B, self.aa = B, aa
+
+    o = property(lambda s: ObserverOutputs(s.B[28:45]))
+    a = property(lambda s: AdmittanceOutputs(s.B[101:169] if s.aa else s.B[53:121]))
+    p = property(lambda s: PositionOutputs(s.B[199:247]))
+    t = property(lambda s: AttitudeOutputs(s.B[256:288]))
+    l = property(lambda s: AllocationOutputs(s.B[265:288]))
+    psi_sp = property(lambda s: float(s.B[104] if s.aa else s.B[56]))
 
 
 for _name, (_src, _attr) in _CHAIN_OUT.items():
@@ -163,27 +183,144 @@ def chain_init(params: ChainParams, meas0: Measurement, ref0: Reference, dt: flo
     return ChainState(dt=dt, observer=obs, admittance=adm, position=pos, attitude=att)
 
 
-def chain_step(state: ChainState, meas: Measurement, ref: Reference, params: ChainParams, dt: float):
-    """observer -> admittance -> position -> attitude/allocation, one 1 ms sample.
+#: chain_kernel's buffer B: name -> (start, stop). Each block's kernel buffer (its new state, then its
+#: outputs); the admittance part holds AA's 124 values or FA's 76 (then its outputs start at 53)
+B_LAYOUT = {"observer": (0, 45), "admittance": (45, 169), "position": (169, 247), "attitude": (247, 288)}
+_NB = 288
+_Z8, _Z56 = np.zeros(8), np.zeros(56)
 
-    Every dataclass is built positionally, in field order; the outputs are read through
-    :class:`ChainOutputs`.
-    """
+#: the constants of chain_kernel, packed into ONE float64 vector (numba checks every array argument
+#: of a call, ~0.08 us each: 20 arrays cost more than the four blocks' arithmetic), in this order;
+#: the kernel views them back at these fixed offsets (module constants, compiled in)
+KV_LAYOUT = (("oC", (11,)), ("oLam", (6, 8)), ("oP", (4,)), ("faR", (4, 9)), ("fa_extra", (56,)),
+             ("aaR", (4, 25)), ("aaB", (4, 7, 7)), ("aaG", (7,)), ("pKC", (19,)), ("pbands", (3, 7, 7)),
+             ("pLam", (3, 8)), ("pgx", (3,)), ("aC", (5,)), ("aP", (2,)), ("agains", (3, 6)),
+             ("Lam", (6, 8)), ("Lpinv", (8, 6)), ("WLam", (6, 8)), ("W", (6,)), ("AL", (3,)))
+_KV_OFF = {}
+_off = 0
+for _name, _shape in KV_LAYOUT:
+    _KV_OFF[_name] = _off
+    _off += int(np.prod(_shape))
+_NKV = _off
+(_K_OC, _K_OLAM, _K_OP, _K_FAR, _K_FAX, _K_AAR, _K_AAB, _K_AAG, _K_PKC, _K_PB, _K_PLAM, _K_PGX, _K_AC, _K_AP,
+ _K_AG, _K_LAM, _K_LPI, _K_WLAM, _K_W, _K_AL) = (_KV_OFF[n] for n, _ in KV_LAYOUT)
+
+
+@njit
+def kv_views(KV):
+    """The constants of the chain's kernels (oC .. AL, in :data:`KV_LAYOUT` order) as views of ``KV``."""
+    return (KV[_K_OC:_K_OC + 11], KV[_K_OLAM:_K_OLAM + 48].reshape((6, 8)), KV[_K_OP:_K_OP + 4],
+            KV[_K_FAR:_K_FAR + 36].reshape((4, 9)), KV[_K_FAX:_K_FAX + 56], KV[_K_AAR:_K_AAR + 100].reshape((4, 25)),
+            KV[_K_AAB:_K_AAB + 196].reshape((4, 7, 7)), KV[_K_AAG:_K_AAG + 7], KV[_K_PKC:_K_PKC + 19],
+            KV[_K_PB:_K_PB + 147].reshape((3, 7, 7)), KV[_K_PLAM:_K_PLAM + 24].reshape((3, 8)), KV[_K_PGX:_K_PGX + 3],
+            KV[_K_AC:_K_AC + 5], KV[_K_AP:_K_AP + 2], KV[_K_AG:_K_AG + 18].reshape((3, 6)),
+            KV[_K_LAM:_K_LAM + 48].reshape((6, 8)), KV[_K_LPI:_K_LPI + 48].reshape((8, 6)),
+            KV[_K_WLAM:_K_WLAM + 48].reshape((6, 8)), KV[_K_W:_K_W + 6], KV[_K_AL:_K_AL + 3])
+
+
+@njit
+def chain_kernel(t, p_n, v_b, omega_b, q, w, r, r_dot, r_ddot, dt, is_aa, KV, O, FX, A, P, T, B):
+    """observer -> admittance (AA if ``is_aa`` else FA) -> position MRAC -> attitude/allocation for one
+    sample, each through its block's kernel with the inputs its node gets (measurement p_n, v_b,
+    omega_b, q, w at ``t``; reference r, r', r''), into ``B`` (:data:`B_LAYOUT`: each block's new
+    state then its outputs). ``KV`` the packed constants (:data:`KV_LAYOUT`, :func:`kernel_consts`);
+    O, FX (FA) or A (AA), P, T the block states (read only). Returns 0, or the number of the block (1
+    observer, 2 admittance, 3 position, 4 attitude with allocation) whose kernel refused a
+    non-finite input.
+
+    The batch runner's fused loop (``ftx8_sim.batch.fused_steps``) writes these twelve lines out
+    itself, with the views of :func:`kv_views` made once per call: calling this function (or an
+    inlined twin over a tuple of the constants) from the compiled loop cost a fifth of its speed
+    (290-306x against 380-390x real time for the 40-s scenario, best of 10). ``test_jit`` and
+    ``test_chain`` check that the two give the same numbers bit for bit."""
+    (oC, oLam, oP, faR, fa_extra, aaR, aaB, aaG, pKC, pbands, pLam, pgx, aC, aP, agains, Lam, Lpinv, WLam, W,
+     AL) = kv_views(KV)
+    ob, ab, pb, tb = B[0:45], B[45:169], B[169:247], B[247:288]
+    if not observer_kernel(oC, oLam, oP, O, t, v_b, omega_b, q, w, dt, ob):
+        return 1
+    w_hat = ob[28:32]
+    if is_aa:
+        if not aa_kernel(aaR, aaB, aaG, A, r, r_dot, r_ddot, w_hat, dt, ab):
+            return 2
+        adm = ab[56:124]
+    else:
+        if not fa_kernel(faR, FX, r, r_dot, r_ddot, w_hat, fa_extra, ab):
+            return 2
+        adm = ab[8:76]
+    if not position_kernel(pKC, pbands, pLam, pgx, P, adm[0:3], p_n, v_b, q, w, dt, pb):
+        return 3
+    if not attitude_kernel(aC, aP, agains, Lam, Lpinv, WLam, W, AL, T, pb[30:33], adm[3], q, omega_b, dt, tb):
+        return 4
+    return 0
+
+
+def kernel_consts(state: ChainState, params: ChainParams) -> tuple:
+    """``(is_aa, KV)``: what :func:`chain_kernel` takes after ``dt``; KV packs (:data:`KV_LAYOUT`) the
+    blocks' init-time precomputations (from their states) and the gains read per step (``params``).
+    The unused admittance's part is zero."""
+    ob, adm, po, at = state.observer, state.admittance, state.position, state.attitude
+    is_aa = params.controller == "aa"
+    parts = {"oC": ob.consts.C, "oLam": ob.consts.Lam_kf, "oP": cached_vector(params.observer, _obs_params),
+             "pKC": po.consts.fast.KC, "pbands": po.consts.fast.bands, "pLam": po.consts.Lam_f,
+             "pgx": cached_vector(params.position, _pos_gains), "aC": at.consts.C,
+             "aP": cached_vector(params.attitude, _att_params), "agains": at.consts.gains, "Lam": at.alloc.Lam,
+             "Lpinv": at.alloc.Lam_pinv, "WLam": at.alloc.WLam, "W": at.alloc.W, "AL": at.alloc.AL}
+    if is_aa:
+        k = adm.consts.fast
+        parts.update(aaR=k.rows, aaB=k.bands, aaG=cached_vector(params.aa, _aa_gains))
+    else:
+        parts["faR"], parts["fa_extra"] = adm.fast or _fa_fast(adm)
+    KV = np.zeros(_NKV)
+    for name, shape in KV_LAYOUT:
+        if name in parts:
+            v = np.asarray(parts[name], dtype=float)
+            if v.shape != shape:
+                raise ValueError(f"kernel_consts: {name} has shape {v.shape}, expected {shape}")
+            KV[_KV_OFF[name]:_KV_OFF[name] + v.size] = v.ravel()
+    return is_aa, KV
+
+
+def chain_step(state: ChainState, meas: Measurement, ref: Reference, params: ChainParams, dt: float):
+    """observer -> admittance -> position -> attitude/allocation, one 1 ms sample, in one compiled
+    call (:func:`chain_kernel`). Returns (state, ChainOutputs); the new states and the outputs are
+    views of one fresh buffer. A non-finite input raises the error of the block that met it (its
+    step function's, ``checks.BadInputError``)."""
     if dt != state.dt:
         raise ValueError(f"chain_step: dt = {dt} differs from the dt = {state.dt} of chain_init")
-    q, omega_b = meas.q, meas.omega_b
-    obs, o = observer_step(state.observer, ObserverInputs(meas.t, meas.v_b, omega_b, q, meas.w),
-                           params.observer, dt)
-    adm_in = AdmittanceInputs(ref.r, ref.r_dot, ref.r_ddot, o.w_hat)
-    if params.controller == "fa":
-        adm, a = fa_step(state.admittance, adm_in, params.fa, dt)
+    kc = state.kc
+    if kc is None or kc[0] is not params:
+        kc = (params, *kernel_consts(state, params))
+    aa = kc[1]
+    obs, adm, pos, att = state.observer, state.admittance, state.position, state.attitude
+    B = np.empty(_NB)
+    code = chain_kernel(float(meas.t), meas.p_n, meas.v_b, meas.omega_b, meas.q, meas.w, ref.r, ref.r_dot,
+                        ref.r_ddot, float(dt), aa, kc[2], obs.S, _Z8 if aa else adm.S, adm.S if aa else _Z56,
+                        pos.S, att.S, B)
+    if code:
+        _raise_input_error(code, state, meas, ref, params, dt, B)
+    if aa:
+        adm = AAState(adm.consts, B[45:101])
     else:
-        adm, a = aa_step(state.admittance, adm_in, params.aa, dt)
-    q_sp = a.q_sp
-    psi_sp = float(q_sp[3])
-    pos, p = position_step(state.position, PositionInputs(q_sp[:3], meas.p_n, meas.v_b, q, meas.w),
-                           params.position, dt)
-    att, t = attitude_step(state.attitude, AttitudeInputs(p.a_cmd, psi_sp, q, omega_b),
-                           params.attitude, dt)
-    # ChainState(dt, observer, admittance, position, attitude)
-    return ChainState(dt, obs, adm, pos, att), ChainOutputs(o, a, p, t, psi_sp)
+        adm = FAState(B[45:53], adm.Phi, adm.Gam, adm.M, adm.C, adm.K, adm.fast)
+    new = ChainState(dt, ObserverState(obs.consts, B[0:28]), adm, PositionState(pos.consts, B[169:199]),
+                     AttitudeState(att.consts, att.alloc, B[247:256]), kc)
+    return new, ChainOutputs(B, aa)
+
+
+def _raise_input_error(code, state, meas, ref, params, dt, B):
+    """The chain kernel stopped at block ``code``: call that block's step function with the inputs
+    it got (from ``B``), which raises the block's own error naming the input."""
+    q_sp = B[101:105] if params.controller == "aa" else B[53:57]
+    if code == 1:
+        observer_step(state.observer, ObserverInputs(meas.t, meas.v_b, meas.omega_b, meas.q, meas.w),
+                      params.observer, dt)
+    elif code == 2:
+        step, par = (aa_step, params.aa) if params.controller == "aa" else (fa_step, params.fa)
+        step(state.admittance, AdmittanceInputs(ref.r, ref.r_dot, ref.r_ddot, B[28:32]), par, dt)
+    elif code == 3:
+        position_step(state.position, PositionInputs(q_sp[:3], meas.p_n, meas.v_b, meas.q, meas.w),
+                      params.position, dt)
+    else:
+        attitude_step(state.attitude, AttitudeInputs(B[199:202], float(q_sp[3]), meas.q, meas.omega_b),
+                      params.attitude, dt)
+    raise FloatingPointError(f"chain_step: block {code} refused its input at t = {meas.t}")

@@ -85,8 +85,9 @@ def graph_nodes(node, namespace: str) -> list[str]:
 
 
 def probe(namespace: str, wait_s: float = 0.8) -> list[str]:
-    """Join the domain (``ROS_DOMAIN_ID`` of the environment) for ``wait_s`` and list the ftx8 graph
-    nodes already in ``namespace`` (what ``launch.py`` checks before it starts a graph)."""
+    """Join the domain (``ROS_DOMAIN_ID`` of the environment) for up to ``wait_s`` and list the ftx8
+    graph nodes already in ``namespace`` (what ``launch.py`` checks before it starts a graph); returns
+    as soon as one is seen."""
     import os
 
     import rclpy
@@ -101,6 +102,9 @@ def probe(namespace: str, wait_s: float = 0.8) -> list[str]:
         t_end = time.monotonic() + wait_s
         while time.monotonic() < t_end:
             ex.spin_once(timeout_sec=0.05)
+            found = graph_nodes(node, namespace)
+            if found:
+                return found
         return graph_nodes(node, namespace)
     finally:
         rclpy.try_shutdown(context=ctx)

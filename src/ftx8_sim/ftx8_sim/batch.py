@@ -33,11 +33,12 @@ from ftx8_sim.sensor import sensor_kernel
 from ftx8_sim.scenario import load_scenario
 
 from ftx8_control import chain as chain_mod
-from ftx8_control.admittance import _aa_gains, aa_kernel, fa_kernel
-from ftx8_control.attitude import _params_vector as _att_params, attitude_kernel
+from ftx8_control.admittance import aa_kernel, fa_kernel
+from ftx8_control.attitude import attitude_kernel
+from ftx8_control.chain import kv_views
+from ftx8_control.observer import observer_kernel
+from ftx8_control.position import position_kernel
 from ftx8_control.jit import cached_vector, njit
-from ftx8_control.observer import _params_vector as _obs_params, observer_kernel
-from ftx8_control.position import _pos_gains, position_kernel
 from ftx8_control.reference import reference, reference_kernel, reference_vector
 
 __all__ = ["setup", "measure", "run", "fused_steps", "LOG_DOC"]
@@ -156,84 +157,84 @@ _METRIC_KEYS = ("t", "p_n", "q_sp", "f_T_n", "xi", "a_n")
 
 
 @njit
-def fused_steps(k0, k1, n, dt, is_aa, RC, pK, pB, pGk, X, oC, oLam, oP, O, faR, FX, fa_extra, aaR, aaB,
-                aaG, A, pKC, pbands, pLam, pgx, P, aC, aP, agains, T, Lam, Lpinv, WLam, W, AL,
-                sens, SH, SK, SN, SP, Y, cols, L):
+def fused_steps(k0, k1, n, dt, RC, pK, pB, pGk, X, is_aa, KV, O, FX, A, P, T, sens, SH, SK, SN, SP, Y, cols, L):
     """Steps k0 .. k1 - 1 of a scenario of n samples, compiled end to end: plant outputs, sensor
-    model (if ``sens``), reference, observer, admittance (AA if ``is_aa`` else FA), position MRAC,
-    attitude/rate, allocation and the plant step, each through its block's kernel; row k of ``L``
-    gets the step's quantities at ``cols`` (layout ``_R_*``). The states X (plant, t at 27), O
-    (observer), FX (FA) or A (AA), P (position), T (attitude), the sensor's delay ring SH and step
-    count SK are updated in place; Y (24, ``ftx8_sim.sensor.N_TRUTH`` layout) is the measurement the
-    chain gets: the sensor's output (draws SN[k]; a step the sensor already took, step 0 for
-    chain_init, is not taken again) or, sensor off, the true state (f NaN). Returns -1, or the step
-    whose plant clock left the k dt grid (a bug), or -2 - k when a kernel met a non-finite input at
-    step k."""
+    model (if ``sens``), reference, the controller chain (``ftx8_control.chain.chain_kernel``'s
+    twelve lines, written out here for speed: see its docstring; the constants ``is_aa, KV`` of
+    ``chain.kernel_consts``) and the plant step, each through its block's
+    kernel; row k of ``L`` gets the step's quantities at ``cols`` (layout ``_R_*``). The states X
+    (plant: ``PlantState.S``, then t at 27), O (observer), FX (FA) or A (AA), P (position), T
+    (attitude), the sensor's delay ring SH and step count SK are updated in place; Y (24,
+    ``ftx8_sim.sensor.N_TRUTH`` layout) is the measurement the chain gets: the sensor's output
+    (draws SN[k]; a step the sensor already took, step 0 for chain_init, is not taken again) or,
+    sensor off, the true state (f NaN). Returns -1, or the step whose plant clock left the k dt
+    grid (a bug), or -2 - k when a kernel met a non-finite input at step k."""
     ref = np.empty(12)
-    obuf = np.empty(45)
-    fbuf = np.empty(76)
-    abuf = np.empty(124)
-    pbuf = np.empty(78)
-    tbuf = np.empty(41)
+    B = np.empty(288)                 # chain_kernel's buffer (chain.B_LAYOUT)
     obs_out = np.empty(63)
     xbuf = np.empty(28)
     row = np.empty(_ROW)
     truth = np.empty(24)
-    adm = row[_R_ADM:_R_ADM + 68]
     ncol = cols.shape[0]
+    # the chain (ftx8_control.chain.chain_kernel's order and buffer), its constants viewed once per call
+    (oC, oLam, oP, faR, fa_extra, aaR, aaB, aaG, pKC, pbands, pLam, pgx, aC, aP, agains, Lam, Lpinv, WLam, W,
+     AL) = kv_views(KV)
+    ob, ab, pb, tb = B[0:45], B[45:169], B[169:247], B[247:288]
     for k in range(k0, k1):
         t = k * dt
         if X[27] != t:
             return k
-        xp, xv, xq, xom, xw = X[0:3], X[3:6], X[6:10], X[10:13], X[13:21]
-        plant_outputs_kernel(t, xp, xv, xq, xom, xw, X[21:24], X[24:27], pK, pGk, obs_out)
+        S = X[0:27]
+        plant_outputs_kernel(t, S, pK, pGk, obs_out)
         if sens:
             if SK[0] == k:
                 truth[0:6] = X[0:6]
-                truth[6:9] = xom
-                truth[9:13] = xq
-                truth[13:21] = xw
+                truth[6:9] = X[10:13]
+                truth[9:13] = X[6:10]
+                truth[13:21] = X[13:21]
                 truth[21:24] = obs_out[27:30]
                 sensor_kernel(SH, SK, truth, SN[k], SP, Y)
         else:
             Y[0:6] = X[0:6]
-            Y[6:9] = xom
-            Y[9:13] = xq
-            Y[13:21] = xw
+            Y[6:9] = X[10:13]
+            Y[9:13] = X[6:10]
+            Y[13:21] = X[13:21]
             Y[21:24] = np.nan
-        p_n, v_b, om, q, w = Y[0:3], Y[3:6], Y[6:9], Y[9:13], Y[13:21]
         reference_kernel(t, RC, ref)
-        r, rd, rdd = ref[0:4], ref[4:8], ref[8:12]
-        ok = observer_kernel(oC, oLam, oP, O, t, v_b, om, q, w, dt, obuf)
-        O[:] = obuf[0:28]
-        w_hat = obuf[28:32]
+        p_n, v_b, om, q, w = Y[0:3], Y[3:6], Y[6:9], Y[9:13], Y[13:21]
+        ok = observer_kernel(oC, oLam, oP, O, t, v_b, om, q, w, dt, ob)
+        w_hat = ob[28:32]
         if is_aa:
-            ok &= aa_kernel(aaR, aaB, aaG, A, r, rd, rdd, w_hat, dt, abuf)
-            A[:] = abuf[0:56]
-            adm[:] = abuf[56:124]
+            ok &= aa_kernel(aaR, aaB, aaG, A, ref[0:4], ref[4:8], ref[8:12], w_hat, dt, ab)
+            adm = ab[56:124]
         else:
-            ok &= fa_kernel(faR, FX, r, rd, rdd, w_hat, fa_extra, fbuf)
-            FX[:] = fbuf[0:8]
-            adm[:] = fbuf[8:76]
-        ok &= position_kernel(pKC, pbands, pLam, pgx, P, adm[0:3], p_n, v_b, q, w, dt, pbuf)
-        P[:] = pbuf[0:30]
-        ok &= attitude_kernel(aC, aP, agains, Lam, Lpinv, WLam, W, AL, T, pbuf[30:33], adm[3], q, om, dt, tbuf)
-        T[:] = tbuf[0:9]
+            ok &= fa_kernel(faR, FX, ref[0:4], ref[4:8], ref[8:12], w_hat, fa_extra, ab)
+            adm = ab[8:76]
+        ok &= position_kernel(pKC, pbands, pLam, pgx, P, adm[0:3], p_n, v_b, q, w, dt, pb)
+        ok &= attitude_kernel(aC, aP, agains, Lam, Lpinv, WLam, W, AL, T, pb[30:33], adm[3], q, om, dt, tb)
         if not ok:
             return -2 - k
+        O[:] = B[0:28]
+        if is_aa:
+            A[:] = B[45:101]
+            row[_R_ADM:_R_ADM + 68] = B[101:169]
+        else:
+            FX[:] = B[45:53]
+            row[_R_ADM:_R_ADM + 68] = B[53:121]
+        P[:] = B[169:199]
+        T[:] = B[247:256]
         row[_R_T] = t
-        row[_R_X:_R_X + 27] = X[0:27]
+        row[_R_X:_R_X + 27] = S
         row[_R_OUT:_R_OUT + 63] = obs_out
         row[_R_REF:_R_REF + 12] = ref
-        row[_R_OBS:_R_OBS + 39] = obuf[6:45]
-        row[_R_POS:_R_POS + 48] = pbuf[30:78]
-        row[_R_ATT:_R_ATT + 32] = tbuf[9:41]      # attitude outputs, then the allocation's (_R_ALLOC)
+        row[_R_OBS:_R_OBS + 39] = B[6:45]
+        row[_R_POS:_R_POS + 48] = B[199:247]
+        row[_R_ATT:_R_ATT + 32] = B[256:288]      # attitude outputs, then the allocation's (_R_ALLOC)
         row[_R_MEAS:_R_MEAS + 24] = Y
         for j in range(ncol):
             L[k, j] = row[cols[j]]
         if k < n - 1:
-            if not plant_step_kernel(X[27], xp, xv, xq, xom, xw, X[21:24], X[24:27], tbuf[26:34], dt,
-                                               pK, pB, pGk, xbuf):
+            if not plant_step_kernel(X[27], S, B[273:281], dt, pK, pB, pGk, xbuf):    # w_cmd
                 return -2 - k
             X[:] = xbuf
     return -1
@@ -243,32 +244,12 @@ def _pack_fused(sc, pp, cp, x, cs):
     """The constants and initial states of :func:`fused_steps` from a plant state and chain_init."""
     dt = sc.dt
     c = pp._derived.coeffs(pp, dt / pp.substeps)
-    X = np.concatenate([x.p_n, x.v_b, x.q, x.omega_b, x.w, x.xi, x.xi_dot, [x.t]]).astype(float)
-    ob = cs.observer
-    O = ob.S.copy()
-    is_aa = cp.controller == "aa"
+    X = np.concatenate([x.S, [x.t]]).astype(float)
+    is_aa, KV = chain_mod.kernel_consts(cs, cp)
     adm = cs.admittance
-    if is_aa:
-        k = adm.consts.fast
-        A = adm.S.copy()
-        aa = (k.rows, k.bands, cached_vector(cp.aa, _aa_gains), A)
-        fa = (np.zeros((4, 9)), np.zeros(8), np.zeros(56))
-    else:
-        rows, extra = adm.fast
-        fa = (rows, adm.S.copy(), extra)
-        aa = (np.zeros((4, 25)), np.zeros((4, 7, 7)), np.zeros(7), np.zeros(56))
-    po = cs.position
-    pk = po.consts.fast
-    P = po.S.copy()
-    at = cs.attitude
-    al = at.alloc
-    T = at.S.copy()
-    return (is_aa, reference_vector(sc.reference), c.K, c.B, c.Gk, X,
-            ob.consts.C, ob.consts.Lam_kf, cached_vector(cp.observer, _obs_params), O,
-            fa[0], fa[1], fa[2], aa[0], aa[1], aa[2], aa[3],
-            pk.KC, pk.bands, po.consts.Lam_f, cached_vector(cp.position, _pos_gains), P,
-            at.consts.C, cached_vector(cp.attitude, _att_params), at.consts.gains, T,
-            al.Lam, al.Lam_pinv, al.WLam, al.W, al.AL)
+    FX, A = (np.zeros(8), adm.S.copy()) if is_aa else (adm.S.copy(), np.zeros(56))
+    return (reference_vector(sc.reference), c.K, c.B, c.Gk, X, is_aa, KV, cs.observer.S.copy(), FX, A,
+            cs.position.S.copy(), cs.attitude.S.copy())
 
 
 def run(case: str = "yb", controller: str = "aa", alpha: float | None = None, *, log: bool = False,
@@ -316,7 +297,7 @@ def run(case: str = "yb", controller: str = "aa", alpha: float | None = None, *,
         if status == -1:
             continue
         if status >= 0:
-            raise RuntimeError(f"plant clock {args[5][27]!r} left the step grid at k = {status}")
+            raise RuntimeError(f"plant clock {args[4][27]!r} left the step grid at k = {status}")
         raise FloatingPointError(f"{sc.name} {controller}: a block met a non-finite input at step "
                                  f"k = {-2 - status} (t = {(-2 - status) * dt:.3f} s)")
     wall = time.perf_counter() - wall0

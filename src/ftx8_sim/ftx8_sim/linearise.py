@@ -244,7 +244,7 @@ class StatePacker:
             else:
                 val = seg.reshape(shape).copy()
             new[owner][f] = val
-        x = dataclasses.replace(x_template, **new["plant"])
+        x = flat.replace(x_template, **new["plant"])
         cs = cs_template
         cs = dataclasses.replace(
             cs, observer=flat.replace(cs.observer, **new["observer"]),
@@ -530,7 +530,7 @@ def perturbed_growth(x_h, cs_h, sc, pp, cp, *, duration: float, dp_n=(0.0, 0.0, 
     _, template = _initial(sc, pp, cp)
     packer = StatePacker(x_h, cs_h, x_h.q)
     x, cs = packer.unpack(packer.pack(x_h, cs_h), x_h, template)
-    x = dataclasses.replace(x, p_n=np.asarray(x.p_n, float) + np.asarray(dp_n, float))
+    x = flat.replace(x, p_n=np.asarray(x.p_n, float) + np.asarray(dp_n, float))
     n = int(round(duration / dt))
     k0 = int(round(t_h / dt))
     ts, es = [], []

@@ -61,13 +61,14 @@ from .arm import ArmParams, arm_offset, arm_profile
 from .beam import BeamParams, BeamZOH, beam_zoh
 from ftx8_interfaces_py.config import ConfigError, load_section, param
 from .contact import ContactParams, contact_law, contact_magnitude
+from ftx8_control.flat import flat_fields, pack
 from ftx8_control.jit import njit
 from ftx8_control.rotation import R9_from_quat, quat_from_euler
 from ftx8_control.feasibility import check_vehicle  # can it hover inside the rotor limits? (issue 12)
 from ftx8_control.vehicle import VehicleParams, geometry_effectiveness, hover_rotor_speeds
 
 __all__ = ["BeamParams", "ContactParams", "ArmParams", "PlantSection", "PlantParams", "PlantState",
-           "PlantOutputs", "PlantInputError", "load_plant_params", "initial_state", "step", "outputs",
+           "PlantOutputs", "PlantInputError", "load_plant_params", "initial_state", "make_state", "step", "outputs",
            "contact_truth", "arm_offset", "contact_magnitude"]
 
 
@@ -220,23 +221,26 @@ class _Derived:
         return c
 
 
+@flat_fields([("p_n", (3,)), ("v_b", (3,)), ("q", (4,)), ("omega_b", (3,)), ("w", (8,)), ("xi", (3,)),
+              ("xi_dot", (3,))])
 @dataclasses.dataclass(slots=True)
 class PlantState:
-    """Plant state at time t (SI units).
+    """Plant state at time t (SI units): one flat vector ``S`` (27, ``ftx8_control.flat``) viewed as
 
     p_n (3,) position in F_n; v_b (3,) velocity in F_b; q (4,) unit quaternion (w, x, y, z), body to
     NED; omega_b (3,) body rates; w (8,) actual rotor speeds (rad/s); xi, xi_dot (3,) beam-tip
-    deformation and rate in F_n.
+    deformation and rate in F_n. Build one with :func:`make_state`, change one with
+    ``ftx8_control.flat.replace``.
     """
 
     t: float
-    p_n: np.ndarray
-    v_b: np.ndarray
-    q: np.ndarray
-    omega_b: np.ndarray
-    w: np.ndarray
-    xi: np.ndarray
-    xi_dot: np.ndarray
+    S: np.ndarray
+
+
+def make_state(t, p_n, v_b, q, omega_b, w, xi, xi_dot) -> PlantState:
+    """A :class:`PlantState` from its named pieces (copied into a new flat vector)."""
+    return PlantState(float(t), pack(PlantState, p_n=p_n, v_b=v_b, q=q, omega_b=omega_b, w=w, xi=xi,
+                                     xi_dot=xi_dot))
 
 
 @dataclasses.dataclass(slots=True)
@@ -316,8 +320,8 @@ def initial_state(params: PlantParams, p_n0=(0.0, 0.0, 0.0), psi0: float = 0.0, 
     if not (np.all(np.isfinite(w)) and np.all(w >= vp.w_min) and np.all(w <= vp.w_max)):
         raise PlantInputError(f"initial_state: w0 = {w!r} must lie in [w_min, w_max] = "
                               f"[{vp.w_min}, {vp.w_max}] rad/s")
-    return PlantState(t=0.0, p_n=p, v_b=np.zeros(3), q=quat_from_euler(0.0, 0.0, float(psi0)),
-                      omega_b=np.zeros(3), w=w.copy(), xi=np.zeros(3), xi_dot=np.zeros(3))
+    return make_state(0.0, p, np.zeros(3), quat_from_euler(0.0, 0.0, float(psi0)), np.zeros(3), w, np.zeros(3),
+                      np.zeros(3))
 
 
 # ------------------------------------------------------------------ compiled kernels (one source)
@@ -446,14 +450,16 @@ def _clip8(x, lo, hi):
 
 
 @njit
-def plant_step_kernel(t0, p_n, v_b, q, omega_b, w, xi, xi_dot, w_cmd, dt, K, B, Gk, out):
-    """:func:`step` over arrays: writes the new state into ``out`` (28: p_n v_b q omega_b w xi
-    xi_dot, t) and returns True, or returns False (``out`` untouched) when an input is not finite.
+def plant_step_kernel(t0, S, w_cmd, dt, K, B, Gk, out):
+    """:func:`step` over arrays: from the state ``S`` (``PlantState.S``: p_n v_b q omega_b w xi
+    xi_dot) at ``t0``, writes the new state into ``out`` (28: the 27 of ``S``, then t) and returns
+    True, or returns False (``out`` untouched) when an input is not finite.
 
     One sub-step (h = dt / substeps) of the module doc's scheme: motor lag and mean rotor wrench,
     contact eq. (9) at both ends of the sub-step with the beam's exact response to the force ramp,
     explicit midpoint for eqs. (2)-(3), quaternion update with the mean body rate.
     """
+    p_n, v_b, q, omega_b, w, xi, xi_dot = S[0:3], S[3:6], S[6:10], S[10:13], S[13:21], S[21:24], S[24:27]
     tot = t0 + dt
     for a in (p_n, v_b, q, omega_b, xi, xi_dot):
         for i in range(a.shape[0]):
@@ -578,9 +584,11 @@ def plant_step_kernel(t0, p_n, v_b, q, omega_b, w, xi, xi_dot, w_cmd, dt, K, B, 
 
 
 @njit
-def plant_outputs_kernel(t, p_n, v_b, q, omega_b, w, xi, xi_dot, K, Gk, out):
-    """:func:`outputs` over arrays, into ``out`` (59): p_n v_n v_b eta R_nb(9) omega_b f_T_n w_e_b(6)
-    a_n p_c_n xi xi_dot w w_b(6) delta delta_dot s s_dot (the layout of :data:`_OUT`)."""
+def plant_outputs_kernel(t, S, K, Gk, out):
+    """:func:`outputs` of the state ``S`` (``PlantState.S``) at ``t`` over arrays, into ``out`` (63):
+    p_n v_n v_b eta R_nb(9) omega_b f_T_n w_e_b(6) a_n p_c_n xi xi_dot w w_b(6) delta delta_dot s
+    s_dot (the layout of :data:`_OUT`)."""
+    p_n, v_b, q, omega_b, w, xi, xi_dot = S[0:3], S[3:6], S[6:10], S[10:13], S[13:21], S[21:24], S[24:27]
     R = R9_from_quat(q[0], q[1], q[2], q[3])
     p = (p_n[0], p_n[1], p_n[2])
     v = (v_b[0], v_b[1], v_b[2])
@@ -625,6 +633,19 @@ _NOUT = 63
 
 
 # ------------------------------------------------------------------ Python API (what the nodes call)
+def _state_vector(state: PlantState) -> np.ndarray:
+    S = state.S
+    if type(S) is np.ndarray and S.dtype == np.float64 and S.shape == (PlantState.SIZE,):
+        return S
+    try:
+        a = np.asarray(S, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise PlantInputError(f"state: expected {PlantState.SIZE} numbers, got {S!r}") from None
+    if a.shape != (PlantState.SIZE,):
+        raise PlantInputError(f"state: expected {PlantState.SIZE} values, got {a.size}")
+    return a
+
+
 def _arr(x, n: int, name: str) -> np.ndarray:
     if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,):
         return x
@@ -645,34 +666,27 @@ def step(state: PlantState, w_cmd, params: PlantParams, dt: float) -> PlantState
     ``state.t`` is k dt, the new time is exactly (k + 1) dt. See the module docstring for the scheme
     (compiled: :func:`plant_step_kernel`).
     """
-    try:
-        dt = float(dt)
-    except (TypeError, ValueError):
-        raise PlantInputError(f"step: dt = {dt!r} must be a finite number > 0") from None
+    if type(dt) is not float:
+        try:
+            dt = float(dt)
+        except (TypeError, ValueError):
+            raise PlantInputError(f"step: dt = {dt!r} must be a finite number > 0") from None
     if not (math.isfinite(dt) and dt > 0.0):
         raise PlantInputError(f"step: dt = {dt!r} must be a finite number > 0")
     c = params._derived.coeffs(params, dt / params.substeps)
-    K = c.K
     wc = _arr(w_cmd, 8, "w_cmd")
     buf = np.empty(28)
-    if not plant_step_kernel(float(state.t), _arr(state.p_n, 3, "p_n"), _arr(state.v_b, 3, "v_b"),
-                             _arr(state.q, 4, "q"), _arr(state.omega_b, 3, "omega_b"), _arr(state.w, 8, "w"),
-                             _arr(state.xi, 3, "xi"), _arr(state.xi_dot, 3, "xi_dot"), wc, dt, K, c.B,
-                             c.Gk, buf):
+    if not plant_step_kernel(float(state.t), _state_vector(state), wc, dt, c.K, c.B, c.Gk, buf):
         if not np.all(np.isfinite(wc)):
             raise PlantInputError(f"step: w_cmd = {wc.tolist()!r} contains NaN or Inf")
         raise PlantInputError(f"step: state contains NaN or Inf: {state!r}")
-    return PlantState(float(buf[27]), buf[0:3], buf[3:6], buf[6:10], buf[10:13], buf[13:21], buf[21:24],
-                      buf[24:27])
+    return PlantState(float(buf[27]), buf[0:27])
 
 
 def _outputs_buf(state: PlantState, params: PlantParams) -> np.ndarray:
     d: _Derived = params._derived
     c = d.coeffs(params, 1e-3)   # only the h-independent constants of K are used
-    return plant_outputs_kernel(float(state.t), _arr(state.p_n, 3, "p_n"), _arr(state.v_b, 3, "v_b"),
-                                _arr(state.q, 4, "q"), _arr(state.omega_b, 3, "omega_b"), _arr(state.w, 8, "w"),
-                                _arr(state.xi, 3, "xi"), _arr(state.xi_dot, 3, "xi_dot"), c.K, c.Gk,
-                                np.empty(_NOUT))
+    return plant_outputs_kernel(float(state.t), _state_vector(state), c.K, c.Gk, np.empty(_NOUT))
 
 
 def outputs(state: PlantState, params: PlantParams) -> PlantOutputs:
@@ -696,7 +710,6 @@ def _plant_kernel_loop(X, w_cmd, dt, K, B, Gk, steps):
     """``steps`` plant steps inside compiled code (scripts/bench_plant.py: what the fused loop pays)."""
     buf = np.empty(28)
     for _ in range(steps):
-        plant_step_kernel(X[27], X[0:3], X[3:6], X[6:10], X[10:13], X[13:21], X[21:24], X[24:27], w_cmd, dt,
-                          K, B, Gk, buf)
+        plant_step_kernel(X[27], X[0:27], w_cmd, dt, K, B, Gk, buf)
         X[:] = buf
     return X

@@ -87,7 +87,16 @@ def warm_core(cp, Lam, dt: float = 1e-3) -> None:
     z3, z4 = np.zeros(3), np.zeros(4)
     m = Measurement(0.0, z3, z3, z3, np.array([1.0, 0.0, 0.0, 0.0]), hover_rotor_speeds(cp.vehicle, Lam))
     ref = Reference(z4, z4, z4)
-    chain_step(chain_init(cp, m, ref, dt), m, ref, cp, dt)   # also memoises the blocks' init matrices for dt
+    cs = chain_init(cp, m, ref, dt)                         # also memoises the blocks' init matrices for dt
+    chain_step(cs, m, ref, cp, dt)
+    # the block step functions a node calls (their kernels are entry points of their own, not
+    # chain_step's one compiled call)
+    from .. import admittance as adm_mod, attitude as att_mod, observer as obs_mod, position as pos_mod
+    _, o = obs_mod.observer_step(cs.observer, obs_mod.ObserverInputs(0.0, z3, z3, m.q, m.w), cp.observer, dt)
+    step, par = (adm_mod.aa_step, cp.aa) if cp.controller == "aa" else (adm_mod.fa_step, cp.fa)
+    _, a = step(cs.admittance, adm_mod.AdmittanceInputs(z4, z4, z4, o.w_hat), par, dt)
+    _, p = pos_mod.position_step(cs.position, pos_mod.PositionInputs(a.q_sp[:3], z3, z3, m.q, m.w), cp.position, dt)
+    att_mod.attitude_step(cs.attitude, att_mod.AttitudeInputs(p.a_cmd, 0.0, m.q, z3), cp.attitude, dt)
     from ..reference import ReferenceParams, reference_arrays   # the admittance node's own call
     reference_arrays(0.0, ReferenceParams((0.0,) * 3, (1.0,) * 3, 1.0, 0.0))
 
@@ -261,6 +270,7 @@ class StageNode(RecordableNode, Node):
         d = msg.data
         if self.final is None and self.running and len(d) >= 4 and d[3] >= 1.0:
             self.final = (self.run_stats(), self.loop_summary())
+            self._print_loop()   # now, while the process runs: its exit under load may be cut short
             self.get_logger().info("run over (the simulator is done): figures frozen; what follows is "
                                    "not part of the run")
 
@@ -359,10 +369,17 @@ class StageNode(RecordableNode, Node):
         out["in_process"] = list(self.local_inputs)   # inputs delivered in-process (localbus)
         return out
 
-    def destroy_node(self):
-        if not self.lockstep and getattr(self, "stats", None) is not None and self.n_steps:
+    def _print_loop(self):
+        """The node's ``LOOP`` line (free-running; once): when the simulator announces the end, or at
+        exit when it never did."""
+        if (not self.lockstep and getattr(self, "stats", None) is not None and self.n_steps
+                and not getattr(self, "_loop_printed", False)):
             import json
+            self._loop_printed = True
             print("LOOP " + json.dumps(self.loop_summary()), flush=True)
+
+    def destroy_node(self):
+        self._print_loop()
         return super().destroy_node()
 
     def publish(self, pub, data: bytes):
