@@ -2,7 +2,7 @@
 """Real-time factor and per-step latency of the lock-step node graph, one process per node and one process.
 
     scripts/bench_graph.py [--scenario yb] [--controller aa] [--t-end S | --full] [--repeat N] [--no-free]
-        [--before DIR]
+        [--before DIR] [--floor]
     scripts/bench_graph.py --mode free [--layouts per-node,controllers,single] [--busy N] [--t-end S | --full]
         [--repeat N] [--rt-priority P | --ab-rt P] [--nice N] [--json FILE]
 
@@ -23,6 +23,12 @@ command of step k arriving (the whole controller chain plus transport), median a
 (scripts/simulate.py, the same step functions without ROS) is measured in the same run as the
 numerical core's own ceiling, and the load average is printed before and after: on a shared
 2-core machine every figure moves with the load, so compare within one run.
+
+``--floor``: after every lock-step run with one process per node, the same number of steps through
+its transport floor (``scripts/bench_floor.py``: the same processes, topics, message sizes, QoS and
+step protocol with no work in any callback), and the split of the graph's wall time per step into
+the floor's (rclpy and DDS on this machine) and the graph's own (everything its nodes do beyond
+receiving and publishing), each pair measured seconds apart.
 
 Free-running (one process, wall clock; skip with --no-free): how closely the flight follows the
 batch run (max |p_n - p_n,batch|; about 2 cm on a quiet machine, from the controllers starting a
@@ -151,6 +157,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-free", action="store_true", help="skip the free-running run")
     ap.add_argument("--before", type=Path, help="also run the lock-step graph on this checkout (e.g. a worktree "
                                                 "of main), alternating with this one (scripts/benchlib.py)")
+    ap.add_argument("--floor", action="store_true", help="lock-step: run the transport floor (scripts/bench_floor.py) "
+                                                      "after every per-node run and split each step's wall time")
     ap.add_argument("--mode", choices=("lockstep", "free"), default="lockstep",
                     help="lockstep: real-time factor and latency per layout (default); free: loop figures per layout")
     ap.add_argument("--layouts", default="per-node,controllers,single", help="--mode free: layouts to run")
@@ -187,8 +195,11 @@ def main(argv=None) -> int:
     sys.path.insert(0, str(Path(__file__).resolve().parent))   # scripts/benchlib.py
     from benchlib import tree_env
     trees = [("", None)] if args.before is None else [("before ", args.before), ("after  ", None)]
+    tags = [t for t, _ in trees]
+    n_steps = int(round((40.0 if args.full else args.t_end) * 1000))   # dt = 1 ms (control.yaml)
     for label, extra in (("one process per node", []), ("single process", ["--single-process"])):
         rtfs = {tag: [] for tag, _ in trees}
+        floors: list = []
         for i in range(args.repeat):
             for tag, tree in trees:             # before and after alternate: same machine state
                 r = subprocess.run(base + extra, capture_output=True, text=True,
@@ -200,10 +211,28 @@ def main(argv=None) -> int:
                 rtfs[tag].append(float(m.group(1)))
                 print(f"{tag}{label:<20} real-time factor {rtfs[tag][-1]:.3f}x; step latency median "
                       f"{m.group(2)} us, p99 {m.group(3)} us")
+            if args.floor and not extra:
+                from bench_floor import run_floor
+                try:
+                    f = run_floor(n_steps, clock_every=1, telemetry_every=10)
+                except RuntimeError as exc:
+                    print(f"transport floor: FAILED: {exc}")
+                    return 1
+                floors.append((f["rtf"], rtfs[tags[-1]][-1]))
+                own = 1e3 / rtfs[tags[-1]][-1] - 1e3 / f["rtf"]
+                print(f"{'transport floor':<{len(tags[-1]) + 20}} real-time factor {f['rtf']:.3f}x; step latency "
+                      f"median {f['latency_median_us']:.0f} us, p99 {f['latency_p99_us']:.0f} us; per step "
+                      f"{1e3 / f['rtf']:.0f} us floor + {own:.0f} us the graph's own")
         if args.repeat > 1:
             for tag, _ in trees:
                 print(f"{tag}{label:<20} median of {args.repeat}: {statistics.median(rtfs[tag]):.3f}x, "
                       f"min {min(rtfs[tag]):.3f}x, max {max(rtfs[tag]):.3f}x")
+        if floors:
+            fl = [1e3 / a for a, _ in floors]
+            own = [1e3 / g - 1e3 / a for a, g in floors]
+            print(f"{'transport floor':<20} median of {len(floors)}: {statistics.median(a for a, _ in floors):.3f}x; "
+                  f"per step, median: {statistics.median(fl):.0f} us floor + {statistics.median(own):.0f} us the "
+                  f"graph's own (0.8x = 1250 us per step)")
     if not args.no_free:
         import numpy as np
 
