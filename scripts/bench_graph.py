@@ -2,9 +2,10 @@
 """Real-time factor and per-step latency of the lock-step node graph, one process per node and one process.
 
     scripts/bench_graph.py [--scenario yb] [--controller aa] [--t-end S | --full] [--repeat N] [--no-free]
-        [--before DIR] [--floor]
+        [--before DIR] [--floor] [--cpu-latency-us US | --ab-cpu-latency US]
     scripts/bench_graph.py --mode free [--layouts per-node,controllers,single] [--busy N] [--t-end S | --full]
-        [--repeat N] [--rt-priority P | --ab-rt P] [--nice N] [--json FILE]
+        [--repeat N] [--rt-priority P | --ab-rt P] [--cpu-latency-us US | --ab-cpu-latency US] [--nice N]
+        [--json FILE]
 
 ``--mode free``: one free-running run (wall clock, ``launch.py --mode free``) per process layout,
 optionally with N CPU-bound processes beside it (``python -c 'while 1: pass'``, stopped at the end),
@@ -29,6 +30,11 @@ its transport floor (``scripts/bench_floor.py``: the same processes, topics, mes
 step protocol with no work in any callback), and the split of the graph's wall time per step into
 the floor's (rclpy and DDS on this machine) and the graph's own (everything its nodes do beyond
 receiving and publishing), each pair measured seconds apart.
+
+``--ab-cpu-latency US`` (both modes): every run alternates without and with ``launch.py
+--cpu-latency-us US`` (a PM QoS CPU latency request, ``ftx8_interfaces_py.rt.CpuLatencyRequest``;
+0 keeps idle CPUs polling instead of halting, which on a virtual machine is a VM exit and an
+interrupt per wake-up); ``--cpu-latency-us US`` requests it in every run. Printed per variant.
 
 Free-running (one process, wall clock; skip with --no-free): how closely the flight follows the
 batch run (max |p_n - p_n,batch|; about 2 cm on a quiet machine, from the controllers starting a
@@ -62,14 +68,25 @@ def _fmt_ms(st: dict) -> str:
     return f"{st['median_us'] / 1e3:6.3f} {st['p99_us'] / 1e3:7.3f} {st['max_us'] / 1e3:7.1f}"
 
 
+def _latencies(args) -> list:
+    """(tag, CPU latency request in us or None) of each variant: ``--ab-cpu-latency US`` alternates
+    no request and US run for run; ``--cpu-latency-us US`` requests US in every run."""
+    if args.ab_cpu_latency is not None:
+        return [("", None), (f"lat{args.ab_cpu_latency} ", args.ab_cpu_latency)]
+    return [("", args.cpu_latency_us)]
+
+
 def _variants(args) -> list[tuple[str, list[str]]]:
     """(tag, extra launch.py arguments) of each scheduling variant of --mode free; with --ab-rt the
-    fair scheduler and --rt-priority P alternate, run for run (same machine state)."""
+    fair scheduler and --rt-priority P alternate, run for run (same machine state), and with
+    --ab-cpu-latency each of them without and with the CPU latency request."""
     nice = ["--nice", str(args.nice)] if args.nice else []
     if args.ab_rt:
-        return [("fair ", nice), (f"fifo{args.ab_rt} ", nice + ["--rt-priority", str(args.ab_rt)])]
-    rt = ["--rt-priority", str(args.rt_priority)] if args.rt_priority else []
-    return [("", nice + rt)]
+        sched = [("fair ", nice), (f"fifo{args.ab_rt} ", nice + ["--rt-priority", str(args.ab_rt)])]
+    else:
+        sched = [("", nice + (["--rt-priority", str(args.rt_priority)] if args.rt_priority else []))]
+    return [(ltag + stag, extra + ([] if lat is None else ["--cpu-latency-us", str(lat)]))
+            for ltag, lat in _latencies(args) for stag, extra in sched]
 
 
 def _clean(m: dict) -> bool:
@@ -83,7 +100,8 @@ def bench_free(args, base, layouts) -> int:
     busy = [subprocess.Popen([sys.executable, "-c", "while 1: pass"]) for _ in range(args.busy)]
     results: dict[str, list] = {}
     try:
-        print(f"load average (1, 5, 15 min) before: {load_average()} on {os.cpu_count()} cores; "
+        from benchlib import idle_state
+        print(f"load average (1, 5, 15 min) before: {load_average()} on {os.cpu_count()} cores; {idle_state()}; "
               f"{args.busy} busy process(es) beside; node processes at nice {args.nice}"
               + (f", executor threads SCHED_FIFO {args.rt_priority}" if args.rt_priority else "")
               + (f"; fair scheduler and SCHED_FIFO {args.ab_rt} alternating" if args.ab_rt else ""))
@@ -169,6 +187,10 @@ def main(argv=None) -> int:
                     help="--mode free: launch.py --rt-priority P (each node process's executor thread under SCHED_FIFO P)")
     ap.add_argument("--ab-rt", type=int, default=0, metavar="P",
                     help="--mode free: alternate every run with the fair scheduler and with --rt-priority P")
+    ap.add_argument("--cpu-latency-us", type=int, metavar="US",
+                    help="every run: launch.py --cpu-latency-us US (a PM QoS CPU latency request; 0 = idle CPUs poll)")
+    ap.add_argument("--ab-cpu-latency", type=int, metavar="US",
+                    help="alternate every run without and with launch.py --cpu-latency-us US (the floor of --floor too)")
     ap.add_argument("--json", type=Path, help="--mode free: write every run's record here ({layout: [record per run]})")
     args = ap.parse_args(argv)
     if args.repeat < 1:
@@ -176,6 +198,15 @@ def main(argv=None) -> int:
     for flag, v in (("--rt-priority", args.rt_priority), ("--ab-rt", args.ab_rt)):
         if v and not 1 <= v <= 99:
             ap.error(f"{flag} {v}: must be in 1..99")
+    if args.cpu_latency_us is not None and args.ab_cpu_latency is not None:
+        ap.error("--ab-cpu-latency US already runs with --cpu-latency-us US every other run: give one of them")
+    for flag, v in (("--cpu-latency-us", args.cpu_latency_us), ("--ab-cpu-latency", args.ab_cpu_latency)):
+        if v is not None:
+            from ftx8_interfaces_py.rt import CpuLatencyRequest, RealtimeError
+            try:
+                CpuLatencyRequest(v).release()
+            except RealtimeError as exc:
+                ap.error(f"{flag} {v}: {exc}")
     if args.rt_priority and args.ab_rt:
         ap.error("--ab-rt P already runs with --rt-priority P every other run: give one of them")
     t_end = [] if args.full else ["--t-end", str(args.t_end)]
@@ -188,21 +219,24 @@ def main(argv=None) -> int:
             ap.error(f"--layouts: unknown {bad}; expected per-node, controllers, single")
         return bench_free(args, base, layouts)
     t0 = time.perf_counter()
-    print(f"load average (1, 5, 15 min) before: {load_average()} on {os.cpu_count()} cores")
+    sys.path.insert(0, str(Path(__file__).resolve().parent))   # scripts/benchlib.py
+    from benchlib import idle_state
+    print(f"load average (1, 5, 15 min) before: {load_average()} on {os.cpu_count()} cores; {idle_state()}")
     r = subprocess.run([sys.executable, str(ROOT / "scripts" / "simulate.py"), "--scenario", args.scenario,
                         "--controller", args.controller, "--quiet", *t_end], capture_output=True, text=True)
     print(f"batch runner:        {r.stdout.strip().splitlines()[-1] if r.stdout.strip() else r.stderr[-300:]}")
-    sys.path.insert(0, str(Path(__file__).resolve().parent))   # scripts/benchlib.py
     from benchlib import tree_env
     trees = [("", None)] if args.before is None else [("before ", args.before), ("after  ", None)]
-    tags = [t for t, _ in trees]
+    # (tag, checkout, CPU latency request): every combination alternates run for run (same machine state)
+    combos = [(ttag + ltag, tree, lat) for ttag, tree in trees for ltag, lat in _latencies(args)]
     n_steps = int(round((40.0 if args.full else args.t_end) * 1000))   # dt = 1 ms (control.yaml)
     for label, extra in (("one process per node", []), ("single process", ["--single-process"])):
-        rtfs = {tag: [] for tag, _ in trees}
-        floors: list = []
+        rtfs = {tag: [] for tag, _, _ in combos}
+        floors: dict = {tag: [] for tag, _, _ in combos}
         for i in range(args.repeat):
-            for tag, tree in trees:             # before and after alternate: same machine state
-                r = subprocess.run(base + extra, capture_output=True, text=True,
+            for tag, tree, lat in combos:
+                lat_arg = [] if lat is None else ["--cpu-latency-us", str(lat)]
+                r = subprocess.run(base + extra + lat_arg, capture_output=True, text=True,
                                    env=tree_env(tree))  # the launcher claims a domain
                 m = re.search(r"real-time factor ([\d.]+); step latency median (\d+) us, p99 (\d+) us", r.stdout)
                 if r.returncode != 0 or not m:
@@ -211,26 +245,34 @@ def main(argv=None) -> int:
                 rtfs[tag].append(float(m.group(1)))
                 print(f"{tag}{label:<20} real-time factor {rtfs[tag][-1]:.3f}x; step latency median "
                       f"{m.group(2)} us, p99 {m.group(3)} us")
-            if args.floor and not extra:
-                from bench_floor import run_floor
-                try:
-                    f = run_floor(n_steps, clock_every=1, telemetry_every=10)
-                except RuntimeError as exc:
-                    print(f"transport floor: FAILED: {exc}")
-                    return 1
-                floors.append((f["rtf"], rtfs[tags[-1]][-1]))
-                own = 1e3 / rtfs[tags[-1]][-1] - 1e3 / f["rtf"]
-                print(f"{'transport floor':<{len(tags[-1]) + 20}} real-time factor {f['rtf']:.3f}x; step latency "
-                      f"median {f['latency_median_us']:.0f} us, p99 {f['latency_p99_us']:.0f} us; per step "
-                      f"{1e3 / f['rtf']:.0f} us floor + {own:.0f} us the graph's own")
+                if args.floor and not extra and tree is None:
+                    from bench_floor import run_floor
+
+                    from ftx8_interfaces_py.rt import CpuLatencyRequest
+                    held = None if lat is None else CpuLatencyRequest(lat)   # as the launcher held it
+                    try:
+                        f = run_floor(n_steps, clock_every=1, telemetry_every=10)
+                    except RuntimeError as exc:
+                        print(f"transport floor: FAILED: {exc}")
+                        return 1
+                    finally:
+                        if held is not None:
+                            held.release()
+                    floors[tag].append((f["rtf"], rtfs[tag][-1]))
+                    own = 1e3 / rtfs[tag][-1] - 1e3 / f["rtf"]
+                    print(f"{tag + 'transport floor':<{len(tag) + 20}} real-time factor {f['rtf']:.3f}x; step latency "
+                          f"median {f['latency_median_us']:.0f} us, p99 {f['latency_p99_us']:.0f} us; per step "
+                          f"{1e3 / f['rtf']:.0f} us floor + {own:.0f} us the graph's own")
         if args.repeat > 1:
-            for tag, _ in trees:
+            for tag, _, _ in combos:
                 print(f"{tag}{label:<20} median of {args.repeat}: {statistics.median(rtfs[tag]):.3f}x, "
                       f"min {min(rtfs[tag]):.3f}x, max {max(rtfs[tag]):.3f}x")
-        if floors:
-            fl = [1e3 / a for a, _ in floors]
-            own = [1e3 / g - 1e3 / a for a, g in floors]
-            print(f"{'transport floor':<20} median of {len(floors)}: {statistics.median(a for a, _ in floors):.3f}x; "
+        for tag, fs in floors.items():
+            if not fs:
+                continue
+            fl = [1e3 / a for a, _ in fs]
+            own = [1e3 / g - 1e3 / a for a, g in fs]
+            print(f"{tag + 'transport floor':<20} median of {len(fs)}: {statistics.median(a for a, _ in fs):.3f}x; "
                   f"per step, median: {statistics.median(fl):.0f} us floor + {statistics.median(own):.0f} us the "
                   f"graph's own (0.8x = 1250 us per step)")
     if not args.no_free:

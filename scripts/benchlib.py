@@ -63,3 +63,24 @@ def add_before_args(ap) -> None:
     ap.add_argument("--before", type=Path, help="also measure this checkout (e.g. a worktree of main) in a "
                                                 "child process and print both (scripts/benchlib.py)")
     ap.add_argument("--json-figures", action="store_true", help=argparse.SUPPRESS)
+
+
+def idle_state() -> str:
+    """How this machine's idle CPUs wake (wake-up latency moves every multi-process figure): the
+    cpuidle driver and governor, the guest halt-polling window of a KVM guest's haltpoll driver
+    (0: a halted vCPU exits to the host), and the PM QoS CPU latency in force now."""
+    def read(p):
+        try:
+            return Path(p).read_text().strip()
+        except OSError:
+            return None
+    parts = [f"cpuidle {read('/sys/devices/system/cpu/cpuidle/current_driver') or 'n/a'}"
+             f"/{read('/sys/devices/system/cpu/cpuidle/current_governor_ro') or read('/sys/devices/system/cpu/cpuidle/current_governor') or 'n/a'}"]
+    poll = read("/sys/module/haltpoll/parameters/guest_halt_poll_ns")
+    if poll is not None:
+        parts.append(f"guest halt polling {poll} ns")
+    from ftx8_interfaces_py.rt import cpu_latency_us
+    lat = cpu_latency_us()
+    parts.append("PM QoS CPU latency " + ("n/a" if lat is None else "none requested" if lat >= 2_000_000_000
+                                           else f"{lat} us (requested by some process)"))
+    return ", ".join(parts)

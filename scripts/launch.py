@@ -357,6 +357,11 @@ def parse(argv=None):
                          "SCHED_FIFO at priority P, 1..99, its middleware threads staying at the fair "
                          "scheduler, as a flight computer runs its control loop "
                          "(runtime.executor_thread_realtime; needs root, CAP_SYS_NICE or ulimit -r P). Default 0: off")
+    ap.add_argument("--cpu-latency-us", type=int, metavar="US",
+                    help="hold a PM QoS CPU latency request of US microseconds (0..100000) while the graph runs "
+                         "(/dev/cpu_dma_latency, ftx8_interfaces_py.rt.CpuLatencyRequest): idle CPUs stay in idle "
+                         "states that wake within US, 0 = polling, as cyclictest does; every hop of the graph wakes "
+                         "a CPU. Costs power; needs root. Default: no request")
     args = ap.parse_args(argv)
     if args.nice:
         problem = nice_problem(args.nice)
@@ -366,6 +371,12 @@ def parse(argv=None):
         problem = rt_problem(args.rt_priority)
         if problem:
             ap.error(f"--rt-priority {args.rt_priority}: {problem}")
+    if args.cpu_latency_us is not None:
+        from ftx8_interfaces_py.rt import CpuLatencyRequest, RealtimeError
+        try:
+            CpuLatencyRequest(args.cpu_latency_us).release()   # can it be made? (held in main)
+        except RealtimeError as exc:
+            ap.error(f"--cpu-latency-us {args.cpu_latency_us}: {exc}")
     if args.scene and not args.record:
         ap.error("--scene writes the 3D scene into the --record bag: give --record BAG_DIR too")
     if args.foxglove is not None and not 0 <= args.foxglove <= 65535:
@@ -398,6 +409,10 @@ def parse(argv=None):
 def main(argv=None) -> int:
     args = parse(argv)
     args.run_id = f"{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}"
+    cpu_latency = None   # held until the launcher exits (the kernel drops it with the process too)
+    if args.cpu_latency_us is not None:
+        from ftx8_interfaces_py.rt import CpuLatencyRequest
+        cpu_latency = CpuLatencyRequest(args.cpu_latency_us)  # noqa: F841 - held by reference
     claim = None  # held until the launcher exits: no other run or test suite takes this domain
     if args.domain_id is not None:
         domain = args.domain_id
@@ -489,7 +504,9 @@ def main(argv=None) -> int:
         specs = layout_specs(args.layout, args.bridge)
         sys.stderr.write(f"ftx8 launch: {args.scenario} {args.controller} alpha={args.alpha:g} mode={args.mode} "
                          f"layout {args.layout} ({len(specs)} process{'es' if len(specs) > 1 else ''}) "
-                         f"ROS_DOMAIN_ID={domain} run {args.run_id}\n")
+                         f"ROS_DOMAIN_ID={domain} run {args.run_id}"
+                         + (f" cpu-latency {args.cpu_latency_us} us" if args.cpu_latency_us is not None else "")
+                         + "\n")
         children = []
         rc = 0
         run_file = announce_run(args, domain)
@@ -597,6 +614,7 @@ def main(argv=None) -> int:
     # is ``sim_slips``: a controller's slip is real time dropped too)
     record.update({k: rec_all[k] for k in ("mode", "rtf", "latency") if k in rec_all})
     record["sim_slips"] = int(rec_all.get("slips", 0))
+    record["cpu_latency_us"] = args.cpu_latency_us   # the PM QoS request held during the run (None: none)
     if loops:
         record["loops"] = {lp["node"]: lp for lp in loops}
     if args.json is not None:

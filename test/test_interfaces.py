@@ -240,3 +240,19 @@ def test_rate_meter_quantiles_within_a_bin_in_constant_memory():
     assert s["median_us"] == pytest.approx(np.median(x) * 1e6, rel=0.012)
     assert s["p99_us"] == pytest.approx(np.percentile(x, 99) * 1e6, rel=0.012)
     assert math.isnan(timing.RateMeter().summary()["median_us"])
+
+
+def test_cpu_latency_request_names_a_bad_value_and_a_missing_device(tmp_path):
+    from ftx8_interfaces_py.rt import CpuLatencyRequest, RealtimeError, cpu_latency_us
+    for bad in (-1, 100_001, 1.5, True):
+        with pytest.raises(RealtimeError, match=r"must be an integer in \[0, 100000\]"):
+            CpuLatencyRequest(bad)
+    missing = str(tmp_path / "no_such_device")
+    with pytest.raises(RealtimeError, match="no_such_device"):
+        CpuLatencyRequest(0, device=missing)
+    assert cpu_latency_us(missing) is None
+    # a file standing in for the device: the request writes the value as the kernel's s32
+    dev = tmp_path / "dev"
+    dev.write_bytes(b"")
+    with CpuLatencyRequest(7, device=str(dev)):
+        assert cpu_latency_us(str(dev)) == 7

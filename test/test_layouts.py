@@ -186,3 +186,42 @@ def test_the_one_process_subscriber_counts_cover_every_control_topic():
         assert 0 <= topics.IN_SINGLE_PROCESS[tp] <= n <= topics.GRAPH_SUBSCRIBERS[tp], tp
     with pytest.raises(ValueError, match="layout"):
         topics.graph_subscribers("bogus")
+
+
+def test_cpu_latency_request_is_held_while_the_graph_runs_and_released_after(tmp_path, ros_domain):
+    """--cpu-latency-us 0: the kernel honours a CPU latency of 0 us (the PM QoS aggregate, the
+    smallest request held, read back from /dev/cpu_dma_latency) from before the graph steps until
+    the launcher exits, the record says which request was held, and the request ends with the run.
+    Lock-step, so the run's samples are the batch runner's whatever the request does to the speed."""
+    from ftx8_interfaces_py.rt import CpuLatencyRequest, RealtimeError, cpu_latency_us
+    try:
+        CpuLatencyRequest(0).release()
+    except RealtimeError as exc:
+        pytest.skip(str(exc))
+    before = cpu_latency_us()
+    p = start_launch(ros_domain, "--t-end", "2.0", "--cpu-latency-us", "0", "--json", str(tmp_path / "r.json"),
+                     "--log", str(tmp_path / "r.npz"))
+    from graph_helpers import wait_progress
+    seen = wait_progress(p, 0.5)
+    during = cpu_latency_us()   # the launcher still runs: its request is held
+    rc, out, err = reap(p, 180)
+    assert rc == 0, "".join(seen)[-2000:] + err[-2000:]
+    assert during == 0, during
+    assert "cpu-latency 0 us" in "".join(seen)
+    rec = json.loads((tmp_path / "r.json").read_text())
+    assert rec["cpu_latency_us"] == 0
+    if before != 0:   # nobody else held 0 before: the launcher's request is gone with it
+        assert cpu_latency_us() != 0
+    g, (_, b) = np.load(tmp_path / "r.npz"), run("yb", "aa", 1.0, log=True, t_end=2.0)
+    for k in KEYS:
+        assert np.array_equal(g[k], b[k]), k
+
+
+def test_cpu_latency_out_of_range_is_refused():
+    import subprocess
+    import sys
+    for v in ("-1", "100001"):
+        r = subprocess.run([sys.executable, str(LAUNCH), "--cpu-latency-us", v], capture_output=True, text=True,
+                           cwd=str(ROOT))
+        assert r.returncode == 2 and f"--cpu-latency-us {v}: " in r.stderr and "must be an integer in [0, 100000]" \
+            in r.stderr, r.stderr[-500:]
