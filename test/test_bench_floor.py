@@ -65,13 +65,24 @@ def test_floor_runs_the_lockstep_protocol_and_loses_nothing(tmp_path, ros_domain
 @pytest.mark.graph
 def test_bench_graph_floor_splits_each_per_node_step(ros_domain):
     """scripts/bench_graph.py --floor, its main path: after the per-node lock-step run, the floor of
-    the same number of steps and the split of a step's wall time (floor + the graph's own)."""
+    the same number of steps and the split of a step's wall time (floor + the graph's own); with
+    --ab-cpu-latency 0 (where the request may be made) every run and floor also with the request."""
     import re
+
+    from ftx8_interfaces_py.rt import CpuLatencyRequest, RealtimeError
+    try:
+        CpuLatencyRequest(0).release()
+        ab = ["--ab-cpu-latency", "0"]
+    except RealtimeError:
+        ab = []
     env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     r = subprocess.run([sys.executable, str(ROOT / "scripts/bench_graph.py"), "--no-free", "--t-end", "0.3",
-                        "--floor"], capture_output=True, text=True, timeout=600, env=env)
+                        "--floor", *ab], capture_output=True, text=True, timeout=600, env=env)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
-    assert re.search(r"^transport floor +real-time factor [\d.]+x; step latency median \d+ us, p99 \d+ us; "
-                     r"per step \d+ us floor \+ -?\d+ us the graph's own$", r.stdout, re.M), r.stdout
-    assert re.search(r"^transport floor +median of 1: ", r.stdout, re.M), r.stdout
-    assert "single process       real-time factor" in r.stdout
+    assert "PM QoS CPU latency" in r.stdout.splitlines()[0]
+    for tag in ([""] + (["lat0 "] if ab else [])):
+        assert re.search(rf"^{tag}transport floor +real-time factor [\d.]+x; step latency median \d+ us, p99 \d+ us; "
+                         r"per step \d+ us floor \+ -?\d+ us the graph's own$", r.stdout, re.M), r.stdout
+        assert re.search(rf"^{tag}transport floor +median of 1: ", r.stdout, re.M), r.stdout
+        assert re.search(rf"^{tag}single process +real-time factor", r.stdout, re.M), r.stdout
+        assert re.search(rf"^{tag}one process per node real-time factor", r.stdout, re.M), r.stdout
