@@ -5,7 +5,7 @@
         [--before DIR] [--floor] [--cpu-latency-us US | --ab-cpu-latency US]
     scripts/bench_graph.py --mode free [--layouts per-node,controllers,single] [--busy N] [--t-end S | --full]
         [--repeat N] [--rt-priority P | --ab-rt P] [--cpu-latency-us US | --ab-cpu-latency US] [--nice N]
-        [--json FILE]
+        [--json FILE] [--logs DIR]
 
 ``--mode free``: one free-running run (wall clock, ``launch.py --mode free``) per process layout,
 optionally with N CPU-bound processes beside it (``python -c 'while 1: pass'``, stopped at the end),
@@ -89,10 +89,22 @@ def _variants(args) -> list[tuple[str, list[str]]]:
             for ltag, lat in _latencies(args) for stag, extra in sched]
 
 
+#: the metrics of the issue-13 target: within 25 % of the lock-step run's
+METRIC_KEYS, METRIC_TOL = ("MAE_a", "F_max", "F_MA", "xi_max"), 0.25
+
+
 def _clean(m: dict) -> bool:
     """The issue-13 record test of one run: no failsafe, no slip, no rejected input, status ok."""
     return (m.get("status") == "ok" and m.get("failsafe_s", 1.0) == 0 and m.get("slips", 1) == 0
             and not sum(m.get("rejected", {}).values()))
+
+
+def _close(m: dict, ref) -> bool:
+    """The run's metrics within METRIC_TOL of the lock-step reference's (True without a reference:
+    nothing to compare with). A run can be clean by its record and still fly differently."""
+    if not ref:
+        return True
+    return all(k in m and m[k] == m[k] and abs(m[k] / ref[k] - 1.0) <= METRIC_TOL for k in METRIC_KEYS if ref[k])
 
 
 def bench_free(args, base, layouts) -> int:
@@ -123,7 +135,9 @@ def bench_free(args, base, layouts) -> int:
                     continue
                 rec = Path(tmp) / f"{key.replace(' ', '_')}{i}.json"
                 t0 = time.perf_counter()
-                r = subprocess.run(base + ["--mode", "free", "--layout", layout, "--json", str(rec)] + extra,
+                logs = ([] if args.logs is None else
+                        ["--log", str(args.logs / f"{key.replace(' ', '_')}{i}.npz")])   # to look at a run later
+                r = subprocess.run(base + ["--mode", "free", "--layout", layout, "--json", str(rec)] + extra + logs,
                                    capture_output=True, text=True, env=tree_env(tree))
                 wall = time.perf_counter() - t0
                 if not rec.exists():
@@ -149,12 +163,15 @@ def bench_free(args, base, layouts) -> int:
                           f"{lp['compute']['median_us']:8.0f} {lp['compute']['p99_us']:8.0f}     "
                           f"{_fmt_ms(lp['latency']):>27}  {lp['deadline_misses']:>6}  {lp['failsafe_steps']:>8}  "
                           f"{sum(lp['rejected'].values()):>8}")
-            print("\nclean runs (no failsafe, no slip, no rejected input), per layout:")
+            print("\nclean runs (no failsafe, no slip, no rejected input), per layout, and of them those "
+                  f"whose metrics are within {METRIC_TOL:.0%} of the lock-step run's:")
             for key, ms in results.items():
                 slips = [m.get("slips", "-") for m in ms]
                 fails = sum(1 for m in ms if m.get("failsafe_s", 0) or "loops" not in m)
-                print(f"  {key:<24} {sum(map(_clean, ms))} of {len(ms)}; slips per run {slips}; "
-                      f"runs with a failsafe or no record {fails}")
+                clean = [m for m in ms if _clean(m)]
+                print(f"  {key:<24} {len(clean)} of {len(ms)}; slips per run {slips}; "
+                      f"runs with a failsafe or no record {fails}; clean and within {METRIC_TOL:.0%}: "
+                      f"{sum(_close(m, ref) for m in clean)} of {len(ms)}")
     finally:
         for b in busy:
             b.kill()
@@ -192,6 +209,9 @@ def main(argv=None) -> int:
     ap.add_argument("--ab-cpu-latency", type=int, metavar="US",
                     help="alternate every run without and with launch.py --cpu-latency-us US (the floor of --floor too)")
     ap.add_argument("--json", type=Path, help="--mode free: write every run's record here ({layout: [record per run]})")
+    ap.add_argument("--logs", type=Path, metavar="DIR",
+                    help="--mode free: keep every run's metric time series (launch.py --log) in DIR as "
+                         "<variant>_<layout><i>.npz, e.g. to compare a run that flew differently with the batch run")
     args = ap.parse_args(argv)
     if args.repeat < 1:
         ap.error("--repeat must be >= 1")
@@ -213,6 +233,11 @@ def main(argv=None) -> int:
     base = [sys.executable, str(ROOT / "scripts" / "launch.py"), "--scenario", args.scenario,
             "--controller", args.controller, "--quiet", *t_end]
     if args.mode == "free":
+        if args.logs is not None:
+            try:
+                args.logs.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                ap.error(f"--logs {args.logs}: cannot create ({exc.strerror})")
         layouts = args.layouts.split(",")
         bad = [x for x in layouts if x not in ("per-node", "controllers", "single")]
         if bad:

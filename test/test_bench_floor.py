@@ -86,3 +86,18 @@ def test_bench_graph_floor_splits_each_per_node_step(ros_domain):
         assert re.search(rf"^{tag}transport floor +median of 1: ", r.stdout, re.M), r.stdout
         assert re.search(rf"^{tag}single process +real-time factor", r.stdout, re.M), r.stdout
         assert re.search(rf"^{tag}one process per node real-time factor", r.stdout, re.M), r.stdout
+
+
+def test_bench_graph_counts_a_clean_run_with_far_off_metrics_apart():
+    """bench_graph --mode free: a run whose record is clean but whose metrics are far from the
+    lock-step run's (a per-node run flew F_max 3.10 N against 0.212 N, its record 'ok') is not
+    counted as meeting the issue-13 target."""
+    import bench_graph
+    ref = dict(MAE_a=0.000434, F_max=0.2121, F_MA=0.1887, xi_max=0.01967)
+    ok = dict(status="ok", failsafe_s=0.0, slips=0, rejected={}, MAE_a=0.000435, F_max=0.2121, F_MA=0.1888,
+              xi_max=0.01967)
+    far = dict(ok, MAE_a=0.009013, F_max=3.096, F_MA=0.2644, xi_max=0.2334)
+    assert bench_graph._clean(ok) and bench_graph._clean(far)
+    assert bench_graph._close(ok, ref) and not bench_graph._close(far, ref)
+    assert not bench_graph._close(dict(ok, F_max=float("nan")), ref)
+    assert bench_graph._close(far, None)   # no lock-step reference: nothing to compare with

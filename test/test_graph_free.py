@@ -143,7 +143,7 @@ def test_bench_graph_free_mode_alternates_schedulers_and_counts_clean_runs(tmp_p
     out = tmp_path / "b.json"
     ab = [] if rt_problem(5) else ["--ab-rt", "5"]
     r = subprocess.run([sys.executable, str(root / "scripts/bench_graph.py"), "--mode", "free", "--t-end", "0.5",
-                        "--layouts", "single", "--json", str(out), *ab],
+                        "--layouts", "single", "--json", str(out), "--logs", str(tmp_path / "logs"), *ab],
                        capture_output=True, text=True, env=env, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     assert "lock-step reference: MAE_a" in r.stdout, r.stdout[-3000:]
@@ -158,4 +158,7 @@ def test_bench_graph_free_mode_alternates_schedulers_and_counts_clean_runs(tmp_p
                                                                "attitude"}
             fifo = [s["realtime"] for s in m["sched"].values()]
             assert all(len(x) == (1 if k.startswith("fifo") else 0) for x in fifo), (k, m["sched"])
-        assert re.search(rf"^  {k}\s+\d of 1; slips per run ", r.stdout, re.M), r.stdout[-2000:]
+            log = np.load(tmp_path / "logs" / f"{k.replace(' ', '_')}0.npz")   # --logs keeps the run's series
+            assert log["t"][0] == 0.0 and len(log["t"]) > 100
+        assert re.search(rf"^  {k}\s+\d of 1; slips per run .*; clean and within 25%: \d of 1$", r.stdout,
+                         re.M), r.stdout[-2000:]
