@@ -73,6 +73,18 @@ def test_stream_throttles_the_scene_and_names_the_states():
 
 
 PUBLISHER = (ROOT / "test" / "test_foxglove.py").read_text().split('PUBLISHER = r"""')[1].split('"""')[0]
+# here the recorder runs first: the publisher waits (60 s at most) until the recorder's readers of the
+# two topics the test reads are matched before it says READY. Under load, one writer of the same
+# process matched seconds after another, and the test's 3 s of publishing could end before it did
+MATCHED_FIRST = """
+_t0 = time.monotonic()
+while (min(pubs[t].get_subscription_count() for t in (topics.ODOM, topics.ADMITTANCE_STATE)) < 1
+       and time.monotonic() - _t0 < 60):
+    time.sleep(0.05)
+print("READY", flush=True)
+"""
+assert 'print("READY", flush=True)' in PUBLISHER
+PUBLISHER_AFTER_RECORDER = PUBLISHER.replace('print("READY", flush=True)', MATCHED_FIRST, 1)
 
 
 @pytest.mark.graph
@@ -88,7 +100,8 @@ def test_record_scene_writes_scene_and_named_states_into_the_bag(ros_domain, tmp
         t0 = time.monotonic()
         while "writing" not in (rec.stderr.readline() or "") and time.monotonic() - t0 < 60:
             pass
-        pub = subprocess.Popen([sys.executable, "-c", PUBLISHER], env=env, stdout=subprocess.PIPE, text=True, cwd=ROOT)
+        pub = subprocess.Popen([sys.executable, "-c", PUBLISHER_AFTER_RECORDER], env=env, stdout=subprocess.PIPE,
+                               text=True, cwd=ROOT)
         assert pub.stdout.readline().strip() == "READY"
         time.sleep(3.0)  # 3 s of a 100 Hz publisher: some hundred messages (the test counts what arrived)
     finally:
