@@ -27,6 +27,12 @@ units       quaternion norm not 1; velocity not the body-frame (FRD) velocity of
 limits      a measured rotor speed outside [0, 1.05 w_max] (vehicle.yaml's w_max; 5 % for the speed
             sensor's noise at saturation), not 8 of them
 finite      a non-finite value in any measurement
+start       no ``run/start`` publisher, or one that is not std_msgs/msg/Header, reliable and transient
+            local (``LATCHED``), or more than one; a run start stamped ahead of this machine's clock (by
+            more than 2 ms) or a second, different one. The run start is the run's t = 0 (the first
+            arming of a bridge), from which the controllers' reference runs; a bridge that never
+            announces it leaves the vehicle holding r_q(0). Its stamp is checked when one was sent
+            (the checker's reader is transient local, so a start before it joined counts)
 reaction    only when nothing else commands the bridge (a second rotor_cmd publisher stops a run by
             design, ftx8_interfaces_py.integrity): after NaN and out-of-range rotor commands the
             bridge stops publishing, publishes non-finite or out-of-range rotor speeds, or (a bridge
@@ -56,7 +62,8 @@ V_TOL_ABS, V_TOL_REL, V_WINDOW_S = 0.1, 0.2, 0.1
 FULL_EVERY = 25
 W_MEAS_MARGIN = 1.05
 CHECKS = ("types", "qos", "rate", "jitter", "monotonic", "clock", "latency", "frames", "units", "limits",
-          "finite", "reaction")
+          "finite", "start", "reaction")
+START_FUTURE_S = 0.002
 
 
 def parse(argv=None):
@@ -94,7 +101,7 @@ class Checker:
         self.recording = True
         t = lambda name: f"/{ns}/{name}"  # noqa: E731
         self.topics = dict(odom=t("odom"), rotor_speed=t("rotor_speed"), rotor_cmd=t("rotor_cmd"),
-                           status=t("bridge/status"))
+                           status=t("bridge/status"), start=t("run/start"))
         # raw CDR, decoded by the graph's own codecs; every FULL_EVERY-th message also deserialised in
         # full for its frame ids and names (the checker must not load the machine it measures)
         node.create_subscription(Odometry, self.topics["odom"], self._on_odom, qos.CONTROL, raw=True)
@@ -104,7 +111,14 @@ class Checker:
         node.create_subscription(Clock, "/clock", self._on_clock,
                                  QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
         node.create_subscription(Float64MultiArray, self.topics["status"], self._on_status, qos.TELEMETRY)
+        from std_msgs.msg import Header
+        self.starts = []   # (arrival ns, stamp ns, announcing node) of every run/start received
+        node.create_subscription(Header, self.topics["start"], self._on_start, qos.LATCHED)
         self.pub_cmd = None
+
+    def _on_start(self, msg):
+        from ftx8_interfaces_py import conversions as cv
+        self.starts.append((time.time_ns(), *cv.run_start_of(msg)))
 
     @staticmethod
     def _ns(stamp) -> int:
@@ -161,6 +175,36 @@ class Checker:
     def _on_status(self, m):
         labels = m.layout.dim[0].label.split(",") if m.layout.dim else []
         self.status.append(dict(zip(labels, m.data)))
+
+
+def _start_report(node, topic, types, starts, out):
+    """The ``start`` check (module doc): the run/start publisher, and what it sent."""
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+    infos = node.get_publishers_info_by_topic(topic)
+    if not infos:
+        out["start"].append(f"{topic}: no publisher (the bridge never announces the run start; the "
+                            "controllers' reference would hold r_q(0))")
+        return
+    if types != ["std_msgs/msg/Header"]:
+        out["start"].append(f"{topic}: type {types}, expected std_msgs/msg/Header")
+    if len(infos) > 1:
+        out["start"].append(f"{topic}: {len(infos)} publishers ({', '.join(i.node_name for i in infos)}), "
+                            "expected one")
+    for info in infos:
+        q = info.qos_profile
+        if q.reliability != ReliabilityPolicy.RELIABLE or q.durability != DurabilityPolicy.TRANSIENT_LOCAL:
+            out["start"].append(f"{topic} from {info.node_name}: {q.reliability.name}/{q.durability.name}, "
+                                "expected RELIABLE/TRANSIENT_LOCAL (LATCHED: a late reader must get it)")
+    if not starts:
+        out["_notes"].append(f"{topic}: no run start sent during the check (the bridge has not armed)")
+        return
+    arrival, t_ns, by = starts[0]
+    if t_ns - arrival > START_FUTURE_S * 1e9:
+        out["start"].append(f"{topic} from {by!r}: stamped {(t_ns - arrival) * 1e-9:.3f} s ahead of this "
+                            "machine's clock")
+    if len({s[1] for s in starts}) > 1:
+        out["start"].append(f"{topic}: {len({s[1] for s in starts})} different run starts in one run")
+    out["_figures"].append(f"run start from {by!r}, {(arrival - t_ns) * 1e-6:.1f} ms before it arrived here")
 
 
 def _stamps_report(name, rows, rate, out):
@@ -398,6 +442,10 @@ def main(argv=None) -> int:
             if not lost and len(tail) > 0:
                 out["reaction"].append("commands lost for 1 s: the bridge neither reported the loss "
                                        "(bridge/status state lost) nor stopped")
+        # after the reaction phase: a bridge that starts its run on the first commands (the simulator,
+        # the stand-in bridge) has sent its start by now
+        spin(0.1)
+        _start_report(node, T["start"], types.get(T["start"]), ck.starts, out)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

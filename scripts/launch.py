@@ -612,7 +612,7 @@ def main(argv=None) -> int:
     # the graph's own figures beside simulate.py's record: how the run went, not only what it gave
     # (``slips`` stays the graph's, every node's summed as the status counts them; the simulator's own
     # is ``sim_slips``: a controller's slip is real time dropped too)
-    record.update({k: rec_all[k] for k in ("mode", "rtf", "latency") if k in rec_all})
+    record.update({k: rec_all[k] for k in ("mode", "rtf", "latency", "start_wait_s") if k in rec_all})
     record["sim_slips"] = int(rec_all.get("slips", 0))
     record["cpu_latency_us"] = args.cpu_latency_us   # the PM QoS request held during the run (None: none)
     if loops:

@@ -15,10 +15,19 @@ def env_for(domain: int) -> dict:
                 PYTHONUNBUFFERED="1")
 
 
-def start_launch(domain: int, *args) -> subprocess.Popen:
+def start_launch(domain: int, *args, extra_env: dict | None = None) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, str(LAUNCH), "--domain-id", str(domain), *args],
-                            env=env_for(domain), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True, cwd=str(ROOT))
+                            env=dict(env_for(domain), **(extra_env or {})), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True, cwd=str(ROOT))
+
+
+def free_outcome(rc, err):
+    """A free-running launch's end: 'complete' (exit 0 clean, or 3: completed but not clean, e.g.
+    slips) or 'failsafe' (reported); anything else fails the test."""
+    if rc in (0, 3):
+        return "complete"
+    assert rc == 1 and "failsafe" in err and "died (exit code 4: failsafe stop)" in err, err[-3000:]
+    return "failsafe"
 
 
 def reap(p: subprocess.Popen, timeout: float):

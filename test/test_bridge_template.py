@@ -68,10 +68,12 @@ def test_no_write_before_every_input_is_good_then_arm_on_request():
     feed(c, 7)
     c.tick(7 * MS)
     assert c.state == READY and not io.written  # good, but not armed
+    assert c.armed_ns is None   # no run start before the first arming
     c.request_arm(True)
     feed(c, 8)
     c.tick(8 * MS)
     assert c.state == ARMED and io.events == ["arm"] and len(io.written) == 1
+    assert c.armed_ns == 8 * MS  # the run's t = 0 (the node announces it on run/start)
 
 
 @pytest.mark.unit
@@ -120,10 +122,12 @@ def test_loss_of_command_reacts_once_stops_writing_and_latches():
         feed(c, t2)
         c.tick(t2 * MS)
     assert c.state == LOST and len(io.written) == written
+    first = c.armed_ns
     c.request_arm(True)
     feed(c, t + 20)
     c.tick((t + 20) * MS)
     assert c.state == ARMED and io.events[-1] == "arm"
+    assert c.armed_ns == first  # a re-arming after a loss is not a new run start
 
 
 @pytest.mark.unit
@@ -169,6 +173,10 @@ def test_template_flies_the_plant_with_the_unchanged_controllers(ros_domain):
         Parameter("mode", value="free"), Parameter("arm_on_start", value=True), Parameter("hold_s", value=1.0)])
     rogue = rclpy.create_node("rogue", namespace="ftx8")
     pub = rogue.create_publisher(JointState, topics.relative(topics.ROTOR_CMD), qos.CONTROL)
+    from std_msgs.msg import Header
+    starts = []
+    rogue.create_subscription(Header, topics.relative(topics.RUN_START), lambda m: starts.append(cv.run_start_of(m)),
+                              qos.LATCHED)
     ex = SingleThreadedExecutor()
     ex.add_node(br)
     ex.add_node(rogue)
@@ -191,6 +199,8 @@ def test_template_flies_the_plant_with_the_unchanged_controllers(ros_domain):
                                 stderr=subprocess.PIPE, text=True, start_new_session=True)
         spin_until(lambda: io.writes > 200, "controllers flying the plant through the bridge")
         assert io.first_write_ns >= io.armed_ns and br.core.state == ARMED
+        spin_until(lambda: starts, "the run start announced")
+        assert starts == [(br.core.armed_ns, topics.NODE_BRIDGE)]   # once, at the first arming
         # NaN and out-of-range commands in the stream: rejected, never written
         rej0 = br.core.guard.rejected
         for w in (math.nan, W_MAX * 2):

@@ -20,18 +20,12 @@ import numpy as np
 import pytest
 
 from ftx8_sim.batch import run
-from graph_helpers import reap, start_launch, wait_children, wait_progress
+from graph_helpers import free_outcome, reap, start_launch, wait_children, wait_progress
 
 pytestmark = pytest.mark.graph
 
 
-def _outcome(rc, err):
-    """'complete' (exit 0 clean, or 3: completed but not clean, e.g. slips) or 'failsafe' (reported);
-    anything else fails the test."""
-    if rc in (0, 3):
-        return "complete"
-    assert rc == 1 and "failsafe" in err and "node 'graph' died (exit code 4: failsafe stop)" in err, err[-3000:]
-    return "failsafe"
+_outcome = free_outcome
 
 
 def _stalled_run(ros_domain, n_proc, pick, stop_s, *args):

@@ -109,8 +109,11 @@ def test_record_holds_every_step_of_the_run(tmp_path, layout, ros_domain):
     assert r.returncode == 0, r.stderr[-3000:]
     b = open_bag(bag)
     want = set(range(501))
-    per_step = [t for t in tp.ALL_TOPICS if t != tp.SIM_STATUS]  # status: once per progress period
+    # status: once per progress period; the run start once per run (lock-step: stamp 0)
+    per_step = [t for t in tp.ALL_TOPICS if t != tp.SIM_STATUS and t not in tp.ONCE_TOPICS]
     assert set(per_step) <= set(b.topics), sorted(set(per_step) - set(b.topics))
+    starts = [m for _, _, m in b.decoded(topics=[tp.RUN_START])]
+    assert [(m.stamp.sec, m.stamp.nanosec, m.frame_id) for m in starts] == [(0, 0, "ftx8_sim")]
     # the simulator may resend step 0 while the chain starts (a repeated stamp), so compare the steps
     # present, not the message count
     for topic in per_step:
@@ -200,7 +203,7 @@ def test_a_stalled_recorder_holds_the_lock_step_run_and_loses_nothing(tmp_path, 
     assert rc == 0, ("".join(head) + err)[-3000:]
     b = open_bag(bag)
     want = set(range(t_end * 1000 + 1))
-    for topic in tp.STAMPED_TOPICS:
+    for topic in (t for t in tp.STAMPED_TOPICS if t not in tp.ONCE_TOPICS):
         steps = set()
         for _, _, m in b.decoded(topics=[topic]):
             st = m.clock if topic == tp.CLOCK else m.header.stamp

@@ -77,3 +77,16 @@ def test_loop_stats_count_deadline_misses():
     assert out["deadline_misses"] == 2  # the 2 ms and 5 ms periods (> 1.5 periods)
     assert out["period"]["n"] == 4 and out["period"]["max_us"] == pytest.approx(5000.0)
     assert out["latency"]["median_us"] == pytest.approx(200.0)
+
+
+def test_run_times_follow_the_stamps_from_the_run_start_and_wait_at_zero_before():
+    """timing.run_times: the admittance's reference time (free-running) is the trigger's stamp less
+    the run start, each earlier block step one period before, never below 0; before the run start
+    is known, 0 (the reference waits at r_q(0))."""
+    from ftx8_interfaces_py.timing import run_times
+    t0 = 1_700_000_000 * NS
+    assert run_times(t0 + 5 * NS, None, 3, 1e-3) == (0.0, 0.0, 0.0)
+    got = run_times(t0 + 2_500_000_000, t0, 3, 1e-3)
+    assert got == pytest.approx((2.498, 2.499, 2.5), abs=1e-12)
+    assert run_times(t0 + 1_000_000, t0, 3, 1e-3) == pytest.approx((0.0, 0.0, 0.001), abs=1e-12)
+    assert run_times(t0 - 4_000_000, t0, 1, 1e-3) == (0.0,)   # a measurement from before the start

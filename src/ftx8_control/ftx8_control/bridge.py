@@ -23,6 +23,9 @@ The state machine: :class:`BridgeCore`
   measurement, which the controllers need to start (``waiting``); then ``ready``.
 * **Arm / disarm.** ``ready`` -> ``armed`` on an arm request (or at once with ``arm_on_start``);
   ``disarm`` from any state. Commands are written only while ``armed``.
+* **Run start.** The first arming is the run's t = 0 (``armed_ns``): the node announces it on
+  ``/ftx8/run/start`` and the admittance's reference r_q(t) runs from it (held at r_q(0) before).
+  A re-arming after a loss of command is not a new start.
 * **Command checks.** A rotor command with NaN/Inf, the wrong length, a value outside
   ``[0, w_max]`` or a stamp older than the last good one (or ahead of the clock) is rejected and the
   last good command held, for at most ``hold_s`` beyond ``max_age_s``.
@@ -127,6 +130,7 @@ class BridgeCore:
         self.lost_events = 0
         self.last_tick_ns: Optional[int] = None
         self.stalls = 0
+        self.armed_ns: Optional[int] = None   # the first arming: the run's t = 0 (module doc)
 
     # -- inputs ------------------------------------------------------------------------------------
     def command(self, t_ns: int, w, now_ns: int) -> bool:
@@ -174,6 +178,8 @@ class BridgeCore:
                 self.arm_requested or (self.arm_on_start and self.state == READY)):
             self.io.arm()
             self._set(ARMED, "armed")
+            if self.armed_ns is None:
+                self.armed_ns = now_ns
         if self.state == LOST and self.arm_requested and stream_good and sample_good:
             self.io.arm()
             self._set(ARMED, "re-armed after loss of command")

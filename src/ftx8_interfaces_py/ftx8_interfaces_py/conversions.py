@@ -23,14 +23,14 @@ from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, WrenchSta
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension
 
 from . import topics
 from .cdr import NS
 from .quaternion import yaw_from_xyzw, yaw_quat_xyzw
 
 __all__ = [
-    "NS", "stamp", "stamp_ns", "clock_msg", "odom_msg", "odom_arrays", "rotor_msg", "rotor_arrays",
+    "NS", "stamp", "stamp_ns", "clock_msg", "run_start_msg", "run_start_of", "odom_msg", "odom_arrays", "rotor_msg", "rotor_arrays",
     "wrench_msg", "wrench_arrays", "pose4_msg", "pose4_arrays", "twist4_msg", "twist4_arrays",
     "accel4_msg", "accel4_arrays", "accel3_msg", "accel3_arrays",
     "labelled_msg", "labelled_arrays", "labelled_dict", "named_fields", "NamedFields", "tip_msg", "tip_arrays",
@@ -54,6 +54,18 @@ def clock_msg(t_ns: int, msg: Clock | None = None) -> Clock:
     msg = Clock() if msg is None else msg
     stamp(t_ns, msg.clock)
     return msg
+
+
+def run_start_msg(t_ns: int, by: str) -> Header:
+    """``/ftx8/run/start`` (std_msgs/Header): the run's t = 0 at ``t_ns``, announced by node ``by``."""
+    msg = Header(frame_id=str(by))
+    stamp(t_ns, msg.stamp)
+    return msg
+
+
+def run_start_of(msg: Header) -> tuple[int, str]:
+    """(t_ns, announcing node) of a ``/ftx8/run/start`` message."""
+    return stamp_ns(msg.stamp), msg.frame_id
 
 
 def _set3(v, arr) -> None:

@@ -26,7 +26,7 @@ WATCH_PERIOD_S = 0.2
 #: run stops anyway (so the error can name it; discovery names a node within a few hundred ms)
 NAME_GRACE_S = 2.0
 #: the node expected to publish each control input (None: the plant side, simulator or any bridge)
-EXPECTED_PUBLISHER = {topics.ODOM: None, topics.ROTOR_SPEED: None,
+EXPECTED_PUBLISHER = {topics.ODOM: None, topics.ROTOR_SPEED: None, topics.RUN_START: None,
                       **{tp: node for tp, node in topics.LOCKSTEP_CHAIN}}
 _GRAPH_NAMES = (topics.NODE_SIM, topics.NODE_BRIDGE, *topics.CONTROL_NODES)
 

@@ -7,6 +7,8 @@
   in another process loses nothing at 1 kHz.
 * ``CLOCK``: /clock. Reliable keep-last 1 publisher; rclpy's time source subscribes best-effort,
   which a reliable publisher serves.
+* ``LATCHED``: a message published once that a late reader must still get (``/ftx8/run/start``).
+  Reliable, transient local, keep-last 1; its readers must be transient local too.
 * ``SENSOR``: best-effort keep-last 5, for a hardware bridge that prefers dropping to queuing
   (free-running mode only; lock-step needs ``CONTROL``).
 
@@ -20,7 +22,7 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["CONTROL", "CONTROL_FREE", "control_reader", "TELEMETRY", "CLOCK", "SENSOR", "RECORDED_WRITER_DEPTH", "recorded_writer", "describe"]
+__all__ = ["CONTROL", "CONTROL_FREE", "control_reader", "TELEMETRY", "CLOCK", "LATCHED", "SENSOR", "RECORDED_WRITER_DEPTH", "recorded_writer", "describe"]
 
 CONTROL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20,
                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
@@ -38,6 +40,8 @@ CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 #: still reads them reliably and losslessly.
 CONTROL_FREE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                           reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
+LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 SENSOR = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
                     reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
 

@@ -35,7 +35,7 @@ import numpy as np
 from operator import le as _le
 
 __all__ = ["NS", "FUTURE_TOL_S", "t_ns_of", "step_index", "next_step_ns", "FRESH", "HELD", "FAILSAFE", "InputGuard", "StampSync",
-           "RateMeter", "StepClock", "LoopStats"]
+           "RateMeter", "StepClock", "LoopStats", "run_times"]
 
 NS = 1_000_000_000
 #: s: free-running, how far ahead of the receiver's clock a stamp may be (see the module docstring)
@@ -177,6 +177,20 @@ class InputGuard:
                 return self.value, st
             return np.asarray(failsafe_value, dtype=float), st
         return self.value, st
+
+
+def run_times(t_ns: int, run_start_ns: Optional[int], n: int, dt: float) -> tuple:
+    """s, the run's time at each of the ``n`` block steps of one free-running node step whose
+    trigger is stamped ``t_ns``: the last at ``t_ns - run_start_ns``, each earlier one ``dt`` before
+    it (the whole periods a ZOH-discretised block steps, StepClock), none below 0. Before the run
+    start is known (``run_start_ns`` None, ``/ftx8/run/start`` not yet received) every time is 0: a
+    reference r_q(t) waits at r_q(0), at rest. The stamps are the node's clock, so this is the time
+    the plant has run (its ``t``) less the simulator's dropped time (slips) and plus at most one tick
+    of publication lag."""
+    if run_start_ns is None:
+        return (0.0,) * n
+    last = (t_ns - run_start_ns) * 1e-9
+    return tuple(max(0.0, last - (n - 1 - i) * dt) for i in range(n))
 
 
 def answer_age_now_ns(now_ns: int, t_answered_ns: Optional[int], published, own_gap_ns: int = 0) -> int:

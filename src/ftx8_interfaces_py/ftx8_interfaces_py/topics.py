@@ -44,6 +44,10 @@ CONTACT_WRENCH_BODY = "/ftx8/contact/wrench_body"  # w_e,b on the vehicle (Sec. 
 CONTACT_STATE = "/ftx8/contact/state"        # s, s_dot, delta, delta_dot, a_n
 BEAM_TIP = "/ftx8/beam/tip"                  # xi, xi_dot
 SIM_STATUS = "/ftx8/sim/status"              # step index, real-time factor, done flag
+#: std_msgs/Header, once per run, reliable + transient local (qos.LATCHED): stamp = the wall time of
+#: the run's t = 0, frame_id = the node that started it. Free-running, the simulator (or a bridge)
+#: starts the run when the chain first answers, the admittance's reference r_q(t) runs from it
+RUN_START = "/ftx8/run/start"
 # hardware-bridge template (ftx8_control/nodes/bridge_template.py)
 BRIDGE_STATUS = "/ftx8/bridge/status"        # state, armed, writes, rejected commands/samples, losses
 BRIDGE_ARM = "/ftx8/bridge/arm"              # std_msgs/Bool: arm (true) / disarm (false) request
@@ -122,6 +126,7 @@ TOPIC_TYPES = {
     CONTACT_STATE: "std_msgs/msg/Float64MultiArray",
     BEAM_TIP: "nav_msgs/msg/Odometry",
     SIM_STATUS: "std_msgs/msg/Float64MultiArray",
+    RUN_START: "std_msgs/msg/Header",
     WRENCH_ESTIMATE: "geometry_msgs/msg/WrenchStamped",
     REFERENCE_POSE: "geometry_msgs/msg/PoseStamped",
     REFERENCE_TWIST: "geometry_msgs/msg/TwistStamped",
@@ -139,6 +144,8 @@ ALL_TOPICS = tuple(TOPIC_TYPES)
 
 #: the graph's topics whose CDR starts with a time stamp (std_msgs/Header first, or Clock)
 STAMPED_TOPICS = tuple(t for t, ty in TOPIC_TYPES.items() if ty != "std_msgs/msg/Float64MultiArray")
+#: published once per run (latched), not per step: no recorder's progress waits on them
+ONCE_TOPICS = (RUN_START,)
 
 #: published by ``record.py --progress`` (launch.py --record), rosgraph_msgs/msg/Clock: the oldest of
 #: the newest stamps the recorder has written on each of STAMPED_TOPICS. In lock-step the simulator

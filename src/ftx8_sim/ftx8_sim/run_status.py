@@ -5,7 +5,10 @@ Every record (``simulate.py --json``, ``launch.py --json``) carries ``failsafe_s
 node spent with an input in failsafe), ``rejected`` (input samples rejected, per topic, summed over
 the nodes that receive it), ``slips`` (free-running: times the simulator dropped real time; 0 in
 lock-step) and ``status``: ``ok`` or what went wrong, ``; ``-separated. A run that completed but is
-not ``ok`` ends the scripts with :data:`EXIT_UNCLEAN`.
+not ``ok`` ends the scripts with :data:`EXIT_UNCLEAN`. A free-running graph's record also has
+``start_lag_s``: how long after the run start (``/ftx8/run/start``) the admittance first stepped
+knowing it (None: never); past ``start_lag_limit_s`` (its ``max_age_s + hold_s``) its reference r_q(t) began
+late, and the run is not clean.
 """
 from __future__ import annotations
 
@@ -25,12 +28,15 @@ def merge_stats(stats: dict) -> dict:
     """``{node: run_stats}`` -> the record's ``failsafe_s``, ``rejected``, ``slips``."""
     rejected: dict[str, int] = {}
     failsafe_s, slips = 0.0, 0
+    lag = {}
     for s in stats.values():
         for tp, n in s.get("rejected", {}).items():
             rejected[tp] = rejected.get(tp, 0) + int(n)
         failsafe_s = max(failsafe_s, float(s.get("failsafe_s", 0.0)))
         slips += int(s.get("slips", 0))
-    return dict(failsafe_s=failsafe_s, rejected=rejected, slips=slips)
+        if "start_lag_s" in s:   # free-running admittance (ftx8_control.nodes.stages)
+            lag = dict(start_lag_s=s["start_lag_s"], start_lag_limit_s=float(s["start_lag_limit_s"]))
+    return dict(failsafe_s=failsafe_s, rejected=rejected, slips=slips, **lag)
 
 
 def status_of(record: dict, missing=()) -> str:
@@ -43,6 +49,13 @@ def status_of(record: dict, missing=()) -> str:
         bad.append(f"{n_rej} input samples rejected")
     if record.get("slips", 0):
         bad.append(f"{record['slips']} slips (real time dropped)")
+    if "start_lag_s" in record:
+        lag = record["start_lag_s"]
+        if lag is None:
+            bad.append("the run start never reached the admittance (its reference held r_q(0))")
+        elif lag > record.get("start_lag_limit_s", math.inf):
+            bad.append(f"the run start reached the admittance {lag * 1e3:.0f} ms late (its reference "
+                       "held r_q(0) meanwhile)")
     if record.get("diverged"):
         bad.append("diverged (non-finite state)")
     if missing:

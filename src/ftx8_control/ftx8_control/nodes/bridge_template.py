@@ -16,7 +16,9 @@ contract (docs/hardware_bridge.md):
   order and age);
 * ``bridge/arm`` (std_msgs/Bool) requests arm / disarm; ``arm_on_start`` arms as soon as every
   input is good (simulation, bench tests);
-* ``bridge/status`` (labelled Float64MultiArray, 10 Hz): state, armed, writes, rejections, losses.
+* ``bridge/status`` (labelled Float64MultiArray, 10 Hz): state, armed, writes, rejections, losses;
+* ``run/start`` (std_msgs/Header, latched: reliable, transient local), once, at the first arming:
+  the run's t = 0, from which the admittance's reference r_q(t) runs.
 
 Start it like a controller node, e.g. ``python -m ftx8_control.nodes.bridge_template --ros-args
 -r __ns:=/ftx8 -p vehicle_io:=my_pkg.my_io:MyVehicleIO``. ``ftx8_sim.nodes.plant_io:PlantIO`` is
@@ -32,7 +34,7 @@ from pathlib import Path
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool, Float64MultiArray
+from std_msgs.msg import Bool, Float64MultiArray, Header
 
 from ftx8_interfaces_py import conversions as cv
 
@@ -91,6 +93,8 @@ class BridgeTemplateNode(RecordableNode, Node):
         self.pub_odom = self.create_publisher(Odometry, topics.ODOM, qos.CONTROL)
         self.pub_w = self.create_publisher(JointState, topics.ROTOR_SPEED, qos.CONTROL)
         self.pub_status = self.create_publisher(Float64MultiArray, topics.BRIDGE_STATUS, qos.TELEMETRY)
+        self.pub_start = self.create_publisher(Header, topics.RUN_START, qos.LATCHED)
+        self.start_sent = False
         # reliable keep-last 20: the bridge judges (and counts, in bridge/status) every command it is
         # sent; a command older than max_age_s is rejected by the age check anyway
         self.create_subscription(JointState, topics.ROTOR_CMD, guarded(self, self._on_cmd), qos.CONTROL, raw=True)
@@ -121,6 +125,9 @@ class BridgeTemplateNode(RecordableNode, Node):
     def _tick(self):
         now = time.time_ns()  # the node's ROS clock without sim time (system clock)
         s = self.core.tick(now)
+        if self.core.armed_ns is not None and not self.start_sent:
+            self.start_sent = True
+            self.pub_start.publish(cv.run_start_msg(self.core.armed_ns, self.get_name()))
         if s is None:
             return
         t = now if s.t_ns is None else int(s.t_ns)

@@ -9,7 +9,8 @@ In free-running mode a node steps when its *trigger* input arrives and publishes
 controllers run on sensor updates (observer: rotor_speed, published after odom by the simulator;
 admittance: wrench_estimate; position: setpoint/pose; attitude: accel_cmd), with the latest value
 of its other inputs; every output is stamped with the trigger's stamp, so the measurement time
-flows down the chain and each node can tell its latency. The node runs at its own ``rate_hz``
+flows down the chain and each node can tell its latency. The admittance's reference r_q(t) runs on
+the run's time, from the run start the simulator or bridge announces (``AdmittanceNode``). The node runs at its own ``rate_hz``
 (its nominal period dt = 1 / rate_hz, the dt its blocks are initialised with) and measures the
 time that passed from the trigger stamps (``timing.StepClock``): a sample less than 3/4 of a period
 after the last step is decimated (a 1 kHz sensor into a 500 Hz controller); the observer and
@@ -51,7 +52,7 @@ from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, WrenchSta
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, Header
 
 from ftx8_interfaces_py import cdr, conversions as cv
 from ftx8_interfaces_py import qos, timing, topics
@@ -113,6 +114,7 @@ class StageNode(RecordableNode, Node):
     TRIGGER = ""               # free-running: the input whose arrival steps the node
     OUTPUTS: tuple = ()        # per-step topics it publishes that a controller node reads (localbus)
     EXTRA: dict = {}           # run parameters of this node besides runtime.RUN_PARAMS
+    WATCHED: tuple = ()        # topics besides INPUTS whose publishers are watched (integrity)
     NAME = ""
 
     def __init__(self, name=None, **kw):
@@ -158,7 +160,7 @@ class StageNode(RecordableNode, Node):
         # directly (rclpy's Clock.now() builds a Time object, ~9 us, and was called on every input)
         self.now_ns = (time.time_ns if not self.get_parameter("use_sim_time").value
                        else lambda: self.get_clock().now().nanoseconds)
-        watch_inputs(self, self.INPUTS)  # a second publisher on an input stops the run, named
+        watch_inputs(self, (*self.INPUTS, *self.WATCHED))  # a second publisher on an input stops the run, named
         if not self.lockstep:
             from rclpy.clock import Clock, ClockType
             wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -177,6 +179,9 @@ class StageNode(RecordableNode, Node):
             self.create_subscription(Float64MultiArray, topics.SIM_STATUS, guarded(self, self._on_sim_status),
                                      qos.TELEMETRY)
             self.kernels0 = None   # jit.loaded_overloads() when the node started stepping
+        # the process's first log call costs 9-40 ms (rcutils/rclpy logging set-up): spend it here,
+        # not in the loop (the admittance's first one, at the run start, stalled the chain 35-43 ms)
+        log.info(f"{rp['mode']}" + ("" if self.lockstep else f", {1.0 / self.dt:.0f} Hz, stepping on {self.TRIGGER}"))
 
     def _on_input(self, topic, decode):
         """Raw callback of one input. Lock-step: a stamp older than the last computed step is
@@ -462,11 +467,21 @@ class ObserverNode(StageNode):
 
 
 class AdmittanceNode(StageNode):
-    """Reference r_q(t) and the admittance, FA (eq. 5) or AA (Sec. 3.2) by parameter ``controller``."""
+    """Reference r_q(t) and the admittance, FA (eq. 5) or AA (Sec. 3.2) by parameter ``controller``.
+
+    The reference's time is the run's: lock-step t_k; free-running the trigger's stamp less the run
+    start (``/ftx8/run/start``, latched, from the simulator or bridge: the chain's first answer),
+    ``timing.run_times``. Until the run start is known the reference waits at r_q(0), at rest, so a
+    stage downstream that comes up late cannot find its setpoint already on its way (a per-node run
+    whose position node matched its setpoint 3 s late flew F_max 9.6 N against 0.21 N: its MRAC
+    met a 0.4-m setpoint step). ``start_lag_s`` in the run record: how long after the run start this
+    node stepped with it known; beyond ``max_age_s + hold_s`` (how long any input may be missing and
+    held before its failsafe) the run is not clean."""
 
     NAME = topics.NODE_ADMITTANCE
     TRIGGER = topics.WRENCH_ESTIMATE
     OUTPUTS = (topics.SETPOINT_POSE,)
+    WATCHED = (topics.RUN_START,)
     EXTRA = {"reference_file": ("", "file of the reference r_q(t) (section reference, "
                                     "ftx8_control.reference.ReferenceParams); empty = config_dir/reference.yaml",
                                 None)}
@@ -487,6 +502,39 @@ class AdmittanceNode(StageNode):
                          sa=mk(AccelStamped, topics.SETPOINT_ACCEL, qos.CONTROL),
                          state=mk(Float64MultiArray, topics.ADMITTANCE_STATE, qos.TELEMETRY))
         self._m = {}
+        self.run_start_ns = None       # free-running: the run's t = 0 (ns), from /ftx8/run/start
+        self.start_lag_ns = None       # stamp of the first step taken with it known, less it
+        self.start_rejected = 0
+        if not self.lockstep:
+            self.create_subscription(Header, topics.RUN_START, guarded(self, self._on_run_start), qos.LATCHED)
+
+    def _on_run_start(self, msg):
+        """The run's t = 0. A stamp ahead of this node's clock (beyond ``future_tol_s``), or a second,
+        different run start, is rejected (counted in ``rejected``: the run is not clean)."""
+        t_ns, by = cv.run_start_of(msg)
+        log = self.get_logger()
+        if self.run_start_ns is not None:
+            if t_ns != self.run_start_ns:
+                self.start_rejected += 1
+                log.error(f"a second run start {t_ns * 1e-9:.6f} s from {by!r} ignored: this run "
+                          f"started at {self.run_start_ns * 1e-9:.6f} s")
+            return
+        ahead = (t_ns - self.now_ns()) * 1e-9
+        if ahead > self.rp["future_tol_s"]:
+            self.start_rejected += 1
+            log.error(f"run start from {by!r} rejected: stamped {ahead:.3f} s ahead of this node's clock")
+            return
+        self.run_start_ns = t_ns
+        log.info(f"run start from {by!r} at {t_ns * 1e-9:.6f} s: the reference runs from it")
+
+    def run_stats(self) -> dict:
+        out = super().run_stats()
+        if self.lockstep:
+            return out
+        out = dict(out, rejected=dict(out["rejected"], **{topics.RUN_START: self.start_rejected}),
+                   start_lag_s=None if self.start_lag_ns is None else self.start_lag_ns * 1e-9,
+                   start_lag_limit_s=self.rp["max_age_s"] + self.rp["hold_s"])
+        return out
 
     def _obj(self, key, writer, *args):
         """Telemetry as message objects (refilled in place); published every telemetry_every steps."""
@@ -502,7 +550,13 @@ class AdmittanceNode(StageNode):
             self.state = (adm_mod.aa_init(self.cp.aa, self.cp.fa, r0, rd0, self.dt) if self.aa
                           else adm_mod.fa_init(self.cp.fa, self.dt))
         step, par = (adm_mod.aa_step, self.cp.aa) if self.aa else (adm_mod.fa_step, self.cp.fa)
-        for ti in self.substeps(t):  # ZOH discretised for dt at init: whole periods (module doc)
+        if self.lockstep:
+            times = self.substeps(t)
+        else:   # the run's time (class doc); the block still steps whole periods of its dt
+            times = timing.run_times(t_ns, self.run_start_ns, self.n_sub, self.dt)
+            if self.start_lag_ns is None and self.run_start_ns is not None:
+                self.start_lag_ns = max(0, t_ns - self.run_start_ns)
+        for ti in times:  # ZOH discretised for dt at init: whole periods (module doc)
             r, r_dot, r_ddot = reference_arrays(ti, self.ref)
             inp = adm_mod.AdmittanceInputs(r, r_dot, r_ddot, w_hat)
             self.state, a = step(self.state, inp, par, self.dt)

@@ -275,11 +275,13 @@ def run_recorder(bag_dir, topics=(), all_topics=False, exclude=None, events=True
         in_ns = {ftx8_topics.in_namespace(t, ns): ty for t, ty in ftx8_topics.TOPIC_TYPES.items()}
         expected = {t: ty for t, ty in in_ns.items() if all_topics or t in set(topics)}
         stamped = {ftx8_topics.in_namespace(t, ns) for t in ftx8_topics.STAMPED_TOPICS}
+        once = {ftx8_topics.in_namespace(t, ns) for t in ftx8_topics.ONCE_TOPICS}
         tap = tap_factory(writer) if tap_factory is not None else None
         prog = ftx8_topics.in_namespace(ftx8_topics.RECORD_PROGRESS, ns)
         prog_topic = prog if progress else (f"{prog}/r{os.getpid()}" if join_flow else None)
         rec = Recorder(node, writer, topics, all_topics, exclude, events, expected=expected, tap=tap,
-                       progress=(prog_topic, [t for t in in_ns if t in stamped and t in expected])
+                       progress=(prog_topic, [t for t in in_ns if t in stamped and t in expected
+                                              and t not in once])
                        if prog_topic else None, use_sim_time=use_sim_time, progress_prefix=prog + "/",
                        stamped_all=stamped)
         rec.discover()

@@ -11,7 +11,11 @@ Lock-step (default): step k+1 is computed only when the rotor command stamped t_
 k's measurement for ``probe_s``), names the first topic of ``topics.LOCKSTEP_CHAIN`` without a
 message for t_k and exits with code 3. Free-running: a wall
 timer advances the plant to the wall clock with the latest good command (zero-order hold; see
-``_free_tick``).
+``_free_tick``). The run starts when the chain first answers: until the first valid rotor command the
+plant waits at t = 0, its measurement republished, and ``/ftx8/run/start`` (latched
+``std_msgs/Header``, stamp = the wall time of t = 0) then tells the admittance where its reference
+r_q(t) begins (lock-step: stamp 0, published at the start). The record's ``start_wait_s`` is how
+long the chain took to answer.
 
 Input checks: a rotor command with NaN/Inf, the wrong length or outside [0, 2 w_max] is rejected
 (throttled log) and the last good command is held for ``hold_s``; beyond that the run stops with
@@ -37,6 +41,7 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
 
 from ftx8_interfaces_py import cdr, conversions as cv
 from ftx8_interfaces_py import qos, timing, topics
@@ -69,7 +74,8 @@ SIM_EXTRA = {
                               "stage stalled the chain. A flight controller's offboard-loss timeout is "
                               "likewise longer than the offboard computer's own (PX4: COM_OF_LOSS_T; "
                               "setpoints at > 2 Hz)", (0.02, 60.0)),
-    "startup_timeout_s": (30.0, "s (wall), wait for the controller nodes to appear", (0.1, 600.0)),
+    "startup_timeout_s": (30.0, "s (wall), wait for the controller nodes to appear, and free-running then for "
+                                "their first valid rotor command", (0.1, 600.0)),
     "metrics_json": ("", "file to write the run's metrics to at the end; empty = none", None),
     "log_npz": ("", "file to write the metric time series to (t, p_n, q_sp, f_T_n, xi, a_n); empty = none",
                 None),
@@ -153,6 +159,7 @@ class SimNode(RecordableNode, Node):
         self.pub_cs = self.create_publisher(Float64MultiArray, topics.CONTACT_STATE, qos.TELEMETRY)
         self.pub_tip = self.create_publisher(Odometry, topics.BEAM_TIP, qos.TELEMETRY)
         self.pub_status = self.create_publisher(Float64MultiArray, topics.SIM_STATUS, qos.TELEMETRY)
+        self.pub_start = self.create_publisher(Header, topics.RUN_START, qos.LATCHED)
         self.m_tip = self.m_st = None
         self.cdr_cs = cdr.LabelledCdr(CONTACT_STATE_LABELS)
         self.n_pub = 0
@@ -187,6 +194,11 @@ class SimNode(RecordableNode, Node):
         self.latency = timing.RateMeter()
         self.started = False
         self.t_wall0 = None
+        # the run's t = 0 on the node's clock (ns): lock-step stamp 0; free-running when the chain
+        # first answers (``_start_run``); until then the plant waits at t = 0
+        self.run_start_ns = None
+        self.t_wait0 = None
+        self.start_wait_s = 0.0
         self.t_pub = None
         self.slips = 0
         self.t_ready = None
@@ -363,7 +375,7 @@ class SimNode(RecordableNode, Node):
         rec = self.record.finish(run_id=self.rp["run_id"], case=self.sc.name, controller=self.rp["controller"], alpha=float(self.sc.alpha),
                                  wall_s=float(wall), sim_s=float(self.sc.t_end), latency=self.latency.summary(),
                                  rtf=self.sc.t_end / wall if wall > 0 else float("nan"), mode=self.rp["mode"],
-                                 slips=self.slips)
+                                 slips=self.slips, start_wait_s=float(self.start_wait_s))
         self._progress(self.k * self.dt, done=True)
         self.get_logger().info(f"done: {self.k + 1} steps in {wall:.2f} s wall (rtf {rec['rtf']:.3f}); "
                                f"step latency median {rec['latency']['median_us']:.0f} us, "
@@ -468,8 +480,10 @@ class SimNode(RecordableNode, Node):
             if unmatched and now - self.t_ready < MATCH_WAIT_S:
                 return
             self.started = True
-            self.t_wall0 = self.t_wall_start = time.monotonic()  # t_wall0 moves on when slips drop time
+            self.t_wall0 = self.t_wall_start = self.t_wait0 = time.monotonic()  # t_wall0 moves on when slips drop time
             self.get_logger().info("controller graph connected; starting")
+            if self.lockstep:
+                self._announce_start(timing.t_ns_of(0, self.dt))
             self._publish_step()
             return
         if not self.lockstep:
@@ -495,6 +509,12 @@ class SimNode(RecordableNode, Node):
         now_ns = self.now_ns()
         own_gap_ns = now_ns - self.t_tick_ns - self.dt_ns if self.t_tick_ns is not None else 0
         self.t_tick_ns = now_ns
+        if self.run_start_ns is None:
+            if self.guard.t_good_ns is None:
+                self._wait_for_chain()
+            else:
+                self._start_run(now_ns)
+            return
         due = int((time.monotonic() - self.t_wall0) / self.dt) - self.k
         if due <= 0:
             return
@@ -505,15 +525,10 @@ class SimNode(RecordableNode, Node):
                                    f"clock; dropping {(due - MAX_CATCHUP) * self.dt * 1e3:.0f} ms",
                                    throttle_duration_sec=1.0)
             due = MAX_CATCHUP
-        if self.guard.t_good_ns is None:  # controllers still starting: hold the initial speeds
-            w_cmd, st = self.guard.value, timing.HELD
-            if time.monotonic() - self.t_wall0 > self.rp["startup_timeout_s"]:
-                st = timing.FAILSAFE
-        else:
-            # aged from the first measurement it has not answered: a stall of this process (no
-            # measurement published meanwhile, counted in slips above) is not a lost command
-            w_cmd, st = self.guard.get(timing.answer_age_now_ns(now_ns, self.guard.t_good_ns, self.pub_ns,
-                                                                own_gap_ns=own_gap_ns))
+        # aged from the first measurement it has not answered: a stall of this process (no
+        # measurement published meanwhile, counted in slips above) is not a lost command
+        w_cmd, st = self.guard.get(timing.answer_age_now_ns(now_ns, self.guard.t_good_ns, self.pub_ns,
+                                                            own_gap_ns=own_gap_ns))
         if st == timing.FAILSAFE:
             raise GraphStop(EXIT_FAILSAFE, f"failsafe: no valid {topics.ROTOR_CMD} for more than "
                                            f"{self.guard.max_age_s + self.guard.hold_s:.3f} s "
@@ -533,6 +548,34 @@ class SimNode(RecordableNode, Node):
             self.next_progress += self.rp["progress_s"]
         self._publish_step()
         self.loop.add(t_tick, time.perf_counter(), None)
+
+    def _wait_for_chain(self):
+        """Free-running, before the chain has answered: the world waits at t = 0. The plant is not
+        stepped (it does not fly open loop on its initial rotor speeds while a stage is still coming
+        up) and the initial state's measurement is republished, freshly stamped (the same sensor
+        sample: step 0 is not drawn again). The stages start on it; the run starts with the first
+        valid rotor command (``_start_run``), or stops in failsafe after ``startup_timeout_s``."""
+        waited = time.monotonic() - self.t_wait0
+        if waited > self.rp["startup_timeout_s"]:
+            raise GraphStop(EXIT_FAILSAFE, f"failsafe: no valid {topics.ROTOR_CMD} {waited:.1f} s after the graph "
+                                           f"connected (startup_timeout_s = {self.rp['startup_timeout_s']} s): the "
+                                           f"chain never closed (last: {self.guard.last_reason or 'none'})")
+        self._publish_step()
+
+    def _start_run(self, now_ns: int):
+        """The chain answered: plant time t = 0 is now. Published once on ``/ftx8/run/start``
+        (latched): the admittance's reference r_q(t) runs from this stamp, so a stage that came up
+        seconds late (a DDS link that matched late) delays the whole run instead of starting the
+        approach without it."""
+        self.t_wall0 = self.t_wall_start = time.monotonic()
+        self.start_wait_s = self.t_wall0 - self.t_wait0
+        self._announce_start(now_ns)
+        self.get_logger().info(f"the chain answered {self.start_wait_s:.3f} s after the graph connected; "
+                               "the run starts (t = 0)")
+
+    def _announce_start(self, t_ns: int):
+        self.run_start_ns = int(t_ns)
+        self.pub_start.publish(cv.run_start_msg(t_ns, self.get_name()))
 
     def loop_summary(self) -> dict:
         """Free-running: the simulator's LOOP figures (its latency = the chain's, measurement stamp
