@@ -13,7 +13,9 @@ the controllers' input guards), and on the steps a controller at ``rate`` takes 
 ``1000 / rate`` steps) waits for the rotor command stamped with that step and holds it until the
 next one (zero-order hold). Time is the plant's: the driver publishes /clock and the nodes run with
 ``use_sim_time``, so the run repeats whatever the machine's load (the free-running logic is the
-same one that runs on the wall clock; only its clock source differs).
+same one that runs on the wall clock; only its clock source differs). Like any plant side it
+announces the run start (``/ftx8/run/start``, stamp 0) and waits for the admittance to have it
+before step 0.
 
 Prints, per rate, the paper's metrics beside the batch runner's (everything at 1 kHz), the largest
 position and setpoint differences to the batch run, and the steps each node took (a 500 Hz node
@@ -75,6 +77,8 @@ def fly(scenario: str, controller: str, t_end: float, rate_hz: float, odom_hz: f
         pub_clock = drv.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
         pub_odom = drv.create_publisher(Odometry, topics.relative(topics.ODOM), qos.CONTROL)
         pub_w = drv.create_publisher(JointState, topics.relative(topics.ROTOR_SPEED), qos.CONTROL)
+        from std_msgs.msg import Header
+        pub_start = drv.create_publisher(Header, topics.relative(topics.RUN_START), qos.LATCHED)
         got = {}
         sp = {"q": np.full(4, np.nan)}
 
@@ -103,6 +107,14 @@ def fly(scenario: str, controller: str, t_end: float, rate_hz: float, odom_hz: f
         t0 = time.monotonic()
         while time.monotonic() - t0 < SETTLE_S:
             ex.spin_once(timeout_sec=0.01)
+        # the run starts at plant time 0, announced as any plant side does (docs/hardware_bridge.md,
+        # "Run start"); the admittance's reference waits for it, so step 0 waits until it is in
+        pub_start.publish(cv.run_start_msg(timing.t_ns_of(0, dt), drv.get_name()))
+        t0 = time.monotonic()
+        while adm.run_start_ns is None:
+            ex.spin_once(timeout_sec=0.01)
+            if time.monotonic() - t0 > timeout_s:
+                raise RuntimeError(f"the admittance did not get the run start within {timeout_s} s")
         x = plant.initial_state(pp, p_n0=sc.p_start, psi0=sc.psi0)
         w_cmd = np.array(x.w, float)
         rows = {k: [] for k in ("t", "p_n", "q_sp", "f_T_n", "xi", "a_n")}
