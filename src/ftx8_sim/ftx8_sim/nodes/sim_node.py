@@ -372,11 +372,14 @@ class SimNode(RecordableNode, Node):
 
     def _finish(self):
         wall = time.monotonic() - self.t_wall_start  # real wall time, dropped time included
+        # the end first: the controllers freeze their figures on it. Computing the metrics and writing
+        # the log of a 40-s run took the simulator 120-140 ms, with no measurement published, and the
+        # free-running controllers in other processes fell into their failsafe before they heard
+        self._progress(self.k * self.dt, done=True)
         rec = self.record.finish(run_id=self.rp["run_id"], case=self.sc.name, controller=self.rp["controller"], alpha=float(self.sc.alpha),
                                  wall_s=float(wall), sim_s=float(self.sc.t_end), latency=self.latency.summary(),
                                  rtf=self.sc.t_end / wall if wall > 0 else float("nan"), mode=self.rp["mode"],
                                  slips=self.slips, start_wait_s=float(self.start_wait_s))
-        self._progress(self.k * self.dt, done=True)
         self.get_logger().info(f"done: {self.k + 1} steps in {wall:.2f} s wall (rtf {rec['rtf']:.3f}); "
                                f"step latency median {rec['latency']['median_us']:.0f} us, "
                                f"p99 {rec['latency']['p99_us']:.0f} us")
