@@ -474,9 +474,9 @@ class AdmittanceNode(StageNode):
     ``timing.run_times``. Until the run start is known the reference waits at r_q(0), at rest, so a
     stage downstream that comes up late cannot find its setpoint already on its way (a per-node run
     whose position node matched its setpoint 3 s late flew F_max 9.6 N against 0.21 N: its MRAC
-    met a 0.4-m setpoint step). ``start_lag_s`` in the run record: how long after the run start this
-    node stepped with it known; beyond ``max_age_s + hold_s`` (how long any input may be missing and
-    held before its failsafe) the run is not clean."""
+    met a setpoint step of about 0.5 m per axis). ``start_lag_s`` in the run record: how long after
+    the run start this node stepped with it known; beyond ``max_age_s + hold_s`` (how long any input
+    may be missing and held before its failsafe) the run is not clean."""
 
     NAME = topics.NODE_ADMITTANCE
     TRIGGER = topics.WRENCH_ESTIMATE
