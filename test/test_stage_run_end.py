@@ -45,3 +45,30 @@ def test_figures_freeze_at_the_simulators_done_and_not_before(ros_domain):
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def test_the_simulator_announces_the_end_before_its_metrics_and_log(ros_domain):
+    """The controllers freeze their figures on the end; the simulator computes the metrics and writes
+    the log (120-140 ms for a 40-s run with --log, no measurement meanwhile) only after announcing
+    it, or the controllers in other processes fell into their failsafe before they heard."""
+    import time
+
+    from ftx8_sim.nodes.sim_node import SimNode
+    rclpy.init(domain_id=ros_domain)
+    node = None
+    try:
+        node = SimNode(parameter_overrides=[Parameter("mode", value="free")])
+        order = []
+        node._progress = lambda t, done: order.append(("end announced" if done else "progress"))
+
+        def finish(**fields):
+            order.append("metrics and log")
+            return dict(fields, rtf=1.0, latency=dict(median_us=0.0, p99_us=0.0))
+        node.record.finish = finish
+        node.t_wall_start = time.monotonic()
+        node._finish()
+        assert order == ["end announced", "metrics and log"]
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
