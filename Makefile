@@ -57,7 +57,7 @@ test-fast: $(STAMP) $(JIT_STAMP)
 	$(PY) -m pytest -q -n 2 -m unit test
 
 bench: $(STAMP) $(JIT_STAMP)
-	for b in scripts/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
+	for b in scripts/bench/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 reproduce: $(STAMP) $(JIT_STAMP)
 	$(PY) scripts/reproduce.py --out results

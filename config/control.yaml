@@ -5,7 +5,7 @@
 observer:
   ros__parameters:
     observer:
-      # [16] only; paper-notes: K_F ~ 0.5..2 1/s gives FA transients like the paper's
+      # [16] only; docs/paper-notes.md: K_F ~ 0.5..2 1/s gives FA transients like the paper's
       K_F: 1.0                 # 1/s, force estimate time constant 1 s
       K_tau: 5.0               # 1/s, yaw moment: no contact moment in the scenarios, faster is harmless
       # Tare (force-sensor style): bias tracked in free flight, frozen before contact at T1 = 10 s.
@@ -30,9 +30,9 @@ admittance:
       Gamma_d: 50.0                    # -, Section 4
       comp_omega: [2.0, 2.0, 2.0, 2.0] # rad/s, ideal compliance = the FA model (the initial values)
       comp_zeta: [1.0, 1.0, 1.0, 1.0]  # -, as FA
-      b_star: [1.0, 1.0, 1.0, 1.0]     # 1/kg, not given: 1/M_q (paper-notes item 4)
+      b_star: [1.0, 1.0, 1.0, 1.0]     # 1/kg, not given: 1/M_q (docs/paper-notes.md, note 4)
       Q_c: [1.0, 1.0]                  # -, not given: identity
-      # eq. (8) leaves out u, so large gains collapse M_hat (paper-notes item 2): keep small
+      # eq. (8) leaves out u, so large gains collapse M_hat (docs/paper-notes.md, note 2): keep small
       Gamma_a1: 1.0                    # -
       Gamma_a0: 1.0                    # -
       Gamma_b: 0.1                     # -
@@ -45,15 +45,15 @@ admittance:
       Kd_bounds: [-5.0, 5.0]           # N, about 40 % of the 12 N contact force limit
       a1_bounds: [1.0, 10.0]           # 1/s, C/M: zeta in [0.25, 2.5] at w = 2
       a0_bounds: [1.0, 16.0]           # 1/s^2, K/M: w in [1, 4] rad/s
-      b_bounds: [0.5, 2.0]             # 1/kg, M_hat in [0.5, 2] (paper-notes)
+      b_bounds: [0.5, 2.0]             # 1/kg, M_hat in [0.5, 2] (docs/paper-notes.md)
       proj_eps: 0.1                    # -, projection acts in the outer ~5 % of each box
 position:
   ros__parameters:
     position:
       T_set: 1.0               # s, Section 4: T_set^p = 1 s -> w_p = 4 rad/s
       zeta: 1.0                # -, Section 4: critically damped
-      Q: [100.0, 1.0]          # -, not given: weights position error (paper-notes)
-      Gamma_x: [1.0, 1.0]      # -, not given (paper-notes)
+      Q: [100.0, 1.0]          # -, not given: weights position error (docs/paper-notes.md)
+      Gamma_x: [1.0, 1.0]      # -, not given (docs/paper-notes.md)
       Gamma_r: 1.0             # -, not given
       Gamma_Theta: 2.0         # -, not given; Phi normalised by m g
       Gamma_d: 10.0            # -, not given; 1-D analysis with the 0.15 s motor lag: unstable above ~33
@@ -66,7 +66,7 @@ position:
 attitude:
   ros__parameters:
     attitude:
-      # PX4-style cascade [15]; gains not given. The paper-notes set (1.5; 4, 2, 0.2) is far too
+      # PX4-style cascade [15]; gains not given. The docs/paper-notes.md set (1.5; 4, 2, 0.2) is far too
       # slow for the unmodelled force-to-moment coupling of the real rotor heights (0.037 / 0.056
       # N m per N of lateral force: ~10 rad/s^2 per N on J = 4e-3): with it a 1 m y step tilts
       # the vehicle 0.38 rad. Chosen by a grid on the closed chain (real geometry, 0.15 s motors,

@@ -15,10 +15,10 @@ ftx8_sim:
       b_c: 2.41                  # N s/m, contact damping
       delta_max: 0.02            # m, penetration limit (k_c delta_max = F_max,c)
       F_max_c: 12.0              # N, contact force limit; also clamps the total incl. b_c delta'
-                                 #   (paper-notes item 12: saturating delta alone does not bound it)
+                                 #   (docs/paper-notes.md, note 12: saturating delta alone does not bound it)
     arm:                         # Section 4
       r_a_b: [0.0, 0.0, 0.0]     # m, arm base in F_b. Not given by the paper: at the CoM, because the
-                                 #   reference is the beam tip itself (paper-notes item 9); then the
+                                 #   reference is the beam tip itself (docs/paper-notes.md, note 9); then the
                                  #   contact force is along a_b and gives no moment.
       s_star: 0.02               # m, hold value s* of the prescribed tip offset
       T1: 10.0                   # s, start of the ramp; no contact wrench before T1

@@ -34,7 +34,7 @@ start       no ``run/start`` publisher, or one that is not std_msgs/msg/Header, 
             announces it leaves the vehicle holding r_q(0). Its stamp is checked when one was sent
             (the checker's reader is transient local, so a start before it joined counts)
 reaction    only when nothing else commands the bridge (a second rotor_cmd publisher stops a run by
-            design, ftx8_interfaces_py.integrity): after NaN and out-of-range rotor commands the
+            design, ftx8_interfaces_py.runtime.integrity): after NaN and out-of-range rotor commands the
             bridge stops publishing, publishes non-finite or out-of-range rotor speeds, or (a bridge
             with bridge/status) does not count them rejected; then the checker commands hover for 1 s
             and falls silent: the bridge must react (bridge/status state ``lost``, or stop publishing)
@@ -398,7 +398,7 @@ def main(argv=None) -> int:
         others = graph["cmd_pubs"]
         if others:
             # a second publisher on a bridge input is a contract violation the graph stops on
-            # (ftx8_interfaces_py.integrity): the reaction is checked only with no controllers running
+            # (ftx8_interfaces_py.runtime.integrity): the reaction is checked only with no controllers running
             out["_notes"].append(f"command reactions not checked: {others} rotor_cmd publisher(s) in the graph "
                                  "(a second one stops the run by design); run against a bridge without controllers")
         if not args.no_inject and odom and not others:

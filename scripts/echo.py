@@ -159,7 +159,7 @@ def main(argv=None) -> int:
     if args.rate is not None and not args.rate > 0:
         ap.error(f"--rate {args.rate}: must be > 0 (Hz)")
     from ftx8_interfaces_py.bag import BagError, FieldError, MsgDefError
-    from ftx8_interfaces_py.runs import RunError, join_run
+    from ftx8_interfaces_py.runtime.runs import RunError, join_run
     from ftx8_interfaces_py.topics import in_namespace
     if args.run:
         try:

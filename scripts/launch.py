@@ -24,7 +24,7 @@ Live view: --foxglove [PORT] serves the running graph on ws://127.0.0.1:PORT to 
 topic, the 3D scene, the internal states' named fields; layout config/foxglove_layout.json);
 --record BAG --scene also writes the scene into the bag, so a replay in Foxglove shows it.
 
-Run integrity (ftx8_interfaces_py.integrity): before starting, the launcher joins the domain for a
+Run integrity (ftx8_interfaces_py.runtime.integrity): before starting, the launcher joins the domain for a
 moment and refuses (exit 2) where an ftx8 graph already runs in the namespace; during the run every
 node stops the run (exit 5, named) when one of its inputs gets a second publisher. Each run has a
 run id (in the record and the nodes' logs).
@@ -274,7 +274,7 @@ def stop_all(children, grace=5.0):
         c.thread.join(timeout=5.0)   # the last lines (LOOP figures) of a process that just exited
 
 
-# -- live view (issue 15): --foxglove [PORT], --scene ------------------------------------------------
+# -- live view: --foxglove [PORT], --scene ------------------------------------------------
 def add_live_args(ap) -> None:
     ap.add_argument("--foxglove", type=int, nargs="?", const=8765, metavar="PORT",
                     help="serve the graph live to Foxglove on ws://127.0.0.1:PORT (default 8765; scripts/foxglove.py)")
@@ -293,8 +293,8 @@ def live_children(args, env, out) -> list:
 
 
 def announce_run(args, domain: int):
-    """Record the running graph for ``--run latest`` (ftx8_interfaces_py.runs) and say how to join."""
-    from ftx8_interfaces_py.runs import register
+    """Record the running graph for ``--run latest`` (ftx8_interfaces_py.runtime.runs) and say how to join."""
+    from ftx8_interfaces_py.runtime.runs import register
     path = register(args.run_id, domain, args.namespace, args.record, scenario=args.scenario,
                     controller=args.controller, mode=args.mode)
     if not args.quiet:
@@ -320,7 +320,7 @@ def parse(argv=None):
     ap.add_argument("--t-end", type=float, help="override the scenario duration (s)")
     ap.add_argument("--config-dir", type=Path, help="config directory (default: the repo's config/)")
     ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a free id in 1..101 claimed for this run, "
-                         "ftx8_interfaces_py.domains)")
+                         "ftx8_interfaces_py.runtime.domains)")
     ap.add_argument("--step-timeout", type=float, default=5.0,
                     help="lock-step: wall seconds before a silent topic stops the run (default 5)")
     ap.add_argument("--record", type=Path, metavar="BAG_DIR",
@@ -359,7 +359,7 @@ def parse(argv=None):
                          "(runtime.executor_thread_realtime; needs root, CAP_SYS_NICE or ulimit -r P). Default 0: off")
     ap.add_argument("--cpu-latency-us", type=int, metavar="US",
                     help="hold a PM QoS CPU latency request of US microseconds (0..100000) while the graph runs "
-                         "(/dev/cpu_dma_latency, ftx8_interfaces_py.rt.CpuLatencyRequest): idle CPUs stay in idle "
+                         "(/dev/cpu_dma_latency, ftx8_interfaces_py.runtime.rt.CpuLatencyRequest): idle CPUs stay in idle "
                          "states that wake within US, 0 = polling, as cyclictest does; every hop of the graph wakes "
                          "a CPU. Costs power; needs root. Default: no request")
     args = ap.parse_args(argv)
@@ -372,7 +372,7 @@ def parse(argv=None):
         if problem:
             ap.error(f"--rt-priority {args.rt_priority}: {problem}")
     if args.cpu_latency_us is not None:
-        from ftx8_interfaces_py.rt import CpuLatencyRequest, RealtimeError
+        from ftx8_interfaces_py.runtime.rt import CpuLatencyRequest, RealtimeError
         try:
             CpuLatencyRequest(args.cpu_latency_us).release()   # can it be made? (held in main)
         except RealtimeError as exc:
@@ -411,7 +411,7 @@ def main(argv=None) -> int:
     args.run_id = f"{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}"
     cpu_latency = None   # held until the launcher exits (the kernel drops it with the process too)
     if args.cpu_latency_us is not None:
-        from ftx8_interfaces_py.rt import CpuLatencyRequest
+        from ftx8_interfaces_py.runtime.rt import CpuLatencyRequest
         cpu_latency = CpuLatencyRequest(args.cpu_latency_us)  # noqa: F841 - held by reference
     claim = None  # held until the launcher exits: no other run or test suite takes this domain
     if args.domain_id is not None:
@@ -424,7 +424,7 @@ def main(argv=None) -> int:
             return 2
         domain = int(raw)
     else:
-        from ftx8_interfaces_py.domains import DomainError, claim_domain
+        from ftx8_interfaces_py.runtime.domains import DomainError, claim_domain
         try:
             claim = claim_domain()
         except DomainError as e:
@@ -483,9 +483,9 @@ def main(argv=None) -> int:
         (tmp / "stats").mkdir()
         write_run_params(params, args, metrics)
         # a run the launchers of this machine registered on the same domain and namespace
-        # (ftx8_interfaces_py.runs): look longer for its nodes (discovery under load can take more
+        # (ftx8_interfaces_py.runtime.runs): look longer for its nodes (discovery under load can take more
         # than the usual 0.8 s), and refuse even if they are not seen
-        from ftx8_interfaces_py.runs import live_runs
+        from ftx8_interfaces_py.runtime.runs import live_runs
         ns = "/" + args.namespace.strip("/")
         known = [r for r in live_runs() if r.get("domain") == domain and "/" + str(r.get("namespace", "")).strip("/") == ns]
         others = existing_graph(env, args.namespace, 3.0 if known else 0.8)
@@ -562,7 +562,7 @@ def main(argv=None) -> int:
                         sys.stderr.write(f"\nftx8 launch: error: {_recorder_error(c)}; stopping the nodes\n")
                         rc = 2
                         break
-                    from ftx8_interfaces_py.runtime import EXIT_CONFIG, EXIT_MEANING
+                    from ftx8_interfaces_py.runtime.exits import EXIT_CONFIG, EXIT_MEANING
                     how = (f"signal {signal.Signals(-code).name}" if code < 0
                            else f"exit code {code}" + (f": {EXIT_MEANING[code]}" if code in EXIT_MEANING else ""))
                     sys.stderr.write(f"\nftx8 launch: node '{c.name}' died ({how}); stopping the others\n")
@@ -570,7 +570,7 @@ def main(argv=None) -> int:
                     break
                 time.sleep(0.05)
         finally:
-            from ftx8_interfaces_py.runs import unregister
+            from ftx8_interfaces_py.runtime.runs import unregister
             unregister(run_file)
             if args.profile:
                 write_thread_cpu(thread_cpu(children, cpu_seen), args.profile / "threads.txt")
@@ -627,9 +627,9 @@ def main(argv=None) -> int:
 
 
 def existing_graph(env, namespace: str, wait_s: float = 0.8) -> list:
-    """ftx8 graph nodes already in ``namespace`` on the run's domain (ftx8_interfaces_py.integrity),
+    """ftx8 graph nodes already in ``namespace`` on the run's domain (ftx8_interfaces_py.runtime.integrity),
     looked for up to ``wait_s``."""
-    p = subprocess.run([sys.executable, "-m", "ftx8_interfaces_py.integrity", namespace.strip("/"), str(wait_s)],
+    p = subprocess.run([sys.executable, "-m", "ftx8_interfaces_py.runtime.integrity", namespace.strip("/"), str(wait_s)],
                        env=env, capture_output=True, text=True, timeout=60, cwd=str(ROOT))
     try:
         return json.loads(p.stdout.strip().splitlines()[-1])

@@ -11,7 +11,7 @@ out once TOPIC (e.g. the nodes' output, or /ftx8/record/progress of ``record.py 
 carried the previous stamp, so a replay into lock-step nodes gives the same bag on any machine.
 ``--stats`` prints one JSON line with the publication count and lateness percentiles (ms).
 ``--priority N`` runs the player under SCHED_FIFO (root or CAP_SYS_NICE): on a loaded machine the
-p99 lateness at 1 kHz fell from 5.5 ms to 0.02 ms here (``scripts/bench_bag.py``).
+p99 lateness at 1 kHz fell from 5.5 ms to 0.02 ms here (``scripts/bench/bench_bag.py``).
 """
 import argparse
 import json
@@ -41,7 +41,7 @@ def main(argv=None) -> int:
                          "without spinning: keeps the timing on a loaded machine")
     args = ap.parse_args(argv)
     if args.priority is not None:
-        from ftx8_interfaces_py.rt import RealtimeError, set_fifo_priority
+        from ftx8_interfaces_py.runtime.rt import RealtimeError, set_fifo_priority
         try:
             set_fifo_priority(args.priority)
         except RealtimeError as exc:

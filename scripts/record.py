@@ -52,7 +52,7 @@ def main(argv=None) -> int:
     if not args.topics and not args.all:
         ap.error("name at least one TOPIC or use --all")
     if args.run:
-        from ftx8_interfaces_py.runs import RunError, join_run
+        from ftx8_interfaces_py.runtime.runs import RunError, join_run
         try:
             _rec, args.namespace = join_run(args.run, args.namespace)
         except RunError as exc:

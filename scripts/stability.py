@@ -77,7 +77,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", type=Path, help="write the results to this JSON file")
     args = ap.parse_args(argv)
 
-    from ftx8_interfaces_py.config_edit import parse_value
+    from ftx8_interfaces_py.config.edit import parse_value
     from ftx8_sim import linearise as L
     from ftx8_interfaces_py.config import ConfigError
     from ftx8_sim.scenario import CONFIG_DIR

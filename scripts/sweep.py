@@ -45,7 +45,7 @@ def main(argv=None) -> int:
 
     from ftx8_sim.sweep import SweepSpec, plot_sweep, run_sweep, sweep_markdown
     from ftx8_interfaces_py.config import ConfigError
-    from ftx8_interfaces_py.config_edit import parse_value
+    from ftx8_interfaces_py.config.edit import parse_value
     from ftx8_sim.scenario import CONFIG_DIR
 
     def fail(msg):

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Compile the numerical core once and leave it in numba's on-disk cache (issue 11).
+"""Compile the numerical core once and leave it in numba's on-disk cache.
 
     scripts/warm_jit.py [--keep] [--quiet]
 

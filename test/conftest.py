@@ -7,7 +7,7 @@ marked ``unit`` here. Neither unit nor sim tests have DDS: ``rclpy.init`` raises
 script it starts) creates a ROS context fails instead of quietly joining a domain.
 
 Domain ids: ``ros_domain`` (one per test) and ``ros_domains`` (a session-wide factory, for module
-fixtures and tests that need several) hand out ids claimed through ``ftx8_interfaces_py.domains``:
+fixtures and tests that need several) hand out ids claimed through ``ftx8_interfaces_py.runtime.domains``:
 an flock per id, so two tests, or two suites on one machine (CI beside a developer's run), never
 share a domain. No test hard-codes one.
 """
@@ -17,7 +17,7 @@ import os
 
 import pytest
 
-from ftx8_interfaces_py.domains import claim_domain
+from ftx8_interfaces_py.runtime.domains import claim_domain
 
 NO_DDS = "unit-tier-has-no-dds"  # rcl: "ROS_DOMAIN_ID is not an integral number"
 

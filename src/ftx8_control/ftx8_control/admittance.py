@@ -8,7 +8,7 @@ FA, eq. (5): M_q (q_sp'' - r'') + C_q (q_sp' - r') + K_q (q_sp - r) = f_hat, i.e
 e^c = q_sp - r driven by f_hat, discretised exactly (zero-order hold on f_hat). The outputs of a
 step are the samples (e^c, e^c', e^c'') at t_k; the state then advances to t_{k+1}.
 
-AA, Section 3.2, as written (paper-notes item 1: the estimated force cancels, do not "fix" it):
+AA, Section 3.2, as written (docs/paper-notes.md, note 1: the estimated force cancels, do not "fix" it):
 
 * adaptive filter  M_hat e'' + C_hat e' + K_hat e = f_hat + u                      (Sec. 3.2, last eq.)
 * direct-MRAC input u = K1 q_sp + K2 q_sp' + Kr r - nu - Kd,                          [17]
@@ -287,7 +287,7 @@ def aa_init(params: AAParams, fa: FAParams, r0, r_dot0, dt: float) -> AAState:
     """AA at rest on the reference: q_sp = x_ref = r(0), hats at the FA values, gains at the ideal.
 
     (The paper initialises "at the fixed-admittance values"; for the MRAC gains the values that make
-    the filter equal its reference model are the ideal gains, paper-notes item 5.)
+    the filter equal its reference model are the ideal gains, docs/paper-notes.md, note 5.)
     """
     r0 = np.asarray(r0, float)
     r_dot0 = np.asarray(r_dot0, float)

@@ -43,7 +43,7 @@ from typing import Optional
 
 import numpy as np
 
-from ftx8_interfaces_py import timing
+from ftx8_interfaces_py.runtime import timing
 
 __all__ = ["VehicleSample", "VehicleIO", "BridgeCore", "WAITING", "READY", "ARMED", "LOST", "DISARMED",
            "STATES"]

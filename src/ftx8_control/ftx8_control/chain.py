@@ -14,7 +14,7 @@ Each ``<block>_init`` precomputes from its parameters (exact discretisations for
 solutions, projection boxes, the attitude gains): after a parameter change, call the block's init
 again (a node's set-parameters callback should do so) rather than passing new params to ``step``.
 
-Cost (``scripts/bench_control.py``, README): each block is a compiled kernel behind its Python
+Cost (``scripts/bench/bench_control.py``, README): each block is a compiled kernel behind its Python
 step function; the cost of a call from Python is the call (numba checks every array argument)
 and the small objects of array views it returns, not the arithmetic. Every array of a step is a view of one fresh buffer: outputs and
 states of step k are never written by step k + 1, but the views of one step share memory, and a
@@ -30,7 +30,7 @@ import numpy as np
 
 from ftx8_interfaces_py.config import ConfigError, load_section, param
 
-from .feasibility import check_vehicle  # hover inside the rotor limits (issue 12)
+from .feasibility import check_vehicle  # hover inside the rotor limits
 from .vehicle import VehicleParams
 
 from .admittance import (AAParams, AAState, AdmittanceInputs, AdmittanceOutputs, FAParams, FAState, _aa_gains,

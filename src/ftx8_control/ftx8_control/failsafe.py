@@ -1,4 +1,4 @@
-"""The reaction to the loss of a vital input in flight (issue 12), in the attitude node and for a
+"""The reaction to the loss of a vital input in flight, in the attitude node and for a
 hardware bridge to copy.
 
 When the attitude node's odometry or setpoint has been invalid or missing for more than ``hold_s``

@@ -35,7 +35,7 @@ _HERE = Path(__file__).resolve().parent
 _DIR_HASH: dict[Path, str] = {}
 # plain-Python functions of the layer below that kernels compile in (``njit(f)``) are part of every
 # ftx8_control kernel's cache key too: ftx8_interfaces_py.quaternion (yaw_from_xyzw in the attitude
-# kernel, issue 10: one yaw-from-quaternion), hashed in _kernel_sources_hash
+# kernel, one yaw-from-quaternion), hashed in _kernel_sources_hash
 
 
 def _kernel_sources_hash(d: Path) -> str:

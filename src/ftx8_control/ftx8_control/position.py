@@ -5,7 +5,7 @@ position p_n(0), a translation that changes no response, only the regressor's sc
 
 * model      x_q' = A x_q + B (u^p + Theta^T Phi_q + d_q),  A = [[0,1],[0,0]], B = [0, 1]
 * regressor  Phi_q = [rho_q1 f_x,b, rho_q2 f_y,b, rho_q3 f_z,b] / (m g), rho_q^T = i_q^T R_b^n
-  (normalised by m g, paper-notes; f_b from the **measured** rotor speeds through the
+  (normalised by m g, docs/paper-notes.md; f_b from the **measured** rotor speeds through the
   controllers' rotor model Lambda_c, as the observer and the allocation, so no algebraic loop with
   this step's command)
 * reference  x_ref' = A_ref x_ref + B_ref q_sp, critically damped, w_p = 4/(zeta T_set^p), T_set^p = 1 s

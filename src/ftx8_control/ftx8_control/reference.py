@@ -7,7 +7,7 @@ We use a quintic (minimum-jerk) blend from p_start to p_T0 over T_approach, then
     r(t) = p_start + (p_T0 - p_start) sigma,
 
 which is C2 (r, r', r'' continuous, zero r', r'' at both ends), as the AA's nu_q needs r''
-(paper-notes item 6). Yaw is held at psi0. The trajectory has its own parameters
+(docs/paper-notes.md, note 6). Yaw is held at psi0. The trajectory has its own parameters
 (:class:`ReferenceParams`, ``config/reference.yaml`` for the admittance node; a Section 4 scenario
 gives its own as ``ScenarioParams.reference``). Compiled (:mod:`.jit`).
 """

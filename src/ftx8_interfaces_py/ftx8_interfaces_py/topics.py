@@ -98,7 +98,7 @@ GRAPH_SUBSCRIBERS = {
 #: process layouts of the graph (``launch.py --layout``)
 LAYOUTS = ("per-node", "controllers", "single")
 #: DDS subscribers of each control topic when the four controllers share one process (layouts
-#: ``controllers`` and ``single``, ftx8_interfaces_py.localbus): the chain's inner topics go
+#: ``controllers`` and ``single``, ftx8_interfaces_py.runtime.localbus): the chain's inner topics go
 #: in-process (the simulator's setpoint reader stays), odometry and rotor speeds are read once
 IN_ONE_PROCESS = {ODOM: 1, ROTOR_SPEED: 1, WRENCH_ESTIMATE: 0, SETPOINT_POSE: 1, ACCEL_CMD: 0, ROTOR_CMD: 1}
 

@@ -20,7 +20,7 @@ __all__ = ["ArmParams", "arm_offset", "arm_profile"]
 class ArmParams:
     """Contact arm geometry and the prescribed tip-offset profile (Section 4)."""
 
-    r_a_b: tuple[float, ...] = param("m", "arm base r_a,b in F_b (paper-notes item 9: 0 = at the CoM)",
+    r_a_b: tuple[float, ...] = param("m", "arm base r_a,b in F_b (docs/paper-notes.md, note 9: 0 = at the CoM)",
                                      length=3)
     s_star: float = param("m", "hold value s* of the tip offset (Section 4: 0.02)", ge=0.0)
     T1: float = param("s", "start of the arm motion and of the contact wrench (Section 4: 10)", ge=0.0)

@@ -5,7 +5,7 @@
 with diagonal M_B, C_B, K_B (Table 2) and the robustness scale alpha of Section 4.1 (scaling leaves
 the natural frequencies unchanged and divides the compliance by alpha). The axial mode
 K_B,x = 2.6e6 N/m on 0.1 kg is 5099 rad/s (811 Hz): explicit schemes at 1 ms blow up on it
-(paper-notes item 8), so each axis is advanced by its exact zero-order-hold discretisation (matrix
+(docs/paper-notes.md, note 8), so each axis is advanced by its exact zero-order-hold discretisation (matrix
 exponential of the 2x2 model with the force held over the step), which is exact at any step for a
 piecewise-constant force. numpy/scipy only; no rclpy.
 """

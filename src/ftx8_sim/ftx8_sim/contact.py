@@ -8,7 +8,7 @@ With d_p = p_c,n - p_T,n and d_v = v_c,n - v_T,n (Section 4)::
     f_T,n   = F a_n                                 (force on the beam tip, N)
 
 The paper enforces F_max,c "by saturating the penetration at delta_max"; that alone does not bound
-the damping term b_c delta' (paper-notes item 12), so the total is clamped to [0, F_max,c] too.
+the damping term b_c delta' (docs/paper-notes.md, note 12), so the total is clamped to [0, F_max,c] too.
 The law is passive: with F >= 0 and the potential of the saturated spring, the power dissipated,
 (F - k_c min(delta, delta_max)) delta', is never negative (see test_plant_contact.py).
 Compiled with numba (:mod:`ftx8_control.jit`); no rclpy.

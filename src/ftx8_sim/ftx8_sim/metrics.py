@@ -7,7 +7,7 @@ Over the contact interval T_c = [t_c^-, t_c^+]:
     F_max    = max_{T_c} |a_n^T f_T,n|,   F_MA = 1/|T_c| int_{T_c} |a_n^T f_T,n| dt
     xi_max   = max_{T_c} |a_n^T xi|
 
-**T_c is not defined by the paper** (paper-notes item 11). We define it as the span from the first to
+**T_c is not defined by the paper** (docs/paper-notes.md, note 11). We define it as the span from the first to
 the last sample inside the prescribed-motion window [T1, T1 + 2 T_ramp + T_hold] at which the
 interaction-axis contact force |a_n^T f_T,n| exceeds ``F_THRESHOLD`` = 1 mN. If the force never
 exceeds it, T_c is empty and every metric is NaN (reported, not hidden). Integrals use the trapezoid
@@ -28,7 +28,7 @@ __all__ = ["F_THRESHOLD", "contact_window", "contact_interval", "compute_metrics
 
 F_THRESHOLD = 1e-3  # N
 METRIC_KEYS = ("MAE_a", "F_max", "F_MA", "xi_max")
-#: the run record of ``simulate.py --json`` and ``launch.py --json`` (issue 4), SI units
+#: the run record of ``simulate.py --json`` and ``launch.py --json``, SI units
 RECORD_KEYS = ("case", "controller", "alpha", *METRIC_KEYS, "t_c", "wall_s", "sim_s")
 
 #: Tables 3 (yb) and 4 (zb): PAPER[(case, controller, alpha)] = {metric: value} in SI units.

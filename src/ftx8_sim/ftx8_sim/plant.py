@@ -22,7 +22,7 @@ Model (frames: F_n NED, F_b FRD at the CoM; attitude as a unit quaternion inside
   ``v_c,n = p_n' + R_b^n (omega_b x r_c,b + s'(t) a_b)``; s(t) from :func:`ftx8_sim.arm.arm_offset`.
 * Beam tip (Section 4): ``alpha (M_B xi'' + C_B xi' + K_B xi) = f_T,n``, ``p_T,n = p_T0,n + xi``.
 * Contact, eq. (9) with the limits of :mod:`ftx8_sim.contact`; zero for t < T1. The external wrench on
-  the vehicle is ``f_e,b = -R_n^b f_T,n`` (the paper's ``-R_b^n f_T,n`` is a slip, paper-notes item 3)
+  the vehicle is ``f_e,b = -R_n^b f_T,n`` (the paper's ``-R_b^n f_T,n`` is a slip, docs/paper-notes.md, note 3)
   and ``tau_e,b = r_c,b x f_e,b``. Since a_n = R_b^n a_b, ``f_e,b = -F a_b`` exactly.
 
 Integration (one call of :func:`step` = ``substeps`` equal sub-steps h = dt / substeps):
@@ -44,7 +44,7 @@ Integration (one call of :func:`step` = ``substeps`` equal sub-steps h = dt / su
 Compiled (numba, :mod:`ftx8_control.jit`): :func:`step` and :func:`outputs` are thin Python shells
 over :func:`plant_step_kernel` and :func:`plant_outputs_kernel`, which the fused batch loop
 (``ftx8_sim.batch``) calls directly; one contact geometry (:func:`_arm_geometry`) serves the step,
-the outputs and the contact truth. Figures: ``scripts/bench_plant.py`` (README).
+the outputs and the contact truth. Figures: ``scripts/bench/bench_plant.py`` (README).
 
 Bad input: a non-finite or mis-shaped ``w_cmd``, a non-finite state or a bad ``dt`` raises
 :class:`PlantInputError` (a ValueError) at entry; nothing non-finite is propagated.
@@ -64,7 +64,7 @@ from .contact import ContactParams, contact_law, contact_magnitude
 from ftx8_control.flat import flat_fields, pack
 from ftx8_control.jit import njit
 from ftx8_control.rotation import R9_from_quat, quat_from_euler
-from ftx8_control.feasibility import check_vehicle  # can it hover inside the rotor limits? (issue 12)
+from ftx8_control.feasibility import check_vehicle  # can it hover inside the rotor limits?
 from ftx8_control.vehicle import VehicleParams, geometry_effectiveness, hover_rotor_speeds
 
 __all__ = ["BeamParams", "ContactParams", "ArmParams", "PlantSection", "PlantParams", "PlantState",
@@ -742,7 +742,7 @@ def contact_truth(state: PlantState, params: PlantParams) -> tuple[np.ndarray, n
 
 @njit
 def _plant_kernel_loop(X, w_cmd, dt, K, B, Gk, steps):
-    """``steps`` plant steps inside compiled code (scripts/bench_plant.py: what the fused loop pays)."""
+    """``steps`` plant steps inside compiled code (scripts/bench/bench_plant.py: what the fused loop pays)."""
     buf = np.empty(28)
     for _ in range(steps):
         plant_step_kernel(X[27], X[0:27], w_cmd, dt, K, B, Gk, buf)

@@ -196,10 +196,10 @@ Every residual difference, with the measurement behind it (commands and numbers:
   deformation; its F_MA agrees with ours. Default unchanged.
 - **z_b AA F_max at alpha = 0.75 and 1** (ours 0.2285 N in both): a switch-on peak at t = T1, the
   vehicle 0.38 mm past the undeformed tip when the contact wrench starts (z_b approaches from the
-  penetrating side, paper-notes item 10), measured at 10.000 s with xi = 0; above it (alpha = 1.25)
+  penetrating side, docs/paper-notes.md, note 10), measured at 10.000 s with xi = 0; above it (alpha = 1.25)
   the quasi-static peak wins again.
 - **MAE_a, z_b AA** (2.2-3.1x the paper's): AA holds the setpoint on the filtered reference (the
-  estimated force cancels, paper-notes item 1), so its MAE_a is the position MRAC's rejection of the
+  estimated force cancels, docs/paper-notes.md, note 1), so its MAE_a is the position MRAC's rejection of the
   contact force; it scales as one over the integral gain (Gamma_d + Gamma_Theta Phi_z^2 on z,
   Phi_z^2 = 1.00 with the known effectiveness, docs/beyond.md section 4). The paper's axes differ: its
   z_b MAE_a is 7x smaller than its y_b one at alpha = 1, ours only 1.2x; our adaptation gains (not

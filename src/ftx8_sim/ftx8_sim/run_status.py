@@ -1,4 +1,4 @@
-"""Honest results (issue 12): the run record's integrity fields and what a reader must know before
+"""Honest results: the run record's integrity fields and what a reader must know before
 the metrics.
 
 Every record (``simulate.py --json``, ``launch.py --json``) carries ``failsafe_s`` (longest time any

@@ -12,7 +12,7 @@ the batch runner :func:`ftx8_sim.batch.run` on a Dask LocalCluster of ``jobs`` w
 This module only turns a :class:`SweepSpec` into that study and its rows back into sweep records;
 the pieces it uses are elsewhere:
 
-* config editing by key: :mod:`ftx8_interfaces_py.config_edit` (``<file>:<node>.<section>[.<sub>...].<name>[<i>]``,
+* config editing by key: :mod:`ftx8_interfaces_py.config.edit` (``<file>:<node>.<section>[.<sub>...].<name>[<i>]``,
   e.g. ``control.yaml:observer.observer.K_F``, ``sim.yaml:ftx8_sim.contact.k_c`` or
   ``scenarios/yb.yaml:/**.scenario.T_approach``);
 * strict validation of a copy and the values plant and controllers loaded: :mod:`ftx8_sim.study.configs`;
@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Callable
 
 from ftx8_interfaces_py.config import ConfigError
-from ftx8_interfaces_py.config_edit import parse_key
+from ftx8_interfaces_py.config.edit import parse_key
 from ftx8_sim.scenario import CASES, CONFIG_DIR
 from ftx8_sim.study import configs, driver, sampling
 from ftx8_sim.study.engine import Engine

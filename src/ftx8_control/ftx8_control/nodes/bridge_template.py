@@ -41,7 +41,9 @@ from ftx8_interfaces_py import conversions as cv
 from ftx8_interfaces_py import cdr
 from ftx8_interfaces_py import qos, topics
 from ftx8_interfaces_py.config import ConfigError, default_config_dir
-from ftx8_interfaces_py.runtime import RecordableNode, declare_run_params, guarded, run_nodes
+from ftx8_interfaces_py.runtime.node import RecordableNode, guarded
+from ftx8_interfaces_py.runtime.params import declare_run_params
+from ftx8_interfaces_py.runtime.executor import run_nodes
 
 from ..bridge import BridgeCore, VehicleIO
 

@@ -55,11 +55,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
 
 from ftx8_interfaces_py import cdr, conversions as cv
-from ftx8_interfaces_py import qos, timing, topics
-from ftx8_interfaces_py.localbus import BUS, then_flush
+from ftx8_interfaces_py import qos, topics
+from ftx8_interfaces_py.runtime import timing
+from ftx8_interfaces_py.runtime.localbus import BUS, then_flush
 from ftx8_interfaces_py.config import default_config_dir
-from ftx8_interfaces_py.runtime import (MATCH_WAIT_S, Flattener, RecordableNode, declare_readonly, declare_run_params, guarded,
-                                   run_nodes, unmatched_outputs, watch_inputs)
+from ftx8_interfaces_py.runtime.node import MATCH_WAIT_S, RecordableNode, guarded, unmatched_outputs, watch_inputs
+from ftx8_interfaces_py.runtime.params import Flattener, declare_readonly, declare_run_params
+from ftx8_interfaces_py.runtime.executor import run_nodes
 
 from .. import admittance as adm_mod
 from .. import attitude as att_mod

@@ -16,7 +16,7 @@ import sys
 import numpy as np
 
 from ftx8_interfaces_py import topics
-from ftx8_interfaces_py.runtime import run_nodes
+from ftx8_interfaces_py.runtime.executor import run_nodes
 from ftx8_sim.nodes import sim_node
 
 FAULTS = ("none", "latency", "nan", "drop", "frame")

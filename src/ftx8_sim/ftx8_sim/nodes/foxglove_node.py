@@ -186,7 +186,7 @@ def parse(argv=None):
 def main(argv=None) -> int:
     args = parse(argv)
     if args.run:
-        from ftx8_interfaces_py.runs import RunError, join_run
+        from ftx8_interfaces_py.runtime.runs import RunError, join_run
         try:
             _rec, args.namespace = join_run(args.run, args.namespace)
         except RunError as exc:

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import sys
 
-from ftx8_interfaces_py.runtime import run_nodes
+from ftx8_interfaces_py.runtime.executor import run_nodes
 from ftx8_sim.nodes.sim_node import SimNode
 
 from ftx8_control.nodes.stages import NODE_CLASSES

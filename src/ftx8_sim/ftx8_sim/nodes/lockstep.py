@@ -16,7 +16,8 @@ import math
 import numpy as np
 
 from ftx8_interfaces_py import cdr, qos, topics
-from ftx8_interfaces_py.runtime import EXIT_TIMEOUT, GraphStop, guarded
+from ftx8_interfaces_py.runtime.exits import EXIT_TIMEOUT, GraphStop
+from ftx8_interfaces_py.runtime.node import guarded
 
 __all__ = ["LockstepConductor", "START_RESENDS"]
 

@@ -1,4 +1,4 @@
-"""Recorder flow control of the lock-step simulator (issue 7): a recorder that falls behind slows
+"""Recorder flow control of the lock-step simulator: a recorder that falls behind slows
 the run instead of losing messages.
 
 A recorder (``launch.py --record`` or ``record.py --progress``) publishes the newest stamp it has
@@ -9,7 +9,7 @@ end is held until the recorder has the last step that every stamped topic carrie
 recorder makes no progress for ``timeout_s`` wall seconds stops the run (exit 3) or, at the end,
 finishes with a warning.
 
-Recorders that join a running graph (``record.py`` attached later, issue 15) publish their progress
+Recorders that join a running graph (``record.py`` attached later) publish their progress
 on their own topic ``/ftx8/record/progress/<id>``; the simulator discovers them and they take part
 from the step at which they appear (:meth:`RecorderFlow.join`, then :meth:`RecorderFlow.progress`
 with ``source``): the step is held
@@ -21,8 +21,9 @@ from __future__ import annotations
 
 import time
 
-from ftx8_interfaces_py import cdr, timing, topics
-from ftx8_interfaces_py.runtime import EXIT_TIMEOUT, GraphStop
+from ftx8_interfaces_py import cdr, topics
+from ftx8_interfaces_py.runtime import timing
+from ftx8_interfaces_py.runtime.exits import EXIT_TIMEOUT, GraphStop
 
 __all__ = ["RecorderFlow", "HOLD_REPORT_S", "JOINED_LAG"]
 

@@ -44,12 +44,14 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
 from ftx8_interfaces_py import cdr, conversions as cv
-from ftx8_interfaces_py import qos, timing, topics
+from ftx8_interfaces_py import qos, topics
+from ftx8_interfaces_py.runtime import timing
 from ftx8_interfaces_py.config import ConfigError
-from ftx8_interfaces_py.localbus import BUS, then_flush
-from ftx8_interfaces_py.runtime import (EXIT_FAILSAFE, EXIT_INTEGRITY, EXIT_OK, EXIT_TIMEOUT, MATCH_WAIT_S, GraphStop,
-                                   RecordableNode, declare_readonly, declare_run_params, guarded, run_nodes,
-                                   unmatched_outputs, watch_inputs)
+from ftx8_interfaces_py.runtime.localbus import BUS, then_flush
+from ftx8_interfaces_py.runtime.exits import EXIT_FAILSAFE, EXIT_INTEGRITY, EXIT_OK, EXIT_TIMEOUT, GraphStop
+from ftx8_interfaces_py.runtime.node import MATCH_WAIT_S, RecordableNode, guarded, unmatched_outputs, watch_inputs
+from ftx8_interfaces_py.runtime.params import declare_readonly, declare_run_params
+from ftx8_interfaces_py.runtime.executor import run_nodes
 from ftx8_sim.nodes.lockstep import LockstepConductor
 from ftx8_sim.nodes.recorder_flow import RecorderFlow
 from ftx8_sim.nodes.run_record import RunRecord
@@ -103,7 +105,7 @@ INLINE_S = 0.005
 
 class SimNode(RecordableNode, Node):
     #: the per-step topics it publishes that controller nodes read: in-process when they share its
-    #: process (layout ``single``, ftx8_interfaces_py.localbus)
+    #: process (layout ``single``, ftx8_interfaces_py.runtime.localbus)
     OUTPUTS = (topics.CLOCK, topics.ODOM, topics.ROTOR_SPEED)
 
     def __init__(self, name: str = topics.NODE_SIM, **kw):
@@ -445,7 +447,7 @@ class SimNode(RecordableNode, Node):
 
         Counts only this run's graph: a node name that appears twice in the namespace, or a second
         publisher on a control topic, is another graph or a stray node (integrity stop, exit 5)."""
-        from ftx8_interfaces_py.integrity import EXPECTED_PUBLISHER, PublisherWatch, graph_nodes
+        from ftx8_interfaces_py.runtime.integrity import EXPECTED_PUBLISHER, PublisherWatch, graph_nodes
         names = graph_nodes(self, self.get_namespace())
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:

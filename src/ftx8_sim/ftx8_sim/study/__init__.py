@@ -1,4 +1,4 @@
-"""Monte Carlo and grid studies over the Section 4 scenarios (issue 16), on a distributed engine.
+"""Monte Carlo and grid studies over the Section 4 scenarios, on a distributed engine.
 
 Pieces, in the order a study flows through them:
 

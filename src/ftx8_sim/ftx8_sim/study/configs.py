@@ -1,7 +1,7 @@
 """Config directories for studies: strict validation of a copy, the value a key has, and the
 per-run copies a worker writes.
 
-Editing by key is :mod:`ftx8_interfaces_py.config_edit` (one implementation; this module only calls
+Editing by key is :mod:`ftx8_interfaces_py.config.edit` (one implementation; this module only calls
 it). Keys are ``<file>:<node>.<section>[.<sub>...].<name>[<i>]`` (``control.yaml:observer.observer.K_F``,
 ``vehicle.yaml:/**.vehicle.mass``, ``sim.yaml:ftx8_sim.sensor.noise_p``).
 
@@ -18,9 +18,9 @@ import tempfile
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from ftx8_interfaces_py import config_edit
+from ftx8_interfaces_py.config import edit as config_edit
 from ftx8_interfaces_py.config import ConfigError, load_yaml
-from ftx8_interfaces_py.config_edit import parse_key
+from ftx8_interfaces_py.config.edit import parse_key
 
 __all__ = ["validate_config_dir", "override_validated", "effective_values", "file_values", "nominal_value", "snapshot",
            "materialise", "run_dirs"]

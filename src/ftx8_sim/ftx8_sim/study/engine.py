@@ -8,7 +8,7 @@ config snapshot is scattered once to every worker, not sent with each task. Resu
 they finish (:meth:`Engine.map_unordered`); their order is never used for anything but progress.
 
 ``backend="pool"``: a fork-based ``multiprocessing`` pool on this machine, the reference the engine's
-overhead is measured against (``scripts/bench_montecarlo.py``). ``warm`` (a function) runs once in
+overhead is measured against (``scripts/bench/bench_montecarlo.py``). ``warm`` (a function) runs once in
 every Dask worker at the start (in the parent before a pool forks): the imports, and the compiled
 code, are loaded before the first run.
 """

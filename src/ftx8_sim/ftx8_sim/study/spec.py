@@ -25,7 +25,7 @@ A parameter is one of
 * a **scenario key** (a numeric field of ``ScenarioParams``: ``alpha``, ``T_approach``, ``psi0``,
   ``T_arr``, ``dt``), given to the scenario of every run;
 * a **config key** in ``scripts/sweep.py``'s form ``<file>:<node>.<section>[.<sub>].<name>[<i>]``
-  (:mod:`ftx8_interfaces_py.config_edit`), written into a copy of the config directory;
+  (:mod:`ftx8_interfaces_py.config.edit`), written into a copy of the config directory;
   ``plant_only: true`` gives it to the plant only (plant-model error: the controllers keep the
   nominal file; only the scenario's vehicle and sim files qualify), as ``sweep.py --plant-only``;
 * a **named group**: any other name with ``keys: {KEY: unit, ...}``; the sampled value v sets every
@@ -53,7 +53,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ftx8_interfaces_py.config import ConfigError, load_yaml
-from ftx8_interfaces_py.config_edit import parse_key
+from ftx8_interfaces_py.config.edit import parse_key
 
 from . import configs
 

@@ -1,0 +1,50 @@
+"""Lock-step node graph (real rclpy, real DDS) against the batch runner, both process modes.
+
+The time series the metrics use (t, p_n, q_sp, f_T_n, xi, a_n) must equal the batch run's sample for
+sample (the graph calls the same step functions with the same inputs). One run per case goes past
+T1 = 10 s so that contact is included and the metrics themselves are compared (1e-9 relative).
+"""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from ftx8_sim.batch import run
+from helpers.graph import run_launch
+
+pytestmark = pytest.mark.graph
+
+KEYS = ("t", "p_n", "q_sp", "f_T_n", "xi", "a_n")
+
+
+@pytest.mark.parametrize("case,controller,mode", [
+    ("yb", "aa", []),
+    ("zb", "fa", ["--single-process"]),
+])
+def test_short_lockstep_run_equals_batch_sample_for_sample(tmp_path, case, controller, mode, ros_domain):
+    t_end = 0.4
+    rc, out, err = run_launch(ros_domain, "--scenario", case, "--controller", controller, "--t-end", str(t_end),
+                              "--log", str(tmp_path / "g.npz"), "--quiet", *mode, timeout=90)
+    assert rc == 0, err[-3000:]
+    g = np.load(tmp_path / "g.npz")
+    _, b = run(case, controller, 1.0, log=True, t_end=t_end)
+    for k in KEYS:
+        assert g[k].shape == b[k].shape, k
+        np.testing.assert_allclose(g[k], b[k], rtol=1e-12, atol=1e-15, err_msg=k)
+    assert "real-time factor" in out
+
+
+@pytest.mark.parametrize("case,t_end", [("yb", 11.0), ("zb", 10.3)])
+def test_lockstep_metrics_with_contact_equal_batch(tmp_path, case, t_end, ros_domain):
+    # contact starts after T1 = 10 s as s(t) ramps; these ends make T_c non-empty
+    rc, out, err = run_launch(ros_domain, "--scenario", case, "--controller", "aa", "--t-end", str(t_end),
+                              "--json", str(tmp_path / "r.json"), "--single-process", "--quiet", timeout=170)
+    assert rc == 0, err[-3000:]
+    rec = json.loads((tmp_path / "r.json").read_text())
+    ref, _ = run(case, "aa", 1.0, t_end=t_end)
+    assert set(ref) <= set(rec) and rec["mode"] == "lockstep" and rec["slips"] == 0
+    for k in ("MAE_a", "F_max", "F_MA", "xi_max"):
+        assert math.isfinite(ref[k]) and ref[k] > 0, (k, ref[k])
+        assert rec[k] == pytest.approx(ref[k], rel=1e-9, abs=0), k
+    assert rec["t_c"] == pytest.approx(ref["t_c"], rel=1e-12)

@@ -1,0 +1,117 @@
+"""The compiled numerical core: one source, compiled or interpreted, same results.
+
+* A 12-s run through the batch runner (the fused compiled loop) gives the same metrics and the same
+  log, within 1e-12 relative, as the same source run by CPython (``NUMBA_DISABLE_JIT=1``, in a
+  subprocess: numba reads the switch at import).
+* Tables 3 and 4 (all twelve 40-s runs) are unchanged by the compilation, within 1e-9 relative, against
+  ``test/fixtures/tables_pre_jit.json``: the values the pre-compilation code (pure CPython core)
+  produced, labelled in the file with the commit that computed them.
+* The step functions the nodes call run the same kernels as the fused loop: a lock-step of
+  chain_step + plant.step reproduces the batch log bit for bit.
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+_CHILD = """
+import json, sys
+import numpy as np
+from ftx8_control.jit import JIT_ENABLED
+from ftx8_sim import batch
+assert JIT_ENABLED == (sys.argv[3] == "jit"), JIT_ENABLED
+rec, log = batch.run(sys.argv[1], "aa", 1.0, log=True, t_end=12.0)
+np.savez(sys.argv[2], **log)
+print(json.dumps(rec))
+"""
+
+
+def _run_child(case: str, out: Path, jit: bool) -> dict:
+    env = dict(os.environ)
+    env.pop("NUMBA_DISABLE_JIT", None)
+    if not jit:
+        env["NUMBA_DISABLE_JIT"] = "1"
+    p = subprocess.run([sys.executable, "-c", _CHILD, case, str(out), "jit" if jit else "nojit"], env=env,
+                       capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert p.returncode == 0, p.stderr[-3000:]
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def _assert_same(a, b, rtol, what):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    assert a.shape == b.shape, what
+    assert np.array_equal(np.isnan(a), np.isnan(b)), what
+    fin = ~np.isnan(a)
+    scale = float(np.max(np.abs(b[fin]))) if np.any(fin) else 0.0
+    np.testing.assert_allclose(a[fin], b[fin], rtol=rtol, atol=rtol * scale, err_msg=what)
+
+
+@pytest.mark.sim
+@pytest.mark.parametrize("case", ["yb", "zb"])
+def test_compiled_and_interpreted_12s_run_agree(tmp_path, case):
+    rec_c = _run_child(case, tmp_path / "jit.npz", jit=True)
+    rec_i = _run_child(case, tmp_path / "nojit.npz", jit=False)
+    for k in ("MAE_a", "F_max", "F_MA", "xi_max"):
+        assert np.isfinite(rec_c[k]), k          # 12 s includes the first 2 s of contact
+        assert rec_c[k] == pytest.approx(rec_i[k], rel=1e-12, abs=0.0), k
+    assert rec_c["t_c"] == rec_i["t_c"]
+    lc, li = np.load(tmp_path / "jit.npz"), np.load(tmp_path / "nojit.npz")
+    assert sorted(lc.files) == sorted(li.files)
+    assert len(lc.files) > 30                     # the full log, internals included
+    for k in lc.files:
+        _assert_same(lc[k], li[k], 1e-12, k)
+
+
+@pytest.mark.sim
+def test_tables_3_and_4_unchanged_by_the_compilation():
+    from ftx8_sim.batch import run
+    ref = json.loads((ROOT / "test" / "fixtures" / "tables_pre_jit.json").read_text())["runs"]
+    assert len(ref) == 12
+    for r in ref:
+        rec, _ = run(r["case"], r["controller"], r["alpha"])
+        for k in ("MAE_a", "F_max", "F_MA", "xi_max"):
+            assert rec[k] == pytest.approx(r[k], rel=1e-9, abs=0.0), (r["case"], r["controller"], r["alpha"], k)
+        assert rec["t_c"] == pytest.approx(r["t_c"], rel=1e-12), (r["case"], r["controller"], r["alpha"])
+
+
+def test_step_functions_reproduce_the_fused_loop_bit_for_bit():
+    """chain_step + plant.step (what the nodes and linearise.hold_state call, one Python call per
+    block) and batch.run's compiled loop give identical samples: they run the same kernels."""
+    from ftx8_control import chain as chain_mod
+    from ftx8_control.reference import reference
+    from ftx8_sim import batch
+    from ftx8_sim import plant as plant_mod
+
+    t_end = 0.4
+    _, log = batch.run("zb", "aa", 1.0, log=True, t_end=t_end)
+    sc, pp, cp = batch.setup("zb", "aa", 1.0, t_end=t_end)
+    x = plant_mod.initial_state(pp, p_n0=sc.p_start, psi0=sc.psi0)
+    cs = chain_mod.chain_init(cp, batch.measure(x), reference(0.0, sc.reference))
+    n = int(round(t_end / sc.dt)) + 1
+    for k in range(n):
+        cs, co = chain_mod.chain_step(cs, batch.measure(x), reference(k * sc.dt, sc.reference), cp, sc.dt)
+        o = plant_mod.outputs(x, pp)
+        for key, got in (("p_n", x.p_n), ("xi", x.xi), ("omega", x.w), ("q_sp", co.q_sp), ("w_hat", co.w_hat),
+                         ("a_cmd", co.a_cmd), ("omega_cmd", co.w_cmd), ("f_T_n", o.f_T_n), ("eta", o.eta),
+                         ("K_q1", co.K_q1), ("Theta", co.Theta), ("x_ref_p", co.x_ref_p), ("u_b_cmd", co.u_b_cmd)):
+            assert np.array_equal(log[key][k], got), (k, key)
+        if k < n - 1:
+            x = plant_mod.step(x, co.w_cmd, pp, sc.dt)
+
+
+def test_kernels_run_interpreted_with_the_switch():
+    """NUMBA_DISABLE_JIT=1 leaves the kernels plain Python functions (the debugging path)."""
+    code = ("from ftx8_sim.plant import plant_step_kernel; from ftx8_control.observer import observer_kernel;"
+            "import types; assert isinstance(plant_step_kernel, types.FunctionType);"
+            "assert isinstance(observer_kernel, types.FunctionType); print('ok')")
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0 and p.stdout.strip() == "ok", p.stderr[-2000:]
