@@ -5,7 +5,7 @@
 observer:
   ros__parameters:
     observer:
-      # [16] only; docs/paper-notes.md: K_F ~ 0.5..2 1/s gives FA transients like the paper's
+      # [16] only; docs/paper-notes.md, "The wrench observer": K_F ~ 0.5..2 1/s gives FA transients like the paper's
       K_F: 1.0                 # 1/s, force estimate time constant 1 s
       K_tau: 5.0               # 1/s, yaw moment: no contact moment in the scenarios, faster is harmless
       # Tare (force-sensor style): bias tracked in free flight, frozen before contact at T1 = 10 s.
@@ -45,15 +45,15 @@ admittance:
       Kd_bounds: [-5.0, 5.0]           # N, about 40 % of the 12 N contact force limit
       a1_bounds: [1.0, 10.0]           # 1/s, C/M: zeta in [0.25, 2.5] at w = 2
       a0_bounds: [1.0, 16.0]           # 1/s^2, K/M: w in [1, 4] rad/s
-      b_bounds: [0.5, 2.0]             # 1/kg, M_hat in [0.5, 2] (docs/paper-notes.md)
+      b_bounds: [0.5, 2.0]             # 1/kg, M_hat in [0.5, 2] (docs/paper-notes.md, note 2)
       proj_eps: 0.1                    # -, projection acts in the outer ~5 % of each box
 position:
   ros__parameters:
     position:
       T_set: 1.0               # s, Section 4: T_set^p = 1 s -> w_p = 4 rad/s
       zeta: 1.0                # -, Section 4: critically damped
-      Q: [100.0, 1.0]          # -, not given: weights position error (docs/paper-notes.md)
-      Gamma_x: [1.0, 1.0]      # -, not given (docs/paper-notes.md)
+      Q: [100.0, 1.0]          # -, not given: weights position error (docs/paper-notes.md, note 13)
+      Gamma_x: [1.0, 1.0]      # -, not given (docs/paper-notes.md, note 13)
       Gamma_r: 1.0             # -, not given
       Gamma_Theta: 2.0         # -, not given; Phi normalised by m g
       Gamma_d: 10.0            # -, not given; 1-D analysis with the 0.15 s motor lag: unstable above ~33
@@ -66,7 +66,8 @@ position:
 attitude:
   ros__parameters:
     attitude:
-      # PX4-style cascade [15]; gains not given. The docs/paper-notes.md set (1.5; 4, 2, 0.2) is far too
+      # PX4-style cascade [15]; gains not given. The first set tried (1.5; 4, 2, 0.2; docs/paper-notes.md,
+      # "The inner loop and the allocation") is far too
       # slow for the unmodelled force-to-moment coupling of the real rotor heights (0.037 / 0.056
       # N m per N of lateral force: ~10 rad/s^2 per N on J = 4e-3): with it a 1 m y step tilts
       # the vehicle 0.38 rad. Chosen by a grid on the closed chain (real geometry, 0.15 s motors,

@@ -27,8 +27,8 @@ ftx8_sim:
     plant:
       substeps: 1                # -, sub-steps per 1 ms step. Not a paper quantity: the beam is
                                  #   advanced exactly (ZOH), the contact implicitly and the body at
-                                 #   2nd order, so 1 ms needs no sub-steps (test_plant_beam.py compares
-                                 #   with 20 sub-steps); raise it only for studies of the scheme.
+                                 #   2nd order, so 1 ms needs no sub-steps (test/unit/test_plant_beam.py
+                                 #   compares with 20 sub-steps); raise it only for studies of the scheme.
     sensor:                      # ftx8_sim/sensor.py; the paper's simulation measures the true state: off
       enabled: false             # -, true: the controllers get the noisy, biased, delayed measurement below
       seed: 1                    # -, noise generator seed (runs repeat bit for bit)
