@@ -1,4 +1,4 @@
-# The study-file form of issue 16 (scripts/montecarlo.py studies/example.yaml --out DIR).
+# The study-file form (scripts/montecarlo.py studies/example.yaml --out DIR).
 # Every key is described in src/ftx8_sim/ftx8_sim/study/spec.py.
 samples: 16
 sampling: random          # grid | random | lhs

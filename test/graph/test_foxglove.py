@@ -143,7 +143,7 @@ def test_foxglove_serves_graph_topics_scene_and_named_states(ros_domain):
         want = ["/ftx8/odom", "/ftx8/scene", "/ftx8/tf", "/ftx8/admittance/state/named"]
         # connect once the server has its channels: a channel the SDK creates while a client is
         # connecting can stay silent for that client (foxglove-sdk 0.30.3; seen twice in full test
-        # runs here, odom once, the named state once; README "Watching it live")
+        # runs here, odom once, the named state once; docs/foxglove.md)
         for topic in ("/ftx8/odom", "/ftx8/contact/force", "/ftx8/setpoint/pose", "/ftx8/admittance/state",
                       "/ftx8/admittance/state/named"):
             _wait_line(fox, rf"\[foxglove\] channel {re.escape(topic)} \(", seen=lines)

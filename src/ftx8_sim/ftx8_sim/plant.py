@@ -44,7 +44,7 @@ Integration (one call of :func:`step` = ``substeps`` equal sub-steps h = dt / su
 Compiled (numba, :mod:`ftx8_control.jit`): :func:`step` and :func:`outputs` are thin Python shells
 over :func:`plant_step_kernel` and :func:`plant_outputs_kernel`, which the fused batch loop
 (``ftx8_sim.batch``) calls directly; one contact geometry (:func:`_arm_geometry`) serves the step,
-the outputs and the contact truth. Figures: ``scripts/bench/bench_plant.py`` (README).
+the outputs and the contact truth. Figures: ``scripts/bench/bench_plant.py`` (docs/benchmarks.md).
 
 Bad input: a non-finite or mis-shaped ``w_cmd``, a non-finite state or a bad ``dt`` raises
 :class:`PlantInputError` (a ValueError) at entry; nothing non-finite is propagated.

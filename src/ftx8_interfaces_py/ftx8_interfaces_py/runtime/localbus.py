@@ -11,7 +11,7 @@ topic echo``), and what comes from outside (odometry, rotor speeds) still arrive
 
 Measured on the 2-core machine (``scripts/bench/bench_graph.py --mode free``, 40-s 1 kHz runs of the
 controllers layout, quiet): with every hop over DDS the simulator's failsafe fired 3-19 s in; with
-this bus and the other cuts of README "Free-running figures" the run is clean.
+this bus and the other cuts of docs/benchmarks.md, "Free-running figures", the run is clean.
 
 Delivery is breadth first and after the publishing callback has returned (:meth:`LocalBus.flush`
 runs at the end of every DDS or timer callback of a participating node), so each node's measured
