@@ -50,7 +50,7 @@ from .mrac import ProjBox, inner_band, lyap, proj_step, second_order_zoh, sigma_
 
 __all__ = ["FAParams", "AAParams", "AdmittanceInputs", "AdmittanceOutputs", "FAState", "AAState",
            "fa_init", "fa_step", "fa_kernel", "aa_init", "aa_step", "aa_kernel", "fa_gains",
-           "second_order_zoh"]
+           "second_order_zoh", "FA_NS", "FA_NB", "AA_NS", "AA_NB", "ADM_NOUT"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -155,6 +155,13 @@ class FAState:
     fast: object = dataclasses.field(default=None, repr=False, compare=False)
 
 
+#: the admittance outputs (AdmittanceOutputs.S), the same for FA and AA
+ADM_NOUT = AdmittanceOutputs.SIZE
+#: fa_kernel's buffer: the new state (FAState.S, FA_NS values), then the outputs: FA_NB values in all
+FA_NS = FAState.SIZE
+FA_NB = FA_NS + ADM_NOUT
+
+
 def fa_init(params: FAParams, dt: float) -> FAState:
     """FA filter at rest (q_sp = r), with its exact ZOH discretisation for step dt."""
     M, C, K, w = fa_gains(params)
@@ -198,12 +205,12 @@ def fa_step(state: FAState, inputs: AdmittanceInputs, params: FAParams, dt: floa
     k = state.fast
     if k is None:
         k = _fa_fast(state)
-    ob = np.empty(76)
+    ob = np.empty(FA_NB)
     if not fa_kernel(k[0], state.S, inputs.r, inputs.r_dot, inputs.r_ddot, inputs.w_hat, k[1], ob):
         _check_inputs("fa_admittance", inputs)
     # FAState(S, Phi, Gam, M, C, K, fast)
-    return (FAState(ob[0:8], state.Phi, state.Gam, state.M, state.C, state.K, k),
-            AdmittanceOutputs(ob[8:76]))
+    return (FAState(ob[:FA_NS], state.Phi, state.Gam, state.M, state.C, state.K, k),
+            AdmittanceOutputs(ob[FA_NS:]))
 
 
 def _fa_fast(state: FAState):
@@ -262,6 +269,9 @@ class AAState:
 
 
 AA_ROWS = ("K1", "K2", "Kr", "Kd", "a1", "a0", "b")
+#: aa_kernel's buffer: the new state (AAState.S, AA_NS values), then the outputs: AA_NB values in all
+AA_NS = AAState.SIZE
+AA_NB = AA_NS + ADM_NOUT
 
 
 class _FastAA:
@@ -427,8 +437,8 @@ def aa_step(state: AAState, inputs: AdmittanceInputs, params: AAParams, dt: floa
     """
     c = state.consts
     k = c.fast
-    nb = np.empty(124)
+    nb = np.empty(AA_NB)
     if not aa_kernel(k.rows, k.bands, cached_vector(params, _aa_gains), state.S, inputs.r, inputs.r_dot,
                      inputs.r_ddot, inputs.w_hat, float(dt), nb):
         _check_inputs("aa_admittance", inputs)
-    return AAState(c, nb[0:56]), AdmittanceOutputs(nb[56:124])
+    return AAState(c, nb[:AA_NS]), AdmittanceOutputs(nb[AA_NS:])

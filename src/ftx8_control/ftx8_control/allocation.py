@@ -32,7 +32,7 @@ from .vehicle import VehicleParams
 from .checks import check_finite
 
 __all__ = ["AllocationParams", "AllocationState", "AllocationOutputs", "allocation_init",
-           "allocation_step"]
+           "allocation_step", "ALLOCATION_NOUT"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -67,6 +67,9 @@ class AllocationOutputs:
 
     saturated = property(lambda s: bool(s.S[22]))
 
+
+#: allocation_kernel's outputs (AllocationOutputs.S): the allocator has no state of its own
+ALLOCATION_NOUT = AllocationOutputs.SIZE
 
 def allocation_init(params: AllocationParams, vehicle: VehicleParams, *, Lam: np.ndarray) -> AllocationState:
     """Static allocator for the controllers' rotor model ``Lam`` = Lambda_c (6, 8), Section 2."""
@@ -244,7 +247,7 @@ def allocation_step(state: AllocationState, u_b_cmd: np.ndarray, params: Allocat
     Compiled (:func:`allocation_kernel`, its fallback :func:`bvls`).
     """
     u = np.asarray(u_b_cmd, dtype=float)
-    out = np.empty(23)
+    out = np.empty(ALLOCATION_NOUT)
     s = state
     if not allocation_kernel(s.Lam, s.Lam_pinv, s.WLam, s.W, s.f_min, s.f_max, s.k_f, params.tol, u, out):
         check_finite("allocation", u_b_cmd=u)

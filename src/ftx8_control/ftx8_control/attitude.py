@@ -30,11 +30,12 @@ from .flat import flat_fields, pack
 from .jit import cached_vector, njit
 from .vehicle import VehicleParams
 
-from .allocation import AllocationOutputs, AllocationParams, AllocationState, allocation_init, allocation_kernel
+from .allocation import (ALLOCATION_NOUT, AllocationOutputs, AllocationParams, AllocationState, allocation_init,
+                         allocation_kernel)
 from .checks import check_finite
 
 __all__ = ["AttitudeParams", "AttitudeInputs", "AttitudeState", "AttitudeOutputs", "attitude_init",
-           "attitude_step"]
+           "attitude_step", "ATTITUDE_NS", "ATTITUDE_NOUT", "ATTITUDE_NB"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,7 +91,14 @@ class AttitudeOutputs:
 
     S: np.ndarray
 
-    alloc = property(lambda s: AllocationOutputs(s.S[9:32]))
+    alloc = property(lambda s: AllocationOutputs(s.S[AttitudeOutputs.SIZE:]))
+
+
+#: attitude_kernel's buffer: the new state (AttitudeState.S, ATTITUDE_NS values), then the outputs
+#: (ATTITUDE_NOUT: AttitudeOutputs.S, then the allocation's AllocationOutputs.S): ATTITUDE_NB in all
+ATTITUDE_NS = AttitudeState.SIZE
+ATTITUDE_NOUT = AttitudeOutputs.SIZE + ALLOCATION_NOUT
+ATTITUDE_NB = ATTITUDE_NS + ATTITUDE_NOUT
 
 
 def attitude_init(params: AttitudeParams, vehicle: VehicleParams, omega_b0, *, Lam: np.ndarray) -> AttitudeState:
@@ -174,11 +182,11 @@ def attitude_step(state: AttitudeState, inputs: AttitudeInputs, params: Attitude
     (its state is carried over unchanged).
     """
     c, al = state.consts, state.alloc
-    buf = np.empty(41)
+    buf = np.empty(ATTITUDE_NB)
     if not attitude_kernel(c.C, cached_vector(params, _params_vector), c.gains, al.Lam, al.Lam_pinv, al.WLam,
                            al.W, al.AL, state.S, inputs.a_cmd, float(inputs.psi_sp), inputs.q, inputs.omega_b,
                            float(dt), buf):
         check_finite("attitude", a_cmd=inputs.a_cmd, psi_sp=inputs.psi_sp, q=inputs.q,
                      omega_b=inputs.omega_b)
         check_finite("allocation", u_b_cmd=buf[9:15])     # the inputs were finite: u overflowed
-    return AttitudeState(c, al, buf[0:9]), AttitudeOutputs(buf[9:41])
+    return AttitudeState(c, al, buf[:ATTITUDE_NS]), AttitudeOutputs(buf[ATTITUDE_NS:])

@@ -33,21 +33,24 @@ from ftx8_interfaces_py.config import ConfigError, load_section, param
 from .feasibility import check_vehicle  # hover inside the rotor limits
 from .vehicle import VehicleParams
 
-from .admittance import (AAParams, AAState, AdmittanceInputs, AdmittanceOutputs, FAParams, FAState, _aa_gains,
-                         _fa_fast, aa_init, aa_kernel, aa_step, fa_init, fa_kernel, fa_step)
+from .admittance import (AA_NB, AA_NS, ADM_NOUT, FA_NB, FA_NS, AAParams, AAState, AdmittanceInputs,
+                         AdmittanceOutputs, FAParams, FAState, _aa_gains, _fa_fast, aa_init, aa_kernel, aa_step,
+                         fa_init, fa_kernel, fa_step)
 from .allocation import AllocationOutputs
-from .attitude import (AttitudeInputs, AttitudeOutputs, AttitudeParams, AttitudeState, _params_vector as _att_params,
-                       attitude_init, attitude_kernel, attitude_step)
+from .attitude import (ATTITUDE_NB, ATTITUDE_NS, AttitudeInputs, AttitudeOutputs, AttitudeParams, AttitudeState,
+                       _params_vector as _att_params, attitude_init, attitude_kernel, attitude_step)
 from .jit import cached_vector, njit
-from .observer import (ObserverInputs, ObserverOutputs, ObserverParams, ObserverState, _params_vector as _obs_params,
-                       observer_init, observer_kernel, observer_step)
-from .position import (PositionInputs, PositionOutputs, PositionParams, PositionState, _pos_gains, position_init,
-                       position_kernel, position_step)
+from .observer import (OBSERVER_NB, OBSERVER_NS, ObserverInputs, ObserverOutputs, ObserverParams, ObserverState,
+                       _params_vector as _obs_params, observer_init, observer_kernel, observer_step)
+from .position import (POSITION_NB, POSITION_NS, PositionInputs, PositionOutputs, PositionParams, PositionState,
+                       _pos_gains, position_init, position_kernel, position_step)
 from .rotor_model import RotorModelParams, controller_lambda
 
 __all__ = ["Measurement", "Reference", "ChainParams", "ChainState", "ChainOutputs", "load_chain_params",
            "chain_init", "chain_step", "chain_kernel", "kv_views", "kernel_consts", "NODE_SECTIONS",
-           "B_LAYOUT", "KV_LAYOUT"]
+           "B_LAYOUT", "KV_LAYOUT", "B_OBS", "B_OBS_OUT", "B_ADM", "B_FA_OUT", "B_AA_OUT", "B_POS", "B_POS_OUT",
+           "B_ATT", "B_ATT_OUT", "B_ALLOC", "B_SIZE", "B_W_HAT", "B_W_HAT_END", "B_A_CMD", "B_A_CMD_END", "B_W_CMD", "B_W_CMD_END", "ADM_Q_SP",
+           "ADM_Q_SP_END", "adm_out_start"]
 
 # control.yaml layout: node name -> (section, dataclass)
 NODE_SECTIONS = {
@@ -122,6 +125,44 @@ class ChainState:
     kc: object = dataclasses.field(default=None, repr=False, compare=False)
 
 
+# ------------------------------------------------------------------------ the chain's buffer B
+# chain_kernel writes one buffer B: each block's kernel buffer (its new state, then its outputs) in
+# the graph's order, at offsets that follow from the blocks' own sizes (their flat_fields layouts:
+# ``<Block>State.SIZE``, ``<Block>Outputs.SIZE``, and the buffers OBSERVER_NB .. ATTITUDE_NB of their
+# modules). Declared here once: chain_kernel, chain_step, ChainOutputs, the error path and the batch
+# runner's fused loop (``ftx8_sim.batch.fused_steps``) all read these names, so a value added to a
+# block's state or outputs moves every later offset by itself. Module-level ints: numba compiles
+# them into the kernels as constants.
+B_OBS = 0                                      #: observer: new ObserverState.S ...
+B_OBS_OUT = B_OBS + OBSERVER_NS                #: ... then ObserverOutputs.S
+B_ADM = B_OBS + OBSERVER_NB                    #: admittance: new FAState.S or AAState.S ...
+B_FA_OUT = B_ADM + FA_NS                       #: ... then AdmittanceOutputs.S, here under FA
+B_AA_OUT = B_ADM + AA_NS                       #: ... or here under AA
+B_POS = B_ADM + max(FA_NB, AA_NB)              #: position: new PositionState.S ...
+B_POS_OUT = B_POS + POSITION_NS                #: ... then PositionOutputs.S
+B_ATT = B_POS + POSITION_NB                    #: attitude: new AttitudeState.S ...
+B_ATT_OUT = B_ATT + ATTITUDE_NS                #: ... then AttitudeOutputs.S ...
+B_ALLOC = B_ATT_OUT + AttitudeOutputs.SIZE     #: ... then the allocation's AllocationOutputs.S
+B_SIZE = B_ATT + ATTITUDE_NB                   #: the whole buffer
+# what one block passes to the next: B[start:end] of a field of the outputs' layouts
+B_W_HAT, B_W_HAT_END = (B_OBS_OUT + i for i in ObserverOutputs.LAYOUT["w_hat"][:2])   #: observer -> admittance
+B_A_CMD, B_A_CMD_END = (B_POS_OUT + i for i in PositionOutputs.LAYOUT["a_cmd"][:2])   #: position -> attitude
+B_W_CMD, B_W_CMD_END = (B_ALLOC + i for i in AllocationOutputs.LAYOUT["w_cmd"][:2])   #: the rotor command
+#: q_sp = [x, y, z, psi_sp] in the admittance outputs (from adm_out_start): x, y, z -> position, psi_sp ->
+#: attitude
+ADM_Q_SP, ADM_Q_SP_END = AdmittanceOutputs.LAYOUT["q_sp"][:2]
+
+#: chain_kernel's buffer B: block -> (start, stop) (the admittance part holds AA's AA_NB values or
+#: FA's FA_NB from its start)
+B_LAYOUT = {"observer": (B_OBS, B_ADM), "admittance": (B_ADM, B_POS), "position": (B_POS, B_ATT),
+            "attitude": (B_ATT, B_SIZE)}
+
+
+def adm_out_start(aa: bool) -> int:
+    """Where the admittance outputs start in B: after AA's state or FA's."""
+    return B_AA_OUT if aa else B_FA_OUT
+
+
 #: ChainOutputs' names, in order -> (the block output holding it: o observer, a admittance, p position,
 #: t attitude, l allocation; its name there)
 _CHAIN_OUT = {
@@ -140,7 +181,7 @@ _CHAIN_OUT = {
 
 class ChainOutputs:
     """What one chain step produced, read through the names of :data:`FIELDS` from the chain's
-    buffer ``B`` (:data:`B_LAYOUT`): each name is a view of the block output of its name
+    buffer ``B`` (the ``B_*`` offsets, :data:`B_LAYOUT`): each name is a view of the block output of its name
     (:data:`_CHAIN_OUT`), built when read, so a step that only needs w_cmd pays for nothing else.
     ``o``, ``a``, ``p``, ``t``, ``l``: the observer, admittance, position, attitude and allocation
     outputs themselves."""
@@ -151,12 +192,12 @@ class ChainOutputs:
     def __init__(self, B, aa: bool):
         self.B, self.aa = B, aa
 
-    o = property(lambda s: ObserverOutputs(s.B[28:45]))
-    a = property(lambda s: AdmittanceOutputs(s.B[101:169] if s.aa else s.B[53:121]))
-    p = property(lambda s: PositionOutputs(s.B[199:247]))
-    t = property(lambda s: AttitudeOutputs(s.B[256:288]))
-    l = property(lambda s: AllocationOutputs(s.B[265:288]))
-    psi_sp = property(lambda s: float(s.B[104] if s.aa else s.B[56]))
+    o = property(lambda s: ObserverOutputs(s.B[B_OBS_OUT:B_ADM]))
+    a = property(lambda s: AdmittanceOutputs(s.B[adm_out_start(s.aa):adm_out_start(s.aa) + ADM_NOUT]))
+    p = property(lambda s: PositionOutputs(s.B[B_POS_OUT:B_ATT]))
+    t = property(lambda s: AttitudeOutputs(s.B[B_ATT_OUT:B_SIZE]))
+    l = property(lambda s: AllocationOutputs(s.B[B_ALLOC:B_SIZE]))
+    psi_sp = property(lambda s: float(s.B[adm_out_start(s.aa) + ADM_Q_SP + 3]))
 
 
 for _name, (_src, _attr) in _CHAIN_OUT.items():
@@ -183,11 +224,7 @@ def chain_init(params: ChainParams, meas0: Measurement, ref0: Reference, dt: flo
     return ChainState(dt=dt, observer=obs, admittance=adm, position=pos, attitude=att)
 
 
-#: chain_kernel's buffer B: name -> (start, stop). Each block's kernel buffer (its new state, then its
-#: outputs); the admittance part holds AA's 124 values or FA's 76 (then its outputs start at 53)
-B_LAYOUT = {"observer": (0, 45), "admittance": (45, 169), "position": (169, 247), "attitude": (247, 288)}
-_NB = 288
-_Z8, _Z56 = np.zeros(8), np.zeros(56)
+_Z_FA, _Z_AA = np.zeros(FA_NS), np.zeros(AA_NS)   # the state of the admittance not used
 
 #: the constants of chain_kernel, packed into ONE float64 vector (numba checks every array argument
 #: of a call, ~0.08 us each: 20 arrays cost more than the four blocks' arithmetic), in this order;
@@ -222,8 +259,8 @@ def kv_views(KV):
 def chain_kernel(t, p_n, v_b, omega_b, q, w, r, r_dot, r_ddot, dt, is_aa, KV, O, FX, A, P, T, B):
     """observer -> admittance (AA if ``is_aa`` else FA) -> position MRAC -> attitude/allocation for one
     sample, each through its block's kernel with the inputs its node gets (measurement p_n, v_b,
-    omega_b, q, w at ``t``; reference r, r', r''), into ``B`` (:data:`B_LAYOUT`: each block's new
-    state then its outputs). ``KV`` the packed constants (:data:`KV_LAYOUT`, :func:`kernel_consts`);
+    omega_b, q, w at ``t``; reference r, r', r''), into ``B`` (``B_SIZE`` values, laid out by the
+    ``B_*`` offsets: each block's new state then its outputs). ``KV`` the packed constants (:data:`KV_LAYOUT`, :func:`kernel_consts`);
     O, FX (FA) or A (AA), P, T the block states (read only). Returns 0, or the number of the block (1
     observer, 2 admittance, 3 position, 4 attitude with allocation) whose kernel refused a
     non-finite input.
@@ -235,21 +272,22 @@ def chain_kernel(t, p_n, v_b, omega_b, q, w, r, r_dot, r_ddot, dt, is_aa, KV, O,
     ``test_chain`` check that the two give the same numbers bit for bit."""
     (oC, oLam, oP, faR, fa_extra, aaR, aaB, aaG, pKC, pbands, pLam, pgx, aC, aP, agains, Lam, Lpinv, WLam, W,
      AL) = kv_views(KV)
-    ob, ab, pb, tb = B[0:45], B[45:169], B[169:247], B[247:288]
+    ob, pb, tb = B[B_OBS:B_ADM], B[B_POS:B_ATT], B[B_ATT:B_SIZE]
     if not observer_kernel(oC, oLam, oP, O, t, v_b, omega_b, q, w, dt, ob):
         return 1
-    w_hat = ob[28:32]
+    w_hat = B[B_W_HAT:B_W_HAT_END]
     if is_aa:
-        if not aa_kernel(aaR, aaB, aaG, A, r, r_dot, r_ddot, w_hat, dt, ab):
+        if not aa_kernel(aaR, aaB, aaG, A, r, r_dot, r_ddot, w_hat, dt, B[B_ADM:B_ADM + AA_NB]):
             return 2
-        adm = ab[56:124]
+        q_sp = B[B_AA_OUT + ADM_Q_SP:B_AA_OUT + ADM_Q_SP_END]
     else:
-        if not fa_kernel(faR, FX, r, r_dot, r_ddot, w_hat, fa_extra, ab):
+        if not fa_kernel(faR, FX, r, r_dot, r_ddot, w_hat, fa_extra, B[B_ADM:B_ADM + FA_NB]):
             return 2
-        adm = ab[8:76]
-    if not position_kernel(pKC, pbands, pLam, pgx, P, adm[0:3], p_n, v_b, q, w, dt, pb):
+        q_sp = B[B_FA_OUT + ADM_Q_SP:B_FA_OUT + ADM_Q_SP_END]
+    if not position_kernel(pKC, pbands, pLam, pgx, P, q_sp[0:3], p_n, v_b, q, w, dt, pb):
         return 3
-    if not attitude_kernel(aC, aP, agains, Lam, Lpinv, WLam, W, AL, T, pb[30:33], adm[3], q, omega_b, dt, tb):
+    if not attitude_kernel(aC, aP, agains, Lam, Lpinv, WLam, W, AL, T, B[B_A_CMD:B_A_CMD_END], q_sp[3], q,
+                           omega_b, dt, tb):
         return 4
     return 0
 
@@ -292,35 +330,38 @@ def chain_step(state: ChainState, meas: Measurement, ref: Reference, params: Cha
         kc = (params, *kernel_consts(state, params))
     aa = kc[1]
     obs, adm, pos, att = state.observer, state.admittance, state.position, state.attitude
-    B = np.empty(_NB)
+    B = np.empty(B_SIZE)
     code = chain_kernel(float(meas.t), meas.p_n, meas.v_b, meas.omega_b, meas.q, meas.w, ref.r, ref.r_dot,
-                        ref.r_ddot, float(dt), aa, kc[2], obs.S, _Z8 if aa else adm.S, adm.S if aa else _Z56,
+                        ref.r_ddot, float(dt), aa, kc[2], obs.S, _Z_FA if aa else adm.S, adm.S if aa else _Z_AA,
                         pos.S, att.S, B)
     if code:
         _raise_input_error(code, state, meas, ref, params, dt, B)
     if aa:
-        adm = AAState(adm.consts, B[45:101])
+        adm = AAState(adm.consts, B[B_ADM:B_AA_OUT])
     else:
-        adm = FAState(B[45:53], adm.Phi, adm.Gam, adm.M, adm.C, adm.K, adm.fast)
-    new = ChainState(dt, ObserverState(obs.consts, B[0:28]), adm, PositionState(pos.consts, B[169:199]),
-                     AttitudeState(att.consts, att.alloc, B[247:256]), kc)
+        adm = FAState(B[B_ADM:B_FA_OUT], adm.Phi, adm.Gam, adm.M, adm.C, adm.K, adm.fast)
+    new = ChainState(dt, ObserverState(obs.consts, B[B_OBS:B_OBS_OUT]), adm,
+                     PositionState(pos.consts, B[B_POS:B_POS_OUT]),
+                     AttitudeState(att.consts, att.alloc, B[B_ATT:B_ATT_OUT]), kc)
     return new, ChainOutputs(B, aa)
 
 
 def _raise_input_error(code, state, meas, ref, params, dt, B):
     """The chain kernel stopped at block ``code``: call that block's step function with the inputs
     it got (from ``B``), which raises the block's own error naming the input."""
-    q_sp = B[101:105] if params.controller == "aa" else B[53:57]
+    a0 = adm_out_start(params.controller == "aa")
+    q_sp = B[a0 + ADM_Q_SP:a0 + ADM_Q_SP_END]
     if code == 1:
         observer_step(state.observer, ObserverInputs(meas.t, meas.v_b, meas.omega_b, meas.q, meas.w),
                       params.observer, dt)
     elif code == 2:
         step, par = (aa_step, params.aa) if params.controller == "aa" else (fa_step, params.fa)
-        step(state.admittance, AdmittanceInputs(ref.r, ref.r_dot, ref.r_ddot, B[28:32]), par, dt)
+        step(state.admittance, AdmittanceInputs(ref.r, ref.r_dot, ref.r_ddot, B[B_W_HAT:B_W_HAT_END]), par,
+             dt)
     elif code == 3:
         position_step(state.position, PositionInputs(q_sp[:3], meas.p_n, meas.v_b, meas.q, meas.w),
                       params.position, dt)
     else:
-        attitude_step(state.attitude, AttitudeInputs(B[199:202], float(q_sp[3]), meas.q, meas.omega_b),
+        attitude_step(state.attitude, AttitudeInputs(B[B_A_CMD:B_A_CMD_END], float(q_sp[3]), meas.q, meas.omega_b),
                       params.attitude, dt)
     raise FloatingPointError(f"chain_step: block {code} refused its input at t = {meas.t}")

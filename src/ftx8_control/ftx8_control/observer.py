@@ -44,7 +44,7 @@ from .vehicle import VehicleParams
 from .checks import check_finite
 
 __all__ = ["ObserverParams", "ObserverInputs", "ObserverState", "ObserverOutputs",
-           "observer_init", "observer_step", "rotor_wrench"]
+           "observer_init", "observer_step", "rotor_wrench", "OBSERVER_NS", "OBSERVER_NB"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -160,8 +160,10 @@ def observer_init(params: ObserverParams, vehicle: VehicleParams, inputs: Observ
                                  tau_hat=z3, known_f=kf, known_t=kt, bias=np.zeros(4)))
 
 
-#: the kernel's buffer: the new state (ObserverState.S), then the outputs (ObserverOutputs.S)
-_NS, _NOUT = 28, 45
+#: the kernel's buffer: the new state (ObserverState.S, OBSERVER_NS values), then the outputs
+#: (ObserverOutputs.S): OBSERVER_NB values in all
+OBSERVER_NS = ObserverState.SIZE
+OBSERVER_NB = OBSERVER_NS + ObserverOutputs.SIZE
 
 
 @njit
@@ -221,9 +223,9 @@ def observer_step(state: ObserverState, inputs: ObserverInputs, params: Observer
     array per step (never shared with another step).
     """
     c = state.consts
-    b = np.empty(_NOUT)
+    b = np.empty(OBSERVER_NB)
     if not observer_kernel(c.C, c.Lam_kf, cached_vector(params, _params_vector), state.S, float(inputs.t),
                            inputs.v_b, inputs.omega_b, inputs.q, inputs.w, float(dt), b):
         check_finite("observer", t=inputs.t, v_b=inputs.v_b, omega_b=inputs.omega_b, q=inputs.q,
                      w=inputs.w)
-    return ObserverState(c, b[:_NS]), ObserverOutputs(b[_NS:])
+    return ObserverState(c, b[:OBSERVER_NS]), ObserverOutputs(b[OBSERVER_NS:])

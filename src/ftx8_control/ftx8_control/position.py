@@ -36,7 +36,7 @@ from .checks import check_finite
 from .mrac import ProjBox, inner_band, lyap, proj_step, second_order_zoh, sigma_and_quad
 
 __all__ = ["PositionParams", "PositionInputs", "PositionState", "PositionOutputs", "position_init",
-           "position_step", "position_kernel", "position_ideal_gains"]
+           "position_step", "position_kernel", "position_ideal_gains", "POSITION_NS", "POSITION_NB"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -245,6 +245,12 @@ def position_kernel(KC, bands, Lam_f, gx, S, q_sp, p_n, v_b, q, w, dt, out):
     return True
 
 
+#: position_kernel's buffer: the new state (PositionState.S, POSITION_NS values), then the outputs
+#: (PositionOutputs.S): POSITION_NB values in all
+POSITION_NS = PositionState.SIZE
+POSITION_NB = POSITION_NS + PositionOutputs.SIZE
+
+
 def position_step(state: PositionState, inputs: PositionInputs, params: PositionParams, dt: float):
     """One MRAC sample (module doc). a_cmd at t_k; reference model and gains advanced to t_{k+1}.
 
@@ -252,9 +258,9 @@ def position_step(state: PositionState, inputs: PositionInputs, params: Position
     """
     c = state.consts
     k = c.fast
-    nb = np.empty(78)
+    nb = np.empty(POSITION_NB)
     if not position_kernel(k.KC, k.bands, c.Lam_f, cached_vector(params, _pos_gains), state.S, inputs.q_sp,
                            inputs.p_n, inputs.v_b, inputs.q, inputs.w, float(dt), nb):
         check_finite("position", q_sp=inputs.q_sp, p_n=inputs.p_n, v_b=inputs.v_b, q=inputs.q,
                      w=inputs.w)
-    return PositionState(c, nb[0:30]), PositionOutputs(nb[30:78])
+    return PositionState(c, nb[:POSITION_NS]), PositionOutputs(nb[POSITION_NS:])

@@ -33,11 +33,14 @@ from ftx8_sim.sensor import sensor_kernel
 from ftx8_sim.scenario import load_scenario
 
 from ftx8_control import chain as chain_mod
-from ftx8_control.admittance import aa_kernel, fa_kernel
-from ftx8_control.attitude import attitude_kernel
-from ftx8_control.chain import kv_views
-from ftx8_control.observer import observer_kernel
-from ftx8_control.position import position_kernel
+from ftx8_control.admittance import AA_NB, AA_NS, ADM_NOUT, FA_NB, FA_NS, AdmittanceOutputs, aa_kernel, fa_kernel
+from ftx8_control.allocation import AllocationOutputs
+from ftx8_control.attitude import ATTITUDE_NOUT, AttitudeOutputs, attitude_kernel
+from ftx8_control.chain import (ADM_Q_SP, ADM_Q_SP_END, B_A_CMD, B_A_CMD_END, B_AA_OUT, B_ADM, B_ATT, B_ATT_OUT,
+                                B_FA_OUT, B_OBS, B_OBS_OUT, B_POS, B_POS_OUT, B_SIZE, B_W_CMD, B_W_CMD_END, B_W_HAT,
+                                B_W_HAT_END, kv_views)
+from ftx8_control.observer import ObserverOutputs, observer_kernel
+from ftx8_control.position import PositionOutputs, position_kernel
 from ftx8_control.jit import cached_vector, njit
 from ftx8_control.reference import reference, reference_kernel, reference_vector
 
@@ -92,14 +95,40 @@ def measure(x) -> "chain_mod.Measurement":
 
 
 # ------------------------------------------------------------------------------ the fused loop
-# one row per step: every quantity a log can hold, at these offsets (the kernels' output layouts)
-_R_T, _R_X, _R_OUT, _R_REF, _R_OBS, _R_ADM, _R_POS, _R_ATT, _R_ALLOC, _R_MEAS, _ROW = (
-    0, 1, 28, 91, 103, 142, 210, 258, 267, 290, 314)
+# one row per step: every quantity a log can hold, part after part, each part a kernel's output in
+# its own layout: t, the plant state (PlantState.S), the plant outputs (plant_outputs_kernel), the
+# reference (r, r', r''), then the chain's outputs as chain_kernel leaves them in its buffer B
+# (ftx8_control.chain's B_* offsets): observer, admittance, position, attitude with the allocation's
+# at its end (_R_ALLOC), and the measurement the chain got (ftx8_sim.sensor.N_TRUTH layout)
+_N_PLANT_OUT = 63                 # plant_outputs_kernel's out
+_N_REF = 12                       # reference_kernel's r, r', r''
+
+
+def _parts(**sizes):
+    """{name: start} of consecutive parts of the given sizes, and the total."""
+    off, out = 0, {}
+    for name, n in sizes.items():
+        out[name] = off
+        off += n
+    return out, off
+
+
+_PARTS, _ROW = _parts(t=1, x=plant_mod.PlantState.SIZE, out=_N_PLANT_OUT, ref=_N_REF,
+                      obs=B_ADM - B_OBS_OUT, adm=ADM_NOUT, pos=B_ATT - B_POS_OUT, att=ATTITUDE_NOUT,
+                      meas=sensor_mod.N_TRUTH)
+_R_T, _R_X, _R_OUT, _R_REF, _R_OBS, _R_ADM, _R_POS, _R_ATT, _R_MEAS = _PARTS.values()
+_R_ALLOC = _R_ATT + AttitudeOutputs.SIZE
 
 
 def _cols(start, shape, step=None):
     n = int(np.prod(shape)) if shape else 1
     return (list(range(start, start + n)) if step is None else step), shape
+
+
+def _field(start, cls, name):
+    """(row columns, shape) of field ``name`` of a flat_fields class ``cls`` whose part starts at ``start``."""
+    a, _, shape = cls.LAYOUT[name]
+    return _cols(start + a, shape)
 
 
 def _theta_cols(base, rows, cols_of_row, width):
@@ -110,48 +139,43 @@ def _theta_cols(base, rows, cols_of_row, width):
 #: log key -> (row columns, per-sample shape)
 _LOG_COLS = {
     "t": ([_R_T], ()),
-    "p_n": _cols(_R_X + 0, (3,)),
+    "p_n": _field(_R_X, plant_mod.PlantState, "p_n"),
     "v_n": _cols(_R_OUT + 3, (3,)),
     "eta": _cols(_R_OUT + 9, (3,)),
     "omega_b": _cols(_R_OUT + 21, (3,)),
     "r": _cols(_R_REF, (4,)),
-    "q_sp": _cols(_R_ADM, (4,)),
-    "q_sp_dot": _cols(_R_ADM + 4, (4,)),
-    "w_hat": _cols(_R_OBS + 22, (4,)),
+    "q_sp": _field(_R_ADM, AdmittanceOutputs, "q_sp"),
+    "q_sp_dot": _field(_R_ADM, AdmittanceOutputs, "q_sp_dot"),
+    "w_hat": _field(_R_OBS, ObserverOutputs, "w_hat"),
     "f_T_n": _cols(_R_OUT + 24, (3,)),
-    "xi": _cols(_R_X + 21, (3,)),
+    "xi": _field(_R_X, plant_mod.PlantState, "xi"),
     "s": ([_R_OUT + 61], ()),
     "delta": ([_R_OUT + 59], ()),
     "a_n": _cols(_R_OUT + 33, (3,)),
-    "a_cmd": _cols(_R_POS, (3,)),
+    "a_cmd": _field(_R_POS, PositionOutputs, "a_cmd"),
     "omega": _cols(_R_OUT + 45, (8,)),
-    "omega_cmd": _cols(_R_ALLOC + 8, (8,)),
+    "omega_cmd": _field(_R_ALLOC, AllocationOutputs, "w_cmd"),
     "p_meas": _cols(_R_MEAS + 0, (3,)),       # the measurement (ftx8_sim.sensor layout N_TRUTH)
     "w_meas": _cols(_R_MEAS + 13, (8,)),
     "f_s_b": _cols(_R_MEAS + 21, (3,)),
 }
-_POS_TH = _R_POS + 27                      # theta (3 x 7) used at t_k
+_POS_TH = _R_POS + PositionOutputs.LAYOUT["theta"][0]       # theta (3 x 7) used at t_k
+_TH_ROWS, _TH_W = PositionOutputs.LAYOUT["theta"][2]
 #: ChainOutputs internals (the extra log keys) -> (row columns, per-sample shape)
 _EXTRA_COLS = {
-    "psi_sp": ([_R_ADM + 3], ()),
-    "u_b_cmd": _cols(_R_ATT, (6,)),
-    "f_r_cmd": _cols(_R_ALLOC, (8,)),
-    **{name: _cols(_R_ADM + 12 + 4 * j, (4,)) for j, name in enumerate(("K_q1", "K_q2", "K_qr", "K_qd",
-                                                                       "a1", "a0", "b"))},
-    "M_hat": _cols(_R_ADM + 40, (4,)),
-    "C_hat": _cols(_R_ADM + 44, (4,)),
-    "K_hat": _cols(_R_ADM + 48, (4,)),
-    "e_m": _cols(_R_ADM + 52, (4, 2)),
-    "V_m": _cols(_R_ADM + 60, (4,)),
-    "V_c": _cols(_R_ADM + 64, (4,)),
-    "K_x": (_theta_cols(_POS_TH, 3, (0, 1), 7), (3, 2)),
-    "K_r": (_theta_cols(_POS_TH, 3, (2,), 7), (3,)),
-    "Theta": (_theta_cols(_POS_TH, 3, (3, 4, 5), 7), (3, 3)),
-    "K_d": (_theta_cols(_POS_TH, 3, (6,), 7), (3,)),
-    "e_p": _cols(_R_POS + 3, (3, 2)),
-    "V_p": _cols(_R_POS + 9, (3,)),
-    "x_ref_p": _cols(_R_POS + 21, (3, 2)),
-    "w_hat_raw": _cols(_R_OBS + 26, (4,)),
+    "psi_sp": ([_R_ADM + ADM_Q_SP + 3], ()),
+    "u_b_cmd": _field(_R_ATT, AttitudeOutputs, "u_b_cmd"),
+    "f_r_cmd": _field(_R_ALLOC, AllocationOutputs, "f_r_cmd"),
+    **{name: _field(_R_ADM, AdmittanceOutputs, name)
+       for name in ("K_q1", "K_q2", "K_qr", "K_qd", "a1", "a0", "b", "M_hat", "C_hat", "K_hat", "e_m", "V_m", "V_c")},
+    "K_x": (_theta_cols(_POS_TH, _TH_ROWS, (0, 1), _TH_W), (_TH_ROWS, 2)),
+    "K_r": (_theta_cols(_POS_TH, _TH_ROWS, (2,), _TH_W), (_TH_ROWS,)),
+    "Theta": (_theta_cols(_POS_TH, _TH_ROWS, (3, 4, 5), _TH_W), (_TH_ROWS, 3)),
+    "K_d": (_theta_cols(_POS_TH, _TH_ROWS, (6,), _TH_W), (_TH_ROWS,)),
+    "e_p": _field(_R_POS, PositionOutputs, "e_p"),
+    "V_p": _field(_R_POS, PositionOutputs, "V_p"),
+    "x_ref_p": _field(_R_POS, PositionOutputs, "x_ref"),
+    "w_hat_raw": _field(_R_OBS, ObserverOutputs, "w_hat_raw"),
 }
 _METRIC_KEYS = ("t", "p_n", "q_sp", "f_T_n", "xi", "a_n")
 
@@ -162,7 +186,8 @@ def fused_steps(k0, k1, n, dt, RC, pK, pB, pGk, X, is_aa, KV, O, FX, A, P, T, se
     model (if ``sens``), reference, the controller chain (``ftx8_control.chain.chain_kernel``'s
     twelve lines, written out here for speed: see its docstring; the constants ``is_aa, KV`` of
     ``chain.kernel_consts``) and the plant step, each through its block's
-    kernel; row k of ``L`` gets the step's quantities at ``cols`` (layout ``_R_*``). The states X
+    kernel; row k of ``L`` gets the step's quantities at ``cols`` (layout ``_R_*``). The chain's
+    buffer ``B`` and its offsets are ``ftx8_control.chain``'s (``B_*``), declared there once. The states X
     (plant: ``PlantState.S``, then t at 27), O (observer), FX (FA) or A (AA), P (position), T
     (attitude), the sensor's delay ring SH and step count SK are updated in place; Y (24,
     ``ftx8_sim.sensor.N_TRUTH`` layout) is the measurement the chain gets: the sensor's output
@@ -170,8 +195,8 @@ def fused_steps(k0, k1, n, dt, RC, pK, pB, pGk, X, is_aa, KV, O, FX, A, P, T, se
     sensor off, the true state (f NaN). Returns -1, or the step whose plant clock left the k dt
     grid (a bug), or -2 - k when a kernel met a non-finite input at step k."""
     ref = np.empty(12)
-    B = np.empty(288)                 # chain_kernel's buffer (chain.B_LAYOUT)
-    obs_out = np.empty(63)
+    B = np.empty(B_SIZE)              # chain_kernel's buffer (ftx8_control.chain: B_* offsets)
+    obs_out = np.empty(_N_PLANT_OUT)
     xbuf = np.empty(28)
     row = np.empty(_ROW)
     truth = np.empty(24)
@@ -179,7 +204,11 @@ def fused_steps(k0, k1, n, dt, RC, pK, pB, pGk, X, is_aa, KV, O, FX, A, P, T, se
     # the chain (ftx8_control.chain.chain_kernel's order and buffer), its constants viewed once per call
     (oC, oLam, oP, faR, fa_extra, aaR, aaB, aaG, pKC, pbands, pLam, pgx, aC, aP, agains, Lam, Lpinv, WLam, W,
      AL) = kv_views(KV)
-    ob, ab, pb, tb = B[0:45], B[45:169], B[169:247], B[247:288]
+    ob, pb, tb = B[B_OBS:B_ADM], B[B_POS:B_ATT], B[B_ATT:B_SIZE]
+    fb, ab = B[B_ADM:B_ADM + FA_NB], B[B_ADM:B_ADM + AA_NB]
+    w_hat, a_cmd, w_cmd = B[B_W_HAT:B_W_HAT_END], B[B_A_CMD:B_A_CMD_END], B[B_W_CMD:B_W_CMD_END]
+    adm_out = B_AA_OUT if is_aa else B_FA_OUT
+    adm = B[adm_out:adm_out + ADM_NOUT]
     for k in range(k0, k1):
         t = k * dt
         if X[27] != t:
@@ -203,38 +232,35 @@ def fused_steps(k0, k1, n, dt, RC, pK, pB, pGk, X, is_aa, KV, O, FX, A, P, T, se
         reference_kernel(t, RC, ref)
         p_n, v_b, om, q, w = Y[0:3], Y[3:6], Y[6:9], Y[9:13], Y[13:21]
         ok = observer_kernel(oC, oLam, oP, O, t, v_b, om, q, w, dt, ob)
-        w_hat = ob[28:32]
         if is_aa:
             ok &= aa_kernel(aaR, aaB, aaG, A, ref[0:4], ref[4:8], ref[8:12], w_hat, dt, ab)
-            adm = ab[56:124]
         else:
-            ok &= fa_kernel(faR, FX, ref[0:4], ref[4:8], ref[8:12], w_hat, fa_extra, ab)
-            adm = ab[8:76]
-        ok &= position_kernel(pKC, pbands, pLam, pgx, P, adm[0:3], p_n, v_b, q, w, dt, pb)
-        ok &= attitude_kernel(aC, aP, agains, Lam, Lpinv, WLam, W, AL, T, pb[30:33], adm[3], q, om, dt, tb)
+            ok &= fa_kernel(faR, FX, ref[0:4], ref[4:8], ref[8:12], w_hat, fa_extra, fb)
+        q_sp = adm[ADM_Q_SP:ADM_Q_SP_END]
+        ok &= position_kernel(pKC, pbands, pLam, pgx, P, q_sp[0:3], p_n, v_b, q, w, dt, pb)
+        ok &= attitude_kernel(aC, aP, agains, Lam, Lpinv, WLam, W, AL, T, a_cmd, q_sp[3], q, om, dt, tb)
         if not ok:
             return -2 - k
-        O[:] = B[0:28]
+        O[:] = B[B_OBS:B_OBS_OUT]
         if is_aa:
-            A[:] = B[45:101]
-            row[_R_ADM:_R_ADM + 68] = B[101:169]
+            A[:] = B[B_ADM:B_AA_OUT]
         else:
-            FX[:] = B[45:53]
-            row[_R_ADM:_R_ADM + 68] = B[53:121]
-        P[:] = B[169:199]
-        T[:] = B[247:256]
+            FX[:] = B[B_ADM:B_FA_OUT]
+        P[:] = B[B_POS:B_POS_OUT]
+        T[:] = B[B_ATT:B_ATT_OUT]
         row[_R_T] = t
-        row[_R_X:_R_X + 27] = S
-        row[_R_OUT:_R_OUT + 63] = obs_out
-        row[_R_REF:_R_REF + 12] = ref
-        row[_R_OBS:_R_OBS + 39] = B[6:45]
-        row[_R_POS:_R_POS + 48] = B[199:247]
-        row[_R_ATT:_R_ATT + 32] = B[256:288]      # attitude outputs, then the allocation's (_R_ALLOC)
-        row[_R_MEAS:_R_MEAS + 24] = Y
+        row[_R_X:_R_OUT] = S
+        row[_R_OUT:_R_REF] = obs_out
+        row[_R_REF:_R_OBS] = ref
+        row[_R_OBS:_R_ADM] = B[B_OBS_OUT:B_ADM]
+        row[_R_ADM:_R_POS] = adm
+        row[_R_POS:_R_ATT] = B[B_POS_OUT:B_ATT]
+        row[_R_ATT:_R_MEAS] = B[B_ATT_OUT:B_SIZE]      # attitude outputs, then the allocation's (_R_ALLOC)
+        row[_R_MEAS:_ROW] = Y
         for j in range(ncol):
             L[k, j] = row[cols[j]]
         if k < n - 1:
-            if not plant_step_kernel(X[27], S, B[273:281], dt, pK, pB, pGk, xbuf):    # w_cmd
+            if not plant_step_kernel(X[27], S, w_cmd, dt, pK, pB, pGk, xbuf):
                 return -2 - k
             X[:] = xbuf
     return -1
@@ -247,7 +273,7 @@ def _pack_fused(sc, pp, cp, x, cs):
     X = np.concatenate([x.S, [x.t]]).astype(float)
     is_aa, KV = chain_mod.kernel_consts(cs, cp)
     adm = cs.admittance
-    FX, A = (np.zeros(8), adm.S.copy()) if is_aa else (adm.S.copy(), np.zeros(56))
+    FX, A = (np.zeros(FA_NS), adm.S.copy()) if is_aa else (adm.S.copy(), np.zeros(AA_NS))
     return (reference_vector(sc.reference), c.K, c.B, c.Gk, X, is_aa, KV, cs.observer.S.copy(), FX, A,
             cs.position.S.copy(), cs.attitude.S.copy())
 
