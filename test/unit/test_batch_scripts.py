@@ -117,3 +117,22 @@ def test_log_without_internals_is_the_same_run_with_fewer_keys():
     for k in lean:
         np.testing.assert_array_equal(lean[k], full[k], err_msg=k)
     assert {k: v for k, v in rec_lean.items() if k != "wall_s"} == {k: v for k, v in rec_full.items() if k != "wall_s"}
+
+
+def test_typed_entry_point_is_the_same_run():
+    """batch.run(names) is batch.simulate(batch.load(names)); params_for takes a scenario already
+    loaded (what a study task holds): the three give the same record and log, bit for bit."""
+    from ftx8_sim import batch
+    from ftx8_sim.scenario import load_scenario
+    r0, L0 = batch.run("zb", "aa", 1.0, log=True, t_end=0.2)
+    rp = batch.load("zb", "aa", 1.0, t_end=0.2)
+    assert (rp.scenario.name, rp.chain.controller, rp.scenario.t_end) == ("zb", "aa", 0.2)
+    sc, pp, cp = batch.setup("zb", "aa", 1.0, t_end=0.2)
+    assert sc == rp.scenario and cp.controller == "aa" and pp.vehicle == rp.plant.vehicle
+    for params in (rp, batch.params_for(load_scenario("zb", alpha=1.0, t_end=0.2), "aa")):
+        r, L = batch.simulate(params, log=True)
+        same = [json.dumps({k: v for k, v in x.items() if k != "wall_s"}, sort_keys=True) for x in (r, r0)]
+        assert same[0] == same[1]      # as text: the metrics of a run this short are NaN (no contact yet)
+        assert set(L) == set(L0)
+        for k in L0:
+            assert np.array_equal(L[k], L0[k], equal_nan=True), k

@@ -315,3 +315,31 @@ def test_block_entry_checks_every_input():
     # finite inputs whose sum overflows to Inf: the slow path finds them finite, no error
     big = admittance.AdmittanceInputs(Z4, Z4, Z4, np.array([1.5e308, 1.5e308, 0.0, 0.0]))
     admittance.fa_step(fa_st, big, P.fa, DT)
+
+
+def test_buffer_layout_follows_the_block_sizes():
+    """chain_kernel's buffer is declared once, from each block's own state and output sizes: the
+    blocks' parts follow each other without gap or overlap in the graph's order, and the values
+    one block hands the next are the fields of those names in its outputs' layout."""
+    from ftx8_control import chain
+    from ftx8_control.admittance import AAState, AdmittanceOutputs, FAState
+    from ftx8_control.allocation import AllocationOutputs
+    from ftx8_control.attitude import AttitudeOutputs, AttitudeState
+    from ftx8_control.observer import ObserverOutputs, ObserverState
+    from ftx8_control.position import PositionOutputs, PositionState
+    parts = [("observer", ObserverState.SIZE + ObserverOutputs.SIZE),
+             ("admittance", max(FAState.SIZE, AAState.SIZE) + AdmittanceOutputs.SIZE),
+             ("position", PositionState.SIZE + PositionOutputs.SIZE),
+             ("attitude", AttitudeState.SIZE + AttitudeOutputs.SIZE + AllocationOutputs.SIZE)]
+    assert list(chain.B_LAYOUT) == [name for name, _ in parts]
+    start = 0
+    for name, n in parts:
+        assert chain.B_LAYOUT[name] == (start, start + n), name
+        start += n
+    assert chain.B_SIZE == start
+    assert chain.B_W_HAT - chain.B_OBS_OUT == ObserverOutputs.LAYOUT["w_hat"][0]
+    assert chain.B_A_CMD - chain.B_POS_OUT == PositionOutputs.LAYOUT["a_cmd"][0]
+    assert chain.B_W_CMD - chain.B_ALLOC == AllocationOutputs.LAYOUT["w_cmd"][0]
+    assert chain.B_ALLOC - chain.B_ATT_OUT == AttitudeOutputs.SIZE
+    for aa, st in ((True, AAState), (False, FAState)):
+        assert chain.adm_out_start(aa) == chain.B_LAYOUT["admittance"][0] + st.SIZE

@@ -29,8 +29,8 @@ import montecarlo  # noqa: E402
 MASS = "vehicle.yaml:/**.vehicle.mass"
 NOISE = {"sim.yaml:ftx8_sim.sensor.noise_p": 1e-3, "sim.yaml:ftx8_sim.sensor.noise_w": 2.0}
 
-#: the issue's form, kept exactly
-ISSUE_FORM = {
+#: the documented minimal study form (studies/example.yaml), kept exactly
+EXAMPLE_FORM = {
     "samples": 16, "sampling": "random", "seed": 7, "cases": ["yb"], "controllers": ["fa", "aa"], "t_end": 12.0,
     "parameters": {"alpha": {"min": 0.5, "max": 2.0},
                    MASS: {"min": 0.8, "max": 1.2, "plant_only": True}},
@@ -43,18 +43,18 @@ def _write(tmp_path, doc, name="study.yaml") -> Path:
     return p
 
 
-def test_the_issue_form_loads_and_samples_deterministically(tmp_path):
-    st = spec.load_study(_write(tmp_path, ISSUE_FORM))
+def test_the_example_form_loads_and_samples_deterministically(tmp_path):
+    st = spec.load_study(_write(tmp_path, EXAMPLE_FORM))
     assert [p.name for p in st.parameters] == ["alpha", "mass"] and st.param("mass").plant_only
     runs = sampling.runs(st)
     assert len(runs) == 16 * 2 and [r["run"] for r in runs] == list(range(32))
-    assert runs == sampling.runs(spec.load_study(_write(tmp_path, ISSUE_FORM, "again.yaml")))
+    assert runs == sampling.runs(spec.load_study(_write(tmp_path, EXAMPLE_FORM, "again.yaml")))
     for r in runs:
         assert 0.5 <= r["alpha"] <= 2.0 and r["scenario"] == {} and r["common"] == {}
         assert 0.8 <= r["plant"][MASS] <= 1.2
     # the two controllers of a sample see the same point; another seed gives other points
     assert runs[0]["inputs"] == runs[1]["inputs"] and runs[0]["controller"] != runs[1]["controller"]
-    other = sampling.runs(spec.study_from_dict(dict(ISSUE_FORM, seed=8), tmp_path / "s8.yaml"))
+    other = sampling.runs(spec.study_from_dict(dict(EXAMPLE_FORM, seed=8), tmp_path / "s8.yaml"))
     assert other[0]["inputs"] != runs[0]["inputs"]
 
 
@@ -105,7 +105,7 @@ def test_grid_lhs_scale_groups_and_seeds(tmp_path):
     ({"sample": 16}, ["sample = 16", "unknown key"]),
 ])
 def test_bad_study_file_exits_2_naming_file_key_value(tmp_path, capsys, change, names):
-    p = _write(tmp_path, {**ISSUE_FORM, **change})
+    p = _write(tmp_path, {**EXAMPLE_FORM, **change})
     out = tmp_path / "out"
     assert montecarlo.main([str(p), "--out", str(out)]) == 2
     err = capsys.readouterr().err
@@ -117,7 +117,7 @@ def test_bad_study_file_exits_2_naming_file_key_value(tmp_path, capsys, change, 
 
 def test_another_study_into_a_results_dir_is_refused(tmp_path, capsys):
     from ftx8_sim.study import store
-    st = spec.load_study(_write(tmp_path, ISSUE_FORM))
+    st = spec.load_study(_write(tmp_path, EXAMPLE_FORM))
     out = tmp_path / "out"
     store.check_study_dir(out, dict(study="x", digest="0" * 20))
     assert montecarlo.main([str(tmp_path / "study.yaml"), "--out", str(out)]) == 2
@@ -298,7 +298,7 @@ def test_a_failing_sample_is_recorded_and_the_study_goes_on(tmp_path, capsys):
 
 def test_shipped_study_files_are_valid_and_help_names_the_form(capsys):
     ex = spec.load_study(ROOT / "studies" / "example.yaml")
-    assert yaml.safe_load((ROOT / "studies" / "example.yaml").read_text()) == ISSUE_FORM
+    assert yaml.safe_load((ROOT / "studies" / "example.yaml").read_text()) == EXAMPLE_FORM
     assert len(sampling.runs(ex)) == 32
     rb = spec.load_study(ROOT / "studies" / "robustness.yaml")
     assert rb.samples >= 1000 and set(rb.cases) == {"yb", "zb"} and set(rb.controllers) == {"fa", "aa"}
@@ -315,7 +315,7 @@ def test_shipped_study_files_are_valid_and_help_names_the_form(capsys):
 
 def test_a_second_process_on_the_same_directory_is_refused(tmp_path, capsys):
     from ftx8_sim.study import store
-    p = _write(tmp_path, ISSUE_FORM)
+    p = _write(tmp_path, EXAMPLE_FORM)
     out = tmp_path / "out"
     out.mkdir()
     st = spec.load_study(p)
@@ -324,3 +324,37 @@ def test_a_second_process_on_the_same_directory_is_refused(tmp_path, capsys):
         assert montecarlo.main([str(p), "--out", str(out)]) == 2
     assert "another study process is running" in capsys.readouterr().err
     assert not (out / "runs.jsonl").exists()
+
+
+def test_a_run_task_loads_each_config_once(tmp_path, monkeypatch):
+    """One study task loads its scenario, plant, chain and sensor parameters once (the batch runner
+    takes the loaded objects, the flags read the same ones), with the plant-only value in the plant
+    and the nominal one in the controllers."""
+    from ftx8_control import chain as chain_mod
+    from ftx8_sim import batch
+    from ftx8_sim import plant as plant_mod
+    from ftx8_sim import scenario as scenario_mod
+    from ftx8_sim import sensor as sensor_mod
+    from ftx8_sim.study import driver, runner
+    calls = []
+
+    def counted(mod, name):
+        f = getattr(mod, name)
+        monkeypatch.setattr(mod, name, lambda *a, **k: (calls.append(name), f(*a, **k))[1])
+    for mod, name in ((plant_mod, "load_plant_params"), (chain_mod, "load_chain_params"),
+                      (sensor_mod, "load_sensor_params"), (scenario_mod, "load_scenario")):
+        counted(mod, name)
+    for mod in (runner, batch):  # the modules that import it by name
+        monkeypatch.setattr(mod, "load_scenario", scenario_mod.load_scenario)
+    doc = dict(samples=1, sampling="grid", cases=["yb"], controllers=["fa"], t_end=0.05,
+               parameters={MASS: {"values": [1.1]}})
+    st = spec.load_study(_write(tmp_path, dict(doc, parameters={MASS: dict(doc["parameters"][MASS],
+                                                                             plant_only=True)})))
+    task, = sampling.runs(st)
+    ctx = driver.context(st)
+    calls.clear()
+    res = runner.run_task(task, ctx)
+    assert res["record"]["error"] is None
+    assert sorted(calls) == ["load_chain_params", "load_plant_params", "load_scenario", "load_sensor_params"]
+    assert (res["record"]["mass.plant"], res["record"]["mass.chain"]) == (1.1, 0.95)
+    assert res["record"]["sim_s"] == 0.05

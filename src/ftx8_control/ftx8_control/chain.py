@@ -49,8 +49,8 @@ from .rotor_model import RotorModelParams, controller_lambda
 __all__ = ["Measurement", "Reference", "ChainParams", "ChainState", "ChainOutputs", "load_chain_params",
            "chain_init", "chain_step", "chain_kernel", "kv_views", "kernel_consts", "NODE_SECTIONS",
            "B_LAYOUT", "KV_LAYOUT", "B_OBS", "B_OBS_OUT", "B_ADM", "B_FA_OUT", "B_AA_OUT", "B_POS", "B_POS_OUT",
-           "B_ATT", "B_ATT_OUT", "B_ALLOC", "B_SIZE", "B_W_HAT", "B_W_HAT_END", "B_A_CMD", "B_A_CMD_END", "B_W_CMD", "B_W_CMD_END", "ADM_Q_SP",
-           "ADM_Q_SP_END", "adm_out_start"]
+           "B_ATT", "B_ATT_OUT", "B_ALLOC", "B_SIZE", "B_W_HAT", "B_W_HAT_END", "B_A_CMD", "B_A_CMD_END", "B_W_CMD",
+           "B_W_CMD_END", "ADM_Q_SP", "ADM_Q_SP_END", "adm_out_start"]
 
 # control.yaml layout: node name -> (section, dataclass)
 NODE_SECTIONS = {
@@ -181,7 +181,7 @@ _CHAIN_OUT = {
 
 class ChainOutputs:
     """What one chain step produced, read through the names of :data:`FIELDS` from the chain's
-    buffer ``B`` (the ``B_*`` offsets, :data:`B_LAYOUT`): each name is a view of the block output of its name
+    buffer ``B`` (its ``B_*`` offsets): each name is a view of the block output of its name
     (:data:`_CHAIN_OUT`), built when read, so a step that only needs w_cmd pays for nothing else.
     ``o``, ``a``, ``p``, ``t``, ``l``: the observer, admittance, position, attitude and allocation
     outputs themselves."""
@@ -259,9 +259,10 @@ def kv_views(KV):
 def chain_kernel(t, p_n, v_b, omega_b, q, w, r, r_dot, r_ddot, dt, is_aa, KV, O, FX, A, P, T, B):
     """observer -> admittance (AA if ``is_aa`` else FA) -> position MRAC -> attitude/allocation for one
     sample, each through its block's kernel with the inputs its node gets (measurement p_n, v_b,
-    omega_b, q, w at ``t``; reference r, r', r''), into ``B`` (``B_SIZE`` values, laid out by the
-    ``B_*`` offsets: each block's new state then its outputs). ``KV`` the packed constants (:data:`KV_LAYOUT`, :func:`kernel_consts`);
-    O, FX (FA) or A (AA), P, T the block states (read only). Returns 0, or the number of the block (1
+    omega_b, q, w at ``t``; reference r, r', r''), into ``B`` (``B_SIZE`` values at the ``B_*``
+    offsets: each block's new state then its outputs). ``KV`` the packed constants
+    (:data:`KV_LAYOUT`, :func:`kernel_consts`); O, FX (FA) or A (AA), P, T the block states (read
+    only). Returns 0, or the number of the block (1
     observer, 2 admittance, 3 position, 4 attitude with allocation) whose kernel refused a
     non-finite input.
 
@@ -362,6 +363,6 @@ def _raise_input_error(code, state, meas, ref, params, dt, B):
         position_step(state.position, PositionInputs(q_sp[:3], meas.p_n, meas.v_b, meas.q, meas.w),
                       params.position, dt)
     else:
-        attitude_step(state.attitude, AttitudeInputs(B[B_A_CMD:B_A_CMD_END], float(q_sp[3]), meas.q, meas.omega_b),
-                      params.attitude, dt)
+        attitude_step(state.attitude, AttitudeInputs(B[B_A_CMD:B_A_CMD_END], float(q_sp[3]), meas.q,
+                                                     meas.omega_b), params.attitude, dt)
     raise FloatingPointError(f"chain_step: block {code} refused its input at t = {meas.t}")

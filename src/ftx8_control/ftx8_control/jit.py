@@ -71,7 +71,7 @@ _CACHE_WARNED: list = []
 def _tolerate_storage_errors(cache) -> None:
     """A cache that cannot be written (full disk, file-size limit, read-only install) is not an error:
     the kernel is compiled in memory and runs; one warning line says so (numba writes each cache file
-    through a temporary and a rename, so a failed write leaves no half file). Issue 12."""
+    through a temporary and a rename, so a failed write leaves no half file)."""
     save = getattr(cache, "save_overload", None)
     if save is None:
         return

@@ -20,6 +20,7 @@ the whole run before the loop (the same numbers as one draw per step).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -30,7 +31,7 @@ from ftx8_sim import sensor as sensor_mod
 from ftx8_sim.metrics import compute_metrics
 from ftx8_sim.plant import plant_outputs_kernel, plant_step_kernel
 from ftx8_sim.sensor import sensor_kernel
-from ftx8_sim.scenario import load_scenario
+from ftx8_sim.scenario import ScenarioParams, load_scenario
 
 from ftx8_control import chain as chain_mod
 from ftx8_control.admittance import AA_NB, AA_NS, ADM_NOUT, FA_NB, FA_NS, AdmittanceOutputs, aa_kernel, fa_kernel
@@ -44,7 +45,7 @@ from ftx8_control.position import PositionOutputs, position_kernel
 from ftx8_control.jit import cached_vector, njit
 from ftx8_control.reference import reference, reference_kernel, reference_vector
 
-__all__ = ["setup", "measure", "run", "fused_steps", "LOG_DOC"]
+__all__ = ["RunParams", "params_for", "load", "simulate", "setup", "measure", "run", "fused_steps", "LOG_DOC"]
 
 #: the --log time series (npz keys), documented in README
 LOG_DOC = {
@@ -71,21 +72,57 @@ LOG_DOC = {
 }
 
 
-def setup(case: str, controller: str, alpha: float | None = None, config_dir=None, *,
-          plant_config_dir=None, **overrides):
-    """(scenario, plant params, chain params) for one run, loaded strictly from ``config/``.
+@dataclasses.dataclass(frozen=True)
+class RunParams:
+    """Everything one run reads, loaded and checked: the scenario, the plant's parameters, the
+    controller chain's (with the controller, ``chain.controller``) and the sensor model's. What
+    :func:`simulate` takes; :func:`load` (names and folders) or :func:`params_for` (a loaded
+    scenario) build it."""
 
-    ``plant_config_dir`` (default: ``config_dir``) is where the *plant* reads the scenario's vehicle
-    and sim files, so a plant-model error study (``ftx8_sim.sweep``) can give the plant other
-    values than the controllers, which always read ``config_dir``.
-    """
-    sc = load_scenario(case, alpha=alpha, config_dir=config_dir, **overrides)
+    scenario: ScenarioParams
+    plant: plant_mod.PlantParams
+    chain: chain_mod.ChainParams
+    sensor: sensor_mod.SensorParams
+
+
+def _plant_and_chain(sc: ScenarioParams, controller: str, config_dir, plant_config_dir):
     pdir = config_dir if plant_config_dir is None else plant_config_dir
     pp = plant_mod.load_plant_params(sc.path("vehicle_file", pdir), sc.path("sim_file", pdir),
                                      a_b=sc.a_b, alpha=sc.alpha, p_T0=sc.p_T0)
     cp = chain_mod.load_chain_params(sc.path("vehicle_file", config_dir),
                                      sc.path("control_file", config_dir), controller)
-    return sc, pp, cp
+    return pp, cp
+
+
+def params_for(sc: ScenarioParams, controller: str, config_dir=None, *, plant_config_dir=None) -> RunParams:
+    """The :class:`RunParams` of the loaded scenario ``sc`` with ``controller`` (fa | aa): the plant,
+    chain and sensor parameters loaded strictly from the files ``sc`` names, once.
+
+    ``plant_config_dir`` (default: ``config_dir``) is where the *plant* (and its sensor model) reads
+    the scenario's vehicle and sim files, so a plant-model error study (``ftx8_sim.sweep``) can give
+    the plant other values than the controllers, which always read ``config_dir``.
+    """
+    pp, cp = _plant_and_chain(sc, controller, config_dir, plant_config_dir)
+    pdir = config_dir if plant_config_dir is None else plant_config_dir
+    return RunParams(sc, pp, cp, sensor_mod.load_sensor_params(sc.path("sim_file", pdir)))
+
+
+def load(case: str, controller: str, alpha: float | None = None, config_dir=None, *,
+         plant_config_dir=None, **overrides) -> RunParams:
+    """:func:`params_for` of scenario ``case`` (``yb``, ``zb`` or a .yaml path) loaded from
+    ``config_dir`` with ``alpha`` and the scenario ``overrides`` (e.g. ``t_end=14.0``)."""
+    return params_for(load_scenario(case, alpha=alpha, config_dir=config_dir, **overrides), controller,
+                      config_dir, plant_config_dir=plant_config_dir)
+
+
+def setup(case: str, controller: str, alpha: float | None = None, config_dir=None, *,
+          plant_config_dir=None, **overrides):
+    """(scenario, plant params, chain params) for one run, loaded strictly from ``config/``: the
+    parts of :func:`load` the step functions need (no sensor model). ``plant_config_dir``: see
+    :func:`params_for`.
+    """
+    sc = load_scenario(case, alpha=alpha, config_dir=config_dir, **overrides)
+    return (sc, *_plant_and_chain(sc, controller, config_dir, plant_config_dir))
 
 
 def measure(x) -> "chain_mod.Measurement":
@@ -167,7 +204,8 @@ _EXTRA_COLS = {
     "u_b_cmd": _field(_R_ATT, AttitudeOutputs, "u_b_cmd"),
     "f_r_cmd": _field(_R_ALLOC, AllocationOutputs, "f_r_cmd"),
     **{name: _field(_R_ADM, AdmittanceOutputs, name)
-       for name in ("K_q1", "K_q2", "K_qr", "K_qd", "a1", "a0", "b", "M_hat", "C_hat", "K_hat", "e_m", "V_m", "V_c")},
+       for name in ("K_q1", "K_q2", "K_qr", "K_qd", "a1", "a0", "b", "M_hat", "C_hat", "K_hat", "e_m", "V_m",
+                    "V_c")},
     "K_x": (_theta_cols(_POS_TH, _TH_ROWS, (0, 1), _TH_W), (_TH_ROWS, 2)),
     "K_r": (_theta_cols(_POS_TH, _TH_ROWS, (2,), _TH_W), (_TH_ROWS,)),
     "Theta": (_theta_cols(_POS_TH, _TH_ROWS, (3, 4, 5), _TH_W), (_TH_ROWS, 3)),
@@ -187,14 +225,14 @@ def fused_steps(k0, k1, n, dt, RC, pK, pB, pGk, X, is_aa, KV, O, FX, A, P, T, se
     twelve lines, written out here for speed: see its docstring; the constants ``is_aa, KV`` of
     ``chain.kernel_consts``) and the plant step, each through its block's
     kernel; row k of ``L`` gets the step's quantities at ``cols`` (layout ``_R_*``). The chain's
-    buffer ``B`` and its offsets are ``ftx8_control.chain``'s (``B_*``), declared there once. The states X
-    (plant: ``PlantState.S``, then t at 27), O (observer), FX (FA) or A (AA), P (position), T
+    buffer ``B`` and its offsets are ``ftx8_control.chain``'s (``B_*``), declared there once. The
+    states X (plant: ``PlantState.S``, then t at 27), O (observer), FX (FA) or A (AA), P (position), T
     (attitude), the sensor's delay ring SH and step count SK are updated in place; Y (24,
     ``ftx8_sim.sensor.N_TRUTH`` layout) is the measurement the chain gets: the sensor's output
     (draws SN[k]; a step the sensor already took, step 0 for chain_init, is not taken again) or,
     sensor off, the true state (f NaN). Returns -1, or the step whose plant clock left the k dt
     grid (a bug), or -2 - k when a kernel met a non-finite input at step k."""
-    ref = np.empty(12)
+    ref = np.empty(_N_REF)
     B = np.empty(B_SIZE)              # chain_kernel's buffer (ftx8_control.chain: B_* offsets)
     obs_out = np.empty(_N_PLANT_OUT)
     xbuf = np.empty(28)
@@ -280,20 +318,27 @@ def _pack_fused(sc, pp, cp, x, cs):
 
 def run(case: str = "yb", controller: str = "aa", alpha: float | None = None, *, log: bool = False,
         config_dir=None, progress=None, plant_config_dir=None, log_internals: bool = True, **overrides):
-    """Run one scenario. Returns ``(record, log_dict_or_None)``.
+    """Run one scenario by name: :func:`simulate` of :func:`load` ``(case, controller, alpha,
+    config_dir, plant_config_dir=..., **overrides)``; ``overrides`` go to the scenario (e.g.
+    ``t_end=14.0``). Returns ``(record, log_dict_or_None)``."""
+    return simulate(load(case, controller, alpha, config_dir, plant_config_dir=plant_config_dir, **overrides),
+                    log=log, progress=progress, log_internals=log_internals)
+
+
+def simulate(params: RunParams, *, log: bool = False, progress=None, log_internals: bool = True):
+    """Run the loaded scenario ``params`` (:class:`RunParams`). Returns ``(record, log_dict_or_None)``.
 
     ``record`` = {"case", "controller", "alpha", "MAE_a", "F_max", "F_MA", "xi_max", "t_c", "wall_s",
-    "sim_s"} (SI). ``overrides`` go to the scenario (e.g. ``t_end=14.0``). ``progress(t, t_end)`` is
-    called about once per simulated second. ``plant_config_dir``: see :func:`setup`.
+    "sim_s"} (SI). ``progress(t, t_end)`` is called about once per simulated second.
     ``log_internals=False`` leaves the adapted parameters, errors and Lyapunov values out of the log
     (LOG_DOC's fixed keys only). ``wall_s`` is the loop's wall time (set-up and compilation
     excluded).
     """
-    sc, pp, cp = setup(case, controller, alpha, config_dir, plant_config_dir=plant_config_dir, **overrides)
+    sc, pp, cp, sp = params.scenario, params.plant, params.chain, params.sensor
+    controller = cp.controller
     dt = sc.dt
     n = int(round(sc.t_end / dt)) + 1
     x = plant_mod.initial_state(pp, p_n0=sc.p_start, psi0=sc.psi0)
-    sp = sensor_mod.load_sensor_params(sc.path("sim_file", plant_config_dir or config_dir))
     ss = sensor_mod.sensor_init(sp)
     if sp.enabled:   # the whole run's draws at once: numpy gives the stream of n draws of 23 (sensor doc)
         draws = ss.rng.standard_normal((n, sensor_mod.N_DRAWS))

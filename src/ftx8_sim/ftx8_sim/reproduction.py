@@ -13,19 +13,27 @@ import math
 import multiprocessing as mp
 import sys
 import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Callable
+
+import numpy as np
+
+from ftx8_interfaces_py.config import load_section
+from ftx8_sim.batch import run
+from ftx8_sim.figures import paper_figures
+from ftx8_sim.metrics import PAPER
+from ftx8_sim.plant import BeamParams
+from ftx8_sim.scenario import load_scenario
 
 __all__ = ["TOL_XI_AA", "TOL_FACTOR", "runs_list", "table_md", "claims", "consistency_md", "claims_md",
            "NOTES", "reproduce", "run_line"]
 
-TOL_XI_AA = 0.05   # the issue's goal: AA xi_max within 5 percent of the paper
+TOL_XI_AA = 0.05   # the reproduction's goal: AA xi_max within 5 percent of the paper
 TOL_FACTOR = 2.0   # every other metric within a factor of 2
 
 
 def runs_list():
-    from ftx8_sim.scenario import load_scenario
-
     out = []
     for case in ("yb", "zb"):
         for alpha in load_scenario(case).alphas:
@@ -36,10 +44,6 @@ def runs_list():
 
 def _one(job):
     case, ctrl, alpha, out_dir, overrides = job
-    import numpy as np
-
-    from ftx8_sim.batch import run
-
     keep_log = abs(alpha - 1.0) < 1e-12
     try:
         rec, log = run(case, ctrl, alpha, log=keep_log, log_internals=False, **overrides)
@@ -56,9 +60,6 @@ def _case_figures(job):
     """Figures of one case (``yb``: 4-7, ``zb``: 8-11) from its alpha = 1 logs in ``out/logs``, in a
     worker: the two cases' figures are drawn in parallel, each as soon as its logged runs are done."""
     out, case = job
-    import numpy as np
-
-    from ftx8_sim.figures import paper_figures
     runs = {}
     for f in sorted((Path(out) / "logs").glob(f"{case}_*.npz")):
         c, ctrl, alpha = f.stem.split("_")
@@ -71,8 +72,6 @@ def _fmt(v):
 
 
 def table_md(results, case, number):
-    from ftx8_sim.metrics import PAPER
-
     units = dict(MAE_a="m", F_max="N", F_MA="N", xi_max="m")
     rows = [f"# Table {number}: {case[0]}_{case[1]}-axis case, robustness under parameter scaling",
             "", "Ours (this implementation, batch runner) beside the paper's; ratio = ours / paper.", "",
@@ -97,8 +96,6 @@ def table_md(results, case, number):
 
 def claims(results):
     """[(claim text, PASS/FAIL, detail)] for each claim of the paper, checked on ``results``."""
-    from ftx8_sim.metrics import PAPER
-
     by = {(r["case"], r["controller"], r["alpha"]): r for r in results}
     out = []
     for case, name in (("yb", "y_b"), ("zb", "z_b")):
@@ -120,7 +117,7 @@ def claims(results):
     out.append(("every peak force below 0.4 N (as in the paper: <= 0.394 / 0.397 N)",
                 "PASS" if all(r["F_max"] < 0.4 for r in results) else "FAIL",
                 f"largest {_fmt(peak['F_max'])} N"))
-    # closeness to the paper's numbers (the issue's goal)
+    # closeness to the paper's numbers (the reproduction's goal)
     for r in results:
         p = PAPER[(r["case"], r["controller"], r["alpha"])]
         for m in ("MAE_a", "F_max", "F_MA", "xi_max"):
@@ -138,10 +135,6 @@ def claims(results):
 
 def _beam_K(case: str) -> float:
     """Unscaled tip stiffness K_B along the case's interaction axis (Table 2, from config/sim.yaml)."""
-    from ftx8_interfaces_py.config import load_section
-    from ftx8_sim.plant import BeamParams
-    from ftx8_sim.scenario import load_scenario
-
     sc = load_scenario(case)
     beam = load_section(sc.path("sim_file"), BeamParams, "beam", node="ftx8_sim")
     axis = max(range(3), key=lambda i: abs(sc.a_b[i]))
@@ -155,8 +148,6 @@ def consistency_md(results) -> str:
     its force is alpha K_B xi up to ~1 %: F_max / (alpha K_B xi_max) ~ 1 when the force peak and the
     deformation peak coincide. The ratio is computed here from the numbers, not assumed.
     """
-    from ftx8_sim.metrics import PAPER
-
     rows = ["## Force over deformation: the paper's runs against Table 2", "",
             "F_max / (alpha K_B xi_max) and F_MA / (alpha K_B xi_max), K_B the Table 2 stiffness along the "
             "interaction axis. A quasi-static tip (Table 2, 3-s ramp) gives about 1 for F_max.", "",
@@ -265,7 +256,6 @@ def reproduce(out, jobs: int = 2, t_end: float | None = None,
     logged = {case: {"fa", "aa"} for case in ("yb", "zb")}
     figs: list = []
     ctx = mp.get_context("fork")
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     with ProcessPoolExecutor(max(1, n_jobs), mp_context=ctx) as pool:
         todo = list(jobs)
         ready_figs: list = []

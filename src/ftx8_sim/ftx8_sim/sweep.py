@@ -34,7 +34,7 @@ from typing import Callable
 
 from ftx8_interfaces_py.config import ConfigError
 from ftx8_interfaces_py.config.edit import parse_key
-from ftx8_sim.scenario import CASES, CONFIG_DIR
+from ftx8_sim.scenario import CASES, CONFIG_DIR, load_scenario
 from ftx8_sim.study import configs, driver, sampling
 from ftx8_sim.study.engine import Engine
 from ftx8_sim.study.runner import warm
@@ -83,7 +83,6 @@ class SweepSpec:
             if k.path in shadowed:
                 raise ConfigError(f"{self.key}: not sweepable here: {shadowed[k.path]}")
             if self.plant_only:
-                from ftx8_sim.scenario import load_scenario
                 for case in self.cases:
                     sc = load_scenario(case, config_dir=self.config_dir)
                     if k.file not in (sc.vehicle_file, sc.sim_file):

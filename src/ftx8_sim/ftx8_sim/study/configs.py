@@ -21,6 +21,8 @@ from typing import Any, Mapping, Sequence
 from ftx8_interfaces_py.config import edit as config_edit
 from ftx8_interfaces_py.config import ConfigError, load_yaml
 from ftx8_interfaces_py.config.edit import parse_key
+from ftx8_sim import batch
+from ftx8_sim.scenario import load_scenario
 
 __all__ = ["validate_config_dir", "override_validated", "effective_values", "file_values", "nominal_value", "snapshot",
            "materialise", "run_dirs"]
@@ -28,23 +30,15 @@ __all__ = ["validate_config_dir", "override_validated", "effective_values", "fil
 
 def validate_config_dir(config_dir) -> None:
     """Load every scenario of ``config_dir/scenarios`` with its vehicle, sim and control files strictly
-    (the loaders the batch runner and the nodes use). Raises ConfigError naming file, key and bound."""
-    from ftx8_sim.plant import load_plant_params
-    from ftx8_sim.scenario import load_scenario
-    from ftx8_sim.sensor import load_sensor_params
-
-    from ftx8_control.chain import load_chain_params
-
+    (``ftx8_sim.batch.params_for``: the loaders of the batch runner and the nodes), for the
+    scenario's own controller. Raises ConfigError naming file, key and bound."""
     config_dir = Path(config_dir)
     scen = sorted((config_dir / "scenarios").glob("*.yaml"))
     if not scen:
         raise ConfigError(f"{config_dir}: no scenarios/*.yaml: not a config directory")
     for path in scen:
         sc = load_scenario(str(path))
-        load_plant_params(sc.path("vehicle_file", config_dir), sc.path("sim_file", config_dir),
-                          a_b=sc.a_b, alpha=sc.alpha, p_T0=sc.p_T0)
-        load_sensor_params(sc.path("sim_file", config_dir))
-        load_chain_params(sc.path("vehicle_file", config_dir), sc.path("control_file", config_dir), sc.controller)
+        batch.params_for(sc, sc.controller, config_dir)
 
 
 def override_validated(config_dir_src, out_dir, overrides: Mapping[str, Any]) -> Path:
@@ -62,7 +56,7 @@ def _lookup(obj, names: Sequence[str]):
 
 def effective_values(key: str, sc, pp, cp) -> tuple[Any, Any]:
     """(value the plant uses, value the controllers use) for ``key``, read from the loaded parameter
-    objects of :func:`ftx8_sim.batch.setup` (None where that side does not have it)."""
+    objects of :func:`ftx8_sim.batch.params_for` (None where that side does not have it)."""
     k = parse_key(key)
     if k.path[0] == "scenario":
         v = _lookup(sc, k.path[1:])
@@ -79,7 +73,7 @@ def file_values(key: str, sc, config_dir, plant_config_dir=None) -> tuple[Any, A
     """(value in the file the plant reads, value in the file the controllers read) for ``key``
     (None where that side reads no such file): the plant reads the scenario's vehicle and sim files
     from ``plant_config_dir`` (default ``config_dir``), the controllers its vehicle and control files
-    from ``config_dir`` (``ftx8_sim.batch.setup``), both the scenario. What the strict loaders then
+    from ``config_dir`` (``ftx8_sim.batch.params_for``), both the scenario. What the strict loaders then
     load from them (:func:`effective_values` reads the loaded objects; this reads only the files)."""
     k = parse_key(key)
     pdir = config_dir if plant_config_dir is None else plant_config_dir

@@ -10,7 +10,10 @@ import time
 from pathlib import Path
 from typing import Callable, Sequence
 
+from ftx8_interfaces_py.config import ConfigError
+
 from . import configs, sampling, store
+from . import maps as maps_mod
 from .engine import Engine
 from .runner import blank_record, run_task, warm
 from .spec import Study
@@ -92,7 +95,6 @@ def _run_locked(study, out, tasks, resumed, workers, scheduler, backend, progres
 
 def write_report(study: Study, out) -> list[Path]:
     """Maps and ``summary.md`` from ``out/samples.parquet`` (the runs that finished)."""
-    from . import maps as maps_mod
     out = Path(out)
     rows = store.read_table(out / "samples.parquet")
     figs = maps_mod.write_maps(study, rows, out)
@@ -106,7 +108,6 @@ def report_only(study: Study, out) -> dict:
     out = Path(out)
     tasks = sampling.runs(study)
     if not (out / "study.json").exists():
-        from ftx8_interfaces_py.config import ConfigError
         raise ConfigError(f"{out}: no study.json: nothing to report")
     store.check_study_dir(out, study_meta(study, tasks))
     with store.DirLock(out):

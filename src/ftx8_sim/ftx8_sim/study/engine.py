@@ -62,6 +62,7 @@ class Engine:
     def __enter__(self) -> "Engine":
         if self.backend == "pool":
             return self
+        # dask/distributed (heavy) only for the dask backend: the process pool runs without them
         import dask.config
         from distributed import Client, LocalCluster
 
@@ -134,7 +135,7 @@ class Engine:
                 self.pool = None
 
     def _map_dask(self, fn, tasks, ctx):
-        from distributed import as_completed
+        from distributed import as_completed  # lazily: see __enter__
 
         client = self.client
         ctx_f = client.scatter(ctx, broadcast=True, hash=False)

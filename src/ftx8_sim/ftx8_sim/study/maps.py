@@ -25,6 +25,8 @@ from typing import Sequence
 
 import numpy as np
 
+from ftx8_sim.scenario import load_scenario
+
 from .runner import METRICS
 from .spec import Study
 
@@ -96,7 +98,6 @@ def _grid(study, xs, ys, zs, reduce):
 
 def _marks(study: Study, case: str, px: str, py: str):
     """[(x, y, is_operating_point)] of the paper's points in the (px, py) plane."""
-    from ftx8_sim.scenario import load_scenario
     nom = {p.name: p.nominal for p in study.parameters}
     out = []
     if _fin(nom.get(px)) and _fin(nom.get(py)):
@@ -112,6 +113,7 @@ def _marks(study: Study, case: str, px: str, py: str):
 
 
 def _panel(ax, study, case, px, py, ex, ey, Z, lx, ly, **kw):
+    # matplotlib is imported where a figure is drawn: a study run without maps does not need it
     from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
     m = ax.pcolormesh(ex, ey, np.ma.masked_invalid(Z), shading="flat", **kw)
     for log, axis, set_scale in ((lx, ax.xaxis, ax.set_xscale), (ly, ax.yaxis, ax.set_yscale)):
@@ -129,6 +131,7 @@ def _panel(ax, study, case, px, py, ex, ey, Z, lx, ly, **kw):
 
 
 def write_maps(study: Study, rows: Sequence[dict], out) -> list[Path]:
+    # matplotlib (heavy, optional for a study without maps) only when maps are drawn
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -214,7 +217,6 @@ NEAR = 0.2
 def _near_paper(study: Study, rows: Sequence[dict]) -> list[str]:
     """Per case and paper alpha (the others nominal): the sample pairs within NEAR of it in every
     ranged parameter, their stable share and median AA/FA ratios."""
-    from ftx8_sim.scenario import load_scenario
     ranged = [p for p in study.parameters if p.lo is not None and p.mapped]
     alpha = next((p for p in ranged if p.label == "alpha"), None)
     if alpha is None or not set(study.controllers) >= {"fa", "aa"} or any(not _fin(p.nominal) for p in ranged):

@@ -2,10 +2,11 @@
 
 :func:`run_task` is what every engine calls (Dask worker or process pool alike): it rebuilds the
 nominal config directory from the shipped snapshot, writes the run's overridden copies into a
-temporary directory, runs :func:`ftx8_sim.batch.run` (the same step functions as the node graph;
-``log=True`` without the adapted internals, for the flags) and returns one flat record. It never
-raises: an exception is the record's ``error`` (``type: message``), so a failing sample never stops
-the study.
+temporary directory, loads the run's scenario, plant, chain and sensor parameters from them once
+(:func:`ftx8_sim.batch.params_for`), runs them (:func:`ftx8_sim.batch.simulate`: the same step
+functions as the node graph; ``log=True`` without the adapted internals, for the flags) and returns
+one flat record; the flags read the same loaded objects. It never raises: an exception is the
+record's ``error`` (``type: message``), so a failing sample never stops the study.
 
 Flags (not in the paper; computed from the run's log, the thresholds in the study's ``flags``):
 
@@ -38,6 +39,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from ftx8_control.checks import BadInputError
+from ftx8_sim import batch
+from ftx8_sim.plant import PlantInputError
+from ftx8_sim.scenario import load_scenario
 
 from . import configs
 
@@ -102,7 +108,6 @@ def _blank() -> dict:
 def warm() -> None:
     """Load what a run needs, imports and compiled code, by a 10-step run of the nominal y_b FA
     scenario (an engine calls it once per worker before the first run)."""
-    from ftx8_sim import batch
     batch.run("yb", "fa", 1.0, log=True, log_internals=False, t_end=0.01)
 
 
@@ -118,12 +123,6 @@ def run_task(task: dict, ctx: dict) -> dict:
     ``files`` (config snapshot), ``t_end``, ``flags`` (thresholds), ``effective`` ([config key,
     column] pairs whose plant and controller values to report as ``<column>.plant`` / ``.chain``:
     the values in the files each side reads, :func:`.configs.file_values`). Returns ``{"run", "record", "wall_s", "worker"}``."""
-    from ftx8_sim import batch
-    from ftx8_sim import plant as plant_mod
-    from ftx8_control.checks import BadInputError
-    from ftx8_sim.plant import PlantInputError
-    from ftx8_sim.scenario import load_scenario
-
     t0 = time.perf_counter()
     rec = _blank()
     rec["error"] = None
@@ -138,15 +137,13 @@ def run_task(task: dict, ctx: dict) -> dict:
         rec["alpha"] = float(sc.alpha)
         for key, col in ctx.get("effective", ()):
             rec[f"{col}.plant"], rec[f"{col}.chain"] = configs.file_values(key, sc, cfg, plant_cfg)
-        pp = plant_mod.load_plant_params(sc.path("vehicle_file", plant_cfg or cfg), sc.path("sim_file", plant_cfg or cfg),
-                                         a_b=sc.a_b, alpha=sc.alpha, p_T0=sc.p_T0)
-        r, L = batch.run(task["case"], task["controller"], task["alpha"], log=True, log_internals=False,
-                         config_dir=cfg, plant_config_dir=plant_cfg, **over)
+        rp = batch.params_for(sc, task["controller"], cfg, plant_config_dir=plant_cfg)
+        r, L = batch.simulate(rp, log=True, log_internals=False)
         for m in METRICS:
             rec[m] = float(r[m])
         rec["t_c_start"], rec["t_c_end"] = (float(x) for x in r["t_c"])
         rec["sim_s"] = float(r["sim_s"])
-        rec.update(flags(L, pp, sc, dict(ctx["flags"])))
+        rec.update(flags(L, rp.plant, sc, dict(ctx["flags"])))
     except (PlantInputError, BadInputError) as exc:  # the loop produced NaN/Inf: it blew up
         rec["error"] = f"{type(exc).__name__}: {exc}"
         if "w_cmd" in str(exc) or "allocation" in str(exc):

@@ -54,6 +54,7 @@ from typing import Any, Mapping
 
 from ftx8_interfaces_py.config import ConfigError, load_yaml
 from ftx8_interfaces_py.config.edit import parse_key
+from ftx8_sim.scenario import CASES, CONFIG_DIR, load_scenario
 
 from . import configs
 
@@ -157,7 +158,6 @@ def load_study(path, config_dir=None) -> Study:
 
 
 def _plant_files(cases, config_dir, path) -> set[str]:
-    from ftx8_sim.scenario import load_scenario
     files = set()
     for c in cases:
         sc = load_scenario(c, config_dir=config_dir)
@@ -264,7 +264,6 @@ def _parse_param(label: str, spec, path, config_dir, plant_files, sampling) -> P
     if "nominal" in spec:
         nominal = spec["nominal"]
     elif kind == "scenario":
-        from ftx8_sim.scenario import load_scenario
         noms = {getattr(load_scenario(c, config_dir=config_dir), label) for c in ("yb",)}
         nominal = noms.pop()
     elif scale:
@@ -294,7 +293,6 @@ def _check_ends(p: Parameter, path, where, config_dir) -> None:
     """Both ends of the range (every value of a set) through the strict loaders."""
     ends = p.values if p.values is not None else (p.lo, p.hi)
     if p.kind == "scenario":
-        from ftx8_sim.scenario import CASES, load_scenario
         for v in ends:
             for c in CASES:
                 try:
@@ -311,8 +309,6 @@ def _check_ends(p: Parameter, path, where, config_dir) -> None:
 
 
 def study_from_dict(doc: Mapping, path="<study>", config_dir=None) -> Study:
-    from ftx8_sim.scenario import CASES, CONFIG_DIR, load_scenario
-
     path = Path(path) if not isinstance(path, Path) else path
     if not isinstance(doc, Mapping):
         raise ConfigError(f"{path}: expected a mapping at the top level")

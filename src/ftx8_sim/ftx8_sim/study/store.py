@@ -13,6 +13,7 @@
 """
 from __future__ import annotations
 
+import fcntl
 import json
 import math
 import os
@@ -90,7 +91,6 @@ class DirLock:
         self.fh = None
 
     def __enter__(self) -> "DirLock":
-        import fcntl
         self.fh = open(self.path, "a")
         try:
             fcntl.flock(self.fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -147,6 +147,7 @@ _TYPES = {"seed": "int64", "error": "string", "diverged": "bool", "force_limit":
 
 def _column(values: list, name: str = ""):
     """(pyarrow type, values) for one column: bool, int, float, string; lists and others as JSON text."""
+    # pyarrow (heavy) is imported only by the table's functions: a sweep (driver.execute) never needs it
     import pyarrow as pa
 
     if name in _TYPES:
@@ -167,7 +168,7 @@ def _column(values: list, name: str = ""):
 
 def write_table(path, tasks: Sequence[dict], log: RunLog, param_names: Sequence[str]) -> int:
     """Write the table of the finished runs (run order) to ``path`` (atomically); returns its rows."""
-    import pyarrow as pa
+    import pyarrow as pa  # lazily, as in _column
     import pyarrow.parquet as pq
 
     rows = _rows(tasks, log, param_names)
@@ -192,7 +193,7 @@ def write_table(path, tasks: Sequence[dict], log: RunLog, param_names: Sequence[
 
 def read_table(path) -> list[dict]:
     """The rows of a ``samples.parquet`` as dicts (pyarrow)."""
-    import pyarrow.parquet as pq
+    import pyarrow.parquet as pq  # lazily, as in _column
     return pq.read_table(path).to_pylist()
 
 

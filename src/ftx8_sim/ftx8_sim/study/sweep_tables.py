@@ -64,6 +64,7 @@ def sweep_markdown(records: Sequence[dict], title: str = "") -> str:
 def plot_sweep(records: Sequence[dict], out_dir, prefix: str = "sweep") -> list[Path]:
     """``<prefix>_<metric>.png`` per metric: the metric against the swept value (or alpha), one line
     per case x controller (x alpha when several)."""
+    # matplotlib (heavy, optional: a sweep without plots does not need it) only when plotting
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
