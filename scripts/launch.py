@@ -70,7 +70,7 @@ def layout_specs(layout: str, bridge: bool) -> list:
     """(name, argv) of every process of a layout: ``per-node`` one per node, ``controllers`` the
     simulator (or bridge) beside the four controller nodes in one process, ``single`` all in one.
     The simulator (or bridge) comes first: the run ends when it exits."""
-    plant = ("ftx8_bridge", ["-m", "ftx8_sim.nodes.bridge_node"]) if bridge else NODES[0]
+    plant = ("ftx8_standin_bridge", ["-m", "ftx8_sim.nodes.bridge_node"]) if bridge else NODES[0]
     if layout == "single":
         return [("graph", SINGLE[1] + (["--bridge"] if bridge else []))]
     if layout == "controllers":
@@ -194,7 +194,7 @@ def write_run_params(path: Path, args, metrics_json: Path) -> None:
     doc = {"/**": {"ros__parameters": common}, "/**/ftx8_sim": {"ros__parameters": sim},
            "/**/admittance": {"ros__parameters": {"reference_file": str(ref_file)}}}
     if args.bridge:
-        doc["/**/ftx8_bridge"] = {"ros__parameters": dict(sim, fault=args.bridge_fault)}
+        doc["/**/ftx8_standin_bridge"] = {"ros__parameters": dict(sim, fault=args.bridge_fault)}
     # rcl's YAML reads a bare nan as a double: the string parameter fault = "nan" is quoted
     path.write_text(yaml.safe_dump(doc).replace("fault: nan\n", "fault: 'nan'\n"))
 
@@ -597,7 +597,7 @@ def main(argv=None) -> int:
     # per node: its process's thread count and real-time threads ([name, priority]; --rt-priority)
     record["sched"] = {name: st["sched"] for name, st in stats.items() if "sched" in st}
     # the nodes of the run whatever the layout (stats are written per node, not per process)
-    expected = {"ftx8_bridge" if args.bridge else "ftx8_sim", "observer", "admittance", "position", "attitude"}
+    expected = {"ftx8_standin_bridge" if args.bridge else "ftx8_sim", "observer", "admittance", "position", "attitude"}
     record["status"] = run_status.status_of(record, missing=expected - set(stats))
     for line in run_status.notes(record, rec_all.get("contact_window")):
         print(line)

@@ -24,22 +24,22 @@ def test_figures_freeze_at_the_simulators_done_and_not_before(ros_domain):
     node = None
     try:
         node = ObserverNode(parameter_overrides=[Parameter("mode", value="free")])
-        dt = node.dt
-        node._on_sim_status(_status(1.0))          # not started yet: nothing to freeze
-        assert node.final is None
-        node.running, node.failsafe_count, node.n_steps = True, 3, 10
-        node.kernels0 = {}
-        node._on_sim_status(_status(0.0))          # a progress message, not the end
-        assert node.final is None
+        dt, mode = node.dt, node.mode              # the free-running stepping (stage_modes.FreeStage)
+        mode._on_sim_status(_status(1.0))          # not started yet: nothing to freeze
+        assert mode.final is None
+        mode.running, node.failsafe_count, node.n_steps = True, 3, 10
+        mode.kernels0 = {}
+        mode._on_sim_status(_status(0.0))          # a progress message, not the end
+        assert mode.final is None
         assert node.run_stats()["failsafe_s"] == pytest.approx(3 * dt)
-        node._on_sim_status(_status(1.0))
-        assert node.final is not None
+        mode._on_sim_status(_status(1.0))
+        assert mode.final is not None
         node.failsafe_count += 250                 # what the failsafe after the end would add
-        node.clock.slips += 2
+        mode.clock.slips += 2
         assert node.run_stats()["failsafe_s"] == pytest.approx(3 * dt)
         assert node.run_stats()["slips"] == 0
         assert node.loop_summary()["failsafe_steps"] == 3
-        node._on_sim_status(_status(1.0))          # a repeated end does not move the freeze
+        mode._on_sim_status(_status(1.0))          # a repeated end does not move the freeze
         assert node.loop_summary()["failsafe_steps"] == 3
     finally:
         if node is not None:
@@ -66,7 +66,7 @@ def test_the_simulator_announces_the_end_before_its_metrics_and_log(ros_domain):
             return dict(fields, rtf=1.0, latency=dict(median_us=0.0, p99_us=0.0))
         node.record.finish = finish
         node.t_wall_start = time.monotonic()
-        node._finish()
+        node.finish()
         assert order == ["end announced", "metrics and log"]
     finally:
         if node is not None:

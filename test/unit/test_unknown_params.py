@@ -79,8 +79,14 @@ def test_a_typo_is_refused_wherever_it_is_given(tmp_path):
 def test_graph_run_params_match_what_the_nodes_declare():
     """The registry cannot import the upper layers; it must equal their lists."""
     from ftx8_control.nodes import stages
-    from ftx8_sim.nodes import bridge_node, sim_node
-    assert set(GRAPH_RUN_PARAMS["ftx8_sim"]) == set(sim_node.SIM_EXTRA)
-    assert set(GRAPH_RUN_PARAMS["ftx8_bridge"]) == set(bridge_node.BRIDGE_EXTRA)
+    from ftx8_interfaces_py import topics
+    from ftx8_sim.nodes.bridge_node import BRIDGE_EXTRA, BridgeNode
+    from ftx8_sim.nodes.sim_node import SimNode
+    sim = set(SimNode.extra_run_params())
+    assert set(GRAPH_RUN_PARAMS[topics.NODE_SIM]) == sim
+    # the stand-in bridge declares the simulator's and its own (the hook extends, nothing is mutated)
+    assert set(GRAPH_RUN_PARAMS[topics.NODE_STANDIN_BRIDGE]) == set(BridgeNode.extra_run_params()) - sim
+    assert set(BRIDGE_EXTRA) == set(BridgeNode.extra_run_params()) - sim
+    assert set(SimNode.extra_run_params()) == sim   # unchanged by the subclass
     for name, cls in stages.NODE_CLASSES.items():
-        assert set(GRAPH_RUN_PARAMS.get(name, ())) == set(cls.EXTRA), name
+        assert set(GRAPH_RUN_PARAMS.get(name, ())) == set(cls.extra_run_params()), name

@@ -18,7 +18,7 @@ __all__ = [
     "CONTACT_STATE", "BEAM_TIP", "WRENCH_ESTIMATE", "REFERENCE_POSE", "REFERENCE_TWIST",
     "REFERENCE_ACCEL", "SETPOINT_POSE", "SETPOINT_TWIST", "SETPOINT_ACCEL", "ACCEL_CMD",
     "OBSERVER_STATE", "ADMITTANCE_STATE", "POSITION_STATE", "ATTITUDE_STATE", "SIM_STATUS", "BRIDGE_STATUS", "BRIDGE_ARM",
-    "NODE_SIM", "NODE_OBSERVER", "NODE_ADMITTANCE", "NODE_POSITION", "NODE_ATTITUDE", "NODE_BRIDGE",
+    "NODE_SIM", "NODE_OBSERVER", "NODE_ADMITTANCE", "NODE_POSITION", "NODE_ATTITUDE", "NODE_BRIDGE", "NODE_STANDIN_BRIDGE",
     "CONTROL_NODES", "LOCKSTEP_CHAIN", "GRAPH_SUBSCRIBERS", "LAYOUTS", "IN_ONE_PROCESS", "graph_subscribers", "TOPIC_TYPES", "ALL_TOPICS",
     "RECORD_PROGRESS", "STAMPED_TOPICS", "NAMESPACE", "relative", "in_namespace", "canonical",
 ]
@@ -68,7 +68,8 @@ ATTITUDE_STATE = "/ftx8/attitude/state"
 
 # -- nodes -------------------------------------------------------------------------------------
 NODE_SIM = "ftx8_sim"
-NODE_BRIDGE = "ftx8_bridge"          # the stand-in hardware bridge (replaces ftx8_sim)
+NODE_BRIDGE = "ftx8_bridge"          # the hardware-bridge template (ftx8_control.nodes.bridge_template)
+NODE_STANDIN_BRIDGE = "ftx8_standin_bridge"   # the stand-in hardware bridge (replaces ftx8_sim)
 NODE_OBSERVER = "observer"
 NODE_ADMITTANCE = "admittance"
 NODE_POSITION = "position"

@@ -33,6 +33,7 @@ from pathlib import Path
 
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray, Header
 
@@ -40,12 +41,13 @@ from ftx8_interfaces_py import conversions as cv
 
 from ftx8_interfaces_py import cdr
 from ftx8_interfaces_py import qos, topics
-from ftx8_interfaces_py.config import ConfigError, default_config_dir
-from ftx8_interfaces_py.runtime.node import RecordableNode, guarded
+from ftx8_interfaces_py.config import ConfigError, default_config_dir, load_section
+from ftx8_interfaces_py.runtime.node import RecordableNode, guarded, wall_clock
 from ftx8_interfaces_py.runtime.params import declare_run_params
 from ftx8_interfaces_py.runtime.executor import run_nodes
 
 from ..bridge import BridgeCore, VehicleIO
+from ..vehicle import VehicleParams
 
 __all__ = ["BridgeTemplateNode", "STATUS_LABELS", "load_plug", "main"]
 
@@ -73,13 +75,15 @@ def load_plug(spec: str):
 
 
 class BridgeTemplateNode(RecordableNode, Node):
+    @classmethod
+    def extra_run_params(cls) -> dict:
+        """Run parameters of this node besides ``RUN_PARAMS`` (read by ``declare_run_params``)."""
+        return BRIDGE_EXTRA
+
     def __init__(self, io: VehicleIO | None = None, name: str = topics.NODE_BRIDGE, **kw):
         super().__init__(name, **kw)
         self.stop_code = None
-        self.rp = rp = declare_run_params(self, BRIDGE_EXTRA)
-        from ftx8_interfaces_py.config import load_section
-
-        from ..vehicle import VehicleParams
+        self.rp = rp = declare_run_params(self)
         cfg = Path(rp["config_dir"]) if rp["config_dir"] else default_config_dir("ftx8_control")
         self.vehicle = load_section(cfg / "vehicle.yaml", VehicleParams, "vehicle")
         if io is None:
@@ -100,11 +104,9 @@ class BridgeTemplateNode(RecordableNode, Node):
         # reliable keep-last 20: the bridge judges (and counts, in bridge/status) every command it is
         # sent; a command older than max_age_s is rejected by the age check anyway
         self.create_subscription(JointState, topics.ROTOR_CMD, guarded(self, self._on_cmd), qos.CONTROL, raw=True)
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
         self.create_subscription(Bool, topics.BRIDGE_ARM, guarded(self, self._on_arm),
                                  QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
-        from rclpy.clock import Clock, ClockType
-        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        wall = wall_clock()
         self.create_timer(1.0 / rp["rate_hz"], guarded(self, self._tick), clock=wall)
         self.create_timer(STATUS_S, guarded(self, self._status), clock=wall)
         self.m_status = None

@@ -6,7 +6,7 @@ every required input of that stamp has arrived (``StampSync``); a repeated stamp
 cached outputs without stepping again.
 
 In free-running mode a node steps when its *trigger* input arrives and publishes on, as PX4's
-controllers run on sensor updates (observer: rotor_speed, published after odom by the simulator;
+controllers run on sensor updates (``stage_modes``; observer: rotor_speed, published after odom by the simulator;
 admittance: wrench_estimate; position: setpoint/pose; attitude: accel_cmd), with the latest value
 of its other inputs; every output is stamped with the trigger's stamp, so the measurement time
 flows down the chain and each node can tell its latency. The admittance's reference r_q(t) runs on
@@ -43,50 +43,47 @@ attitude       odom / setpoint     level hover, then a 0.5 m/s open-loop descent
 from __future__ import annotations
 
 import sys
-import time
 from pathlib import Path
-from time import perf_counter as _perf
 
 import numpy as np
 from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, Header
+from std_msgs.msg import Float64MultiArray
 
 from ftx8_interfaces_py import cdr, conversions as cv
 from ftx8_interfaces_py import qos, topics
-from ftx8_interfaces_py.runtime import timing
-from ftx8_interfaces_py.runtime.localbus import BUS, then_flush
 from ftx8_interfaces_py.config import default_config_dir
-from ftx8_interfaces_py.runtime.node import MATCH_WAIT_S, RecordableNode, guarded, unmatched_outputs, watch_inputs
-from ftx8_interfaces_py.runtime.params import Flattener, declare_readonly, declare_run_params
+from ftx8_interfaces_py.runtime import timing
 from ftx8_interfaces_py.runtime.executor import run_nodes
+from ftx8_interfaces_py.runtime.localbus import BUS
+from ftx8_interfaces_py.runtime.node import RecordableNode, guarded, node_clock_ns, watch_inputs
+from ftx8_interfaces_py.runtime.params import Flattener, declare_readonly, declare_run_params
+from ftx8_interfaces_py.runtime.steppolicy import policy_for
 
 from .. import admittance as adm_mod
 from .. import attitude as att_mod
 from .. import observer as obs_mod
 from .. import position as pos_mod
-from ..chain import load_chain_params
+from ..chain import Measurement, Reference, chain_init, chain_step, load_chain_params
 from ..failsafe import failsafe_rotor_speeds
-from ..jit import loaded_overloads
-from ..reference import load_reference_params, reference_arrays
+from ..reference import ReferenceParams, load_reference_params, reference_arrays
+from ..rotor_model import controller_lambda
+from ..vehicle import hover_rotor_speeds
+from .stage_modes import STAGE_MODES
 
 __all__ = ["ObserverNode", "AdmittanceNode", "PositionNode", "AttitudeNode", "NODE_CLASSES", "main"]
 
 P_MAX, V_MAX, W_MAX_B = 1e3, 100.0, 100.0
 ODOM_LO = np.r_[[-P_MAX] * 3, [-1.01] * 4, [-V_MAX] * 3, [-W_MAX_B] * 3]
 ODOM_HI = -ODOM_LO
-#: s (wall), free-running: period of the watchdog that looks for a trigger input in failsafe
-WATCHDOG_S = 0.01
 
 
 def warm_core(cp, Lam, dt: float = 1e-3) -> None:
     """One chain step on a hover measurement, discarded: loads every block's compiled kernels (numba's
     disk cache, ftx8_control.jit) before the graph starts, so the first lock-step step does not pay
     for it (under load that took seconds, past a short step timeout)."""
-    from ..chain import Measurement, Reference, chain_init, chain_step
-    from ..vehicle import hover_rotor_speeds
     z3, z4 = np.zeros(3), np.zeros(4)
     m = Measurement(0.0, z3, z3, z3, np.array([1.0, 0.0, 0.0, 0.0]), hover_rotor_speeds(cp.vehicle, Lam))
     ref = Reference(z4, z4, z4)
@@ -94,22 +91,23 @@ def warm_core(cp, Lam, dt: float = 1e-3) -> None:
     chain_step(cs, m, ref, cp, dt)
     # the block step functions a node calls (their kernels are entry points of their own, not
     # chain_step's one compiled call)
-    from .. import admittance as adm_mod, attitude as att_mod, observer as obs_mod, position as pos_mod
     _, o = obs_mod.observer_step(cs.observer, obs_mod.ObserverInputs(0.0, z3, z3, m.q, m.w), cp.observer, dt)
     step, par = (adm_mod.aa_step, cp.aa) if cp.controller == "aa" else (adm_mod.fa_step, cp.fa)
     _, a = step(cs.admittance, adm_mod.AdmittanceInputs(z4, z4, z4, o.w_hat), par, dt)
     _, p = pos_mod.position_step(cs.position, pos_mod.PositionInputs(a.q_sp[:3], z3, z3, m.q, m.w), cp.position, dt)
     att_mod.attitude_step(cs.attitude, att_mod.AttitudeInputs(p.a_cmd, 0.0, m.q, z3), cp.attitude, dt)
-    from ..reference import ReferenceParams, reference_arrays   # the admittance node's own call
-    reference_arrays(0.0, ReferenceParams((0.0,) * 3, (1.0,) * 3, 1.0, 0.0))
+    reference_arrays(0.0, ReferenceParams((0.0,) * 3, (1.0,) * 3, 1.0, 0.0))   # the admittance node's own call
 
 
 class StageNode(RecordableNode, Node):
-    """Common shell: raw-CDR inputs with guards, per-stamp sync, cached republish, free-running timer.
+    """Common shell: raw-CDR inputs with guards, one step per ``run``, cached republish.
 
-    Per-step topics are subscribed raw and decoded by ``conversions.*_from_cdr`` (no Python message
-    objects), outputs are published as CDR bytes; telemetry (internal state, reference, setpoint
-    twist/accel) goes out every ``telemetry_every`` steps.
+    How the node steps is its mode's (``self.mode``, ``stage_modes``: lock-step or free-running),
+    the stamp rules its step policy's (``self.policy``, ``runtime.steppolicy``), both chosen once
+    from the run parameter ``mode``. Per-step topics are subscribed raw and decoded by
+    ``conversions.*_from_cdr`` (no Python message objects), outputs are published as CDR bytes;
+    telemetry (internal state, reference, setpoint twist/accel) goes out every ``telemetry_every``
+    steps.
     """
 
     INPUTS: dict = {}          # topic -> (msg type, raw decoder, size, lo, hi)
@@ -117,80 +115,58 @@ class StageNode(RecordableNode, Node):
     OUTPUTS: tuple = ()        # per-step topics it publishes that a controller node reads (localbus)
     EXTRA: dict = {}           # run parameters of this node besides runtime.RUN_PARAMS
     WATCHED: tuple = ()        # topics besides INPUTS whose publishers are watched (integrity)
+    FOLLOWS_RUN_START = False  # free-running: a reference that runs from /ftx8/run/start
     NAME = ""
+
+    @classmethod
+    def extra_run_params(cls) -> dict:
+        """Run parameters of this node besides ``RUN_PARAMS`` (read by ``declare_run_params``)."""
+        return cls.EXTRA
 
     def __init__(self, name=None, **kw):
         super().__init__(name or self.NAME, **kw)
         self.stop_code = None
-        self.rp = rp = declare_run_params(self, self.EXTRA)
-        self.config_dir = Path(rp["config_dir"]) if rp["config_dir"] else default_config_dir("ftx8_control")
+        self.rp = rp = declare_run_params(self)
+        self.policy = policy_for(rp)   # lock-step: the simulator's step; free: the node's own period
+        self.dt = self.policy.dt
+        self._load_model()
+        self.now_ns = node_clock_ns(self)
+        self._subscribe_inputs()
+        self.state, self.cached, self.t0_ns = None, [], None
+        self.failsafe_count = self.n_steps = 0
+        self.tele_every, self.telemetry = rp["telemetry_every"], False
+        self._flat, self._cdr, self._topic_of = {}, {}, {}
+        watch_inputs(self, (*self.INPUTS, *self.WATCHED))  # a second publisher on an input stops the run, named
+        self.mode = STAGE_MODES[self.policy.mode](self)
+        # the process's first log call costs 9-40 ms (rcutils/rclpy logging set-up): spend it here,
+        # not in the loop (the admittance's first one, at the run start, stalled the chain 35-43 ms)
+        self.get_logger().info(self.mode.describe())
+
+    def _load_model(self):
+        """vehicle.yaml and control.yaml of ``config_dir``; the compiled kernels loaded for dt."""
+        self.config_dir = Path(self.rp["config_dir"]) if self.rp["config_dir"] else default_config_dir("ftx8_control")
         self.cp = load_chain_params(self.config_dir / "vehicle.yaml", self.config_dir / "control.yaml",
-                                    rp["controller"])
-        self.lockstep = rp["mode"] == "lockstep"
-        # lock-step: the simulator's step; free-running: the node's own period (blocks initialised for it)
-        self.dt = rp["dt"] if self.lockstep else 1.0 / rp["rate_hz"]
-        from ..rotor_model import controller_lambda
+                                    self.rp["controller"])
         self.Lam = controller_lambda(self.cp.vehicle, self.cp.rotor_model)   # as chain.chain_init
         warm_core(self.cp, self.Lam, self.dt)
-        self.tele_every = rp["telemetry_every"]
-        log = self.get_logger()
-        self.in_guards = {}
-        self.local_inputs = []
+
+    def _subscribe_inputs(self):
+        """One guard per input (the policy's failsafe timing); in-process when a node of this process
+        publishes it (localbus), else over DDS."""
+        log, reader = self.get_logger(), qos.control_reader(self.policy.lossless)
+        self.in_guards, self.local_inputs = {}, []
         for tp, (mt, decode, size, lo, hi) in self.INPUTS.items():
-            self.in_guards[tp] = timing.InputGuard(tp, size, lo=lo, hi=hi, hold_s=rp["hold_s"],
-                                                   max_age_s=0.0 if self.lockstep else rp["max_age_s"],
-                                                   future_tol_s=rp["future_tol_s"], log=log.warn)
+            self.in_guards[tp] = self.policy.guard(tp, size, lo, hi, log.warn)
             cb = guarded(self, self._on_input(tp, decode))
-            if BUS.delivers(tp):   # published by a node of this process: in-process (localbus)
+            if BUS.delivers(tp):
                 BUS.subscribe(tp, cb)
                 self.local_inputs.append(tp)
             else:
-                BUS.subscribe_dds(self, mt, tp, cb, qos.control_reader(self.lockstep))
-        self.sync = timing.StampSync(tuple(self.INPUTS))
-        self.state = None
-        self.t_last = None
-        self.cached = []
-        self.t0_ns = None
-        self.failsafe_count = 0
-        self.n_steps = 0
-        self.running = False
-        self.gate_t0 = None  # wall time of the first input while outputs wait for expected subscribers
-        self.gate_open = not (self.lockstep and self.recorded)
-        self._flat, self._cdr, self._topic_of = {}, {}, {}
-        self.n_sub, self.dt_meas = 1, self.dt
-        # the node's clock in ns. Without use_sim_time, ROS time is the system clock: read it
-        # directly (rclpy's Clock.now() builds a Time object, ~9 us, and was called on every input)
-        self.now_ns = (time.time_ns if not self.get_parameter("use_sim_time").value
-                       else lambda: self.get_clock().now().nanoseconds)
-        watch_inputs(self, (*self.INPUTS, *self.WATCHED))  # a second publisher on an input stops the run, named
-        if not self.lockstep:
-            from rclpy.clock import Clock, ClockType
-            wall = Clock(clock_type=ClockType.STEADY_TIME)
-            self.stats = timing.LoopStats(self.dt)
-            self.max_age_ns, self.late = int(rp["max_age_s"] * 1e9), 0
-            self.clock = timing.StepClock(self.dt, max(1, int(rp["max_age_s"] / self.dt)))
-            self.fallback = False
-            self.create_timer(WATCHDOG_S, then_flush(guarded(self, self._watchdog)), clock=wall)
-            self.fallback_timer = self.create_timer(self.dt, then_flush(guarded(self, self._on_fallback)),
-                                                    clock=wall)
-            self.fallback_timer.cancel()
-            # the end of the run, as the simulator announces it (done = 1): this node's figures end
-            # there; its inputs then stop and it falls into its failsafe, which is after the run and
-            # not counted in it (a bridge sends no end: a flight's figures run to the node's exit)
-            self.final = None
-            self.create_subscription(Float64MultiArray, topics.SIM_STATUS, guarded(self, self._on_sim_status),
-                                     qos.TELEMETRY)
-            self.kernels0 = None   # jit.loaded_overloads() when the node started stepping
-        # the process's first log call costs 9-40 ms (rcutils/rclpy logging set-up): spend it here,
-        # not in the loop (the admittance's first one, at the run start, stalled the chain 35-43 ms)
-        log.info(f"{rp['mode']}" + ("" if self.lockstep else f", {1.0 / self.dt:.0f} Hz, stepping on {self.TRIGGER}"))
+                BUS.subscribe_dds(self, mt, tp, cb, reader)
 
     def _on_input(self, topic, decode):
-        """Raw callback of one input. Lock-step: a stamp older than the last computed step is
-        rejected as stale; the stamp of the last computed step is a resend (republish the cached
-        outputs; invalid content is rejected and logged); a newer stamp is collected and offered to
-        the guard when the step runs. Free-running: offered at once, stamps more than max_age_s
-        in the future rejected."""
+        """Raw callback of one input: decoded (undecodable: rejected, its stamp still offered to the
+        mode), then the mode's (``on_sample``)."""
         guard = self.in_guards[topic]
 
         def cb(data):
@@ -204,189 +180,45 @@ class StageNode(RecordableNode, Node):
                     return  # not even a stamp: nothing to synchronise on
             if self.t0_ns is None:
                 self.t0_ns = t_ns
-            if not self.lockstep:
-                if vals is None:
-                    return
-                now = self.now_ns()
-                if guard.offer(t_ns, vals, now_ns=now) and topic == self.TRIGGER:
-                    if now - t_ns > self.max_age_ns:
-                        # older than max_age_s on arrival: the value is kept (the newest good one),
-                        # but a step on it would be a step on a missing input; skipping also drains
-                        # a backlog queued during a stall at once instead of stepping through it
-                        self.late += 1
-                        return
-                    self._on_trigger(t_ns)
-                return
-            if not self.gate_open and not self._open_gate():
-                return  # dropped: the simulator resends step 0 until the chain answers
-            t_last = self.t_last
-            if t_last is not None and t_ns <= t_last:
-                if t_ns < t_last:
-                    guard.reject(f"stale stamp {t_ns * 1e-9:.6f} s older than the step computed last "
-                                 f"({t_last * 1e-9:.6f} s)")
-                elif vals is not None:
-                    reason = guard.check(vals)
-                    if reason:
-                        guard.reject(reason)
-                    else:
-                        self._republish()  # a resend of a step already computed
-                return
-            if t_ns != timing.next_step_ns(t_last, self.dt):  # stamp rules: steps come in order
-                guard.reject(f"stamp {t_ns * 1e-9:.6f} s ahead of the current step "
-                             f"{timing.next_step_ns(t_last, self.dt) * 1e-9:.6f} s (lock-step)")
-                return
-            self.sync.put(topic, t_ns, vals)
-            ready = self.sync.pop_ready()
-            if ready is not None:
-                t_run, slot = ready
-                for tp, v in slot.items():
-                    if v is not None:
-                        self.in_guards[tp].offer(t_run, v)
-                self._run(t_run)
+            self.mode.on_sample(topic, guard, t_ns, vals)
         return cb
 
-    def _open_gate(self) -> bool:
-        """Lock-step with ``extra_subscribers`` (a recorder): the first step waits, at most
-        MATCH_WAIT_S, until every output has matched its expected subscribers, or the recorder
-        would miss this node's first steps (DDS delivers only to matched readers)."""
-        import time
-        now = time.monotonic()
-        if self.gate_t0 is None:
-            self.gate_t0 = now
-        short = unmatched_outputs(self, self.rp["extra_subscribers"])
-        if short and now - self.gate_t0 < MATCH_WAIT_S:
-            return False
-        if short:
-            self.get_logger().warn(f"starting after {MATCH_WAIT_S} s with {short} short of subscribers: "
-                                   "a recorder may miss their first steps")
-        self.gate_open = True
-        return True
-
-    def _ready(self) -> bool:
-        """Free-running: a node starts once every input has delivered a good sample (until then
-        the simulator or bridge holds its initial rotor speeds)."""
-        if not self.running:
-            if self.t0_ns is None or any(g.t_good_ns is None for g in self.in_guards.values()):
-                return False
-            self.running = True
-            self.kernels0 = loaded_overloads()
-        return True
-
-    def _on_sim_status(self, msg):
-        """``/ftx8/sim/status`` [t, k, rtf, done]: at done, freeze this node's run figures."""
-        d = msg.data
-        if self.final is None and self.running and len(d) >= 4 and d[3] >= 1.0:
-            self.final = (self.run_stats(), self.loop_summary())
-            self._print_loop()   # now, while the process runs: its exit under load may be cut short
-            self.get_logger().info("run over (the simulator is done): figures frozen; what follows is "
-                                   "not part of the run")
-
-    def kernels_loaded_midrun(self) -> list:
-        """Compiled kernels this process loaded or compiled after this node started stepping (each
-        such load stalls the loop for 0.1-0.2 s; ``warm_core`` exists to make this empty)."""
-        if self.kernels0 is None:
-            return []
-        now = loaded_overloads()   # the controllers' kernels (the simulator of a single-process
-        # graph loads its metric kernels at the end of the run: not this node's)
-        return sorted(k for k, v in now.items() if k.startswith("ftx8_control.") and v > self.kernels0.get(k, 0))
-
-    def _on_trigger(self, t_ns):
-        """Free-running: a good trigger sample stamped t_ns arrived: step (unless decimated)."""
-        if self.fallback:
-            self.fallback = False
-            self.fallback_timer.cancel()
-            self.get_logger().info(f"{self.TRIGGER} back: stepping on it again")
-        if self._ready():
-            self._free_step(t_ns)
-
-    def _free_step(self, t_ns):
-        n, dt_meas = self.clock.advance(t_ns)
-        if n == 0:
-            return
-        t0 = _perf()
-        self.n_sub, self.dt_meas = n, dt_meas
-        self._run(t_ns)
-        self.stats.add(t0, _perf(), (self.now_ns() - t_ns) * 1e-9)
-
-    def _watchdog(self):
-        """Free-running, every WATCHDOG_S of wall time: when the trigger input is in failsafe (its
-        upstream node silent for max_age_s + hold_s), step on a fallback timer at rate_hz."""
-        if not self.running or self.fallback:
-            return
-        g = self.in_guards[self.TRIGGER]
-        if g.status(self.now_ns()) == timing.FAILSAFE:
-            self.fallback = True
-            if self.final is not None:   # the run is over: the simulator stopped publishing
-                self.fallback_timer.reset()
-                return
-            self.get_logger().error(f"failsafe: no good {self.TRIGGER} for {g.max_age_s + g.hold_s:.3f} s; "
-                                    f"stepping on the clock at {1.0 / self.dt:.0f} Hz")
-            self.fallback_timer.reset()
-
-    def _on_fallback(self):
-        if self.fallback:
-            self._free_step(self.now_ns())
-
-    def _run(self, t_ns):
-        vals, status = {}, {}
-        failed = []
+    def run(self, t_ns):
+        """One node step stamped ``t_ns``: inputs judged at the stamp, then the block (``step``)."""
+        vals, status, failed = {}, {}, []
         for tp, g in self.in_guards.items():
             vals[tp], status[tp] = g.get(t_ns)
             if status[tp] == timing.FAILSAFE:
                 failed.append(tp)
         if failed:
             self.failsafe_count += 1
-            if getattr(self, "final", None) is None:
+            if not self.mode.over:
                 self.get_logger().error(f"failsafe: {failed}", throttle_duration_sec=1.0)
-        if self.lockstep:
-            k = timing.step_index(t_ns, self.dt)
-            t = k * self.dt
-        else:
-            t = self.clock.t  # internal time of this step (whole periods since the first)
+        k, t = self.mode.step_time(t_ns)
         self.cached = []
-        # lock-step: telemetry on the steps k that are multiples (the same steps in every node)
-        self.telemetry = (k if self.lockstep else self.n_steps) % self.tele_every == 0
+        self.telemetry = self.policy.telemetry_index(k, self.n_steps) % self.tele_every == 0
         self.n_steps += 1
         self.step(t_ns, t, vals, status)
-        self.t_last = t_ns
 
     def substeps(self, t):
-        """Times of the block steps of this node step: lock-step one (t); free-running the n whole
-        periods the StepClock counted, ending at t (a block with a fixed-dt discretisation steps n
-        times with dt, inputs held; see the module doc)."""
-        n = self.n_sub
-        return (t,) if n == 1 else tuple(t - (n - 1 - i) * self.dt for i in range(n))
+        return self.mode.substeps(t)
 
     @property
     def dt_euler(self) -> float:
-        """dt for a block whose dt only scales Euler steps / first-order filters: lock-step the
-        step, free-running the measured, bounded time since the last step."""
-        return self.dt if self.lockstep else self.dt_meas
+        """dt for a block whose dt only scales Euler steps / first-order filters (the mode's)."""
+        return self.mode.dt_euler
 
-    def loop_summary(self) -> dict:
-        """Free-running figures of this node (the ``LOOP`` line at exit), up to the run's end when the
-        simulator announced it."""
-        if getattr(self, "final", None) is not None:
-            return self.final[1]
-        out = dict(node=self.get_name(), rate_hz=1.0 / self.dt, steps=self.n_steps, **self.stats.summary(),
-                   slips=self.clock.slips, dropped_s=self.clock.dropped_ns * 1e-9,
-                   decimated=self.clock.decimated, late=self.late, failsafe_steps=self.failsafe_count)
-        out["rejected"] = {tp: g.rejected for tp, g in self.in_guards.items()}
-        out["kernels_loaded"] = self.kernels_loaded_midrun()
-        out["in_process"] = list(self.local_inputs)   # inputs delivered in-process (localbus)
-        return out
+    def run_stats(self) -> dict:
+        """Rejected samples per input topic, the time spent with an input in failsafe, steps (and the
+        mode's figures)."""
+        return self.mode.run_stats(dict(rejected={tp: g.rejected for tp, g in self.in_guards.items()},
+                                        failsafe_s=self.failsafe_count * self.dt, steps=self.n_steps))
 
-    def _print_loop(self):
-        """The node's ``LOOP`` line (free-running; once): when the simulator announces the end, or at
-        exit when it never did."""
-        if (not self.lockstep and getattr(self, "stats", None) is not None and self.n_steps
-                and not getattr(self, "_loop_printed", False)):
-            import json
-            self._loop_printed = True
-            print("LOOP " + json.dumps(self.loop_summary()), flush=True)
+    def loop_summary(self):
+        return self.mode.loop_summary()
 
     def destroy_node(self):
-        self._print_loop()
+        self.mode.close()
         return super().destroy_node()
 
     def publish(self, pub, data: bytes):
@@ -394,7 +226,7 @@ class StageNode(RecordableNode, Node):
         BUS.post(self._canonical(pub), data)
         self.cached.append((pub, data))
 
-    def _republish(self):
+    def republish(self):
         for pub, data in self.cached:
             pub.publish(data)
             BUS.post(self._canonical(pub), data)
@@ -415,18 +247,6 @@ class StageNode(RecordableNode, Node):
         else:
             values = fl(out)
         self.publish(pub, self._cdr[pub]((t, float(self.failsafe_count), *values.tolist())))
-
-    def run_stats(self) -> dict:
-        """Rejected samples per input topic and the time spent with an input in failsafe (free-running:
-        up to the run's end when the simulator announced it)."""
-        if getattr(self, "final", None) is not None:
-            return self.final[0]
-        step = self.dt if self.lockstep else 1.0 / self.rp["rate_hz"]
-        out = dict(rejected={tp: g.rejected for tp, g in self.in_guards.items()},
-                   failsafe_s=self.failsafe_count * step, steps=self.n_steps)
-        if not self.lockstep:  # free-running: gaps beyond max_age_s whose time was dropped (StepClock)
-            out["slips"] = self.clock.slips
-        return out
 
     def step(self, t_ns, t, vals, status):  # pragma: no cover - abstract
         raise NotImplementedError
@@ -473,7 +293,7 @@ class AdmittanceNode(StageNode):
 
     The reference's time is the run's: lock-step t_k; free-running the trigger's stamp less the run
     start (``/ftx8/run/start``, latched, from the simulator or bridge: the chain's first answer),
-    ``timing.run_times``. Until the run start is known the reference waits at r_q(0), at rest, so a
+    ``timing.run_times``, ``stage_modes.RunStart``. Until the run start is known the reference waits at r_q(0), at rest, so a
     stage downstream that comes up late cannot find its setpoint already on its way (a per-node run
     whose position node matched its setpoint 3 s late flew F_max 9.6 N against 0.21 N: its MRAC
     met a setpoint step of about 0.5 m per axis). ``start_lag_s`` in the run record: how long after
@@ -484,6 +304,7 @@ class AdmittanceNode(StageNode):
     TRIGGER = topics.WRENCH_ESTIMATE
     OUTPUTS = (topics.SETPOINT_POSE,)
     WATCHED = (topics.RUN_START,)
+    FOLLOWS_RUN_START = True
     EXTRA = {"reference_file": ("", "file of the reference r_q(t) (section reference, "
                                     "ftx8_control.reference.ReferenceParams); empty = config_dir/reference.yaml",
                                 None)}
@@ -504,39 +325,12 @@ class AdmittanceNode(StageNode):
                          sa=mk(AccelStamped, topics.SETPOINT_ACCEL, qos.CONTROL),
                          state=mk(Float64MultiArray, topics.ADMITTANCE_STATE, qos.TELEMETRY))
         self._m = {}
-        self.run_start_ns = None       # free-running: the run's t = 0 (ns), from /ftx8/run/start
-        self.start_lag_ns = None       # stamp of the first step taken with it known, less it
-        self.start_rejected = 0
-        if not self.lockstep:
-            self.create_subscription(Header, topics.RUN_START, guarded(self, self._on_run_start), qos.LATCHED)
 
-    def _on_run_start(self, msg):
-        """The run's t = 0. A stamp ahead of this node's clock (beyond ``future_tol_s``), or a second,
-        different run start, is rejected (counted in ``rejected``: the run is not clean)."""
-        t_ns, by = cv.run_start_of(msg)
-        log = self.get_logger()
-        if self.run_start_ns is not None:
-            if t_ns != self.run_start_ns:
-                self.start_rejected += 1
-                log.error(f"a second run start {t_ns * 1e-9:.6f} s from {by!r} ignored: this run "
-                          f"started at {self.run_start_ns * 1e-9:.6f} s")
-            return
-        ahead = (t_ns - self.now_ns()) * 1e-9
-        if ahead > self.rp["future_tol_s"]:
-            self.start_rejected += 1
-            log.error(f"run start from {by!r} rejected: stamped {ahead:.3f} s ahead of this node's clock")
-            return
-        self.run_start_ns = t_ns
-        log.info(f"run start from {by!r} at {t_ns * 1e-9:.6f} s: the reference runs from it")
-
-    def run_stats(self) -> dict:
-        out = super().run_stats()
-        if self.lockstep:
-            return out
-        out = dict(out, rejected=dict(out["rejected"], **{topics.RUN_START: self.start_rejected}),
-                   start_lag_s=None if self.start_lag_ns is None else self.start_lag_ns * 1e-9,
-                   start_lag_limit_s=self.rp["max_age_s"] + self.rp["hold_s"])
-        return out
+    @property
+    def run_start_ns(self):
+        """Free-running: the run's t = 0 (ns) once ``/ftx8/run/start`` arrived, else None."""
+        rs = getattr(self.mode, "run_start", None)
+        return None if rs is None else rs.t_ns
 
     def _obj(self, key, writer, *args):
         """Telemetry as message objects (refilled in place); published every telemetry_every steps."""
@@ -552,12 +346,7 @@ class AdmittanceNode(StageNode):
             self.state = (adm_mod.aa_init(self.cp.aa, self.cp.fa, r0, rd0, self.dt) if self.aa
                           else adm_mod.fa_init(self.cp.fa, self.dt))
         step, par = (adm_mod.aa_step, self.cp.aa) if self.aa else (adm_mod.fa_step, self.cp.fa)
-        if self.lockstep:
-            times = self.substeps(t)
-        else:   # the run's time (class doc); the block still steps whole periods of its dt
-            times = timing.run_times(t_ns, self.run_start_ns, self.n_sub, self.dt)
-            if self.start_lag_ns is None and self.run_start_ns is not None:
-                self.start_lag_ns = max(0, t_ns - self.run_start_ns)
+        times = self.mode.run_times(t_ns, t)   # the run's time (class doc), whole periods of its dt
         for ti in times:  # ZOH discretised for dt at init: whole periods (module doc)
             r, r_dot, r_ddot = reference_arrays(ti, self.ref)
             inp = adm_mod.AdmittanceInputs(r, r_dot, r_ddot, w_hat)
@@ -617,7 +406,6 @@ class AttitudeNode(StageNode):
                        topics.SETPOINT_POSE: (PoseStamped, cdr.pose4_from_cdr, 4, -P_MAX, P_MAX),
                        topics.ODOM: (Odometry, cdr.odom_from_cdr, 13, ODOM_LO, ODOM_HI)}
         super().__init__(**kw)
-        from ..vehicle import hover_rotor_speeds
         declare_readonly(self, "attitude", self.cp.attitude)
         declare_readonly(self, "rotor_model", self.cp.rotor_model)
         self.w_hover = hover_rotor_speeds(self.cp.vehicle, self.Lam)

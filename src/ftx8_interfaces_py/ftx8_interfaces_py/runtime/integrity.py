@@ -28,7 +28,7 @@ NAME_GRACE_S = 2.0
 #: the node expected to publish each control input (None: the plant side, simulator or any bridge)
 EXPECTED_PUBLISHER = {topics.ODOM: None, topics.ROTOR_SPEED: None, topics.RUN_START: None,
                       **{tp: node for tp, node in topics.LOCKSTEP_CHAIN}}
-_GRAPH_NAMES = (topics.NODE_SIM, topics.NODE_BRIDGE, *topics.CONTROL_NODES)
+_GRAPH_NAMES = (topics.NODE_SIM, topics.NODE_STANDIN_BRIDGE, topics.NODE_BRIDGE, *topics.CONTROL_NODES)
 
 
 def _full(ns: str, name: str) -> str:

@@ -3,6 +3,7 @@
 """
 from __future__ import annotations
 
+import time
 import traceback
 
 from rclpy.clock import Clock, ClockType
@@ -146,6 +147,20 @@ def watch_inputs(node, inputs) -> None:
         if problem:
             raise GraphStop(EXIT_INTEGRITY, f"integrity: {problem}; stopping")
     node.create_timer(WATCH_PERIOD_S, guarded(node, tick), clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+
+def wall_clock() -> Clock:
+    """The steady clock a node's watchdog timers run on (wall time, whatever use_sim_time says)."""
+    return Clock(clock_type=ClockType.STEADY_TIME)
+
+
+def node_clock_ns(node):
+    """The node's clock in ns, as a function. Without use_sim_time ROS time is the system clock: read
+    it directly (rclpy's ``Clock.now()`` builds a Time object, ~9 us; 49,854 calls cost 0.87 s in a
+    20-s free run of the simulator)."""
+    if not node.get_parameter("use_sim_time").value:
+        return time.time_ns
+    return lambda: node.get_clock().now().nanoseconds
 
 
 def guarded(node, fn):

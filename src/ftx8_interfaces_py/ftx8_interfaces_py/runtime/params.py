@@ -80,12 +80,18 @@ def _descriptor(name, description, read_only=False, rng=None, ptype=None):
 def declare_run_params(node, extra: dict | None = None) -> dict:
     """Declare RUN_PARAMS (+ ``extra``) with descriptors and ranges; return validated values.
 
+    ``extra`` defaults to the node's own run parameters, ``node.extra_run_params()`` (a classmethod a
+    node class defines, and a subclass extends: name -> (default, description, (lo, hi) or choices)).
+
     Raises ConfigError naming the node, parameter, value and bound. Later changes are refused by a
     set-parameters callback (these parameters fix a run).
     """
     raw_sim_clock(node)
+    if extra is None:
+        hook = getattr(node, "extra_run_params", None)
+        extra = hook() if hook is not None else {}
     spec = dict(RUN_PARAMS)
-    spec.update(extra or {})
+    spec.update(extra)
     values = {}
     for name, (default, desc, rng) in spec.items():
         choices = rng if isinstance(rng, tuple) and rng and isinstance(rng[0], str) else None
@@ -197,12 +203,12 @@ def _flat_params(d, prefix=""):
 
 #: run parameters that only some nodes of the graph declare (besides RUN_PARAMS, which all do):
 #: a graph-wide ``/**`` entry may hold them, and a node that does not declare one leaves it to the
-#: node that does. Kept equal to the nodes' own lists (SIM_EXTRA, BRIDGE_EXTRA, the stages' EXTRA)
-#: by test_strict_params.py; this layer cannot import them.
+#: node that does. Kept equal to the nodes' own lists (their ``extra_run_params()``: the simulator, the
+#: stand-in bridge, the stages) by test_unknown_params.py; this layer cannot import them.
 GRAPH_RUN_PARAMS = {
     "ftx8_sim": ("alpha", "clock_every", "command_grace_s", "log_npz", "metrics_json", "probe_s", "progress_s", "recorder_max_lag",
                  "recorder_timeout_s", "scenario", "startup_timeout_s", "step_timeout_s", "t_end"),
-    "ftx8_bridge": ("fault", "latency_steps", "noise_omega", "noise_p", "noise_v", "noise_w", "seed"),
+    "ftx8_standin_bridge": ("fault", "latency_steps", "noise_omega", "noise_p", "noise_v", "noise_w", "seed"),
     "admittance": ("reference_file",),
 }
 

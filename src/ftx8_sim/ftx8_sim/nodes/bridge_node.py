@@ -1,4 +1,4 @@
-"""Stand-in hardware bridge ``ftx8_bridge``: fulfils the simulator's contract with latency and noise.
+"""Stand-in hardware bridge ``ftx8_standin_bridge``: fulfils the simulator's contract with latency and noise.
 
 It proves the hardware-bridge boundary (docs/hardware_bridge.md): the same topics, types, frames,
 QoS and lock-step timing as ``ftx8_sim``, but the measurement it publishes at t_k is the plant state
@@ -14,10 +14,14 @@ import dataclasses
 import sys
 
 import numpy as np
+from rclpy.serialization import serialize_message
 
+from ftx8_interfaces_py import conversions as cv
 from ftx8_interfaces_py import topics
+from ftx8_interfaces_py.config import ConfigError, with_overrides
 from ftx8_interfaces_py.runtime.executor import run_nodes
-from ftx8_sim.nodes import sim_node
+from ftx8_interfaces_py.runtime.steppolicy import FreePolicy
+from ftx8_sim.nodes.sim_node import SimNode
 
 FAULTS = ("none", "latency", "nan", "drop", "frame")
 FAULT_LATENCY_S = 0.015   # s: above the contract's 5 ms median age, below the controllers' 20 ms max_age_s
@@ -37,18 +41,16 @@ BRIDGE_EXTRA = {
 }
 
 
-class BridgeNode(sim_node.SimNode):
-    def __init__(self, name: str = topics.NODE_BRIDGE, **kw):
-        saved = dict(sim_node.SIM_EXTRA)
-        sim_node.SIM_EXTRA.update(BRIDGE_EXTRA)
-        try:
-            super().__init__(name, **kw)
-        finally:
-            sim_node.SIM_EXTRA.clear()
-            sim_node.SIM_EXTRA.update(saved)
+class BridgeNode(SimNode):
+    @classmethod
+    def extra_run_params(cls) -> dict:
+        """The simulator's run parameters and the bridge's (``BRIDGE_EXTRA``)."""
+        return {**super().extra_run_params(), **BRIDGE_EXTRA}
+
+    def __init__(self, name: str = topics.NODE_STANDIN_BRIDGE, **kw):
+        super().__init__(name, **kw)
         self.fault = self.rp["fault"]
-        if self.fault != "none" and self.lockstep:
-            from ftx8_interfaces_py.config import ConfigError
+        if self.fault != "none" and self.policy.mode != FreePolicy.mode:
             raise ConfigError(f"node {self.get_name()}: fault = {self.fault!r} needs mode free "
                               "(a lock-step bridge publishes on the simulator's steps)")
         self.n_meas = 0
@@ -57,17 +59,17 @@ class BridgeNode(sim_node.SimNode):
                                f"p {self.rp['noise_p']} m, v {self.rp['noise_v']} m/s, fault {self.fault}")
 
     # -- injected faults (free-running only; run parameter fault) ------------------------------------
-    def _publish_step(self):
+    def publish_step(self):
         self.n_meas += 1
         if self.fault == "drop" and self.n_meas % FAULT_DROP_KEEP:
-            pubs = self.pub_odom, self.pub_w
-            self.pub_odom = self.pub_w = _Mute()
+            pubs = self.pubs.odom, self.pubs.w
+            self.pubs.odom = self.pubs.w = _Mute()
             try:
-                super()._publish_step()
+                super().publish_step()
             finally:
-                self.pub_odom, self.pub_w = pubs
+                self.pubs.odom, self.pubs.w = pubs
             return
-        super()._publish_step()
+        super().publish_step()
 
     def odom_bytes(self, t_ns, x) -> bytes:
         if self.fault == "latency":
@@ -76,8 +78,6 @@ class BridgeNode(sim_node.SimNode):
         if self.fault == "nan" and self.n_meas % FAULT_NAN_EVERY == 0:
             v[0] = float("nan")
         if self.fault == "frame":
-            from rclpy.serialization import serialize_message
-            from ftx8_interfaces_py import conversions as cv
             self.m_fault = cv.odom_msg(t_ns, x.p_n, x.q, v, x.omega_b, self.m_fault)
             self.m_fault.header.frame_id, self.m_fault.child_frame_id = "map", "base_link"
             return serialize_message(self.m_fault)
@@ -90,9 +90,8 @@ class BridgeNode(sim_node.SimNode):
 
     def make_sensor_params(self):
         """The sensor model on, with the bridge's run parameters (no bias, no attitude noise)."""
-        from ftx8_interfaces_py.config import with_overrides
         rp = self.rp
-        return with_overrides(super().make_sensor_params(), where=f"{topics.NODE_BRIDGE} run parameters",
+        return with_overrides(super().make_sensor_params(), where=f"{topics.NODE_STANDIN_BRIDGE} run parameters",
                               enabled=True, seed=rp["seed"], latency_steps=rp["latency_steps"],
                               noise_p=rp["noise_p"], noise_v=rp["noise_v"], noise_omega=rp["noise_omega"],
                               noise_w=rp["noise_w"])

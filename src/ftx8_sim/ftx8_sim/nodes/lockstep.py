@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from geometry_msgs.msg import AccelStamped, WrenchStamped
 
 from ftx8_interfaces_py import cdr, qos, topics
 from ftx8_interfaces_py.runtime.exits import EXIT_TIMEOUT, GraphStop
@@ -79,7 +80,6 @@ class LockstepConductor:
     def _start_monitors(self):
         if self.monitors is not None:
             return
-        from geometry_msgs.msg import AccelStamped, WrenchStamped
         node = self.node
         self.monitors = [
             node.create_subscription(WrenchStamped, topics.WRENCH_ESTIMATE,

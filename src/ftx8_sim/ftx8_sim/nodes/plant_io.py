@@ -20,6 +20,8 @@ import time
 import numpy as np
 
 from ftx8_control.bridge import VehicleIO, VehicleSample
+from ftx8_sim import plant
+from ftx8_sim.batch import setup
 
 __all__ = ["PlantIO", "MAX_CATCHUP"]
 
@@ -28,8 +30,6 @@ MAX_CATCHUP = 50
 
 class PlantIO(VehicleIO):
     def __init__(self, vehicle=None, node=None, scenario: str | None = None):
-        from ftx8_sim import plant
-        from ftx8_sim.batch import setup
         self.plant = plant
         self.sc, self.pp, _ = setup(scenario or os.environ.get("FTX8_PLANT_IO_SCENARIO", "yb"), "aa")
         self.dt = self.sc.dt
