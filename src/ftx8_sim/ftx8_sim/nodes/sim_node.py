@@ -47,17 +47,15 @@ from ftx8_interfaces_py import qos, topics
 from ftx8_interfaces_py.config import ConfigError
 from ftx8_interfaces_py.runtime import timing
 from ftx8_interfaces_py.runtime.executor import run_nodes
-from ftx8_interfaces_py.runtime.exits import EXIT_INTEGRITY, EXIT_OK, EXIT_TIMEOUT, GraphStop
-from ftx8_interfaces_py.runtime.integrity import EXPECTED_PUBLISHER, PublisherWatch, graph_nodes
+from ftx8_interfaces_py.runtime.exits import EXIT_OK
 from ftx8_interfaces_py.runtime.localbus import BUS, then_flush
-from ftx8_interfaces_py.runtime.node import (MATCH_WAIT_S, RecordableNode, guarded, node_clock_ns, unmatched_outputs,
-                                             wall_clock, watch_inputs)
+from ftx8_interfaces_py.runtime.node import RecordableNode, guarded, node_clock_ns, wall_clock, watch_inputs
 from ftx8_interfaces_py.runtime.params import declare_readonly, declare_run_params
 from ftx8_interfaces_py.runtime.steppolicy import policy_for
 from ftx8_sim import plant, sensor
 from ftx8_sim.batch import setup
 from ftx8_sim.nodes.run_record import RunRecord
-from ftx8_sim.nodes.sim_io import Inbox, SimPublishers
+from ftx8_sim.nodes.sim_io import GraphStart, Inbox, SensorSamples, SimPublishers
 from ftx8_sim.nodes.sim_modes import SIM_MODES
 
 __all__ = ["SimNode", "SIM_EXTRA", "main"]
@@ -124,7 +122,7 @@ class SimNode(RecordableNode, Node):
         self._subscribe_answers()
         self.record = RunRecord(self.pp.arm, self.dt, log_npz=rp["log_npz"], metrics_json=rp["metrics_json"])
         self.latency = timing.RateMeter()
-        self.started, self.t_boot, self.t_ready, self.t_pub, self.t_wall_start = False, time.monotonic(), None, None, None
+        self.start_gate, self.started, self.t_pub, self.t_wall_start = GraphStart(self), False, None, None
         # the run's t = 0 on the node's clock (ns): lock-step stamp 0; free-running when the chain
         # first answers (sim_modes.FreeSim); until then the plant waits at t = 0
         self.run_start_ns = None
@@ -156,11 +154,9 @@ class SimNode(RecordableNode, Node):
         self.x = plant.initial_state(self.pp, p_n0=self.sc.p_start, psi0=self.sc.psi0)
         plant.step(self.x, self.x.w, self.pp, self.dt)  # discarded: loads the compiled plant
         plant.outputs(self.x, self.pp)
-        self.sensor_params = self.make_sensor_params()
-        declare_readonly(self, "sensor", self.sensor_params)
-        sensor.sensor_step(sensor.sensor_init(self.sensor_params), self.x, self.sensor_params)  # discarded: loads it
-        self.sensor_state = sensor.sensor_init(self.sensor_params)
-        self.y, self.y_k, self.k, self.t_ns = None, -1, 0, None
+        self.sensor = SensorSamples(self.make_sensor_params(), self.x)
+        declare_readonly(self, "sensor", self.sensor.params)
+        self.k, self.t_ns = 0, None
         self.meas_bytes, self.q_sp_last, self.n_pub, self.truth_k = (), np.full(4, np.nan), 0, None
         vp = self.pp.vehicle if hasattr(self.pp, "vehicle") else None
         self.guard = self.policy.guard(topics.ROTOR_CMD, 8, 0.0, 2.0 * (vp.w_max if vp is not None else 1e4),
@@ -201,10 +197,8 @@ class SimNode(RecordableNode, Node):
             self.x = x = dataclasses.replace(x, t=t)
         self.t_ns = t_ns = self.policy.stamp(self.k, self.now_ns)
         self.mode.before_measurement(t_ns)
-        if self.y_k != self.k:  # one sensor sample per step (a resend of step 0 must not draw again)
-            self.sensor_state, self.y = sensor.sensor_step(self.sensor_state, x, self.sensor_params)
-            self.y_k = self.k
-        self.meas_bytes = (self.odom_bytes(t_ns, self.y), self.rotor_bytes(t_ns, self.y))
+        y = self.sensor.sample(self.k, x)
+        self.meas_bytes = (self.odom_bytes(t_ns, y), self.rotor_bytes(t_ns, y))
         self.resend()
         self.t_pub = time.monotonic()
         self.truth(x, t, t_ns)
@@ -298,49 +292,14 @@ class SimNode(RecordableNode, Node):
         self.mode.on_command(t_ns, w)
 
     # -- start-up ----------------------------------------------------------------------------------
-    def _graph_ready(self) -> str:
-        """'' when every controller topic has its publisher and subscribers, else what is missing.
-
-        Counts only this run's graph: a node name that appears twice in the namespace, or a second
-        publisher on a control topic, is another graph or a stray node (integrity stop, exit 5)."""
-        names = graph_nodes(self, self.get_namespace())
-        dup = sorted({n for n in names if names.count(n) > 1})
-        if dup:
-            raise GraphStop(EXIT_INTEGRITY, f"integrity: another ftx8 graph shares this domain and namespace "
-                                            f"(nodes {dup} appear twice); not starting")
-        if getattr(self, "_start_watch", None) is None:
-            self._start_watch = PublisherWatch(self, EXPECTED_PUBLISHER, period_s=0.0)
-        problem = self._start_watch.check()
-        if problem:
-            raise GraphStop(EXIT_INTEGRITY, f"integrity: {problem}; not starting")
-        extra = self.rp["extra_subscribers"]
-        for tp, subs in topics.graph_subscribers(self.rp["layout"]).items():
-            pubs = 0 if tp in (topics.ODOM, topics.ROTOR_SPEED) else 1
-            subs += extra
-            if self.count_subscribers(topics.relative(tp)) < subs:
-                return f"{tp} has {self.count_subscribers(topics.relative(tp))} of {subs} subscribers"
-            if self.count_publishers(topics.relative(tp)) < pubs:
-                return f"{tp} has no publisher"
-        return ""
-
     def _watchdog(self):
-        """Every 20 ms of wall time: before the start, wait for the graph (then start the run); after
-        it, the mode's watchdog."""
+        """Every 20 ms of wall time: before the start, wait for the graph (``sim_io.GraphStart``),
+        then start the run; after it, the mode's watchdog."""
         now = time.monotonic()
         if self.started:
             self.mode.watchdog(now)
             return
-        missing = self._graph_ready()
-        if missing:
-            if now - self.t_boot > self.rp["startup_timeout_s"]:
-                raise GraphStop(EXIT_TIMEOUT, f"start-up timeout after {self.rp['startup_timeout_s']} s: {missing}")
-            return
-        # a subscriber discovered but not yet matched (e.g. a recorder started before the graph)
-        # would miss the first steps: wait up to MATCH_WAIT_S for every one to match
-        unmatched = unmatched_outputs(self, self.rp["extra_subscribers"])
-        if self.t_ready is None:
-            self.t_ready = now
-        if unmatched and now - self.t_ready < MATCH_WAIT_S:
+        if not self.start_gate.ready(now):
             return
         self.started = True
         self.t_wall_start = t0 = time.monotonic()
