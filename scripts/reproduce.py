@@ -16,6 +16,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from ftx8_sim.progress import RunProgress
+
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -24,7 +26,6 @@ def main(argv=None) -> int:
     ap.add_argument("--t-end", type=float, help="override the scenario duration (s), for quick checks")
     args = ap.parse_args(argv)
     from ftx8_sim.reproduction import reproduce, run_line
-    from _progress import RunProgress
     with RunProgress(run_line, "reproduction") as bar:
         return reproduce(args.out, jobs=args.jobs, t_end=args.t_end, progress=bar)
 

@@ -23,6 +23,8 @@ import sys
 import time
 from pathlib import Path
 
+from ftx8_sim.progress import RunProgress
+
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
@@ -80,7 +82,6 @@ def main(argv=None) -> int:
         return (f"{tag}: MAE_a {r['MAE_a']:.3e} m  F_max {r['F_max']:.3f} N  F_MA {r['F_MA']:.3f} N  "
                 f"xi_max {r['xi_max']:.3e} m  ({r['wall_s']:.1f} s wall)")
 
-    from _progress import RunProgress
     try:
         with RunProgress(line, "sweep") as progress:
             records = run_sweep(spec, progress=progress)

@@ -131,8 +131,7 @@ def test_bench_graph_free_mode_alternates_schedulers_and_counts_clean_runs(tmp_p
     import sys
     from pathlib import Path
     root = Path(__file__).resolve().parents[2]
-    sys.path.insert(0, str(root / "scripts"))
-    from launch import rt_problem
+    from ftx8_sim.launcher.args import rt_problem
     env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     out = tmp_path / "b.json"
     ab = [] if rt_problem(5) else ["--ab-rt", "5"]

@@ -118,9 +118,7 @@ def test_rt_priority_puts_only_each_process_executor_thread_under_sched_fifo(tmp
     """--rt-priority P: in every node process exactly one thread, the one spinning the executor, is
     SCHED_FIFO at P (the record's ``sched``, read from /proc at the end of the run); the DDS threads
     and the executor's helper threads stay fair, so no real-time thread waits on a starved one."""
-    import sys
-    sys.path.insert(0, str(ROOT / "scripts"))
-    from launch import rt_problem
+    from ftx8_sim.launcher.args import rt_problem
     if rt_problem(5):
         pytest.skip(f"SCHED_FIFO 5 not permitted here: {rt_problem(5)}")
     rc, out, err = run_launch(ros_domain, "--layout", layout, "--mode", "free", "--t-end", "1.0", "--hold-s", "2.0",

@@ -1,23 +1,21 @@
 """What a user sees first: one prefix per launcher line, progress with an ETA, a runnable hint."""
 import re
 import subprocess
-import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "scripts"))
 
 
 def test_launcher_gives_each_line_one_prefix_and_drops_the_per_topic_lines():
-    from launch import _own_prefix
-    assert _own_prefix("ftx8_sim", "[INFO] started") == "[ftx8_sim] [INFO] started"
-    assert _own_prefix("record", "[record] writing bags/x/x_0.mcap") == "[record] writing bags/x/x_0.mcap"
-    assert _own_prefix("record", "[record] recording /ftx8/odom (nav_msgs/msg/Odometry)") is None
-    assert _own_prefix("record", "Traceback (most recent call last):") == "[record] Traceback (most recent call last):"
+    from ftx8_sim.launcher.children import own_prefix
+    assert own_prefix("ftx8_sim", "[INFO] started") == "[ftx8_sim] [INFO] started"
+    assert own_prefix("record", "[record] writing bags/x/x_0.mcap") == "[record] writing bags/x/x_0.mcap"
+    assert own_prefix("record", "[record] recording /ftx8/odom (nav_msgs/msg/Odometry)") is None
+    assert own_prefix("record", "Traceback (most recent call last):") == "[record] Traceback (most recent call last):"
 
 
 def test_run_progress_gives_elapsed_and_eta_on_each_line_in_a_log(capsys):
-    from _progress import RunProgress
+    from ftx8_sim.progress import RunProgress
     with RunProgress(lambda i, n, r: f"run {i} of {n}: {r['x']}", tty=False) as bar:
         for i in range(1, 4):
             bar(i, 3, {"x": i * 10})
@@ -28,7 +26,7 @@ def test_run_progress_gives_elapsed_and_eta_on_each_line_in_a_log(capsys):
 
 
 def test_run_progress_draws_a_tqdm_bar_on_a_terminal(capsys):
-    from _progress import RunProgress
+    from ftx8_sim.progress import RunProgress
     with RunProgress(lambda i, n, r: f"run {i}", desc="sweep", tty=True) as bar:
         bar(1, 2, {})
         bar(2, 2, {})
@@ -48,7 +46,7 @@ def test_make_run_hint_names_the_venv_python():
 
 def test_launch_live_view_flags():
     import pytest
-    from launch import parse
+    from ftx8_sim.launcher.args import parse
     assert parse(["--foxglove"]).foxglove == 8765
     assert parse(["--foxglove", "9000"]).foxglove == 9000
     assert parse([]).foxglove is None

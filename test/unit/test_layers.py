@@ -34,6 +34,7 @@ THIRD_PARTY = {
     "dask": ("python3-dask", "dask"),
     "distributed": ("python3-distributed", "distributed"),
     "pyarrow": ("python3-pyarrow", "pyarrow"),
+    "tqdm": ("python3-tqdm", "tqdm"),   # the scripts' overall progress (ftx8_sim.progress)
     # the live view and the 3D scene (ftx8_sim.scene, nodes/foxglove_node.py); no rosdep key of its own
     "foxglove": ("python3-foxglove-sdk-pip", "foxglove-sdk"),
 }

@@ -1,4 +1,4 @@
-"""Overall progress with an ETA for the scripts that run many scenarios (reproduce.py, sweep.py).
+"""Overall progress with an ETA for the scripts that run many scenarios (scripts/reproduce.py, scripts/sweep.py).
 
 :class:`RunProgress` is the ``progress(i, n, record)`` callback of ``ftx8_sim.reproduction.reproduce``
 and ``ftx8_sim.sweep.run_sweep``. It prints the one-line summary of every finished run on stdout,
