@@ -22,6 +22,7 @@ import time
 
 import pytest
 
+from ftx8_control.bridge_check import CHECKS
 from helpers.graph import ROOT, env_for, start_launch, wait_progress
 
 pytestmark = pytest.mark.graph
@@ -56,8 +57,7 @@ def test_checker_passes_the_stand_in_and_names_each_fault(fault, ros_domain):
         # a machine too starved for the stand-in (its failsafe, named): nothing left to check
         assert "failsafe" in err and "died (exit code 4" in err, err[-3000:]
         return
-    assert bad | ok == set(re.findall(r"CHECKS = \(([^)]*)\)", CHECK.read_text(), re.S)[0].replace('"', "")
-                             .replace("\n", "").replace(" ", "").split(",")) - {""}, r.stdout
+    assert bad | ok == set(CHECKS), r.stdout
     if fault == "none":
         assert not bad & set(CONTENT), r.stdout
         assert r.returncode == (1 if bad else 0), r.stdout + r.stderr
