@@ -8,27 +8,13 @@ side from one run of the benchmark, on the same machine, within seconds of each 
 """
 from __future__ import annotations
 
+import argparse
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
 
-PACKAGES = ("ftx8_sim", "ftx8_control", "ftx8_interfaces_py")
-
-
-def tree_env(tree: Path | None) -> dict:
-    """Environment whose imports of the three packages resolve in ``tree`` (None: this checkout)."""
-    env = dict(os.environ)
-    if tree is not None:
-        src = Path(tree).resolve() / "src"
-        missing = [p for p in PACKAGES if not (src / p / p / "__init__.py").exists()]
-        if missing:
-            raise SystemExit(f"--before {tree}: no package {missing[0]} under {src} (expected a checkout of "
-                             f"this repository)")
-        env["PYTHONPATH"] = os.pathsep.join([str(src / p) for p in PACKAGES]
-                                            + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
-    return env
+from ftx8_sim.bench.machine import tree_env
 
 
 def child_figures(script: Path, argv: list[str], tree: Path) -> dict:
@@ -59,28 +45,6 @@ def print_side_by_side(before: dict | None, after: dict, unit: str, lower_is_bet
 
 def add_before_args(ap) -> None:
     """``--before DIR`` (and the child's hidden ``--json-figures``) on a benchmark's parser."""
-    import argparse
     ap.add_argument("--before", type=Path, help="also measure this checkout (e.g. a worktree of main) in a "
                                                 "child process and print both (scripts/bench/benchlib.py)")
     ap.add_argument("--json-figures", action="store_true", help=argparse.SUPPRESS)
-
-
-def idle_state() -> str:
-    """How this machine's idle CPUs wake (wake-up latency moves every multi-process figure): the
-    cpuidle driver and governor, the guest halt-polling window of a KVM guest's haltpoll driver
-    (0: a halted vCPU exits to the host), and the PM QoS CPU latency in force now."""
-    def read(p):
-        try:
-            return Path(p).read_text().strip()
-        except OSError:
-            return None
-    parts = [f"cpuidle {read('/sys/devices/system/cpu/cpuidle/current_driver') or 'n/a'}"
-             f"/{read('/sys/devices/system/cpu/cpuidle/current_governor_ro') or read('/sys/devices/system/cpu/cpuidle/current_governor') or 'n/a'}"]
-    poll = read("/sys/module/haltpoll/parameters/guest_halt_poll_ns")
-    if poll is not None:
-        parts.append(f"guest halt polling {poll} ns")
-    from ftx8_interfaces_py.runtime.rt import cpu_latency_us
-    lat = cpu_latency_us()
-    parts.append("PM QoS CPU latency " + ("n/a" if lat is None else "none requested" if lat >= 2_000_000_000
-                                           else f"{lat} us (requested by some process)"))
-    return ", ".join(parts)

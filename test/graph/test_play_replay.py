@@ -20,11 +20,10 @@ import yaml
 
 from ftx8_interfaces_py import topics as tp
 from ftx8_interfaces_py.bag import open_bag
+from ftx8_sim.bench.bag import wait_for_line
 
 ROOT = Path(__file__).resolve().parents[2]
 PY = sys.executable
-sys.path.insert(0, str(ROOT / "scripts" / "bench"))
-from bench_bag import wait_for_line  # noqa: E402
 
 pytestmark = pytest.mark.graph
 T_END = 0.3

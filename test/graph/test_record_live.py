@@ -22,12 +22,11 @@ import numpy as np
 import pytest
 
 from ftx8_interfaces_py.bag import BagError, open_bag, recover, type_hash
+from ftx8_sim.bench.bag import wait_for_line
 
 ROOT = Path(__file__).resolve().parents[2]
 PY = sys.executable
 pytestmark = pytest.mark.graph
-sys.path.insert(0, str(ROOT / "scripts" / "bench"))
-from bench_bag import wait_for_line  # noqa: E402
 
 
 def _env(domain):

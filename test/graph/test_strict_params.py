@@ -63,8 +63,7 @@ def _limited(limit: int):
 def test_record_py_on_a_full_disk_exits_2_in_one_line_and_the_bag_recovers(tmp_path, ros_domain):
     from ftx8_interfaces_py.bag import open_bag, recover
 
-    sys.path.insert(0, str(ROOT / "scripts" / "bench"))
-    from bench_bag import wait_for_line
+    from ftx8_sim.bench.bag import wait_for_line
 
     bag = tmp_path / "rec"
     rec = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "record.py"), "/bench/t0", "/bench/t1", "-o",

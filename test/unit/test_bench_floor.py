@@ -13,11 +13,10 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "scripts" / "bench"))
+from ftx8_interfaces_py import topics as tp
+from ftx8_sim.bench import floor as bench_floor
 
-import bench_floor  # noqa: E402
-from ftx8_interfaces_py import topics as tp  # noqa: E402
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_replica_wiring_is_the_graphs():
@@ -35,7 +34,7 @@ def test_replica_wiring_is_the_graphs():
         assert trigger in inputs
         assert all(tp.TOPIC_TYPES[t] for t in (*inputs, *outputs, *tele))   # every topic is the graph's
     # every message the replica sends has the size of the graph's encoders' output
-    enc = bench_floor._encoders(tp.NODE_SIM)
+    enc = bench_floor.encoders(tp.NODE_SIM)
     from ftx8_interfaces_py import cdr
     assert len(enc[tp.ODOM](0)) == len(cdr.odom_cdr(0, [1.0] * 3, [1.0] * 4, [1.0] * 3, [1.0] * 3))
     assert len(enc[tp.ROTOR_CMD](0)) == len(cdr.rotor_cdr(0, [1.0] * 8))
@@ -92,12 +91,12 @@ def test_bench_graph_counts_a_clean_run_with_far_off_metrics_apart():
     """bench_graph --mode free: a run whose record is clean but whose metrics are far from the
     lock-step run's (a per-node run flew F_max 3.10 N against 0.212 N, its record 'ok') is not
     counted as meeting the issue-13 target."""
-    import bench_graph
+    from ftx8_sim.bench import graph as bench_graph
     ref = dict(MAE_a=0.000434, F_max=0.2121, F_MA=0.1887, xi_max=0.01967)
     ok = dict(status="ok", failsafe_s=0.0, slips=0, rejected={}, MAE_a=0.000435, F_max=0.2121, F_MA=0.1888,
               xi_max=0.01967)
     far = dict(ok, MAE_a=0.009013, F_max=3.096, F_MA=0.2644, xi_max=0.2334)
-    assert bench_graph._clean(ok) and bench_graph._clean(far)
-    assert bench_graph._close(ok, ref) and not bench_graph._close(far, ref)
-    assert not bench_graph._close(dict(ok, F_max=float("nan")), ref)
-    assert bench_graph._close(far, None)   # no lock-step reference: nothing to compare with
+    assert bench_graph.clean(ok) and bench_graph.clean(far)
+    assert bench_graph.close(ok, ref) and not bench_graph.close(far, ref)
+    assert not bench_graph.close(dict(ok, F_max=float("nan")), ref)
+    assert bench_graph.close(far, None)   # no lock-step reference: nothing to compare with
