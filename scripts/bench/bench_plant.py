@@ -1,29 +1,29 @@
 #!/usr/bin/env python3
 """Cost of the FT-X8 plant per 1 ms step (ftx8_sim.plant.step, and outputs()), in microseconds.
 
-Runs the plant in the hold phase of the Section 4 y_b case with the arm tip in contact (the vehicle
-thrusts 1 N into the beam, so the contact path is exercised on every step), and in free flight
-before T1. Prints the median over ``--repeats`` runs of ``--steps`` steps each (and the minimum, the
-least disturbed run on a shared machine). The closed loop must run at 20x real time, so the plant
-is compiled: target under 3 us per call from Python; the step kernel inside a compiled
-loop is printed too (what the fused batch loop pays).
+Runs the plant in the hold phase of the Section 4 y_b case with the arm tip in contact (the vehicle thrusts
+1 N into the beam, so the contact path is exercised on every step), and in free flight before T1. Prints the
+median over ``--repeats`` runs of ``--steps`` steps each (and the minimum, the least disturbed run on a
+shared machine). The closed loop must run at 20x real time, so the plant is compiled: target under 3 us per
+call from Python; the step kernel inside a compiled loop is printed too (what the fused batch loop pays).
 
     .venv/bin/python scripts/bench/bench_plant.py [--steps 3000] [--repeats 7] [--case yb|zb] [--before DIR]
-
 ``--before DIR`` repeats the measurement on another checkout (scripts/bench/benchlib.py) and prints both.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
-import dataclasses
 import statistics
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+
+from ftx8_sim.plant import initial_state, load_plant_params, outputs, step
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))   # scripts/bench/benchlib.py, also under runpy
 from benchlib import add_before_args, child_figures, print_side_by_side  # noqa: E402
@@ -49,8 +49,6 @@ def _speeds_for(pp, wrench) -> np.ndarray:
 
 def bench(case: str = "yb", steps: int = 3000, repeats: int = 7, dt: float = 1e-3) -> dict:
     """Median and minimum cost (us per step) of step(), outputs() and both, in contact and in free flight."""
-    from ftx8_sim.plant import initial_state, load_plant_params, outputs, step
-
     pp = load_plant_params(ROOT / "config" / "vehicle.yaml", ROOT / "config" / "sim.yaml",
                            a_b=AXES[case], alpha=1.0, p_T0=(1.0, 1.0, -1.0))
     vp = pp.vehicle
@@ -99,7 +97,6 @@ def compiled_loop_us(case: str = "yb", steps: int = 3000, repeats: int = 7, dt: 
         from ftx8_sim.plant import _plant_kernel_loop  # noqa: F401 (present only in the compiled core)
     except ImportError:
         return None
-    from ftx8_sim.plant import initial_state, load_plant_params
     pp = load_plant_params(ROOT / "config" / "vehicle.yaml", ROOT / "config" / "sim.yaml",
                            a_b=AXES[case], alpha=1.0, p_T0=(1.0, 1.0, -1.0))
     x0 = initial_state(pp, p_n0=(1.0, 1.0 - pp.arm.s_star, -1.0))
@@ -129,11 +126,8 @@ def main(argv=None) -> int:
         before = child_figures(Path(__file__), ["--steps", str(a.steps), "--repeats", str(a.repeats),
                                                 "--case", a.case], a.before)
     res = bench(a.case, a.steps, a.repeats)
-    fig = {}
-    for label, r in res.items():
-        fig[f"{label} step"] = r["step"][0]
-        fig[f"{label} outputs"] = r["outputs"][0]
-        fig[f"{label} step+outputs"] = r["both"][0]
+    fig = {f"{label} {name}": r[key][0] for label, r in res.items()
+           for name, key in (("step", "step"), ("outputs", "outputs"), ("step+outputs", "both"))}
     loop = compiled_loop_us(a.case, a.steps, a.repeats)
     if loop is not None:
         fig["contact step, compiled loop"] = loop

@@ -14,11 +14,12 @@ import subprocess
 import sys
 from pathlib import Path
 
-from ftx8_sim.bench.machine import tree_env
-
 
 def child_figures(script: Path, argv: list[str], tree: Path) -> dict:
     """Run ``script argv --json-figures -`` against ``tree``; returns the figures it printed as JSON."""
+    # here, not at the top: the --before child imports this module from an older checkout's
+    # packages, which may have no ftx8_sim.bench
+    from ftx8_sim.bench.machine import tree_env
     r = subprocess.run([sys.executable, str(script), *argv, "--json-figures"], env=tree_env(tree),
                        capture_output=True, text=True)
     if r.returncode != 0:

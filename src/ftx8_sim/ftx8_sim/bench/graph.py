@@ -68,6 +68,14 @@ def close(m: dict, ref) -> bool:
     return all(k in m and m[k] == m[k] and abs(m[k] / ref[k] - 1.0) <= METRIC_TOL for k in METRIC_KEYS if ref[k])
 
 
+def _launch_of(base: list, tree) -> list:
+    """``base`` with the launcher of checkout ``tree`` (None: this one, as given): another
+    checkout's packages run under that checkout's own scripts/launch.py."""
+    if tree is None:
+        return base
+    return [base[0], str(Path(tree).resolve() / "scripts" / "launch.py"), *base[2:]]
+
+
 def _print_free_run(name, r, m, wall, ref) -> None:
     print(f"\n[{name}] exit {r.returncode}, status {m.get('status', '?')}; rtf {m['rtf']:.3f}, "
           f"slips {m['slips']}, failsafe_s {m.get('failsafe_s', float('nan')):.3f}, rejected "
@@ -112,7 +120,8 @@ def _free_runs(args, base, layouts, tmp: Path, ref, results: dict) -> None:
         t0 = time.perf_counter()
         logs = ([] if args.logs is None else
                 ["--log", str(args.logs / f"{key.replace(' ', '_')}{i}.npz")])   # to look at a run later
-        r = subprocess.run(base + ["--mode", "free", "--layout", layout, "--json", str(rec)] + extra + logs,
+        r = subprocess.run(_launch_of(base, tree) + ["--mode", "free", "--layout", layout, "--json", str(rec)]
+                           + extra + logs,
                            capture_output=True, text=True, env=tree_env(tree))
         wall = time.perf_counter() - t0
         if not rec.exists():
@@ -157,7 +166,7 @@ def bench_free(args, base, layouts) -> int:
 def _lockstep_run(base, extra, lat, tree, tag, label):
     """One lock-step launch.py run, its line printed: its real-time factor, None when it failed."""
     lat_arg = [] if lat is None else ["--cpu-latency-us", str(lat)]
-    r = subprocess.run(base + extra + lat_arg, capture_output=True, text=True,
+    r = subprocess.run(_launch_of(base, tree) + extra + lat_arg, capture_output=True, text=True,
                        env=tree_env(tree))  # the launcher claims a domain
     m = re.search(r"real-time factor ([\d.]+); step latency median (\d+) us, p99 (\d+) us", r.stdout)
     if r.returncode != 0 or not m:

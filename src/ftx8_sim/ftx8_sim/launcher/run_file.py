@@ -63,12 +63,17 @@ def _sim_params(args, metrics_json: Path) -> dict:
     return sim
 
 
+def write_reference_file(path: Path, reference) -> None:
+    """``reference`` (a scenario's ReferenceParams) as the admittance node's ``reference_file``."""
+    path.write_text(yaml.safe_dump({tp.NODE_ADMITTANCE: {"ros__parameters": {"reference": to_dict(reference)}}}))
+
+
 def write_run_params(path: Path, args, metrics_json: Path) -> None:
     """The run file every node reads (``--params-file``), and beside it ``reference.yaml``: the
     scenario's reference for the admittance node, so the controllers fly what the plant starts from."""
     sc = load_scenario(args.scenario, config_dir=args.config_dir)
     ref_file = path.parent / "reference.yaml"
-    ref_file.write_text(yaml.safe_dump({tp.NODE_ADMITTANCE: {"ros__parameters": {"reference": to_dict(sc.reference)}}}))
+    write_reference_file(ref_file, sc.reference)
     sim = _sim_params(args, metrics_json)
     # "/**/<node>": the node in any namespace (a plain "<node>" key matches it only in "/")
     doc = {"/**": {"ros__parameters": _common_params(path, args, sc.dt)},
