@@ -14,125 +14,11 @@ of ``scripts/simulate.py --log`` and calls ``ftx8_sim.figures.paper_figures``; o
 run, so it draws the figures that run supports and names them.
 """
 import argparse
-import os
-import shutil
 import sys
-import tempfile
-from pathlib import Path
 
-
-FORMATS = ("png", "pdf", "svg")
-
-
-def output_format(out) -> str:
-    """The file format ``out``'s extension names (png, pdf, svg); else a BagError naming them."""
-    from ftx8_interfaces_py.bag import BagError
-    ext = Path(out).suffix.lower().lstrip(".")
-    if ext not in FORMATS:
-        raise BagError(f"-o {out}: extension {Path(out).suffix or '(none)'!r}: expected .png, .pdf or .svg")
-    return ext
-
-
-def _element_names(bag, topic, field, labels):
-    """Columns ``data[i]`` of a labelled array (ftx8 internal states) renamed to the element names."""
-    if not all(lab.startswith("data[") for lab in labels):
-        return labels
-    from ftx8_interfaces_py.bag.fmt import to_plain
-    decode = bag.decoder(topic)
-    for _t, _tl, _pt, data in bag.messages([topic]):
-        plain = to_plain(decode(data))
-        dims = plain.get("layout", {}).get("dim") if isinstance(plain, dict) else None
-        names = dims[0]["label"].split(",") if dims else []
-        if len(names) == len(plain.get("data", ())):
-            idx = [int(lab[5:].split("]")[0]) for lab in labels]
-            return [names[i] for i in idx]
-        break
-    return labels
-
-
-def plot_fields(bag_path, specs, out, x="auto", title=None) -> Path:
-    """Each ``TOPIC:field`` against time, one panel per unit (quantity and unit on its y axis),
-    written in the format ``out``'s extension names."""
-    from ftx8_interfaces_py.bag import open_bag
-    from ftx8_interfaces_py.bag.series import field_series, has_header, parse_spec
-    from ftx8_interfaces_py.bag.units import quantity_unit
-    fmt = output_format(out)
-    bag = open_bag(bag_path)
-    parsed = [parse_spec(s) for s in specs]
-    bag.check_topics([t for t, _f in parsed])
-    if x == "auto":  # one clock for all lines: stamps only if every topic has a header
-        x = "stamp" if all(has_header(bag, t) for t, _f in parsed) else "log"
-    columns = []  # (unit, quantity, line label, t, values)
-    for topic, field in parsed:
-        t, vals, labels = field_series(bag, topic, field, x)
-        names = _element_names(bag, topic, field, labels)
-        msg_type = bag.topics[topic].type
-        for j, (lab, name) in enumerate(zip(labels, names)):
-            q, u = quantity_unit(msg_type, name)
-            columns.append((u, q, f"{topic}:{name}", t, vals[:, j]))
-    units = list(dict.fromkeys(c[0] for c in columns))
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    t0 = min(c[3][0] for c in columns)
-    fig, axs = plt.subplots(len(units), 1, sharex=True, squeeze=False, layout="constrained",
-                            figsize=(8, 2.2 + 2.3 * len(units)))
-    for ax, unit in zip(axs[:, 0], units):
-        mine = [c for c in columns if c[0] == unit]
-        for _u, _q, lab, t, v in mine:
-            ax.plot(t - t0, v, lw=1, label=lab)
-        quantities = ", ".join(dict.fromkeys(c[1] for c in mine))
-        ax.set_ylabel(f"{quantities} ({unit})" if unit != "-" else f"{quantities} (-)")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False,
-                  ncol=1 if len(mine) <= 12 else 2)
-    clock = "message stamps" if x == "stamp" else "log (receive) time"
-    axs[-1, 0].set_xlabel(f"time t (s), {clock}, from the first message")
-    fig.suptitle(title or Path(bag_path).name)
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.stem}.tmp{os.getpid()}{out.suffix}")
-    try:
-        fig.savefig(tmp, format=fmt, dpi=150)
-        os.replace(tmp, out)
-    finally:
-        plt.close(fig)
-        tmp.unlink(missing_ok=True)
-    return out
-
-
-def plot_paper(bag_path, out_dir, case=None, controller=None, alpha=None) -> tuple:
-    """Figures of the run in ``bag_path``; case/controller/alpha default to the recorded node
-    parameters (``/parameter_events``), then to the arm axis a_n (case), ``aa`` and 1."""
-    from ftx8_sim.figures import paper_figures
-    from ftx8_interfaces_py.bag import open_bag
-    from ftx8_interfaces_py.bag.series import detect_case, run_log, run_params
-    import numpy as np
-    bag = open_bag(bag_path)
-    log = run_log(bag)
-    rp = run_params(bag)
-    case = case or rp.get("scenario") or detect_case(np.mean(log["a_n"], axis=0))
-    controller = controller or rp.get("controller") or "aa"
-    if alpha is None:
-        alpha = rp.get("alpha") or 0.0
-        if alpha == 0.0:  # 0 = the scenario file's value
-            try:
-                from ftx8_sim.scenario import load_scenario
-                alpha = float(load_scenario(case).alpha)
-            except Exception:  # no config at hand: the paper's figures are for alpha = 1
-                alpha = 1.0
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".plot_", dir=out_dir))
-    try:
-        written = paper_figures({(case, controller, alpha): log}, tmp, alpha=alpha)
-        final = []
-        for p in written:
-            os.replace(p, out_dir / p.name)
-            final.append(out_dir / p.name)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return case, controller, alpha, final
+from ftx8_interfaces_py.bag import BagError, FieldError, MsgDefError
+from ftx8_interfaces_py.topics import in_namespace
+from ftx8_sim.figures import plot_fields, plot_paper
 
 
 def main(argv=None) -> int:
@@ -159,10 +45,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.paper == bool(args.series):
         ap.error("give either TOPIC:field.path series or --paper")
-    from ftx8_interfaces_py.topics import in_namespace
     args.series = [s if s.startswith("/") or ":" not in s else in_namespace(s.partition(":")[0], args.namespace)
                    + ":" + s.partition(":")[2] for s in args.series]
-    from ftx8_interfaces_py.bag import BagError, FieldError, MsgDefError
     try:
         if args.paper:
             case, ctrl, alpha, paths = plot_paper(args.bag, args.output, args.case, args.controller, args.alpha)

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers.run_bag import run_signals, write_run_bag
+
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "test" / "unit"))
-from test_plot_paper import _signals, _write_run  # noqa: E402
 
 MAGIC = {"png": b"\x89PNG\r\n\x1a\n", "pdf": b"%PDF-", "svg": b"<?xml"}
 
@@ -24,8 +24,8 @@ def _format_ok(path: Path) -> bool:
 
 @pytest.fixture(scope="module")
 def runs():
-    return {("yb", "aa", 1.0): _signals("yb"), ("yb", "fa", 1.0): _signals("yb"),
-            ("zb", "aa", 1.0): _signals("zb"), ("zb", "fa", 1.0): _signals("zb")}
+    return {("yb", "aa", 1.0): run_signals("yb"), ("yb", "fa", 1.0): run_signals("yb"),
+            ("zb", "aa", 1.0): run_signals("zb"), ("zb", "fa", 1.0): run_signals("zb")}
 
 
 def test_paper_figures_in_every_format_with_their_panels(runs, tmp_path):
@@ -76,7 +76,7 @@ def test_nothing_clipped_and_legends_clear_of_the_data(runs, tmp_path):
 
 def test_one_run_gives_every_panel_of_its_figures(tmp_path):
     from ftx8_sim.figures import PANELS, build_figures
-    figs = build_figures({("yb", "aa", 1.0): _signals("yb")})
+    figs = build_figures({("yb", "aa", 1.0): run_signals("yb")})
     assert set(figs) == {"fig4_yb_positions", "fig5_yb_axis_position", "fig6_yb_deformation", "fig7_yb_force"}
     for stem, fig in figs.items():
         assert sum(ax.has_data() for ax in fig.axes) == PANELS[stem], stem
@@ -85,7 +85,7 @@ def test_one_run_gives_every_panel_of_its_figures(tmp_path):
 @pytest.mark.parametrize("ext", ["png", "pdf", "svg"])
 def test_plot_output_format_follows_the_extension(tmp_path, ext):
     bag = tmp_path / "run"
-    _write_run(bag, _signals("yb", n=101))
+    write_run_bag(bag, run_signals("yb", n=101))
     out = tmp_path / f"p.{ext}"
     r = subprocess.run([sys.executable, str(ROOT / "scripts/plot.py"), str(bag), "odom:pose.pose.position",
                         "odom:twist.twist.angular", "contact/force:wrench.force", "-o", str(out)],
@@ -101,7 +101,7 @@ def test_plot_output_format_follows_the_extension(tmp_path, ext):
 
 def test_plot_refuses_an_unknown_extension(tmp_path):
     bag = tmp_path / "run"
-    _write_run(bag, _signals("yb", n=11))
+    write_run_bag(bag, run_signals("yb", n=11))
     r = subprocess.run([sys.executable, str(ROOT / "scripts/plot.py"), str(bag), "odom:pose.pose.position",
                         "-o", str(tmp_path / "p.jpg")], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and ".jpg" in r.stderr and not (tmp_path / "p.jpg").exists()

@@ -22,9 +22,9 @@ from ftx8_sim.study import sampling, spec
 from ftx8_sim.study.runner import flags
 from ftx8_sim.study.store import read_table
 
+from ftx8_sim.cli import montecarlo
+
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "scripts"))
-import montecarlo  # noqa: E402
 
 MASS = "vehicle.yaml:/**.vehicle.mass"
 NOISE = {"sim.yaml:ftx8_sim.sensor.noise_p": 1e-3, "sim.yaml:ftx8_sim.sensor.noise_w": 2.0}

@@ -1,7 +1,6 @@
 """ftx8_sim.linearise against systems with known poles, and scripts/stability.py's main path."""
 import json
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +10,6 @@ from scipy.linalg import expm
 from ftx8_sim import linearise as L
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "scripts"))
 
 DT = 1e-3
 
@@ -134,7 +132,7 @@ def test_closed_loop_linearisation_in_hover(hover):
 
 @pytest.mark.sim  # runs the batch runner to the operating point (seconds)
 def test_script_main_path_sweep(tmp_path, capsys):
-    import stability
+    from ftx8_sim.cli import stability
 
     js = tmp_path / "s.json"
     rc = stability.main(["--t-hold", "5", "--sweep", "control.yaml:position.position.Gamma_Theta",
@@ -150,7 +148,7 @@ def test_script_main_path_sweep(tmp_path, capsys):
 
 
 def test_script_help_and_bad_input(capsys):
-    import stability
+    from ftx8_sim.cli import stability
 
     with pytest.raises(SystemExit) as ex:
         stability.main(["--help"])

@@ -16,18 +16,34 @@ Publication form: each figure is written in every format of ``formats`` (default
 vector PDF beside it), labels in mathtext, laid out with constrained layout so no title, label or
 annotation is clipped, legends outside the data (below the panels). matplotlib is imported lazily
 with the Agg backend (no display needed). Not part of the 1 kHz path.
+
+``scripts/plot.py``'s two jobs are here too: :func:`plot_fields` (fields of recorded topics against
+time, one panel per unit) and :func:`plot_paper` (the figures of one recorded run: the bag converted
+into the log dict of ``scripts/simulate.py --log``, then :func:`paper_figures`).
 """
 from __future__ import annotations
 
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["paper_figures", "build_figures", "FORMATS", "PANELS"]
+from ftx8_interfaces_py.bag import BagError, open_bag
+from ftx8_interfaces_py.bag.fmt import to_plain
+from ftx8_interfaces_py.bag.series import detect_case, field_series, has_header, parse_spec, run_log, run_params
+from ftx8_interfaces_py.bag.units import quantity_unit
+from ftx8_sim.scenario import load_scenario
+
+__all__ = ["paper_figures", "build_figures", "plot_fields", "plot_paper", "output_format", "FORMATS",
+           "ALL_FORMATS", "PANELS"]
 
 _C = {"fa": "tab:blue", "aa": "tab:red"}
 #: output formats paper_figures writes by default: raster for viewing, vector for the paper
 FORMATS = ("png", "pdf")
+#: every format a figure may be written in (the extension of plot_fields' output)
+ALL_FORMATS = ("png", "pdf", "svg")
 DPI = 200
 #: figure file stem -> number of panels (axes with data) it has; test_figures.py checks the files
 PANELS = {"fig4_yb_positions": 3, "fig5_yb_axis_position": 1, "fig6_yb_deformation": 3,
@@ -205,7 +221,7 @@ def build_figures(runs: dict, alpha: float = 1.0) -> dict:
 def paper_figures(runs: dict, out_dir, alpha: float = 1.0, formats=FORMATS) -> list[Path]:
     """Draw Figures 4-11 that ``runs`` supports into ``out_dir``, each in every format of
     ``formats`` (``png``, ``pdf``, ``svg``); returns the written paths, sorted."""
-    bad = [f for f in formats if f not in ("png", "pdf", "svg")]
+    bad = [f for f in formats if f not in ALL_FORMATS]
     if bad or not formats:
         raise ValueError(f"paper_figures: formats {tuple(formats)}: expected png, pdf or svg")
     out = Path(out_dir)
@@ -215,3 +231,124 @@ def paper_figures(runs: dict, out_dir, alpha: float = 1.0, formats=FORMATS) -> l
     for stem, fig in build_figures(runs, alpha).items():
         written += _save(plt, fig, out, stem, formats)
     return sorted(written)
+
+
+def output_format(out) -> str:
+    """The file format ``out``'s extension names (png, pdf, svg); else a BagError naming them."""
+    ext = Path(out).suffix.lower().lstrip(".")
+    if ext not in ALL_FORMATS:
+        raise BagError(f"-o {out}: extension {Path(out).suffix or '(none)'!r}: expected .png, .pdf or .svg")
+    return ext
+
+
+def _element_names(bag, topic, field, labels):
+    """Columns ``data[i]`` of a labelled array (ftx8 internal states) renamed to the element names."""
+    if not all(lab.startswith("data[") for lab in labels):
+        return labels
+    decode = bag.decoder(topic)
+    for _t, _tl, _pt, data in bag.messages([topic]):
+        plain = to_plain(decode(data))
+        dims = plain.get("layout", {}).get("dim") if isinstance(plain, dict) else None
+        names = dims[0]["label"].split(",") if dims else []
+        if len(names) == len(plain.get("data", ())):
+            idx = [int(lab[5:].split("]")[0]) for lab in labels]
+            return [names[i] for i in idx]
+        break
+    return labels
+
+
+def _field_columns(bag, parsed, x):
+    """(unit, quantity, line label, t, values) of every plotted line."""
+    columns = []
+    for topic, field in parsed:
+        t, vals, labels = field_series(bag, topic, field, x)
+        names = _element_names(bag, topic, field, labels)
+        msg_type = bag.topics[topic].type
+        for j, (lab, name) in enumerate(zip(labels, names)):
+            q, u = quantity_unit(msg_type, name)
+            columns.append((u, q, f"{topic}:{name}", t, vals[:, j]))
+    return columns
+
+
+def _save_atomic(plt, fig, out: Path, fmt: str) -> None:
+    """Write ``fig`` to ``out`` through a temporary file beside it (no half-written figure)."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.stem}.tmp{os.getpid()}{out.suffix}")
+    try:
+        fig.savefig(tmp, format=fmt, dpi=150)
+        os.replace(tmp, out)
+    finally:
+        plt.close(fig)
+        tmp.unlink(missing_ok=True)
+
+
+def plot_fields(bag_path, specs, out, x="auto", title=None) -> Path:
+    """Each ``TOPIC:field`` against time, one panel per unit (quantity and unit on its y axis),
+    written in the format ``out``'s extension names."""
+    fmt = output_format(out)
+    bag = open_bag(bag_path)
+    parsed = [parse_spec(s) for s in specs]
+    bag.check_topics([t for t, _f in parsed])
+    if x == "auto":  # one clock for all lines: stamps only if every topic has a header
+        x = "stamp" if all(has_header(bag, t) for t, _f in parsed) else "log"
+    columns = _field_columns(bag, parsed, x)
+    units = list(dict.fromkeys(c[0] for c in columns))
+    # matplotlib lazily (module doc), with matplotlib's own style: not the paper figures' _plt()
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    t0 = min(c[3][0] for c in columns)
+    fig, axs = plt.subplots(len(units), 1, sharex=True, squeeze=False, layout="constrained",
+                            figsize=(8, 2.2 + 2.3 * len(units)))
+    for ax, unit in zip(axs[:, 0], units):
+        mine = [c for c in columns if c[0] == unit]
+        for _u, _q, lab, t, v in mine:
+            ax.plot(t - t0, v, lw=1, label=lab)
+        quantities = ", ".join(dict.fromkeys(c[1] for c in mine))
+        ax.set_ylabel(f"{quantities} ({unit})" if unit != "-" else f"{quantities} (-)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False,
+                  ncol=1 if len(mine) <= 12 else 2)
+    clock = "message stamps" if x == "stamp" else "log (receive) time"
+    axs[-1, 0].set_xlabel(f"time t (s), {clock}, from the first message")
+    fig.suptitle(title or Path(bag_path).name)
+    out = Path(out)
+    _save_atomic(plt, fig, out, fmt)
+    return out
+
+
+def _run_alpha(alpha, recorded, case: str) -> float:
+    """alpha given, else the recorded node parameter, else (0 = the scenario file's value) the
+    scenario's, else 1 (no config at hand: the paper's figures are for alpha = 1)."""
+    if alpha is not None:
+        return alpha
+    alpha = recorded or 0.0
+    if alpha == 0.0:
+        try:
+            alpha = float(load_scenario(case).alpha)
+        except Exception:  # no config at hand: the paper's figures are for alpha = 1
+            alpha = 1.0
+    return alpha
+
+
+def plot_paper(bag_path, out_dir, case=None, controller=None, alpha=None) -> tuple:
+    """Figures of the run in ``bag_path``; case/controller/alpha default to the recorded node
+    parameters (``/parameter_events``), then to the arm axis a_n (case), ``aa`` and 1."""
+    bag = open_bag(bag_path)
+    log = run_log(bag)
+    rp = run_params(bag)
+    case = case or rp.get("scenario") or detect_case(np.mean(log["a_n"], axis=0))
+    controller = controller or rp.get("controller") or "aa"
+    alpha = _run_alpha(alpha, rp.get("alpha"), case)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".plot_", dir=out_dir))
+    try:
+        written = paper_figures({(case, controller, alpha): log}, tmp, alpha=alpha)
+        final = []
+        for p in written:
+            os.replace(p, out_dir / p.name)
+            final.append(out_dir / p.name)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return case, controller, alpha, final

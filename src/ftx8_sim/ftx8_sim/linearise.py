@@ -543,3 +543,86 @@ def perturbed_growth(x_h, cs_h, sc, pp, cp, *, duration: float, dp_n=(0.0, 0.0, 
     ts, es = np.array(ts), np.array(es)
     return {"rate": growth_rate(ts, es, t_h + settle, t_h + duration, bin_s),
             "peak": float(np.max(np.abs(es[ts >= t_h + settle])))}
+
+
+# -- reports (scripts/stability.py) ------------------------------------------------------------
+def format_mode(m) -> str:
+    """One row of MODE_HEAD's table."""
+    top = ", ".join(f"{lab} {share:.2f}" for lab, share in m.top[:3])
+    return (f"| {m.s.real:+9.4f} | {m.s.imag:8.3f} | {m.freq_hz:6.3f} | {m.zeta:+6.3f} | "
+            f"{abs(m.z):.7f} | {top} |")
+
+
+MODE_HEAD = ("| Re s (1/s) | Im s (rad/s) | f (Hz) | zeta | abs(z) | largest participation |\n"
+             "|---|---|---|---|---|---|")
+
+
+def mode_dict(m) -> dict:
+    """A mode for JSON."""
+    return {"s_re": m.s.real, "s_im": m.s.imag, "freq_hz": m.freq_hz, "zeta": m.zeta,
+            "z_abs": abs(m.z), "top": [list(t) for t in m.top]}
+
+
+def print_modes(lin, n_modes: int) -> None:
+    """The state's size, max Re s and the table of the least stable non-neutral modes (scripts/stability.py)."""
+    nn = non_neutral(lin)
+    n_unst = sum(1 for m in nn if m.sigma > 0)
+    print(f"state: {lin.n_full} coordinates, {len(lin.dropped)} constant at this point, {len(lin.frozen)} frozen, "
+          f"{len(lin.labels)} kept; {len(lin.modes) - len(nn)} neutral modes (abs(s) < {NEUTRAL_S:g} 1/s); "
+          f"drift max abs(F(x_h) - x_h) = {lin.drift:.2e} per step (relative)")
+    print(f"max Re s = {lin.max_sigma:+.4f} 1/s; {n_unst} unstable non-neutral mode(s)\n")
+    print(MODE_HEAD)
+    for m in nn[:n_modes]:
+        print(format_mode(m))
+    osc = lin.dominant_oscillatory()
+    print(f"\ndominant oscillatory mode: Re s {osc.sigma:+.4f} 1/s, {osc.freq_hz:.3f} Hz, zeta {osc.zeta:.3f} "
+          f"({', '.join(lab for lab, _ in osc.top[:3])})")
+
+
+def print_sweep(key: str, runs, sims=None, perts=None) -> list[dict]:
+    """Per swept value: max Re s, the least stable and the dominant oscillatory mode (and the simulated /
+    perturbed-hold growth rates); the onsets where the values are numbers; the rows for the JSON."""
+    name = key.split(".")[-1]
+    sim_h = (" simulated growth (1/s) | peak error (mm) |" if sims else "") + \
+        (" perturbed-hold growth (1/s) |" if perts else "")
+    print(f"\n| {name} | max Re s (1/s) | least stable mode: f (Hz), zeta, states | dominant oscillatory: "
+          f"Re s, f (Hz), zeta, states |{sim_h}\n|---|---|---|---|" + ("---|---|" if sims else "")
+          + ("---|" if perts else ""))
+    rows = []
+    for i, (v, lin) in enumerate(runs):
+        nn = non_neutral(lin)
+        m0 = nn[0]
+        osc = lin.dominant_oscillatory()
+        st0 = ", ".join(lab for lab, _ in m0.top[:2])
+        sto = ", ".join(lab for lab, _ in osc.top[:2])
+        print(f"| {v} | {lin.max_sigma:+.4f} | {m0.freq_hz:.3f}, {m0.zeta:+.3f}, {st0} | "
+              f"{osc.sigma:+.4f}, {osc.freq_hz:.3f}, {osc.zeta:+.3f}, {sto} |"
+              + (f" {sims[i]['rate']:+.4f} | {sims[i]['peak'] * 1e3:.3g} |" if sims else "")
+              + (f" {perts[i]['rate']:+.4f} |" if perts else ""))
+        rows.append({"value": v, "max_re_s": lin.max_sigma, "least_stable": mode_dict(m0),
+                     "dominant_oscillatory": mode_dict(osc), **({"sim": sims[i]} if sims else {}),
+                     **({"perturbed": perts[i]} if perts else {})})
+    nums = [(v, lin.max_sigma) for v, lin in runs if isinstance(v, (int, float)) and not isinstance(v, bool)]
+    if len(nums) == len(runs) and len(nums) >= 2 and all(a[0] < b[0] for a, b in zip(nums, nums[1:])):
+        _print_onsets(name, nums, sims, perts)
+    return rows
+
+
+def _print_onsets(name: str, nums, sims=None, perts=None) -> None:
+    """The predicted onset (max Re s = 0) of increasing numeric values, beside the simulated and
+    perturbed-hold ones (growth rate = 0) and their ratios."""
+    on = onset([v for v, _ in nums], [s for _, s in nums])
+    print("\npredicted onset (max Re s = 0): " + (f"{name} = {on:.4g}" if on is not None else
+                                                    "no crossing in the swept range"))
+    if sims:
+        so = onset([v for v, _ in nums], [g["rate"] for g in sims])
+        print("simulated onset (growth rate = 0): " + (f"{name} = {so:.4g}" if so is not None else
+                                                       "no crossing in the swept range"))
+        if on is not None and so is not None:
+            print(f"predicted / simulated = {on / so:.3f}")
+    if perts:
+        po = onset([v for v, _ in nums], [g["rate"] for g in perts])
+        print("perturbed-hold onset (growth rate = 0): " + (f"{name} = {po:.4g}" if po is not None else
+                                                             "no crossing in the swept range"))
+        if on is not None and po is not None:
+            print(f"predicted / perturbed-hold = {on / po:.3f}")
