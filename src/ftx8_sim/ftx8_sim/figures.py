@@ -34,7 +34,6 @@ from ftx8_interfaces_py.bag import BagError, open_bag
 from ftx8_interfaces_py.bag.fmt import to_plain
 from ftx8_interfaces_py.bag.series import detect_case, field_series, has_header, parse_spec, run_log, run_params
 from ftx8_interfaces_py.bag.units import quantity_unit
-from ftx8_sim.scenario import load_scenario
 
 __all__ = ["paper_figures", "build_figures", "plot_fields", "plot_paper", "output_format", "FORMATS",
            "ALL_FORMATS", "PANELS"]
@@ -324,6 +323,9 @@ def _run_alpha(alpha, recorded, case: str) -> float:
         return alpha
     alpha = recorded or 0.0
     if alpha == 0.0:
+        # here, not at the top: the scenario module loads the compiled core (numba, seconds), which
+        # scripts/plot.py needs for nothing else
+        from ftx8_sim.scenario import load_scenario
         try:
             alpha = float(load_scenario(case).alpha)
         except Exception:  # no config at hand: the paper's figures are for alpha = 1
