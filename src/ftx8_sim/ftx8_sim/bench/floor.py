@@ -84,107 +84,133 @@ def _msg_class(topic: str):
     return getattr(importlib.import_module(f"{pkg}.msg"), name)
 
 
-def role_main(role: str, steps: int, clock_every: int, telemetry_every: int) -> int:
-    """One process of the replica; prints one JSON line (counts, and the simulator's figures)."""
-    inputs, trigger, outputs, tele = FLOOR_GRAPH[role]
-    enc = encoders(role)
-    rclpy.init(args=["--ros-args", "-r", f"__ns:={tp.NAMESPACE}"])
-    node = rclpy.create_node(f"floor_{role}")
-    rel = tp.relative
-    pubs = {t: node.create_publisher(_msg_class(t), rel(t), qos.CONTROL) for t in outputs}
-    tpubs = {t: node.create_publisher(_msg_class(t), rel(t), qos.TELEMETRY) for t in tele}
-    counts = {t: 0 for t in inputs}
-    dt = 1e-3
-    out = {"role": role, "counts": counts}
-    done = Future()
+class _Replica:
+    """One process of the replica: its node, publishers, input counts and (the simulator's) figures."""
 
-    def telemetry(t_ns):
-        if timing.step_index(t_ns, dt) % telemetry_every == 0:
-            for t, p in tpubs.items():
-                p.publish(enc[t](t_ns))
+    def __init__(self, role: str, steps: int, clock_every: int, telemetry_every: int):
+        self.role, self.steps, self.clock_every, self.telemetry_every = role, steps, clock_every, telemetry_every
+        self.inputs, self.trigger, self.outputs, tele = FLOOR_GRAPH[role]
+        self.enc = encoders(role)
+        self.node = node = rclpy.create_node(f"floor_{role}")
+        self.pubs = {t: node.create_publisher(_msg_class(t), tp.relative(t), qos.CONTROL) for t in self.outputs}
+        self.tpubs = {t: node.create_publisher(_msg_class(t), tp.relative(t), qos.TELEMETRY) for t in tele}
+        self.counts = {t: 0 for t in self.inputs}
+        self.dt = 1e-3
+        self.out = {"role": role, "counts": self.counts}
+        self.done = Future()
 
-    if role == tp.NODE_SIM:
-        clock_pub = node.create_publisher(_msg_class(tp.CLOCK), tp.CLOCK, qos.CLOCK)
-        st = {"k": 0, "back": {tp.ROTOR_CMD: -1, tp.SETPOINT_POSE: -1}, "t_pub": 0.0, "t0": None}
-        lat = []
+    def telemetry(self, t_ns):
+        if timing.step_index(t_ns, self.dt) % self.telemetry_every == 0:
+            for t, p in self.tpubs.items():
+                p.publish(self.enc[t](t_ns))
 
-        def publish_step():
-            k = st["k"]
-            t_ns = timing.t_ns_of(k, dt)
-            if k % clock_every == 0:
-                clock_pub.publish(cdr.clock_cdr(t_ns))
-            for t, p in pubs.items():
-                p.publish(enc[t](t_ns))
-            telemetry(t_ns)
-            st["t_pub"] = time.perf_counter()
-            if st["t0"] is None:
-                st["t0"] = st["t_pub"]
+    def _subscribe(self, topic, cb):
+        self.node.create_subscription(_msg_class(topic), tp.relative(topic), cb, qos.CONTROL, raw=True)
 
-        def back(topic):
-            def cb(data):
-                counts[topic] += 1
-                st["back"][topic] = timing.step_index(cdr.stamp_from_cdr(data), dt)
-                if min(st["back"].values()) < st["k"]:
-                    return
-                now = time.perf_counter()
-                lat.append(now - st["t_pub"])
-                st["k"] += 1
-                if st["k"] >= steps:
-                    wall = now - st["t0"]
-                    out.update(rtf=steps * dt / wall, wall_s=wall,
-                               latency_median_us=statistics.median(lat) * 1e6,
-                               latency_p99_us=sorted(lat)[int(0.99 * (len(lat) - 1))] * 1e6)
-                    done.set_result(True)
-                    return
-                publish_step()
-            return cb
-        for t in inputs:
-            node.create_subscription(_msg_class(t), rel(t), back(t), qos.CONTROL, raw=True)
+    # -- the simulator's replica: step k+1 once step k's rotor command and setpoint are back
+    def wire_sim(self):
+        self.clock_pub = self.node.create_publisher(_msg_class(tp.CLOCK), tp.CLOCK, qos.CLOCK)
+        self.st = {"k": 0, "back": {tp.ROTOR_CMD: -1, tp.SETPOINT_POSE: -1}, "t_pub": 0.0, "t0": None}
+        self.lat = []
+        for t in self.inputs:
+            self._subscribe(t, self._back(t))
+        self.started = []
+        self.node.create_timer(0.05, self._kick)
 
-        def ready() -> bool:
-            want = {t: n for t, n in tp.GRAPH_SUBSCRIBERS.items()}
-            return (all(node.count_subscribers(t) >= n for t, n in want.items() if t in pubs)
-                    and all(node.count_publishers(t) >= 1 for t in inputs)
-                    and all(node.count_subscribers(t) >= n for t, n in want.items() if t not in pubs))
-        started = []
+    def _publish_step(self):
+        st = self.st
+        k = st["k"]
+        t_ns = timing.t_ns_of(k, self.dt)
+        if k % self.clock_every == 0:
+            self.clock_pub.publish(cdr.clock_cdr(t_ns))
+        for t, p in self.pubs.items():
+            p.publish(self.enc[t](t_ns))
+        self.telemetry(t_ns)
+        st["t_pub"] = time.perf_counter()
+        if st["t0"] is None:
+            st["t0"] = st["t_pub"]
 
-        def kick():
-            if not started and ready():
-                started.append(time.monotonic())
-            elif started and len(started) == 1 and time.monotonic() - started[0] > 0.5:
-                started.append(True)   # every reader matched on every writer: discovery settles first
-                publish_step()
-        node.create_timer(0.05, kick)
-    else:
-        (p_out,) = pubs.values()
-        out_enc = enc[outputs[0]]
+    def _back(self, topic):
+        st = self.st
+
+        def cb(data):
+            self.counts[topic] += 1
+            st["back"][topic] = timing.step_index(cdr.stamp_from_cdr(data), self.dt)
+            if min(st["back"].values()) < st["k"]:
+                return
+            now = time.perf_counter()
+            self.lat.append(now - st["t_pub"])
+            st["k"] += 1
+            if st["k"] >= self.steps:
+                self._finish(now)
+                return
+            self._publish_step()
+        return cb
+
+    def _finish(self, now):
+        lat, wall = self.lat, now - self.st["t0"]
+        self.out.update(rtf=self.steps * self.dt / wall, wall_s=wall,
+                        latency_median_us=statistics.median(lat) * 1e6,
+                        latency_p99_us=sorted(lat)[int(0.99 * (len(lat) - 1))] * 1e6)
+        self.done.set_result(True)
+
+    def _ready(self) -> bool:
+        node, pubs, want = self.node, self.pubs, tp.GRAPH_SUBSCRIBERS
+        return (all(node.count_subscribers(t) >= n for t, n in want.items() if t in pubs)
+                and all(node.count_publishers(t) >= 1 for t in self.inputs)
+                and all(node.count_subscribers(t) >= n for t, n in want.items() if t not in pubs))
+
+    def _kick(self):
+        started = self.started
+        if not started and self._ready():
+            started.append(time.monotonic())
+        elif started and len(started) == 1 and time.monotonic() - started[0] > 0.5:
+            started.append(True)   # every reader matched on every writer: discovery settles first
+            self._publish_step()
+
+    # -- a stage's replica: its output the moment its trigger arrives, stamped with the trigger's stamp
+    def wire_stage(self):
+        (p_out,) = self.pubs.values()
+        out_enc = self.enc[self.outputs[0]]
 
         def on_trigger(data):
-            counts[trigger] += 1
+            self.counts[self.trigger] += 1
             t_ns = cdr.stamp_from_cdr(data)
             p_out.publish(out_enc(t_ns))
-            telemetry(t_ns)
+            self.telemetry(t_ns)
 
         def other(topic):
             def cb(_data):
-                counts[topic] += 1
+                self.counts[topic] += 1
             return cb
-        for t in inputs:
-            node.create_subscription(_msg_class(t), rel(t), on_trigger if t == trigger else other(t),
-                                     qos.CONTROL, raw=True)
+        for t in self.inputs:
+            self._subscribe(t, on_trigger if t == self.trigger else other(t))
         # rclpy's TimeSource reads /clock best effort, keep-last 1 (the real nodes: runtime.raw_sim_clock)
-        node.create_subscription(_msg_class(tp.CLOCK), tp.CLOCK, lambda _d: None,
-                                 QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
-    ex = EventsExecutor()
-    ex.add_node(node)
-    stop = []
-    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
-    try:
-        while not stop and not done.done() and rclpy.ok():
-            ex.spin_until_future_complete(done, timeout_sec=0.1)
-    except (ExternalShutdownException, KeyboardInterrupt):
-        pass
-    print("FLOOR " + json.dumps(out), flush=True)
+        self.node.create_subscription(_msg_class(tp.CLOCK), tp.CLOCK, lambda _d: None,
+                                      QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
+
+    def spin(self):
+        ex = EventsExecutor()
+        ex.add_node(self.node)
+        stop = []
+        signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
+        try:
+            while not stop and not self.done.done() and rclpy.ok():
+                ex.spin_until_future_complete(self.done, timeout_sec=0.1)
+        except (ExternalShutdownException, KeyboardInterrupt):
+            pass
+
+
+def role_main(role: str, steps: int, clock_every: int, telemetry_every: int) -> int:
+    """One process of the replica; prints one JSON line (counts, and the simulator's figures)."""
+    rclpy.init(args=["--ros-args", "-r", f"__ns:={tp.NAMESPACE}"])
+    rep = _Replica(role, steps, clock_every, telemetry_every)
+    if role == tp.NODE_SIM:
+        rep.wire_sim()
+    else:
+        rep.wire_stage()
+    rep.spin()
+    print("FLOOR " + json.dumps(rep.out), flush=True)
     return 0
 
 
