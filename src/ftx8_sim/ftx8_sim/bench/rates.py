@@ -133,7 +133,7 @@ def fly(scenario: str, controller: str, t_end: float, rate_hz: float, odom_hz: f
                          f"the plant rate {1 / dt:.0f} Hz")
     n = int(round(sc.t_end / dt)) + 1
     rclpy.init()
-    nodes = []
+    nodes, drv = [], None
     try:
         nodes = _controller_nodes(controller, rate_hz, ref_file)
         drv = Driver()
@@ -157,6 +157,10 @@ def fly(scenario: str, controller: str, t_end: float, rate_hz: float, odom_hz: f
                 nd.destroy_node()
             except Exception:  # noqa: BLE001
                 pass
+        if drv is not None:
+            # now, in this flight's context: the driver's callbacks refer to it, so the garbage
+            # collector would otherwise destroy its node at some moment of the next flight
+            drv.node.destroy_node()
         rclpy.try_shutdown()
 
 
