@@ -258,7 +258,7 @@ def _run(*args, **kw):
 
 @pytest.mark.parametrize("script", ["record.py", "bag.py", "play.py", "echo.py", "plot.py", "bench_bag.py", "foxglove.py"])
 def test_help(script):
-    r = _run(ROOT / "scripts" / script, "--help")
+    r = _run(ROOT / "scripts" / ("bench/" + script if script.startswith("bench_") else script), "--help")
     assert r.returncode == 0 and "usage" in r.stdout.lower()
 
 
