@@ -284,6 +284,10 @@ class FreeStage:
             self._loop_printed = True
             print("LOOP " + json.dumps(self.loop_summary()), flush=True)
 
+    def skip_loop_line(self) -> None:
+        """No ``LOOP`` line at exit: for a driver whose figures are in another clock (the plant's)."""
+        self._loop_printed = True
+
     def close(self) -> None:
         self.print_loop()
 

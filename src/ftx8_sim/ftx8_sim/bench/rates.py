@@ -153,7 +153,7 @@ def fly(scenario: str, controller: str, t_end: float, rate_hz: float, odom_hz: f
     finally:
         for nd in nodes:
             try:
-                nd.lockstep = True  # no LOOP line: these figures are the plant's time, not the wall's
+                nd.mode.skip_loop_line()  # these figures are the plant's time, not the wall's
                 nd.destroy_node()
             except Exception:  # noqa: BLE001
                 pass
