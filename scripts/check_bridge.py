@@ -72,7 +72,7 @@ def parse(argv=None):
 def main(argv=None) -> int:
     args = parse(argv)
     # rclpy and the compiled core load in seconds: imported once the arguments are good
-    from ftx8_control.bridge_check import run_check
+    from ftx8_control.nodes.bridge_check import run_check
     return run_check(args)
 
 

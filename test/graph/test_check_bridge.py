@@ -22,7 +22,7 @@ import time
 
 import pytest
 
-from ftx8_control.bridge_check import CHECKS
+from ftx8_control.nodes.bridge_check import CHECKS
 from helpers.graph import ROOT, env_for, start_launch, wait_progress
 
 pytestmark = pytest.mark.graph

@@ -1,7 +1,7 @@
 """What must not need ROS's client library imports with rclpy blocked.
 
-The numerical core (every module of ftx8_control and ftx8_sim but the node shells under ``nodes/``)
-is tested and run without ROS, and so are the parts of ftx8_interfaces_py it and the rclpy-free
+The numerical core (every module of ftx8_control and ftx8_sim but the rclpy side: the node shells
+and the bridge checker under ``nodes/``, and the benchmark harness under ``ftx8_sim/bench/``) is tested and run without ROS, and so are the parts of ftx8_interfaces_py it and the rclpy-free
 tools build on: the interface's topics, CDR codec and quaternion helpers, ``config/``, the bag
 reader/writer stack, and the rclpy-free half of ``runtime/`` (stamp rules and step clock, the
 in-process bus, domain claims, run identities, real-time settings, exit codes). A subprocess installs
@@ -43,7 +43,7 @@ mods, bad = [], []
 names = []
 for pkg in (ftx8_sim, ftx8_control):
     for info in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + "."):
-        if "nodes" not in info.name.split("."):  # the thin rclpy shells may import rclpy
+        if not {"nodes", "bench"} & set(info.name.split(".")):  # the rclpy side of the split
             names.append(info.name)
 names += sys.argv[1:]
 for name in names:

@@ -26,11 +26,11 @@ from std_msgs.msg import Float64MultiArray, Header
 from ftx8_interfaces_py import cdr, conversions as cv, qos, topics
 from ftx8_interfaces_py.config import ConfigError, default_config_dir
 
-from .bridge import LOST, STATES
-from .chain import load_chain_params
-from .rotation import R9_from_quat
-from .rotor_model import controller_lambda
-from .vehicle import hover_rotor_speeds
+from ..bridge import LOST, STATES
+from ..chain import load_chain_params
+from ..rotation import R9_from_quat
+from ..rotor_model import controller_lambda
+from ..vehicle import hover_rotor_speeds
 
 MIN_RATE_FRAC, PERIOD_TOL, JITTER_PERIODS = 0.6, 0.10, 5.0
 AGE_MEDIAN_S, AGE_P99_S, CLOCK_S = 0.005, 0.020, 1.0
