@@ -69,6 +69,8 @@ def main(argv=None) -> int:
     print(report.table(result, current))
     fit = result["fit"]
     print(f"k_m: {fit['k_m']}")
+    if fit["not_determined"]:
+        print(f"not determined by this flight (1 sd > half the value): {', '.join(fit['not_determined'])}")
     print(f"motor: delay {fit['motor']['delay_samples']} samples, speed scale {fit['motor']['speed_scale']:.4f}, "
           f"rms residual {fit['motor']['rms_residual_rad_s']:.2f} rad/s")
     print("R^2 translation x y z: " + " ".join(f"{v:.4f}" for v in fit["translation"]["R2_xyz"])

@@ -21,9 +21,9 @@ measures them), g, and one scale (below). Identified, from :class:`~.data.Flight
    speeds is the target) with the normal equations bias-compensated for the gyro noise that
    omega' carries as a regressor (:func:`gyro_noise_correction`). Why not omega' as the output: the
    moment of the measured speeds is the noisier side (5 rad/s of ESC noise is ~0.08 rad/s^2 of
-   omega' after the filter, against ~0.02 rad/s^2 from 5 mrad/s of gyro noise), and as a regressor
-   it biased J 35-80 % high on the identification flight (measured), the derivative's noise as a
-   regressor 2-5 % low, which the compensation removes.
+   omega' after the filter, against ~0.02 rad/s^2 from 5 mrad/s of gyro noise); with it as the
+   regressor J_x, J_y came out 34-80 % high on the identification flight, with the equation error
+   uncompensated 2-6 % low (measured, docs/sysid.md).
 
 **Scale.** Every equation is homogeneous in (m, J, k_f, k_m, C_t, C_r): a vehicle with all of them
 times c flies identically. So one must be known: by default k_f (a thrust-stand value, from
@@ -200,7 +200,10 @@ def _lstsq(X, y, rows, C=None):
         th, *_ = lstsq(X[rows], y[rows])
         return th
     Xk, yk = X[rows], y[rows]
-    return solve(Xk.T @ Xk - C, Xk.T @ yk, assume_a="sym")
+    D = np.linalg.norm(Xk, axis=0)              # unit-norm columns: the units' scales out of the solve
+    D[D == 0] = 1.0
+    Xs = Xk / D
+    return solve(Xs.T @ Xs - C / np.outer(D, D), Xs.T @ yk, assume_a="sym") / D
 
 
 def _noise_gains(dt: float, opt: SysidOptions):
@@ -329,6 +332,11 @@ def identify(d: FlightData, vp: VehicleParams, opt: SysidOptions | None = None) 
     u = _unflat(sd)
     u["tau_motor"] = float(_jackknife([[t] for t in taus])[0])
     est = {**vals, "tau_motor": tau}
+    # what this flight does not determine: 1 sd above half the value (the sign is not even known)
+    loose = [f"{k}[{i}]" if isinstance(est[k], list) else k
+             for k in ("mass", "lower_effectiveness", "tau_motor", "J", "k_m", "C_t", "C_r")
+             for i, (v, s_) in enumerate(zip(np.atleast_1d(est[k]), np.atleast_1d(u[k])))
+             if not s_ <= 0.5 * abs(v)]
     ax = np.tile(np.arange(3), n)
     fit = {
         "samples": int(inner.sum()), "duration_s": float(inner.sum() * d.dt), "dt_s": d.dt,
@@ -340,15 +348,21 @@ def identify(d: FlightData, vp: VehicleParams, opt: SysidOptions | None = None) 
                   "k_f known (vehicle.yaml): mass, J, k_m, C_t, C_r identified; the equations fix only "
                   "k_f/m, k_f/J, k_m/J, so k_f and m are not identifiable together"),
         "k_m": km_note,
+        "not_determined": loose,
         "motor": {"delay_samples": int(delay), "delay_s": delay * d.dt, "speed_scale": scale,
                   "rms_residual_rad_s": mrms},
         "translation": {"R2_xyz": _r2(info["Xt"], info["yt"], info["th"], info["rows_t"], ax),
-                        "cond": float(np.linalg.cond(info["Xt"][info["rows_t"]]))},
+                        "cond_scaled": _cond(info["Xt"][info["rows_t"]])},
         "rotation": {"R2_xyz": [1.0 - float(np.var(info["res_r"][:, i]) / np.var(info["mr"][:, i]))
                                 for i in range(3)],
                      "rms_residual_N_m": [float(np.sqrt(np.mean(info["res_r"][:, i] ** 2))) for i in range(3)]},
     }
     return {"estimates": _plain(est), "uncertainty": _plain(u), "fit": _plain(fit)}
+
+
+def _cond(X):
+    """Condition number of X with unit-norm columns (the scale of the units removed)."""
+    return float(np.linalg.cond(X / np.linalg.norm(X, axis=0)))
 
 
 def _plain(x):
