@@ -30,9 +30,10 @@
       T_climb: 3.0              # s
       T_hover: 4.0              # s
       axes: [x, y, z, psi]
-      # x, y: 0.15 m over 0.8 s asks 1.35 m/s^2 (2.7 m/s^2 for the 2-amplitude move over 1.2 s: 1.2),
-      # i.e. up to ~1.5 N of lateral force, inside the tilted rotors' range with margin; z 0.2 m;
-      # yaw 0.3 rad (2.7 rad/s^2 peak, ~0.02 N m)
+      # peak r'' = 5.77 (jump) / T_move^2: the largest jump on a 0.8-s move is 1.5 amplitudes
+      # (-1 -> 0.5, -0.5 -> 1), on a 1.2-s move 2 (1 -> -1): x, y up to 2.0 m/s^2 (~2 N of lateral
+      # force, inside the tilted rotors' range), z 2.7 m/s^2, yaw 4.1 rad/s^2 (~0.03 N m). Flown on
+      # the perturbed plants of docs/sysid.md: rotor commands 826-1392 rad/s, no allocation saturation.
       amplitude: [0.15, 0.15, 0.2, 0.3]   # m, m, m, rad
       levels: [1.0, -1.0, 0.5, -0.5, 1.0, 0.0]   # -, a doublet, a half doublet, back to 0
       T_move: 0.8               # s, moves 1, 3, 5 of each axis
