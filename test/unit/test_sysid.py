@@ -208,3 +208,12 @@ def test_flight_gives_the_plant_its_own_files(tmp_path):
     w0 = np.array(cdr.rotor_from_cdr(raw)[1])
     np.testing.assert_allclose(w0, hover_rotor_speeds(dataclasses.replace(VP, mass=1.05)), rtol=1e-9)
     assert not np.allclose(w0, hover_rotor_speeds(VP), rtol=1e-3)
+
+
+def test_a_rosbag2_bag_without_the_topics_names_them():
+    """A bag real ROS tooling wrote (test/fixtures/rosbag2), with none of the bridge's topics."""
+    bag = ROOT / "test" / "fixtures" / "rosbag2" / "only_topics.mcap"
+    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "identify.py"), str(bag)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2, r.stderr
+    assert f"no messages on {topics.ODOM}" in r.stderr and "/parameter_events" in r.stderr, r.stderr
