@@ -5,6 +5,7 @@ bad or incomplete bag is a clear error naming the missing topic, exit 2."""
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import json
 import subprocess
 import sys
@@ -24,6 +25,9 @@ from ftx8_sim.sysid import data, estimate, flight, report
 
 ROOT = Path(__file__).resolve().parents[2]
 CFG = ROOT / "config"
+_spec = importlib.util.spec_from_file_location("identify_script", ROOT / "scripts" / "identify.py")
+identify_script = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(identify_script)
 VP = load_section(CFG / "vehicle.yaml", VehicleParams, "vehicle")
 TRUE = dict(mass=0.95 * 1.13, lower_effectiveness=0.72, tau_motor=0.12, J=(4.5e-3, 4.6e-3, 7.9e-3))
 
@@ -134,25 +138,24 @@ def test_incomplete_bag_names_the_missing_topic(tmp_path, missing):
     _write_bag(tmp_path / "b", d, skip=(missing,))
     with pytest.raises(data.SysidError, match=f"no messages on {missing}"):
         data.read_bag(tmp_path / "b")
-    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "identify.py"), str(tmp_path / "b")],
-                       capture_output=True, text=True)
-    assert r.returncode == 2 and f"no messages on {missing}" in r.stderr, r.stderr
+    if missing == topics.ODOM:      # once through a process: the exit code the shell sees
+        r = subprocess.run([sys.executable, str(ROOT / "scripts" / "identify.py"), str(tmp_path / "b")],
+                           capture_output=True, text=True)
+        assert r.returncode == 2 and f"no messages on {missing}" in r.stderr, r.stderr
 
 
-def test_not_a_bag_exits_2(tmp_path):
+def test_not_a_bag_exits_2(tmp_path, capsys):
     (tmp_path / "x.mcap").write_bytes(b"not an mcap file")
-    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "identify.py"), str(tmp_path / "x.mcap")],
-                       capture_output=True, text=True)
-    assert r.returncode == 2 and "not an MCAP file" in r.stderr, r.stderr
+    assert identify_script.main([str(tmp_path / "x.mcap")]) == 2
+    assert "not an MCAP file" in capsys.readouterr().err
 
 
-def test_identify_main_path_writes_vehicle_yaml_and_json(short_bag, tmp_path):
+def test_identify_main_path_writes_vehicle_yaml_and_json(short_bag, tmp_path, capsys):
     path, _d = short_bag
     out, js = tmp_path / "model", tmp_path / "id.json"
-    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "identify.py"), str(path), "--out", str(out),
-                        "--json", str(js)], capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
-    assert "vehicle.yaml" in r.stdout and "mass" in r.stdout
+    assert identify_script.main([str(path), "--out", str(out), "--json", str(js)]) == 0
+    stdout = capsys.readouterr().out
+    assert "vehicle.yaml" in stdout and "mass" in stdout
     rec = json.loads(js.read_text())
     assert {"estimates", "uncertainty", "fit"} <= set(rec)
     assert {"mass", "lower_effectiveness", "tau_motor", "J", "k_f", "k_m"} <= set(rec["estimates"])
@@ -176,11 +179,13 @@ def test_excitation_reference_is_smooth_and_returns_to_hover():
     ex = sc.excitation
     T = excitation_duration(ex)
     assert T <= sc.scenario.t_end
-    ts = np.arange(0.0, T, 1e-3)
+    h = 5e-3
+    ts = np.arange(0.0, T, h)
     R = np.array([np.concatenate(excitation_arrays(t, ex)) for t in ts])
     np.testing.assert_allclose(R[-1, 0:4], [*ex.p_hover, ex.psi0], atol=1e-12)
-    # C1 with bounded r'': finite differences of r match r' (no jumps in the position)
-    np.testing.assert_allclose(np.gradient(R[:, 0:4], 1e-3, axis=0)[1:-1], R[1:-1, 4:8], atol=5e-3)
+    # C1 with bounded r'': finite differences of r match r' and of r' match r'' (no jumps)
+    np.testing.assert_allclose(np.gradient(R[:, 0:4], h, axis=0)[1:-1], R[1:-1, 4:8], atol=2e-3)
+    np.testing.assert_allclose(np.gradient(R[:, 4:8], h, axis=0)[1:-1], R[1:-1, 8:12], atol=0.1)
     assert np.abs(R[:, 8:11]).max() < 3.0          # m/s^2 asked of the position loop
 
 
@@ -210,10 +215,9 @@ def test_flight_gives_the_plant_its_own_files(tmp_path):
     assert not np.allclose(w0, hover_rotor_speeds(VP), rtol=1e-3)
 
 
-def test_a_rosbag2_bag_without_the_topics_names_them():
+def test_a_rosbag2_bag_without_the_topics_names_them(capsys):
     """A bag real ROS tooling wrote (test/fixtures/rosbag2), with none of the bridge's topics."""
     bag = ROOT / "test" / "fixtures" / "rosbag2" / "only_topics.mcap"
-    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "identify.py"), str(bag)],
-                       capture_output=True, text=True)
-    assert r.returncode == 2, r.stderr
-    assert f"no messages on {topics.ODOM}" in r.stderr and "/parameter_events" in r.stderr, r.stderr
+    assert identify_script.main([str(bag)]) == 2
+    err = capsys.readouterr().err
+    assert f"no messages on {topics.ODOM}" in err and "/parameter_events" in err, err
