@@ -3,6 +3,7 @@
 inertia (and k_m, drag) by least squares over the plant's eqs. (1)-(4) (docs/sysid.md).
 
     scripts/identify.py BAG [--out DIR] [--json FILE] [--config-dir DIR] [--mass KG] [--t0 S] [--t1 S]
+                        [--f-cut HZ] [--namespace NS]
 
 BAG holds what a bridge publishes: /ftx8/odom, /ftx8/rotor_speed, /ftx8/rotor_cmd (a free flight,
 no contact; e.g. the identification flight, scripts/sysid_flight.py). The geometry and the scale come
@@ -33,6 +34,7 @@ def main(argv=None) -> int:
     ap.add_argument("--t0", type=float, help="start of the window used, s (log time)")
     ap.add_argument("--t1", type=float, help="end of the window used, s (log time)")
     ap.add_argument("--f-cut", type=float, default=8.0, help="low-pass of the regressions, Hz (default 8)")
+    ap.add_argument("--namespace", default="/ftx8", help="the graph's namespace in the bag (default /ftx8)")
     args = ap.parse_args(argv)
 
     from ftx8_interfaces_py.config import ConfigError, default_config_dir, load_section
@@ -55,7 +57,7 @@ def main(argv=None) -> int:
     except ConfigError as exc:
         return fail(f"configuration error: {exc}")
     try:
-        flight = data.read_bag(args.bag)
+        flight = data.read_bag(args.bag, args.namespace)
         if args.t0 is not None or args.t1 is not None:
             flight = flight.window(args.t0, args.t1)
         opt = estimate.SysidOptions(f_cut=args.f_cut, known_mass=args.mass)

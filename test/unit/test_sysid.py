@@ -221,3 +221,19 @@ def test_a_rosbag2_bag_without_the_topics_names_them(capsys):
     assert identify_script.main([str(bag)]) == 2
     err = capsys.readouterr().err
     assert f"no messages on {topics.ODOM}" in err and "/parameter_events" in err, err
+
+
+def test_namespace_of_the_graph(tmp_path):
+    """A bag of a graph in another namespace (launch.py --namespace uav1): read with --namespace."""
+    d = _synthetic(noise=False, seconds=2.5)
+    with BagWriter(tmp_path / "b") as bag:
+        for tp, ty in flight.BRIDGE_TOPICS.items():
+            bag.add_topic(topics.in_namespace(tp, "uav1"), ty)
+        for k in range(len(d.t)):
+            t_ns = int(round(d.t[k] * 1e9))
+            bag.write("/uav1/odom", cdr.odom_cdr(t_ns, d.p_n[k], d.q[k], d.v_b[k], d.omega_b[k]), t_ns)
+            bag.write("/uav1/rotor_speed", cdr.rotor_cdr(t_ns, d.w[k]), t_ns)
+            bag.write("/uav1/rotor_cmd", cdr.rotor_cdr(t_ns, d.w_cmd[k]), t_ns)
+    with pytest.raises(data.SysidError, match="no messages on /ftx8/odom"):
+        data.read_bag(tmp_path / "b")
+    np.testing.assert_allclose(data.read_bag(tmp_path / "b", "uav1").w, d.w, atol=1e-9)

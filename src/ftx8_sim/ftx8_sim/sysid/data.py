@@ -92,20 +92,22 @@ def _odom(b):
     return t_ns, vals
 
 
-def read_bag(path) -> FlightData:
-    """The flight in the bag at ``path`` on a uniform grid (module doc); :class:`SysidError` otherwise."""
+def read_bag(path, namespace: str = topics.NAMESPACE) -> FlightData:
+    """The flight in the bag at ``path`` on a uniform grid (module doc); :class:`SysidError` otherwise.
+    ``namespace``: the graph's (``launch.py --namespace``; default ``/ftx8``)."""
     try:
         bag = open_bag(path)
     except BagError as exc:
         raise SysidError(str(exc)) from None
+    name = {tp: topics.in_namespace(tp, namespace) for tp in NEEDED_TOPICS}
     for tp, ty in NEEDED_TOPICS.items():
-        if tp not in bag.topics or bag.topics[tp].count == 0:
-            raise SysidError(f"{path}: no messages on {tp} ({ty}); the identification needs "
-                             f"{list(NEEDED_TOPICS)}; topics in the bag: {sorted(bag.topics)}")
-    t_o, odom = _decode(bag, topics.ODOM, _odom, 13)
-    t_w, w = _decode(bag, topics.ROTOR_SPEED, cdr.rotor_from_cdr, 8)
-    t_c, wc = _decode(bag, topics.ROTOR_CMD, cdr.rotor_from_cdr, 8)
-    for tp, tt in ((topics.ODOM, t_o), (topics.ROTOR_SPEED, t_w), (topics.ROTOR_CMD, t_c)):
+        if name[tp] not in bag.topics or bag.topics[name[tp]].count == 0:
+            raise SysidError(f"{path}: no messages on {name[tp]} ({ty}); the identification needs "
+                             f"{[name[t] for t in NEEDED_TOPICS]}; topics in the bag: {sorted(bag.topics)}")
+    t_o, odom = _decode(bag, name[topics.ODOM], _odom, 13)
+    t_w, w = _decode(bag, name[topics.ROTOR_SPEED], cdr.rotor_from_cdr, 8)
+    t_c, wc = _decode(bag, name[topics.ROTOR_CMD], cdr.rotor_from_cdr, 8)
+    for tp, tt in ((name[topics.ODOM], t_o), (name[topics.ROTOR_SPEED], t_w), (name[topics.ROTOR_CMD], t_c)):
         if len(tt) < 10:
             raise SysidError(f"{path}: {tp}: {len(tt)} messages; at least 10 are needed")
     dt_ns = float(np.median(np.diff(t_o)))
