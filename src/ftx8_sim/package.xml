@@ -23,6 +23,7 @@
   <exec_depend>python3-dask</exec_depend>
   <exec_depend>python3-distributed</exec_depend>
   <exec_depend>python3-pyarrow</exec_depend>
+  <exec_depend>python3-mujoco-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

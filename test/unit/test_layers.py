@@ -36,6 +36,8 @@ THIRD_PARTY = {
     "pyarrow": ("python3-pyarrow", "pyarrow"),
     # the live view and the 3D scene (ftx8_sim.scene, nodes/foxglove_node.py); no rosdep key of its own
     "foxglove": ("python3-foxglove-sdk-pip", "foxglove-sdk"),
+    # the second world (ftx8_sim/mujoco/): the PyPI wheel; no rosdep key of its own
+    "mujoco": ("python3-mujoco-pip", "mujoco"),
 }
 
 
