@@ -18,7 +18,8 @@ MuJoCo to [w_min, w_max]), the ``substeps`` MuJoCo steps run in one ``mj_step`` 
 * the contact switch: MuJoCo's contact is disabled for t < T1 (our plant: "no contact wrench before
   T1", Section 4: w_e,b is applied after arrival).
 
-Truth (:meth:`MujocoWorld.truth`, after ``mj_forward`` at the current state): the contact force on
+Truth (:meth:`MujocoWorld.truth`, after ``mj_forward`` at the current state, the arm tip put at
+s(t) for it): the contact force on
 the beam tip in F_n from ``mj_contactForce`` (contact frame to world, the force on geom2 =
 the beam face), its component on the interaction axis a_n = R a_b, the beam-tip deformation xi
 (tip site minus p_T0) and the penetration (minus the contact distance).
@@ -113,10 +114,11 @@ class MujocoWorld:
         """World time k dt (s), on the control grid."""
         return self.k * self.dt
 
-    def _set_arm(self, t: float) -> None:
-        """Arm tip at s(t) and the contact switch for a control step starting at ``t``."""
+    def _set_arm(self, t: float, lead: float = 0.5) -> None:
+        """Arm tip at s(t + lead dt) and the contact switch for time ``t`` (a control step starting
+        at t: lead 1/2, its mean; a readout at t: lead 0)."""
         a = self.pp.arm
-        s, _ = self._arm_profile(t + 0.5 * self.dt, a.T1, a.T_ramp, a.T_hold, a.s_star)
+        s, _ = self._arm_profile(t + lead * self.dt, a.T1, a.T_ramp, a.T_hold, a.s_star)
         self._arm_pos[:] = self.r_a + (s - self.r_tip) * self.a_b
         on = t >= a.T1
         if on != self._contact_on:
@@ -141,7 +143,9 @@ class MujocoWorld:
         self._fresh = False
 
     def _forward(self) -> None:
+        """mj_forward at the current state with the arm tip at s(t) (not the last step's mean)."""
         if not self._fresh:
+            self._set_arm(self.t, lead=0.0)
             self._mj.mj_forward(self.model, self.data)
             self._fresh = True
 
