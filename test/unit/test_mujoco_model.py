@@ -136,8 +136,8 @@ def _settled_push(sc, pp, mjp, F):
     m, d = w.model, w.data
     m.opt.gravity[:] = 0.0
     m.actuator_gainprm[:, 0] = 0.0
-    w._set_arm(pp.arm.T1)                           # contact on, arm tip at s(T1 + dt/2) ~ 0
-    w._arm_pos[:] = w.r_a - w.r_tip * w.a_b         # s = 0: the arm tip at the CoM
+    w.k = int(round(pp.arm.T1 / sc.dt))             # the world's clock at T1: contact on, s(T1) = 0
+    w._set_arm(w.t, lead=0.0)                       # the arm tip at the CoM
     d.qpos[0:3] = pp.p_T0
     b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "ftx8")
     d.xfrc_applied[b, 0:3] = F * np.array(pp.a_b)
@@ -217,3 +217,22 @@ def test_bad_beam_and_anisotropic_drag_are_config_errors(yb):
     bad = dataclasses.replace(pp, vehicle=with_overrides(pp.vehicle, C_t=(0.1, 0.2, 0.1)))
     with pytest.raises(ConfigError, match="vehicle.C_t"):
         build_model(bad, sc.p_start, sc.psi0, sc.dt, mjp)
+
+
+def test_measurement_frames_are_the_contracts(yb):
+    """The world's measurement: the ball joint's rates are omega_b in F_b, v_b = R^T v_n (FRD)."""
+    sc, pp, _, mjp = yb
+    w = _world(sc, pp, mjp)
+    d = w.data
+    d.qpos[3:7] = (math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4))     # yaw 90 deg
+    d.qvel[0:3] = (1.0, 0.0, 0.0)
+    d.qvel[3:6] = (1.0, 0.0, 0.0)
+    w._R_k = -1
+    mujoco.mj_forward(w.model, d)
+    v = np.zeros(6)
+    b = mujoco.mj_name2id(w.model, mujoco.mjtObj.mjOBJ_BODY, "ftx8")
+    mujoco.mj_objectVelocity(w.model, d, mujoco.mjtObj.mjOBJ_BODY, b, v, 0)
+    np.testing.assert_allclose(v[0:3], (0.0, 1.0, 0.0), atol=1e-12)          # body x points along y_n
+    y = w.measurement()
+    np.testing.assert_allclose(y.omega_b, (1.0, 0.0, 0.0), atol=1e-12)
+    np.testing.assert_allclose(y.v_b, (0.0, -1.0, 0.0), atol=1e-12)         # x_n seen from the yawed body
