@@ -236,3 +236,22 @@ def test_measurement_frames_are_the_contracts(yb):
     y = w.measurement()
     np.testing.assert_allclose(y.omega_b, (1.0, 0.0, 0.0), atol=1e-12)
     np.testing.assert_allclose(y.v_b, (0.0, -1.0, 0.0), atol=1e-12)         # x_n seen from the yawed body
+
+
+def test_mujoco_plant_has_the_plant_modules_calls(yb):
+    """``MujocoPlant`` (the simulator node's lock-step plant): initial_state / step / outputs /
+    contact_truth as ftx8_sim.plant's, one MuJoCo control step per step; a stale state is refused."""
+    from ftx8_sim.mujoco.io import MujocoPlant
+    sc, pp, _, mjp = yb
+    P = MujocoPlant(sc, pp)
+    x0 = P.initial_state(pp, p_n0=sc.p_start, psi0=sc.psi0)
+    x = x0
+    for _ in range(5):
+        x = P.step(x, x0.w, pp, sc.dt)
+    assert x.t == pytest.approx(5 * sc.dt)
+    o = P.outputs(x, pp)
+    assert o.w_e_b.shape == (6,) and o.f_T_n.shape == (3,) and o.delta == 0.0 and o.s == 0.0
+    f, a_n = P.contact_truth(x, pp)
+    np.testing.assert_allclose(a_n, pp.a_b, atol=1e-9)
+    with pytest.raises(ValueError, match="stateful"):
+        P.step(x0, x0.w, pp, sc.dt)
