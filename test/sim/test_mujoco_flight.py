@@ -54,16 +54,19 @@ def test_closed_loop_flight_follows_our_plant(beam):
 def test_contact_run_force_and_observer():
     """Through the ramp into the hold: MuJoCo's mj_contactForce on a_n and our eq. (9) agree within
     1 % once s' = 0 (hold, t = 13.5 s; during the ramp MuJoCo's contact damping cannot see the arm's
-    s', docs/mujoco.md), the metrics so far within 5 %, and the observer sees MuJoCo's force
-    (its estimate of the reaction -f within 20 % at 13.5 s, lagging the ramp by its bandwidth)."""
+    s', docs/mujoco.md), the metrics so far within 5 %, and the observer sees MuJoCo's force as it
+    sees ours (at 13.5 s its estimate of the reaction -f still lags the ramp by its bandwidth: the
+    hold-mean comparison over the 20-s hold is the cross-check's, docs/mujoco.md)."""
     rm, Lm = run_mujoco("yb", "aa", log=True, t_end=13.5)
     ro, Lo = run("yb", "aa", log=True, t_end=13.5)
     fm = np.einsum("ij,ij->i", Lm["a_n"], Lm["f_T_n"])
     fo = np.einsum("ij,ij->i", Lo["a_n"], Lo["f_T_n"])
     assert fm[-1] > 0.1
     assert fm[-1] == pytest.approx(fo[-1], rel=0.01)
-    est = -np.dot(Lm["a_n"][-1], Lm["w_hat"][-1][:3])
-    assert est == pytest.approx(fm[-1], rel=0.2)
+    est_m = -np.dot(Lm["a_n"][-1], Lm["w_hat"][-1][:3])
+    est_o = -np.dot(Lo["a_n"][-1], Lo["w_hat"][-1][:3])
+    assert 0.5 * fm[-1] < est_m < fm[-1]               # the observer follows the ramp with its lag
+    assert est_m == pytest.approx(est_o, rel=0.03)       # ... as on our plant
     for k in ("MAE_a", "F_max", "F_MA", "xi_max"):
         assert rm[k] == pytest.approx(ro[k], rel=0.05), k
 
