@@ -20,8 +20,8 @@ Vehicle (Sections 2, eqs. (1)-(4)):
   [w_min, w_max]; gear ``e_i (0, 0, 1, 0, 0, s_i k_m / k_f)`` (force along z_i, drag torque
   ``s_i k_m w^2`` about it, e_i = 0.8 for the lower rotors 5-8), so MuJoCo's actuator moment arms
   are the plant's G of eq. (4) column by column. The actuator force is the thrust ``k_f w^2``:
-  a fixed gain times the activation, the gain being ``k_f w`` set from MuJoCo's own activation
-  before every MuJoCo step (MuJoCo has no gain quadratic in the activation;
+  a fixed gain times the activation, the gain being ``k_f w_k`` set from MuJoCo's own activation
+  at the start of each control step (MuJoCo has no gain quadratic in the activation;
   :class:`ftx8_sim.mujoco.world.MujocoWorld`);
 * the contact arm: a sphere ``arm_tip`` of radius ``tip_radius`` whose front point is the paper's
   arm tip ``p_c = p_n + R (r_a,b + s(t) a_b)`` (the world moves it with s(t));
@@ -210,7 +210,7 @@ def mjcf_text(pp, p_start, psi0: float, dt: float, mjp: MujocoParams, beam: str,
             x.append(f"      <joint name='xi{'xyz'[i]}' type='slide' axis='{ax}' stiffness='{K[i]:.17g}' "
                      f"damping='{C[i]:.17g}' armature='{M[i] - m0:.17g}'/>")
         x.append(f"      <inertial pos='0 0 0' mass='{m0:.17g}' diaginertia='1e-9 1e-9 1e-9'/>")
-        x.append(f"      <site name='beam_tip' pos='0 0 0' size='0.005'/>")
+        x.append("      <site name='beam_tip' pos='0 0 0' size='0.005'/>")
         x.append(f"      <geom name='beam_face' type='box' size='{_FACE_SIDE} {_FACE_SIDE} {_FACE_HALF}' "
                  f"pos='{_v(an0 * _FACE_HALF)}' zaxis='{_v(an0)}' mass='0' rgba='0.2 0.4 0.9 1'/>")
         x.append("    </body>")
