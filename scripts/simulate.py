@@ -2,6 +2,12 @@
 """Run one Section 4 scenario in one process (batch runner) and print its metrics beside the paper's.
 
     scripts/simulate.py --scenario {yb,zb} --controller {fa,aa} --alpha A [--json PATH] [--log PATH.npz]
+        [--plant ftx8|mujoco [--beam tip|elastic] [--mjcf-out FILE]] [--plant-config-dir DIR]
+
+--plant mujoco flies the same controllers' step functions against the MuJoCo FT-X8
+(ftx8_sim.mujoco, docs/mujoco.md); --plant-config-dir gives our plant (only the plant: the
+controllers keep --config-dir) its own vehicle.yaml and sim.yaml, a vehicle that differs from the
+controllers' model (docs/sysid.md).
 
 --json writes {"case", "controller", "alpha", "MAE_a", "F_max", "F_MA", "xi_max", "t_c", "wall_s",
 "sim_s"} (SI units) and the integrity fields of every record (ftx8_sim.run_status): "failsafe_s",
@@ -27,16 +33,28 @@ def main(argv=None) -> int:
     ap.add_argument("--log", type=Path, help="write the time series here (.npz)")
     ap.add_argument("--t-end", type=float, help="override the scenario duration (s)")
     ap.add_argument("--config-dir", type=Path, help="config directory (default: the repo's config/)")
+    ap.add_argument("--plant-config-dir", type=Path, help="the plant's own vehicle.yaml and sim.yaml (default: "
+                    "--config-dir's); the controllers keep --config-dir")
+    ap.add_argument("--plant", choices=("ftx8", "mujoco"), default="ftx8",
+                    help="the world: ftx8 (our plant, default) or mujoco (the MuJoCo FT-X8)")
+    ap.add_argument("--beam", choices=("tip", "elastic"), default="tip", help="--plant mujoco: the beam model")
+    ap.add_argument("--mjcf-out", type=Path, help="--plant mujoco: write the generated MJCF model here")
     ap.add_argument("--quiet", action="store_true", help="no progress line")
     args = ap.parse_args(argv)
     if args.t_end is not None and not args.t_end > 0:
         ap.error(f"--t-end {args.t_end:g}: must be > 0 s (leave it out for the scenario file's duration)")
+    if args.plant != "mujoco" and (args.mjcf_out is not None or args.beam != "tip"):
+        ap.error("--beam and --mjcf-out are options of --plant mujoco")
+    if args.plant == "mujoco" and args.plant_config_dir is not None:
+        ap.error("--plant-config-dir is our plant's; the MuJoCo model is generated from --config-dir")
+    if args.plant_config_dir is not None and not args.plant_config_dir.is_dir():
+        ap.error(f"--plant-config-dir {args.plant_config_dir}: not a directory")
 
     from ftx8_sim.batch import run
     from ftx8_interfaces_py.config import ConfigError
     from ftx8_sim.metrics import format_comparison, write_json_atomic
 
-    for path in (args.json, args.log):
+    for path in (args.json, args.log, args.mjcf_out):
         if path is not None and not path.parent.exists():
             print(f"simulate.py: output directory {path.parent} does not exist", file=sys.stderr)
             return 2
@@ -47,8 +65,15 @@ def main(argv=None) -> int:
             print(f"\r  t = {t:6.1f} / {t_end:.1f} s", end="", file=sys.stderr, flush=True)
 
     try:
-        record, log = run(args.scenario, args.controller, args.alpha, log=args.log is not None,
-                          config_dir=args.config_dir, progress=progress, **overrides)
+        if args.plant == "mujoco":
+            from ftx8_sim.mujoco.run import run_mujoco
+            record, log = run_mujoco(args.scenario, args.controller, args.alpha, beam=args.beam,
+                                     log=args.log is not None, config_dir=args.config_dir, progress=progress,
+                                     mjcf_out=args.mjcf_out, **overrides)
+        else:
+            record, log = run(args.scenario, args.controller, args.alpha, log=args.log is not None,
+                              config_dir=args.config_dir, plant_config_dir=args.plant_config_dir,
+                              progress=progress, **overrides)
     except ConfigError as exc:
         print(f"\nsimulate.py: configuration error: {exc}", file=sys.stderr)
         return 2

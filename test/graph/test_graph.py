@@ -48,3 +48,26 @@ def test_lockstep_metrics_with_contact_equal_batch(tmp_path, case, t_end, ros_do
         assert math.isfinite(ref[k]) and ref[k] > 0, (k, ref[k])
         assert rec[k] == pytest.approx(ref[k], rel=1e-9, abs=0), k
     assert rec["t_c"] == pytest.approx(ref["t_c"], rel=1e-12)
+
+
+def test_plant_config_dir_reaches_the_plant_only(tmp_path, ros_domain):
+    """``launch.py --plant-config-dir DIR``: the simulator flies a plant 13 % heavier than the
+    controllers' model, sample for sample as the batch runner's ``plant_config_dir`` does (the
+    controllers keep the repository's config), and not as the nominal plant."""
+    from ftx8_control.vehicle import VehicleParams
+    from ftx8_interfaces_py.config import default_config_dir, load_section
+    from ftx8_interfaces_py.config.edit import override_config
+
+    cfg = default_config_dir("ftx8_sim")
+    mass = load_section(cfg / "vehicle.yaml", VehicleParams, "vehicle").mass
+    heavy = override_config(cfg, tmp_path / "heavy", {"vehicle.yaml:/**.vehicle.mass": mass * 1.13})
+    t_end = 0.4
+    rc, out, err = run_launch(ros_domain, "--t-end", str(t_end), "--plant-config-dir", str(heavy), "--single-process",
+                              "--log", str(tmp_path / "g.npz"), "--quiet", timeout=90)
+    assert rc == 0, err[-3000:]
+    g = np.load(tmp_path / "g.npz")
+    _, b = run("yb", "aa", 1.0, log=True, t_end=t_end, plant_config_dir=heavy)
+    _, nominal = run("yb", "aa", 1.0, log=True, t_end=t_end)
+    for k in KEYS:
+        np.testing.assert_allclose(g[k], b[k], rtol=1e-12, atol=1e-15, err_msg=k)
+    assert np.max(np.abs(g["p_n"] - nominal["p_n"])) > 1e-6   # another plant than the nominal one

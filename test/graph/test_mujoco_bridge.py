@@ -11,7 +11,7 @@ import sys
 
 import pytest
 
-pytest.importorskip("mujoco")
+import mujoco  # noqa: E402,F401  (pinned in requirements.txt: missing, the tests fail rather than skip)
 
 from helpers.graph import ROOT, env_for  # noqa: E402
 

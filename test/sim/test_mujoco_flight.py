@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-mujoco = pytest.importorskip("mujoco")
+import mujoco  # noqa: E402  (pinned in requirements.txt: missing, the tests fail rather than skip)
 
 from ftx8_sim.batch import run, setup  # noqa: E402
 from ftx8_sim.metrics import RECORD_KEYS  # noqa: E402

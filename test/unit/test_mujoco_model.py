@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-mujoco = pytest.importorskip("mujoco")
+import mujoco  # noqa: E402  (pinned in requirements.txt: missing, the tests fail rather than skip)
 
 from ftx8_control.vehicle import geometry_effectiveness, model_lambda  # noqa: E402
 from ftx8_control.rotor_model import RotorModelParams  # noqa: E402

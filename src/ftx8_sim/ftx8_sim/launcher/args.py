@@ -59,6 +59,8 @@ def _run_args(ap) -> None:
                     help="lockstep: sim time, deterministic (default); free: wall clock")
     ap.add_argument("--t-end", type=float, help="override the scenario duration (s)")
     ap.add_argument("--config-dir", type=Path, help="config directory (default: the repo's config/)")
+    ap.add_argument("--plant-config-dir", type=Path, help="the simulated plant's own vehicle.yaml and sim.yaml "
+                    "(default: --config-dir's); the controllers keep --config-dir")
     ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a free id in 1..101 claimed for this run, "
                          "ftx8_interfaces_py.runtime.domains)")
     ap.add_argument("--step-timeout", type=float, default=5.0,
@@ -158,6 +160,8 @@ def _check_values(ap, args) -> None:
         ap.error(f"--t-end {args.t_end:g}: must be in (0, 3600] s (leave it out for the scenario file's duration)")
     if not 0 < args.alpha <= 10:
         ap.error(f"--alpha {args.alpha}: must be in (0, 10]")
+    if args.plant_config_dir is not None and not args.plant_config_dir.is_dir():
+        ap.error(f"--plant-config-dir {args.plant_config_dir}: not a directory")
     if args.recorder_timeout is not None and not 0.1 <= args.recorder_timeout <= 600:
         ap.error(f"--recorder-timeout {args.recorder_timeout:g}: must be in [0.1, 600] s")
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:

@@ -77,6 +77,8 @@ SIM_EXTRA = {
     "startup_timeout_s": (30.0, "s (wall), wait for the controller nodes to appear, and free-running then for "
                                 "their first valid rotor command", (0.1, 600.0)),
     "metrics_json": ("", "file to write the run's metrics to at the end; empty = none", None),
+    "plant_config_dir": ("", "directory of the plant's own vehicle.yaml and sim.yaml (a vehicle that differs "
+                             "from the controllers' model, which keep config_dir); empty = config_dir's", None),
     "log_npz": ("", "file to write the metric time series to (t, p_n, q_sp, f_T_n, xi, a_n); empty = none",
                 None),
     "progress_s": (1.0, "s (sim), period of the progress log line", (0.01, 3600.0)),
@@ -140,7 +142,8 @@ class SimNode(RecordableNode, Node):
         rp = self.rp
         over = {"t_end": rp["t_end"]} if rp["t_end"] > 0 else {}
         self.sc, self.pp, _cp = setup(rp["scenario"], rp["controller"], rp["alpha"] or None,
-                                      rp["config_dir"] or None, **over)
+                                      rp["config_dir"] or None, plant_config_dir=rp["plant_config_dir"] or None,
+                                      **over)
         declare_readonly(self, "scenario_params", self.sc)
         self.dt = self.sc.dt
         if rp["dt"] != self.dt:
@@ -178,7 +181,8 @@ class SimNode(RecordableNode, Node):
 
     def make_sensor_params(self):
         """The sensor model of sim.yaml in ``config_dir`` (the batch runner's; a bridge overrides it)."""
-        return sensor.load_sensor_params(self.sc.path("sim_file", self.rp["config_dir"] or None))
+        return sensor.load_sensor_params(self.sc.path("sim_file", self.rp["plant_config_dir"] or self.rp["config_dir"]
+                                                      or None))
 
     def callback(self, fn):
         """A callback of this node: errors stop the run (``guarded``), then what it published goes to
