@@ -22,31 +22,13 @@ from ftx8_interfaces_py.runtime.domains import claim_domain
 NO_DDS = "unit-tier-has-no-dds"  # rcl: "ROS_DOMAIN_ID is not an integral number"
 
 
-#: Graph modules whose tests run in the second graph group. With pytest-xdist (--dist loadgroup) the
-#: graph tests of one group run one after the other on one worker, so the suite runs two graphs at a
-#: time (each on its own domain), not more: on a 2-core machine a third would only slow the others.
-#: The wall-clock ones (free-running graphs, live replay and recording, rates and lateness) and the
-#: launcher's process tests are in this group, the other lock-step ones in the first, about half the
-#: graph tier's time each (measured durations); each graph test asserts what holds at any load, so
-#: the split balances the two workers, it does not protect a test. Unit and sim tests fill in
-#: on whichever worker is free.
-WALL_CLOCK_MODULES = {
-    "test_check_bridge", "test_graph_free", "test_graph_rates", "test_graph_start", "test_layouts",
-    "test_play_live", "test_record_live", "test_foxglove", "test_stage_run_end", "test_robustness_graph",
-    "test_runs", "test_rt", "test_launch",
-}
-
-
-def graph_group(item) -> str:
-    """The xdist group of a graph test: ``graph-wall`` for the modules above, ``graph`` for the rest."""
-    return "graph-wall" if item.module.__name__.rsplit(".", 1)[-1] in WALL_CLOCK_MODULES else "graph"
-
-
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config, items):
     for item in items:  # before -m selects, so `-m unit` sees the marks set here
         if item.get_closest_marker("graph") is not None:
-            item.add_marker(pytest.mark.xdist_group(graph_group(item)))
+            # with pytest-xdist (--dist loadgroup): the graph tests run one after the other on one
+            # worker, the unit tests on the others beside them
+            item.add_marker(pytest.mark.xdist_group("graph"))
         elif item.get_closest_marker("unit") is None and item.get_closest_marker("sim") is None:
             item.add_marker(pytest.mark.unit)
 
