@@ -37,31 +37,37 @@ from ftx8_interfaces_py.runtime.params import check_unknown_overrides
 DRAIN_S = 20.0  # s: at most, at exit, for a recorder to acknowledge (only a dead recorder takes it)
 
 
-def drain_recorded_writers(nodes, budget_s: float = DRAIN_S) -> bool:
-    """Before a recorded node (``extra_subscribers`` > 0) exits: wait, at most ``budget_s`` in total,
-    until every reader has acknowledged every sample of its ftx8 publishers.
+#: s: at most, at exit, for the readers of a node that no recorder listens to (echo, a tool that
+#: joined the run) to acknowledge its last samples; a reader that keeps up has them already
+DRAIN_OTHERS_S = 1.0
+
+
+def drain_recorded_writers(nodes, budget_s: float = DRAIN_S, others_s: float = DRAIN_OTHERS_S) -> bool:
+    """Before a node exits: wait until every reader has acknowledged every sample of its ftx8
+    publishers, at most ``budget_s`` in total for recorded nodes (``extra_subscribers`` > 0) and
+    ``others_s`` for the rest.
 
     A reliable reader delivers in order, so one sample lost under load holds back every later one
     until the writer repairs it; a writer destroyed before then takes them all with it (a recording
-    lost the last 457 of 501 steps that way). Returns True when everything was acknowledged.
+    lost the last 457 of 501 steps that way; ``echo.py`` on a lock-step run its last 250 ms). Returns
+    True when everything was acknowledged.
     """
-
-
-    pubs = [p for n in nodes if getattr(n, "recorded", False) for p in ftx8_publishers(n)]
-    if not pubs or not rclpy.ok():
+    if not rclpy.ok():
         return True
-    t_end = time.monotonic() + budget_s
     ok = True
-    for p in pubs:
-        left = t_end - time.monotonic()
-        try:
-            acked = p.wait_for_all_acked(Duration(nanoseconds=max(0, int(left * 1e9))))
-        except Exception:  # noqa: BLE001 - a publisher already gone: nothing left to deliver
-            continue
-        if not acked:
-            ok = False
-            print(f"[ftx8] {p.topic_name}: samples still unacknowledged after {budget_s} s at exit; "
-                  "a recorder may miss the last steps", file=sys.stderr, flush=True)
+    for recorded, budget in ((True, budget_s), (False, others_s)):
+        pubs = [p for n in nodes if bool(getattr(n, "recorded", False)) is recorded for p in ftx8_publishers(n)]
+        t_end = time.monotonic() + budget
+        for p in pubs:
+            left = t_end - time.monotonic()
+            try:
+                acked = p.wait_for_all_acked(Duration(nanoseconds=max(0, int(left * 1e9))))
+            except Exception:  # noqa: BLE001 - a publisher already gone: nothing left to deliver
+                continue
+            if not acked and recorded:
+                ok = False
+                print(f"[ftx8] {p.topic_name}: samples still unacknowledged after {budget} s at exit; "
+                      "a recorder may miss the last steps", file=sys.stderr, flush=True)
     return ok
 
 
