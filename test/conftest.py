@@ -14,6 +14,7 @@ share a domain. No test hard-codes one.
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import pytest
 
@@ -26,11 +27,34 @@ NO_DDS = "unit-tier-has-no-dds"  # rcl: "ROS_DOMAIN_ID is not an integral number
 def pytest_collection_modifyitems(config, items):
     for item in items:  # before -m selects, so `-m unit` sees the marks set here
         if item.get_closest_marker("graph") is not None:
-            # with pytest-xdist (--dist loadgroup): the graph tests run one after the other on one
-            # worker, the unit tests on the others beside them
-            item.add_marker(pytest.mark.xdist_group("graph"))
+            # with pytest-xdist (--dist loadgroup): the graph tests whose outcome depends on timing
+            # (free-running runs, wall-clock timeouts, schedulers, latency) run one after the other
+            # on one worker ("graph"), the unit and sim tests on the others beside them. A graph test
+            # marked ``parallel`` (lock-step runs, start-up refusals, packaging: its outcome is the
+            # same on a loaded machine, only slower) may run on any worker, beside a "graph" one;
+            # it goes with the rest of its module, so a module fixture is built once.
+            if item.get_closest_marker("parallel") is not None:
+                item.add_marker(pytest.mark.xdist_group("graph-" + item.module.__name__.rsplit(".", 1)[-1]))
+            else:
+                item.add_marker(pytest.mark.xdist_group("graph"))
         elif item.get_closest_marker("unit") is None and item.get_closest_marker("sim") is None:
             item.add_marker(pytest.mark.unit)
+        _check_tier_folder(item)
+
+
+TIERS = ("unit", "sim", "graph")
+
+
+def _check_tier_folder(item) -> None:
+    """Tests live in the folder of their tier (test/unit, test/sim, test/graph): a test whose marks
+    say another tier (or two) stops the collection, naming it."""
+    folder = Path(str(item.path)).resolve().relative_to(Path(__file__).resolve().parent).parts[0]
+    if folder not in TIERS:
+        return
+    marked = [t for t in TIERS if item.get_closest_marker(t) is not None]
+    if marked != [folder]:
+        raise pytest.UsageError(f"{item.nodeid} is marked {marked} but lives in test/{folder}: "
+                                f"move it to the folder of its tier")
 
 
 @pytest.fixture(scope="session")

@@ -13,7 +13,7 @@ step k are back. Each replica stage publishes its output the moment its trigger 
 with the trigger's stamp, plus its telemetry on the same steps as the real node; its other inputs
 and /clock are subscribed and ignored. Bytes are built by the graph's own encoders
 (``ftx8_interfaces_py.cdr``), so every message has the real size. The wiring is :data:`FLOOR_GRAPH`;
-its subscriber counts are those of ``topics.GRAPH_SUBSCRIBERS`` (``test_bench_floor.py``).
+its subscriber counts are those of ``topics.GRAPH_SUBSCRIBERS`` (``test/unit/test_bench_floor.py``).
 
 What it prints: the replica's real-time factor and step latency (the same definitions as the
 graph's: simulated time over wall time from the first step's publication to the last step's

@@ -7,7 +7,7 @@
   <maintainer email="ftx8@example.org">ftx8 developers</maintainer>
   <license>Apache-2.0</license>
 
-  <!-- exactly what the modules import (test/test_layers.py checks it) -->
+  <!-- exactly what the modules import (test/unit/test_layers.py checks it) -->
   <exec_depend>ftx8_interfaces_py</exec_depend>
   <exec_depend>ftx8_control</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

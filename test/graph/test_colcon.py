@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-pytestmark = pytest.mark.graph
+pytestmark = [pytest.mark.graph, pytest.mark.parallel]  # lock-step / start-up only (test/conftest.py)
 
 ROOT = Path(__file__).resolve().parents[2]
 PKGS = ("ftx8_interfaces_py", "ftx8_control", "ftx8_sim")

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.graph
+pytestmark = [pytest.mark.graph, pytest.mark.parallel]  # lock-step / start-up only (test/conftest.py)
 
 ROOT = Path(__file__).resolve().parents[2]
 NODES = ("observer_node", "admittance_node", "position_node", "attitude_node")

@@ -13,7 +13,7 @@ import pytest
 from ftx8_sim.batch import run
 from helpers.graph import run_launch
 
-pytestmark = pytest.mark.graph
+pytestmark = [pytest.mark.graph, pytest.mark.parallel]  # lock-step / start-up only (test/conftest.py)
 
 KEYS = ("t", "p_n", "q_sp", "f_T_n", "xi", "a_n")
 
@@ -35,14 +35,19 @@ def test_short_lockstep_run_equals_batch_sample_for_sample(tmp_path, case, contr
     assert "real-time factor" in out
 
 
-@pytest.mark.parametrize("case,t_end", [("yb", 11.0), ("zb", 10.3)])
-def test_lockstep_metrics_with_contact_equal_batch(tmp_path, case, t_end, ros_domain):
-    # contact starts after T1 = 10 s as s(t) ramps; these ends make T_c non-empty
+@pytest.mark.parametrize("case,early", [("yb", False), ("zb", True)])
+def test_lockstep_metrics_with_contact_equal_batch(tmp_path, case, early, ros_domain):
+    # y_b: the paper's timing (contact after T1 = 10 s as s(t) ramps; 11 s makes T_c non-empty);
+    # z_b: contact brought forward to 3 s (test/helpers/configs.py), 0.3 s of it
+    from helpers.configs import EARLY_T1, early_contact_config
+    cfg = early_contact_config(tmp_path / "cfg") if early else None
+    t_end = EARLY_T1 + 0.3 if early else 11.0
     rc, out, err = run_launch(ros_domain, "--scenario", case, "--controller", "aa", "--t-end", str(t_end),
+                              *(["--config-dir", str(cfg)] if early else []),
                               "--json", str(tmp_path / "r.json"), "--single-process", "--quiet", timeout=170)
     assert rc == 0, err[-3000:]
     rec = json.loads((tmp_path / "r.json").read_text())
-    ref, _ = run(case, "aa", 1.0, t_end=t_end)
+    ref, _ = run(case, "aa", 1.0, t_end=t_end, config_dir=cfg)
     assert set(ref) <= set(rec) and rec["mode"] == "lockstep" and rec["slips"] == 0
     for k in ("MAE_a", "F_max", "F_MA", "xi_max"):
         assert math.isfinite(ref[k]) and ref[k] > 0, (k, ref[k])

@@ -12,7 +12,6 @@ run whose record says clean flies the batch run's trajectory, up to the referenc
 reports (``start_lag_s``).
 """
 import json
-import math
 
 import numpy as np
 import pytest
@@ -54,17 +53,3 @@ def test_a_stage_that_comes_up_late_delays_the_run_instead_of_missing_its_start(
     v_max = float(np.max(np.linalg.norm(np.diff(b["p_n"], axis=0), axis=1)) / (b["t"][1] - b["t"][0]))
     dev = float(np.max(np.linalg.norm(g["p_n"] - b["p_n"], axis=1)))
     assert dev < P_TOL + v_max * rec["start_lag_s"], (dev, v_max, rec["start_lag_s"])
-
-
-@pytest.mark.unit
-def test_a_late_or_missing_run_start_makes_the_record_unclean():
-    from ftx8_sim.run_status import merge_stats, status_of
-    base = {"ftx8_sim": {"rejected": {}, "failsafe_s": 0.0, "slips": 0}}
-    adm = lambda lag: {"admittance": {"rejected": {}, "failsafe_s": 0.0, "slips": 0, "start_lag_s": lag,  # noqa: E731
-                                      "start_lag_limit_s": 0.12}}
-    assert status_of(merge_stats(base)) == "ok"                       # lock-step / batch: no such key
-    assert status_of(merge_stats({**base, **adm(0.002)})) == "ok"
-    rec = merge_stats({**base, **adm(0.5)})
-    assert rec["start_lag_s"] == 0.5 and "500 ms late" in status_of(rec)
-    assert "never reached the admittance" in status_of(merge_stats({**base, **adm(None)}))
-    assert math.isinf(merge_stats(base).get("start_lag_limit_s", math.inf))

@@ -1,4 +1,4 @@
-"""Launcher process management with the real graph: --help, SIGTERM stops everything, a dying node is
+"""Launcher process management with the real graph (its command line alone: test/unit/test_launch_args.py): SIGTERM stops everything, a dying node is
 named with its exit code, a silent topic is named by the simulator, a bad parameter stops a node."""
 import os
 import signal
@@ -20,12 +20,7 @@ def _stage_node(domain: int, stage: str, *ros_args: str) -> subprocess.Completed
                           capture_output=True, text=True, timeout=60, env=env_for(domain), cwd=str(ROOT))
 
 
-@pytest.mark.unit
-def test_help():
-    r = subprocess.run([sys.executable, str(LAUNCH), "--help"], capture_output=True, text=True, timeout=30)
-    assert r.returncode == 0 and "--single-process" in r.stdout and "--json" in r.stdout
-
-
+@pytest.mark.parallel
 def test_sigterm_stops_every_node_and_leaves_none(ros_domain):
     p = start_launch(ros_domain, "--t-end", "60")
     kids = wait_children(p, 5)
@@ -38,6 +33,7 @@ def test_sigterm_stops_every_node_and_leaves_none(ros_domain):
     assert not [k for k in kids if alive(k)], [cmdline(k) for k in kids if alive(k)]
 
 
+@pytest.mark.parallel
 def test_dying_node_is_named_with_exit_code_and_the_rest_stopped(ros_domain):
     p = start_launch(ros_domain, "--t-end", "60")
     kids = wait_children(p, 5)
@@ -69,22 +65,14 @@ def test_silent_topic_is_named_and_the_simulator_stops(ros_domain):
     assert not [k for k in kids if alive(k)]
 
 
+@pytest.mark.parallel
 def test_invalid_parameter_stops_node_at_startup_with_clear_message(ros_domain):
     r = _stage_node(ros_domain, "observer", "-p", "hold_s:=-1.0")
     assert r.returncode == 2, r.stderr[-2000:]
     assert "hold_s" in r.stderr and "invalid parameter" in r.stderr
 
 
-@pytest.mark.unit
-def test_launch_rejects_bad_rates_and_bench_graph_help():
-    r = subprocess.run([sys.executable, str(LAUNCH), "--telemetry-every", "0"], capture_output=True, text=True,
-                       timeout=30)
-    assert r.returncode == 2 and "--telemetry-every 0" in r.stderr
-    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "bench" / "bench_graph.py"), "--help"], capture_output=True,
-                       text=True, timeout=30)
-    assert r.returncode == 0 and "--repeat" in r.stdout and "lock-step node graph" in r.stdout
-
-
+@pytest.mark.parallel
 def test_invalid_telemetry_rate_stops_node_at_startup(ros_domain):
     r = _stage_node(ros_domain, "position", "-p", "telemetry_every:=0")
     assert r.returncode == 2, r.stderr[-2000:]
@@ -92,6 +80,7 @@ def test_invalid_telemetry_rate_stops_node_at_startup(ros_domain):
 
 
 @pytest.mark.parametrize("layout", ["per-node", "single-process"])
+@pytest.mark.parallel
 def test_record_holds_every_step_of_the_run(tmp_path, layout, ros_domain):
     """--record: the launcher starts the nodes only once the recorder subscribes, every node waits
     until its outputs have matched the recorder before its first step, and the publishers keep 1 s of
@@ -129,6 +118,7 @@ def test_record_holds_every_step_of_the_run(tmp_path, layout, ros_domain):
         assert steps == want, f"{topic}: missing steps {sorted(want - steps)[:10]}, extra {sorted(steps - want)[:10]}"
 
 
+@pytest.mark.parallel
 def test_model_parameter_override_that_the_node_would_ignore_stops_it(ros_domain):
     """Model parameters come from the config files; a differing -p/--params-file value is an error, not
     a value silently shown but not used."""
@@ -137,18 +127,7 @@ def test_model_parameter_override_that_the_node_would_ignore_stops_it(ros_domain
     assert "observer.K_F = 5.0 given to the node differs from 1.0 in the config files" in r.stderr
 
 
-@pytest.mark.unit
-def test_control_yaml_targets_the_controller_nodes():
-    """config/control.yaml's top-level keys are the controller nodes' names, so --params-file reaches
-    them (an edited copy is then refused by name: next test)."""
-    import yaml
-
-    from ftx8_interfaces_py import topics as tp
-
-    doc = yaml.safe_load((ROOT / "config" / "control.yaml").read_text())
-    assert set(doc) == set(tp.CONTROL_NODES)
-
-
+@pytest.mark.parallel
 def test_edited_params_file_reaches_the_admittance_node_and_is_refused(tmp_path, ros_domain):
     src = (ROOT / "config" / "control.yaml").read_text()
     assert "Gamma_1: 50.0" in src
@@ -159,6 +138,7 @@ def test_edited_params_file_reaches_the_admittance_node_and_is_refused(tmp_path,
     assert "aa.Gamma_1 = 40.0 given to the node differs from 50.0" in r.stderr
 
 
+@pytest.mark.parallel
 def test_a_stalled_recorder_holds_the_lock_step_run_and_loses_nothing(tmp_path, ros_domain):
     """Recorder flow control: the recorder is frozen (SIGSTOP) in the middle of a recorded lock-step
     run and kept frozen until the simulator reports that it holds the run for it (more than 250 steps
@@ -211,6 +191,7 @@ def test_a_stalled_recorder_holds_the_lock_step_run_and_loses_nothing(tmp_path, 
         assert steps == want, f"{topic}: missing {len(want - steps)} steps, first {sorted(want - steps)[:5]}"
 
 
+@pytest.mark.parallel
 def test_recorded_run_with_decimated_telemetry_and_clock_ends_without_waiting_for_missing_steps(tmp_path, ros_domain):
     """With --telemetry-every 7 and --clock-every 3 the stamped topics share only every 21st step: the
     simulator's hold for the recorder (lag and end of run) counts in those steps, so the run ends at
@@ -237,22 +218,28 @@ def test_recorded_run_with_decimated_telemetry_and_clock_ends_without_waiting_fo
     assert steps(tp.ODOM, lambda m: m.header.stamp) == set(range(501))
 
 
+@pytest.mark.parallel
 def test_second_graph_on_the_same_domain_is_refused_and_the_first_run_is_undisturbed(tmp_path, ros_domain):
-    """Issue 12: two `launch.py --domain-id N` 4 s apart used to corrupt each other silently (the
+    """Two `launch.py --domain-id N` a few seconds apart used to corrupt each other silently (the
     first run's MAE_a 4.9x a lone run's). Now the second refuses to start (exit 2, naming the running
-    graph) and the first completes clean with exactly the lone (batch) run's numbers."""
+    graph) and the first completes clean with exactly the lone (batch) run's numbers, contact
+    included (fixed admittance with contact brought forward to 3 s: test/helpers/configs.py)."""
     import json
 
     from ftx8_sim.batch import run
-    first = start_launch(ros_domain, "--t-end", "11", "--json", str(tmp_path / "a.json"))
+    from helpers.configs import EARLY_T1, early_contact_config
+    cfg, t_end = early_contact_config(tmp_path / "cfg"), EARLY_T1 + 1.0
+    first = start_launch(ros_domain, "--t-end", str(t_end), "--controller", "fa", "--config-dir", str(cfg),
+                         "--json", str(tmp_path / "a.json"))
     seen = wait_progress(first, 0.5)
-    second = run_launch(ros_domain, "--t-end", "11", timeout=120)
+    second = run_launch(ros_domain, "--t-end", str(t_end), timeout=120)
     rc, out, err = reap(first, 240)
     assert second[0] == 2, second[2][-2000:]
     assert "an ftx8 graph already runs on ROS_DOMAIN_ID=" in second[2] and "(nodes ['/ftx8/" in second[2]
     assert rc == 0, ("".join(seen) + err)[-3000:]
     rec = json.loads((tmp_path / "a.json").read_text())
     assert rec["status"] == "ok" and rec["failsafe_s"] == 0 and not any(rec["rejected"].values())
-    ref, _ = run("yb", "aa", 1.0, t_end=11.0)
+    ref, _ = run("yb", "fa", 1.0, t_end=t_end, config_dir=cfg)
+    assert ref["t_c"][0] > EARLY_T1       # the run compared has contact
     for k in ("MAE_a", "F_max", "F_MA", "xi_max"):
         assert rec[k] == pytest.approx(ref[k], rel=1e-9), k

@@ -31,6 +31,7 @@ KEYS = ("t", "p_n", "q_sp", "f_T_n", "xi", "a_n")
 N_PROC = {"per-node": 5, "controllers": 2, "single": 1}
 
 
+@pytest.mark.parallel
 def test_controllers_layout_lockstep_equals_batch_in_two_processes(tmp_path, ros_domain):
     t_end = 0.3
     p = start_launch(ros_domain, "--layout", "controllers", "--t-end", str(t_end), "--log", str(tmp_path / "g.npz"),
@@ -51,6 +52,7 @@ def test_controllers_layout_lockstep_equals_batch_in_two_processes(tmp_path, ros
         np.testing.assert_allclose(g[k], b[k], rtol=1e-12, atol=1e-15, err_msg=k)
 
 
+@pytest.mark.parallel
 def test_controllers_layout_runs_against_the_stand_in_bridge(tmp_path, ros_domain):
     rc, out, err = run_launch(ros_domain, "--layout", "controllers", "--bridge", "--t-end", "0.3", "--quiet",
                               "--json", str(tmp_path / "r.json"), timeout=120)

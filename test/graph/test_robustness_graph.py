@@ -13,7 +13,6 @@
    a capacity question, not asserted.
 """
 import math
-import re
 import time
 
 import numpy as np
@@ -47,6 +46,7 @@ def _rogue_payload(k):
     return False, bad
 
 
+@pytest.mark.parallel
 def test_lockstep_graph_bad_wrench_estimate_held_then_failsafe_then_recovers(ros_domain):
     from ftx8_control.nodes.stages import AdmittanceNode, AttitudeNode, PositionNode
     from ftx8_sim.nodes.sim_node import SimNode
@@ -151,6 +151,7 @@ def test_free_running_stray_publisher_is_named_and_stops_the_run(tmp_path, ros_d
     assert "RUN" not in err and not (tmp_path / "f.json").exists()  # no result printed or recorded as if it were one
 
 
+@pytest.mark.parallel
 def test_lockstep_graph_future_stamp_is_rejected_and_the_stray_node_named(ros_domain):
     """Issue 12: one /ftx8/wrench_estimate stamped +100 s used to make the admittance step to
     t = 103 s and reject every genuine input, and the run ended blaming a silent node. Now the stray

@@ -35,6 +35,7 @@ def _stamps(bag, topic):
     return [(t_log, t_pub, stamp_from_cdr(data)) for _t, t_log, t_pub, data in b.messages([topic])]
 
 
+@pytest.mark.parallel
 def test_lockstep_bag_logs_sim_time(ros_domain, tmp_path):
     bag = tmp_path / "bag"
     r = subprocess.run([sys.executable, str(ROOT / "scripts/launch.py"), "--t-end", "2", "--single-process",

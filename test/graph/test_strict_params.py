@@ -7,7 +7,7 @@ import pytest
 
 from helpers.graph import LAUNCH, ROOT, env_for
 
-pytestmark = pytest.mark.graph
+pytestmark = [pytest.mark.graph, pytest.mark.parallel]  # lock-step / start-up only (test/conftest.py)
 
 
 def _node(domain, *argv, timeout=60):

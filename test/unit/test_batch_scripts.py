@@ -1,4 +1,4 @@
-"""Main paths of scripts/simulate.py and scripts/reproduce.py, and the claim checks on known inputs."""
+"""scripts/simulate.py's main path and bad input (reproduce.py's: test/sim/test_reproduce_script.py), and the claim checks on known inputs."""
 import json
 import math
 import subprocess
@@ -6,7 +6,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -49,23 +48,6 @@ def test_simulate_bad_input_is_a_clear_error(tmp_path):
     assert "Traceback" not in res.stderr
     res = _py(ROOT / "scripts" / "simulate.py", "--json", tmp_path / "nodir" / "x.json", "--quiet")
     assert res.returncode == 2 and "does not exist" in res.stderr
-
-
-@pytest.mark.sim
-def test_reproduce_short_run_writes_everything(tmp_path):
-    out = tmp_path / "out"
-    res = _py(ROOT / "scripts" / "reproduce.py", "--out", out, "--t-end", "11.5")
-    assert res.returncode == 0, res.stdout + res.stderr
-    results = json.loads((out / "results.json").read_text())
-    assert len(results) == 12
-    assert {(r["case"], r["controller"], r["alpha"]) for r in results} == {
-        (c, k, a) for c, al in (("yb", (0.25, 1.0, 1.25)), ("zb", (0.75, 1.0, 1.25))) for a in al
-        for k in ("fa", "aa")}
-    for name in ("table3.md", "table4.md", "claims.md"):
-        text = (out / name).read_text()
-        assert "paper" in text.lower()
-    assert res.stdout.count("] ") >= 12           # a progress line per run
-    assert len(list(out.glob("fig*.png"))) == 8   # figures 4 to 11
 
 
 def test_claims_on_known_results():

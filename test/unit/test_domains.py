@@ -82,13 +82,6 @@ def test_unit_tier_has_no_dds():
         rclpy.init()
 
 
-@pytest.mark.graph
-def test_graph_tests_get_a_claimed_domain(ros_domain, ros_domains):
-    other = ros_domains()
-    assert domains.DOMAIN_MIN <= ros_domain <= domains.DOMAIN_MAX and other != ros_domain
-    assert is_claimed(ros_domain) and is_claimed(other)
-
-
 def test_no_test_hard_codes_a_domain():
     """Every domain id in the suite comes from the fixture: no literal ROS_DOMAIN_ID, domain_id= or
     --domain-id value in a test file."""

@@ -2,7 +2,7 @@
 
 A bridge sits between the controller graph and a vehicle (docs/hardware_bridge.md). The node
 shell is ``ftx8_control/nodes/bridge_template.py``; everything it decides is here, so it is tested
-without middleware (``test/test_bridge_template.py``).
+without middleware (``test/unit/test_bridge_template.py``).
 
 The plug: :class:`VehicleIO`
 ---------------------------

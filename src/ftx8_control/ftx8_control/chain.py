@@ -7,7 +7,7 @@ ROS nodes' step functions call, each with the inputs the node gets from its mess
 reference, wrench estimate, setpoint, acceleration command), in the graph's order; the batch
 runner's fused loop (``ftx8_sim.batch.fused_steps``) runs the same kernels in the same order every
 step. ``test_chain.py`` checks chain_step against the block step functions called one by one,
-``test_jit.py`` the fused loop against chain_step. Numpy/scipy/numba;
+``test/unit/test_jit_kernels.py`` the fused loop against chain_step. Numpy/scipy/numba;
 no rclpy.
 
 Each ``<block>_init`` precomputes from its parameters (exact discretisations for ``dt``, Lyapunov

@@ -4,7 +4,7 @@ Every block of ftx8_control and ftx8_sim keeps ONE source: its step kernel is pl
 floats, tuples and small float64 arrays, decorated with :func:`njit`. Compiled, it runs at C speed
 (the batch runner fuses plant and chain into one compiled loop, ``ftx8_sim.batch``); with the
 environment variable ``NUMBA_DISABLE_JIT=1`` numba returns the undecorated function, so the same
-source runs interpreted (for debugging, and for ``test/test_jit.py``, which compares the two).
+source runs interpreted (for debugging, and for ``test/sim/test_jit.py``, which compares the two).
 
 Compiled code is cached next to each module (``__pycache__/*.nbi, *.nbc``; numba's
 ``cache=True``), so a process loads the machine code instead of compiling it (milliseconds per

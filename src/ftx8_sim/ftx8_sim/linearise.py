@@ -33,7 +33,7 @@ Conventions:
   ``docs/beyond.md`` section 4 names Gamma_eff = Gamma_d + Gamma_Theta Phi_z^2 on z.
 
 The generic finite-difference core (:func:`jacobian`, :func:`continuous_poles`) knows nothing of the
-vehicle and is tested against systems with known poles (``test/test_stability.py``).
+vehicle and is tested against systems with known poles (``test/unit/test_stability.py``).
 
 Numpy only; the closed-loop part imports ``ftx8_control`` (chain, batch runner helpers), the
 experiment layer above both packages. No rclpy.

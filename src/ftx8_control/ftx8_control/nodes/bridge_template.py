@@ -22,7 +22,7 @@ contract (docs/hardware_bridge.md):
 
 Start it like a controller node, e.g. ``python -m ftx8_control.nodes.bridge_template --ros-args
 -r __ns:=/ftx8 -p vehicle_io:=my_pkg.my_io:MyVehicleIO``. ``ftx8_sim.nodes.plant_io:PlantIO`` is
-a plug that flies the simulator's plant (``test/test_bridge_template.py``).
+a plug that flies the simulator's plant (``test/graph/test_bridge_template_flight.py``).
 """
 from __future__ import annotations
 

@@ -84,6 +84,10 @@ def _msg_class(topic: str):
     return getattr(importlib.import_module(f"{pkg}.msg"), name)
 
 
+#: the simulator's replica resends step 0 after this long without its answers (s)
+RESEND_S = 1.0
+
+
 class _Replica:
     """One process of the replica: its node, publishers, input counts and (the simulator's) figures."""
 
@@ -94,9 +98,10 @@ class _Replica:
         self.node = node = rclpy.create_node(f"floor_{role}")
         self.pubs = {t: node.create_publisher(_msg_class(t), tp.relative(t), qos.CONTROL) for t in self.outputs}
         self.tpubs = {t: node.create_publisher(_msg_class(t), tp.relative(t), qos.TELEMETRY) for t in tele}
-        self.counts = {t: 0 for t in self.inputs}
+        # the steps each input was seen at (a step the simulator's replica resends counts once)
+        self.seen = {t: set() for t in self.inputs}
         self.dt = 1e-3
-        self.out = {"role": role, "counts": self.counts}
+        self.out = {"role": role}
         self.done = Future()
 
     def telemetry(self, t_ns):
@@ -110,7 +115,7 @@ class _Replica:
     # -- the simulator's replica: step k+1 once step k's rotor command and setpoint are back
     def wire_sim(self):
         self.clock_pub = self.node.create_publisher(_msg_class(tp.CLOCK), tp.CLOCK, qos.CLOCK)
-        self.st = {"k": 0, "back": {tp.ROTOR_CMD: -1, tp.SETPOINT_POSE: -1}, "t_pub": 0.0, "t0": None}
+        self.st = {"k": 0, "back": {tp.ROTOR_CMD: -1, tp.SETPOINT_POSE: -1}, "t_pub": 0.0, "t_sent": 0.0, "t0": None}
         self.lat = []
         for t in self.inputs:
             self._subscribe(t, self._back(t))
@@ -126,16 +131,17 @@ class _Replica:
         for t, p in self.pubs.items():
             p.publish(self.enc[t](t_ns))
         self.telemetry(t_ns)
-        st["t_pub"] = time.perf_counter()
-        if st["t0"] is None:
+        st["t_pub"] = st["t_sent"] = time.perf_counter()
+        if k == 0:   # the wall time runs from the (last) send of step 0
             st["t0"] = st["t_pub"]
 
     def _back(self, topic):
         st = self.st
 
         def cb(data):
-            self.counts[topic] += 1
-            st["back"][topic] = timing.step_index(cdr.stamp_from_cdr(data), self.dt)
+            k_back = timing.step_index(cdr.stamp_from_cdr(data), self.dt)
+            self.seen[topic].add(k_back)
+            st["back"][topic] = k_back
             if min(st["back"].values()) < st["k"]:
                 return
             now = time.perf_counter()
@@ -167,6 +173,11 @@ class _Replica:
         elif started and len(started) == 1 and time.monotonic() - started[0] > 0.5:
             started.append(True)   # every reader matched on every writer: discovery settles first
             self._publish_step()
+        elif len(started) == 2 and self.st["k"] == 0 and time.perf_counter() - self.st["t_sent"] > RESEND_S:
+            # as the simulator does while the chain starts: a stage whose writer had not yet matched
+            # this process's reader when step 0 came sent its answer to nobody (volatile), and the
+            # replica waited for it for ever (seen on a loaded machine); step 0 again, same stamp
+            self._publish_step()
 
     # -- a stage's replica: its output the moment its trigger arrives, stamped with the trigger's stamp
     def wire_stage(self):
@@ -174,14 +185,14 @@ class _Replica:
         out_enc = self.enc[self.outputs[0]]
 
         def on_trigger(data):
-            self.counts[self.trigger] += 1
             t_ns = cdr.stamp_from_cdr(data)
+            self.seen[self.trigger].add(timing.step_index(t_ns, self.dt))
             p_out.publish(out_enc(t_ns))
             self.telemetry(t_ns)
 
         def other(topic):
-            def cb(_data):
-                self.counts[topic] += 1
+            def cb(data):
+                self.seen[topic].add(timing.step_index(cdr.stamp_from_cdr(data), self.dt))
             return cb
         for t in self.inputs:
             self._subscribe(t, on_trigger if t == self.trigger else other(t))
@@ -210,6 +221,7 @@ def role_main(role: str, steps: int, clock_every: int, telemetry_every: int) -> 
     else:
         rep.wire_stage()
     rep.spin()
+    rep.out["counts"] = {t: len(ks) for t, ks in rep.seen.items()}
     print("FLOOR " + json.dumps(rep.out), flush=True)
     return 0
 
