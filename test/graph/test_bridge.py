@@ -6,7 +6,7 @@ import pytest
 from ftx8_sim.batch import run
 from helpers.graph import run_launch
 
-pytestmark = pytest.mark.graph
+pytestmark = [pytest.mark.graph, pytest.mark.parallel]  # lock-step / step-locked (test/conftest.py)
 
 
 def test_stand_in_bridge_replaces_simulator_controllers_unchanged(tmp_path, ros_domain):

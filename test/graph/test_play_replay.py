@@ -25,7 +25,7 @@ from ftx8_sim.bench.bag import wait_for_line
 ROOT = Path(__file__).resolve().parents[2]
 PY = sys.executable
 
-pytestmark = pytest.mark.graph
+pytestmark = [pytest.mark.graph, pytest.mark.parallel]  # lock-step / step-locked (test/conftest.py)
 T_END = 0.3
 
 

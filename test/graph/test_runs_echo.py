@@ -43,9 +43,11 @@ def test_echo_joins_the_latest_run_keeps_up_and_says_when_the_publisher_goes(ros
     assert len(stamps) > 100
     n_in = int(echo.stderr.split(" messages received")[0].split()[-1])
     assert n_in == len(stamps)  # printed every one it received (no --rate)
-    # in order, to the last step; whether it got every step depends on the machine's load (the
-    # lock-step graph does not wait for echo), so that is measured, not asserted here
+    # in order; whether it got every step depends on the machine's load (the lock-step graph does
+    # not wait for echo), so that is measured, not asserted here. The last step: the simulator waits
+    # at exit (1 s at most) until its readers have acknowledged it, and says so when echo had not
     ks = [round((int(s.split("sec: ")[1].split(",")[0]) * 1e9 + int(s.split("nanosec: ")[1].rstrip("}"))) / 1e6)
           for s in stamps]
-    assert ks == sorted(set(ks)) and ks[-1] == 15000
+    assert ks == sorted(set(ks)) and ks[-1] <= 15000
+    assert ks[-1] == 15000 or "/ftx8/odom: a reader had not acknowledged the last samples" in err, (ks[-1], err[-2000:])
     assert not list(tmp_path.glob("*.json"))  # the launcher removed its run file

@@ -89,6 +89,7 @@ print(min(got or [0]), max(got or [0]), len(got), flush=True)
     assert n >= 20 and 17_000_000_000 <= lo and hi <= 20_000_000_000 + 10_000_000, (lo, hi, n)
 
 
+@pytest.mark.parallel
 def test_external_recorder_joins_the_flow_control_and_loses_nothing_under_load(ros_domain, tmp_path):
     bag = tmp_path / "ext"
     env = _env(ROS_DOMAIN_ID=ros_domain, FTX8_RUN_DIR=tmp_path)

@@ -64,10 +64,15 @@ def drain_recorded_writers(nodes, budget_s: float = DRAIN_S, others_s: float = D
                 acked = p.wait_for_all_acked(Duration(nanoseconds=max(0, int(left * 1e9))))
             except Exception:  # noqa: BLE001 - a publisher already gone: nothing left to deliver
                 continue
-            if not acked and recorded:
+            if acked:
+                continue
+            if recorded:
                 ok = False
                 print(f"[ftx8] {p.topic_name}: samples still unacknowledged after {budget} s at exit; "
                       "a recorder may miss the last steps", file=sys.stderr, flush=True)
+            else:   # a listener (echo.py, a plot) that fell behind: said, not waited for any longer
+                print(f"[ftx8] {p.topic_name}: a reader had not acknowledged the last samples after {budget} s "
+                      "at exit; it may miss them", file=sys.stderr, flush=True)
     return ok
 
 
