@@ -1,13 +1,15 @@
 #!/usr/bin/env python3
 """Run one Section 4 scenario in one process (batch runner) and print its metrics beside the paper's.
 
-    scripts/simulate.py --scenario {yb,zb} --controller {fa,aa} --alpha A [--json PATH] [--log PATH.npz]
+    scripts/simulate.py --scenario {yb,zb,sysid} --controller {fa,aa} --alpha A [--json PATH] [--log PATH.npz]
         [--plant ftx8|mujoco [--beam tip|elastic] [--mjcf-out FILE]] [--plant-config-dir DIR]
 
 --plant mujoco flies the same controllers' step functions against the MuJoCo FT-X8
 (ftx8_sim.mujoco, docs/mujoco.md); --plant-config-dir gives our plant (only the plant: the
 controllers keep --config-dir) its own vehicle.yaml and sim.yaml, a vehicle that differs from the
-controllers' model (docs/sysid.md).
+controllers' model (docs/sysid.md). --scenario sysid flies the identification flight (no contact, so
+the metrics are NaN; its reference is the excitation of config/scenarios/sysid.yaml) through the
+same fused loop; scripts/sysid_flight.py flies it and writes the bag.
 
 --json writes {"case", "controller", "alpha", "MAE_a", "F_max", "F_MA", "xi_max", "t_c", "wall_s",
 "sim_s"} (SI units) and the integrity fields of every record (ftx8_sim.run_status): "failsafe_s",
@@ -26,7 +28,8 @@ from pathlib import Path
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--scenario", choices=("yb", "zb"), default="yb", help="contact case (default yb)")
+    ap.add_argument("--scenario", choices=("yb", "zb", "sysid"), default="yb",
+                    help="contact case (default yb), or sysid (the identification flight, docs/sysid.md)")
     ap.add_argument("--controller", choices=("fa", "aa"), default="aa", help="admittance (default aa)")
     ap.add_argument("--alpha", type=float, default=1.0, help="beam scaling alpha (default 1.0)")
     ap.add_argument("--json", type=Path, help="write the metrics record here")
@@ -45,6 +48,8 @@ def main(argv=None) -> int:
         ap.error(f"--t-end {args.t_end:g}: must be > 0 s (leave it out for the scenario file's duration)")
     if args.plant != "mujoco" and (args.mjcf_out is not None or args.beam != "tip"):
         ap.error("--beam and --mjcf-out are options of --plant mujoco")
+    if args.plant == "mujoco" and args.scenario == "sysid":
+        ap.error("--scenario sysid flies our plant only (the MuJoCo run takes the approach reference)")
     if args.plant == "mujoco" and args.plant_config_dir is not None:
         ap.error("--plant-config-dir is our plant's; the MuJoCo model is generated from --config-dir")
     if args.plant_config_dir is not None and not args.plant_config_dir.is_dir():

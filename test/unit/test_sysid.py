@@ -190,7 +190,7 @@ def test_excitation_reference_is_smooth_and_returns_to_hover():
 
 
 def test_sysid_scenario_is_strict(tmp_path):
-    text = (CFG / "sysid" / "sysid.yaml").read_text()
+    text = (CFG / "scenarios" / "sysid.yaml").read_text()
     (tmp_path / "s.yaml").write_text(text.replace("t_end: 60.0", "t_end: 20.0"))
     with pytest.raises(ConfigError, match=r"t_end = 20.0: must be >= "):
         flight.load_sysid_scenario(tmp_path / "s.yaml")

@@ -13,8 +13,11 @@ should be 0 (back to the hover point). Each move from level a to b is
 C2 like the approach (the AA's nu_q needs r''); peak |r''| = 5.77 |b - a| / T_move^2 and peak
 |r'| = 1.875 |b - a| / T_move, which bound what the excitation asks of the rotors (a step of
 0.3 m over 0.9 s asks 2.1 m/s^2). Several ``T_move`` values (``T_move_alt``, used on every second
-move) widen the spectrum of the excitation. Numpy only; no rclpy; not compiled (the batch runner's
-fused loop keeps the approach reference; :mod:`ftx8_sim.sysid.flight` calls this per step).
+move) widen the spectrum of the excitation. Numpy only; no rclpy. Compiled (:mod:`.jit`): the one
+implementation is :func:`excitation_kernel` over the table of :func:`excitation_vector`; the
+admittance node (through :func:`ftx8_control.reference.reference_arrays`), the batch runner's fused
+loop (through :func:`ftx8_control.reference.trajectory_kernel`) and :mod:`ftx8_sim.sysid.flight`
+all call it.
 """
 from __future__ import annotations
 
@@ -23,8 +26,10 @@ import dataclasses
 import numpy as np
 
 from ftx8_interfaces_py.config import ConfigError, param
+from .jit import cached_vector, njit
 
-__all__ = ["ExcitationParams", "excitation_schedule", "excitation_arrays", "excitation_duration"]
+__all__ = ["ExcitationParams", "excitation_schedule", "excitation_arrays", "excitation_duration",
+           "excitation_vector", "excitation_kernel"]
 
 _AXES = ("x", "y", "z", "psi")
 
@@ -81,21 +86,44 @@ def excitation_duration(p: ExcitationParams) -> float:
     return max(t0 + T for t0, T, *_ in rows) + p.T_tail
 
 
-def excitation_arrays(t: float, p: ExcitationParams, schedule=None):
-    """(r, r_dot, r_ddot), each (4,) [x, y, z, psi], at time ``t`` (module doc). ``schedule``: the
-    rows of :func:`excitation_schedule` (computed once by a caller stepping many times)."""
-    rows = excitation_schedule(p) if schedule is None else schedule
-    r = np.array([*p.p_start, p.psi0], dtype=float)
-    rd, rdd = np.zeros(4), np.zeros(4)
-    for t0, T, c, a, b in rows:     # in time order: the last move begun on a channel sets it
+def excitation_vector(p: ExcitationParams) -> np.ndarray:
+    """[p_start (3), psi0, then per move of :func:`excitation_schedule` t_start, T, channel, from,
+    to]: the table :func:`excitation_kernel` takes (cached on the frozen ``p``)."""
+    def build(q):
+        rows = [v for row in excitation_schedule(q) for v in row]
+        return np.array([*q.p_start, q.psi0, *rows], dtype=float)
+    return cached_vector(p, build)
+
+
+@njit
+def excitation_kernel(t, EV, out):
+    """r, r', r'' (4 each: x, y, z, psi) at ``t`` into ``out`` (12); ``EV`` =
+    :func:`excitation_vector`. The moves in time order: the last move begun on a channel sets it
+    (module doc: sigma(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 over each move)."""
+    for i in range(4):
+        out[i] = EV[i]
+    for i in range(4, 12):
+        out[i] = 0.0
+    n = (EV.shape[0] - 4) // 5
+    for j in range(n):
+        o = 4 + 5 * j
+        t0, T, c, a, b = EV[o], EV[o + 1], int(EV[o + 2]), EV[o + 3], EV[o + 4]
         if t < t0:
             continue
         tau = min((t - t0) / T, 1.0)
-        s = tau ** 3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
-        r[c] = a + (b - a) * s
+        s = tau * tau * tau * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+        out[c] = a + (b - a) * s
         if tau < 1.0:
-            rd[c] = (b - a) * 30.0 * tau * tau * (1.0 - tau) ** 2 / T
-            rdd[c] = (b - a) * 60.0 * tau * (1.0 - 3.0 * tau + 2.0 * tau * tau) / (T * T)
+            out[4 + c] = (b - a) * 30.0 * tau * tau * ((1.0 - tau) * (1.0 - tau)) / T
+            out[8 + c] = (b - a) * 60.0 * tau * (1.0 - 3.0 * tau + 2.0 * tau * tau) / (T * T)
         else:
-            rd[c] = rdd[c] = 0.0
-    return r, rd, rdd
+            out[4 + c] = 0.0
+            out[8 + c] = 0.0
+    return out
+
+
+def excitation_arrays(t: float, p: ExcitationParams):
+    """(r, r_dot, r_ddot), each (4,) [x, y, z, psi], at time ``t`` (module doc). Compiled:
+    :func:`excitation_kernel`."""
+    b = excitation_kernel(float(t), excitation_vector(p), np.empty(12))
+    return b[0:4], b[4:8], b[8:12]

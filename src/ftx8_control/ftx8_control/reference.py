@@ -10,6 +10,11 @@ which is C2 (r, r', r'' continuous, zero r', r'' at both ends), as the AA's nu_q
 (docs/paper-notes.md, note 6). Yaw is held at psi0. The trajectory has its own parameters
 (:class:`ReferenceParams`, ``config/reference.yaml`` for the admittance node; a Section 4 scenario
 gives its own as ``ScenarioParams.reference``). Compiled (:mod:`.jit`).
+
+The identification scenario ``sysid`` flies another reference, :mod:`.excitation` (per-axis
+quintic steps about a hover point). Everything that takes a reference here takes either: a
+:class:`ReferenceParams` or an :class:`~.excitation.ExcitationParams` (:func:`reference_arrays`,
+:func:`reference`, :func:`load_trajectory`, :func:`trajectory_vectors` with :func:`trajectory_kernel`).
 """
 from __future__ import annotations
 
@@ -17,12 +22,14 @@ import dataclasses
 
 import numpy as np
 
-from ftx8_interfaces_py.config import load_section, param
+from ftx8_interfaces_py.config import ConfigError, load_section, node_params, param
+from .excitation import ExcitationParams, excitation_arrays, excitation_kernel, excitation_vector
 from .jit import cached_vector, njit
 from ftx8_interfaces_py.topics import NODE_ADMITTANCE
 
 __all__ = ["ReferenceParams", "load_reference_params", "reference_arrays", "reference", "reference_kernel",
-           "reference_vector"]
+           "reference_vector", "load_trajectory", "trajectory_section", "trajectory_vectors",
+           "trajectory_kernel"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -40,6 +47,25 @@ def load_reference_params(path) -> ReferenceParams:
     """Section ``reference`` of the admittance node (``admittance: ros__parameters: reference``) in
     ``path``, strictly."""
     return load_section(path, ReferenceParams, "reference", node=NODE_ADMITTANCE)
+
+
+def trajectory_section(ref) -> str:
+    """The section a reference file holds ``ref`` under: ``excitation`` for an
+    :class:`~.excitation.ExcitationParams`, else ``reference``."""
+    return "excitation" if isinstance(ref, ExcitationParams) else "reference"
+
+
+def load_trajectory(path):
+    """The admittance node's reference in ``path``, strictly: section ``excitation``
+    (:class:`~.excitation.ExcitationParams`, the ``sysid`` scenario's) if the file has it, else
+    section ``reference`` (:func:`load_reference_params`). A file with both is refused."""
+    params = node_params(path, NODE_ADMITTANCE)
+    if "excitation" in params:
+        if "reference" in params:
+            raise ConfigError(f"{path}: {NODE_ADMITTANCE}.ros__parameters has both 'reference' and "
+                              "'excitation': give one reference")
+        return load_section(path, ExcitationParams, "excitation", node=NODE_ADMITTANCE)
+    return load_reference_params(path)
 
 
 def reference_vector(sc) -> np.ndarray:
@@ -77,9 +103,35 @@ def reference_kernel(t, RC, out):
     return out
 
 
+_NO_EXCITATION = np.empty(0)
+
+
+def trajectory_vectors(ref) -> tuple[np.ndarray, np.ndarray]:
+    """(RC, EV) for :func:`trajectory_kernel`: an approach ``ref`` gives (its
+    :func:`reference_vector`, an empty EV), an :class:`~.excitation.ExcitationParams` (zeros, its
+    :func:`~.excitation.excitation_vector`)."""
+    if isinstance(ref, ExcitationParams):
+        return np.zeros(8), excitation_vector(ref)
+    return reference_vector(ref), _NO_EXCITATION
+
+
+@njit
+def trajectory_kernel(t, RC, EV, out):
+    """r, r', r'' (12) at ``t``: :func:`~.excitation.excitation_kernel` of ``EV`` when it is not
+    empty, else :func:`reference_kernel` of ``RC`` (:func:`trajectory_vectors`). The batch runner's
+    fused loop calls this."""
+    if EV.shape[0] > 0:
+        return excitation_kernel(t, EV, out)
+    return reference_kernel(t, RC, out)
+
+
 def reference_arrays(t: float, sc) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(r, r_dot, r_ddot), each (4,) [x, y, z, psi] in F_n, at time ``t``, for ``sc`` a
-    :class:`ReferenceParams` (or anything with its four fields). Compiled: :func:`reference_kernel`."""
+    :class:`ReferenceParams` (or anything with its four fields), or an
+    :class:`~.excitation.ExcitationParams` (:func:`~.excitation.excitation_arrays`). Compiled:
+    :func:`reference_kernel`, :func:`~.excitation.excitation_kernel`."""
+    if isinstance(sc, ExcitationParams):
+        return excitation_arrays(t, sc)
     b = reference_kernel(float(t), reference_vector(sc), np.empty(12))
     return b[0:4], b[4:8], b[8:12]
 

@@ -4,7 +4,7 @@ Data flow per 1 ms step k (docs/architecture.md), identical to the lock-step gra
 
     x_k --sensor--> y_k --measure--> Measurement(p_n, v_b, omega_b, q, w)   (what the simulator node
                                                    publishes; ftx8_sim.sensor: y_k = x_k unless enabled)
-    r_k = reference(t_k)                                         (quintic approach, then hold)
+    r_k = reference(t_k)              (quintic approach, then hold; the sysid scenario: its excitation)
     chain_step: observer -> admittance (FA | AA) -> position MRAC -> attitude/allocation -> w_cmd_k
     x_{k+1} = plant.step(x_k, w_cmd_k, params, dt)
 
@@ -43,7 +43,7 @@ from ftx8_control.chain import (ADM_Q_SP, ADM_Q_SP_END, B_A_CMD, B_A_CMD_END, B_
 from ftx8_control.observer import ObserverOutputs, observer_kernel
 from ftx8_control.position import PositionOutputs, position_kernel
 from ftx8_control.jit import cached_vector, njit
-from ftx8_control.reference import reference, reference_kernel, reference_vector
+from ftx8_control.reference import reference, trajectory_kernel, trajectory_vectors
 
 __all__ = ["RunParams", "params_for", "load", "simulate", "setup", "measure", "run", "fused_steps", "LOG_DOC"]
 
@@ -219,9 +219,10 @@ _METRIC_KEYS = ("t", "p_n", "q_sp", "f_T_n", "xi", "a_n")
 
 
 @njit
-def fused_steps(k0, k1, n, dt, RC, pK, pB, pGk, X, is_aa, KV, O, FX, A, P, T, sens, SH, SK, SN, SP, Y, cols, L):
+def fused_steps(k0, k1, n, dt, RC, EV, pK, pB, pGk, X, is_aa, KV, O, FX, A, P, T, sens, SH, SK, SN, SP, Y, cols, L):
     """Steps k0 .. k1 - 1 of a scenario of n samples, compiled end to end: plant outputs, sensor
-    model (if ``sens``), reference, the controller chain (``ftx8_control.chain.chain_kernel``'s
+    model (if ``sens``), reference (``trajectory_kernel``: the approach ``RC``, or the excitation
+    ``EV`` when not empty), the controller chain (``ftx8_control.chain.chain_kernel``'s
     twelve lines, written out here for speed: see its docstring; the constants ``is_aa, KV`` of
     ``chain.kernel_consts``) and the plant step, each through its block's
     kernel; row k of ``L`` gets the step's quantities at ``cols`` (layout ``_R_*``). The chain's
@@ -267,7 +268,7 @@ def fused_steps(k0, k1, n, dt, RC, pK, pB, pGk, X, is_aa, KV, O, FX, A, P, T, se
             Y[9:13] = X[6:10]
             Y[13:21] = X[13:21]
             Y[21:24] = np.nan
-        reference_kernel(t, RC, ref)
+        trajectory_kernel(t, RC, EV, ref)
         p_n, v_b, om, q, w = Y[0:3], Y[3:6], Y[6:9], Y[9:13], Y[13:21]
         ok = observer_kernel(oC, oLam, oP, O, t, v_b, om, q, w, dt, ob)
         if is_aa:
@@ -312,7 +313,7 @@ def _pack_fused(sc, pp, cp, x, cs):
     is_aa, KV = chain_mod.kernel_consts(cs, cp)
     adm = cs.admittance
     FX, A = (np.zeros(FA_NS), adm.S.copy()) if is_aa else (adm.S.copy(), np.zeros(AA_NS))
-    return (reference_vector(sc.reference), c.K, c.B, c.Gk, X, is_aa, KV, cs.observer.S.copy(), FX, A,
+    return (*trajectory_vectors(sc.reference), c.K, c.B, c.Gk, X, is_aa, KV, cs.observer.S.copy(), FX, A,
             cs.position.S.copy(), cs.attitude.S.copy())
 
 
@@ -368,7 +369,7 @@ def simulate(params: RunParams, *, log: bool = False, progress=None, log_interna
         if status == -1:
             continue
         if status >= 0:
-            raise RuntimeError(f"plant clock {args[4][27]!r} left the step grid at k = {status}")
+            raise RuntimeError(f"plant clock {args[5][27]!r} left the step grid at k = {status}")
         raise FloatingPointError(f"{sc.name} {controller}: a block met a non-finite input at step "
                                  f"k = {-2 - status} (t = {(-2 - status) * dt:.3f} s)")
     wall = time.perf_counter() - wall0

@@ -69,7 +69,10 @@ def notes(record: dict, window=None) -> list[str]:
     if record.get("status", "ok") != "ok":
         out.append(f"RUN NOT CLEAN: {record['status']}; the metrics below are not a clean result")
     metric_nan = all(not math.isfinite(record.get(k, math.nan)) for k in ("MAE_a", "F_max", "F_MA", "xi_max"))
-    if metric_nan:
+    if metric_nan and record.get("case") == "sysid":
+        out.append("metrics NaN: the sysid scenario (the identification flight) has no contact; its "
+                   "bag is for scripts/identify.py (docs/sysid.md)")
+    elif metric_nan:
         sim_s = record.get("sim_s", math.nan)
         if window is not None and sim_s < window[0]:
             out.append(f"metrics NaN: the run ended at t = {sim_s:g} s, before the contact window "

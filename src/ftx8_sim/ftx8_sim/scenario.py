@@ -1,29 +1,44 @@
-"""Section 4 scenarios as configuration: the y_b and z_b contact cases.
+"""Scenarios as configuration: the Section 4 contact cases y_b and z_b, and the identification flight.
 
-A scenario file (``config/scenarios/<case>.yaml``, ROS 2 layout, section ``scenario``) fully describes a
+A scenario file (``config/scenarios/<name>.yaml``, ROS 2 layout, section ``scenario``) fully describes a
 run together with the vehicle, sim and control files it names: start point, beam-tip reference
 p_T0, arm axis a_b, beam scaling alpha, approach trajectory, duration and step. Runs are deterministic.
+
+:data:`CASES` are the paper's Section 4 cases, what the tables, the reproduction, the studies, the
+sweeps and the figures iterate over. :data:`SCENARIOS` adds ``sysid`` (docs/sysid.md): hover, then
+per-axis steps in the position and yaw setpoints, no contact; its file has a second section,
+``excitation`` (:class:`ftx8_control.excitation.ExcitationParams`), and it loads as a
+:class:`SysidScenarioParams`, whose :attr:`~SysidScenarioParams.reference` is that excitation.
 """
 from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
 
+from ftx8_control.excitation import ExcitationParams, excitation_duration
 from ftx8_control.reference import ReferenceParams
-from ftx8_interfaces_py.config import ConfigError, default_config_dir, load_section, with_overrides, param
+from ftx8_interfaces_py.config import (ConfigError, default_config_dir, from_dict, node_params, to_dict,
+                                       with_overrides, param)
 
-__all__ = ["ScenarioParams", "load_scenario", "CASES", "CONFIG_DIR", "scenario_path"]
+__all__ = ["ScenarioParams", "SysidScenarioParams", "load_scenario", "CASES", "SYSID", "SCENARIOS",
+           "CONFIG_DIR", "scenario_path"]
 
 #: the default config directory: the repository's config/ (editable), share/ftx8_sim/config (installed)
 CONFIG_DIR = default_config_dir("ftx8_sim")
+#: the paper's Section 4 cases (Tables 3, 4; reproduction, studies, sweeps, figures)
 CASES = ("yb", "zb")
+#: the identification flight (docs/sysid.md), no contact
+SYSID = "sysid"
+#: every scenario of config/scenarios/
+SCENARIOS = CASES + (SYSID,)
 
 
 @dataclasses.dataclass(frozen=True)
 class ScenarioParams:
     """One Section 4 run. Times in s, positions in m (NED)."""
 
-    name: str = param("-", "case name: yb (a_b = y_b) or zb (a_b = z_b)", choices=CASES)
+    name: str = param("-", "case name: yb (a_b = y_b), zb (a_b = z_b) or sysid (the identification flight)",
+                      choices=SCENARIOS)
     a_b: tuple[float, ...] = param("-", "unit contact-arm axis in F_b (Sec. 4.1: [0 1 0], 4.2: [0 0 1])",
                                    ge=-1.0, le=1.0, length=3)
     alpha: float = param("-", "beam matrices scaling M_B, C_B, K_B <- alpha (Sec. 4.1)", gt=0.0, le=10.0)
@@ -47,6 +62,9 @@ class ScenarioParams:
             raise ConfigError(f"a_b = {list(self.a_b)} must be a unit vector (norm {n:.6g})")
         if self.T_approach >= self.T_arr:
             raise ConfigError(f"T_approach = {self.T_approach} must be < T_arr = {self.T_arr}")
+        if self.name == SYSID and not isinstance(self, SysidScenarioParams):
+            raise ConfigError("name = 'sysid': the identification scenario needs its section 'excitation' "
+                              "(ftx8_control.excitation.ExcitationParams)")
 
     @property
     def reference(self) -> ReferenceParams:
@@ -61,19 +79,68 @@ class ScenarioParams:
         return base / getattr(self, which)
 
 
+@dataclasses.dataclass(frozen=True)
+class SysidScenarioParams(ScenarioParams):
+    """The identification scenario ``sysid``: a scenario's keys (``name: sysid``; the beam put out of
+    reach, so no contact) and the excitation reference the controllers fly (docs/sysid.md)."""
+
+    excitation: ExcitationParams = param("-", "the identification reference (ftx8_control.excitation), "
+                                              "file section excitation")
+
+    def validate(self) -> None:
+        super().validate()
+        if self.name != SYSID:
+            raise ConfigError(f"name = {self.name!r}: a scenario with an excitation section must be named 'sysid'")
+        for key in ("p_start", "psi0"):
+            if getattr(self.excitation, key) != getattr(self, key):
+                raise ConfigError(f"excitation.{key} = {getattr(self.excitation, key)!r} must equal "
+                                  f"scenario.{key} = {getattr(self, key)!r}")
+
+    @property
+    def reference(self) -> ExcitationParams:
+        """The controllers' reference r_q(t): the excitation (``ftx8_control.excitation``)."""
+        return self.excitation
+
+
 def scenario_path(case: str, config_dir=None) -> Path:
     base = Path(config_dir) if config_dir is not None else CONFIG_DIR
     p = Path(case)
     if p.suffix in (".yaml", ".yml"):
         return p
-    if case not in CASES:
-        raise ConfigError(f"unknown scenario {case!r}: expected one of {list(CASES)} or a .yaml path")
+    if case not in SCENARIOS:
+        raise ConfigError(f"unknown scenario {case!r}: expected one of {list(SCENARIOS)} or a .yaml path")
     return base / "scenarios" / f"{case}.yaml"
 
 
+def _load_file(path: Path) -> ScenarioParams:
+    """The scenario file ``path`` strictly: section ``scenario``, and for ``name: sysid`` the section
+    ``excitation`` too, whose end ``t_end`` must cover (a shorter run is an override)."""
+    params = node_params(path)
+    if "scenario" not in params:
+        raise ConfigError(f"{path}: /**.ros__parameters: missing section 'scenario'; sections present: "
+                          f"{sorted(params)}")
+    d = params["scenario"]
+    name = d.get("name") if isinstance(d, dict) else None
+    if name != SYSID:
+        if "excitation" in params:
+            raise ConfigError(f"{path}: section 'excitation' belongs to the scenario 'sysid', not to "
+                              f"scenario.name = {name!r}")
+        return from_dict(ScenarioParams, d, where=f"{path}: scenario")
+    if "excitation" not in params:
+        raise ConfigError(f"{path}: scenario.name = 'sysid': missing section 'excitation' "
+                          f"(ftx8_control.excitation.ExcitationParams); sections present: {sorted(params)}")
+    ex = from_dict(ExcitationParams, params["excitation"], where=f"{path}: excitation")
+    sc = from_dict(SysidScenarioParams, {**d, "excitation": to_dict(ex)}, where=f"{path}: scenario")
+    need = excitation_duration(ex)
+    if sc.t_end + 1e-9 < need:
+        raise ConfigError(f"{path}: scenario.t_end = {sc.t_end}: must be >= {need:.3f} s (the excitation's end)")
+    return sc
+
+
 def load_scenario(case: str, alpha: float | None = None, config_dir=None, **overrides) -> ScenarioParams:
-    """Load ``config/scenarios/<case>.yaml`` (or a path) strictly; ``alpha``/``overrides`` re-checked."""
-    sc = load_section(scenario_path(case, config_dir), ScenarioParams, "scenario")
+    """Load ``config/scenarios/<case>.yaml`` (or a path) strictly; ``alpha``/``overrides`` re-checked.
+    ``sysid`` gives a :class:`SysidScenarioParams`."""
+    sc = _load_file(scenario_path(case, config_dir))
     changes = dict(overrides)
     if alpha is not None:
         changes["alpha"] = float(alpha)

@@ -68,7 +68,7 @@ from .. import observer as obs_mod
 from .. import position as pos_mod
 from ..chain import Measurement, Reference, chain_init, chain_step, load_chain_params
 from ..failsafe import failsafe_rotor_speeds
-from ..reference import ReferenceParams, load_reference_params, reference_arrays
+from ..reference import ReferenceParams, load_trajectory, reference_arrays, trajectory_section
 from ..rotor_model import controller_lambda
 from ..vehicle import hover_rotor_speeds
 from .stage_modes import STAGE_MODES
@@ -306,14 +306,15 @@ class AdmittanceNode(StageNode):
     WATCHED = (topics.RUN_START,)
     FOLLOWS_RUN_START = True
     EXTRA = {"reference_file": ("", "file of the reference r_q(t) (section reference, "
-                                    "ftx8_control.reference.ReferenceParams); empty = config_dir/reference.yaml",
-                                None)}
+                                    "ftx8_control.reference.ReferenceParams, or section excitation, "
+                                    "ftx8_control.excitation.ExcitationParams: the sysid scenario's); "
+                                    "empty = config_dir/reference.yaml", None)}
 
     def __init__(self, **kw):
         self.INPUTS = {topics.WRENCH_ESTIMATE: (WrenchStamped, cdr.wrench4_from_cdr, 4, -1e3, 1e3)}
         super().__init__(**kw)
-        self.ref = load_reference_params(self.rp["reference_file"] or self.config_dir / "reference.yaml")
-        declare_readonly(self, "reference", self.ref)
+        self.ref = load_trajectory(self.rp["reference_file"] or self.config_dir / "reference.yaml")
+        declare_readonly(self, trajectory_section(self.ref), self.ref)
         self.aa = self.rp["controller"] == "aa"
         declare_readonly(self, "aa" if self.aa else "fa", self.cp.aa if self.aa else self.cp.fa)  # as in control.yaml
         mk = self.create_publisher

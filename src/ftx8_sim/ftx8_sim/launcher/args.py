@@ -11,6 +11,10 @@ from ftx8_interfaces_py.topics import LAYOUTS
 
 from .live import add_live_args
 
+#: ftx8_sim.scenario.SCENARIOS, written out: importing the scenario module loads the compiled core
+#: (numba, seconds), and --help and a bad argument answer at once (test/unit/test_scenario_sysid.py)
+SCENARIOS = ("yb", "zb", "sysid")
+
 DESCRIPTION = ("Start the ftx8 node graph for one Section 4 scenario, show progress, print the metrics "
                "beside the paper's.")
 
@@ -47,7 +51,8 @@ def rt_problem(priority: int) -> str:
 
 def _run_args(ap) -> None:
     """What runs: scenario, controller, layout, mode, duration, configuration, domain."""
-    ap.add_argument("--scenario", choices=("yb", "zb"), default="yb", help="contact case (default yb)")
+    ap.add_argument("--scenario", choices=SCENARIOS, default="yb",
+                    help="contact case yb or zb (default yb), or sysid: the identification flight (docs/sysid.md)")
     ap.add_argument("--controller", choices=("fa", "aa"), default="aa", help="admittance (default aa)")
     ap.add_argument("--alpha", type=float, default=1.0, help="beam scaling alpha (default 1.0)")
     ap.add_argument("--layout", choices=LAYOUTS, default=None,

@@ -6,6 +6,7 @@ from pathlib import Path
 import yaml
 
 from ftx8_interfaces_py import topics as tp
+from ftx8_control.reference import trajectory_section
 from ftx8_interfaces_py.config import to_dict
 from ftx8_sim.scenario import load_scenario
 
@@ -65,8 +66,11 @@ def _sim_params(args, metrics_json: Path) -> dict:
 
 
 def write_reference_file(path: Path, reference) -> None:
-    """``reference`` (a scenario's ReferenceParams) as the admittance node's ``reference_file``."""
-    path.write_text(yaml.safe_dump({tp.NODE_ADMITTANCE: {"ros__parameters": {"reference": to_dict(reference)}}}))
+    """``reference`` (a scenario's ``ScenarioParams.reference``: ReferenceParams, or the sysid
+    scenario's ExcitationParams) as the admittance node's ``reference_file``
+    (``ftx8_control.reference.load_trajectory`` reads it back)."""
+    doc = {trajectory_section(reference): to_dict(reference)}
+    path.write_text(yaml.safe_dump({tp.NODE_ADMITTANCE: {"ros__parameters": doc}}))
 
 
 def write_run_params(path: Path, args, metrics_json: Path) -> None:

@@ -61,7 +61,7 @@ from ftx8_sim.nodes.sim_modes import SIM_MODES
 __all__ = ["SimNode", "SIM_EXTRA", "main"]
 
 SIM_EXTRA = {
-    "scenario": ("yb", "Section 4 case: yb or zb (config/scenarios/<case>.yaml)", ("yb", "zb")),
+    "scenario": ("yb", "Section 4 case yb or zb, or sysid (config/scenarios/<name>.yaml)", ("yb", "zb", "sysid")),
     "alpha": (0.0, "beam scaling alpha (Tables 3, 4); 0 = the scenario file's value", (0.0, 10.0)),
     "t_end": (0.0, "s, simulated duration; 0 = the scenario file's value", (0.0, 3600.0)),
     "step_timeout_s": (5.0, "s (wall), lock-step: stop and name the silent topic after this wait",

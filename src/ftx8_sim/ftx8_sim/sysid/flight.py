@@ -15,10 +15,11 @@ nodes publish) into an MCAP bag (``ftx8_interfaces_py.bag.BagWriter``). The plan
 and sim files from ``plant_config_dir``, the controllers theirs from ``config_dir`` (the Monte
 Carlo engine's ``plant_only``; ``batch.setup`` does the same for the Section 4 cases).
 
-Why not the node graph: ``launch.py --record`` gives the plant and the controllers one config
-directory, so it cannot fly a plant that differs from the controllers' model until it has
-``--plant-config-dir`` (docs/sysid.md says what must be plumbed). The bag written here has the
-bridge's topics, stamps and bytes, so ``scripts/identify.py`` reads it exactly as a recorded one.
+The node graph flies the same scenario (``scripts/launch.py --scenario sysid
+[--plant-config-dir DIR] --record BAG``): its admittance node computes the same reference
+(``ftx8_control.reference.reference_arrays`` of the excitation, one compiled kernel), and its bag
+has the bridge's topics, stamps and bytes written here, so ``scripts/identify.py`` reads both alike.
+This loop stays as the batch flight that needs no DDS (``scripts/sysid_flight.py``).
 """
 from __future__ import annotations
 
@@ -29,18 +30,18 @@ from pathlib import Path
 import numpy as np
 
 from ftx8_control import chain as chain_mod
-from ftx8_control.excitation import ExcitationParams, excitation_arrays, excitation_duration, excitation_schedule
+from ftx8_control.excitation import ExcitationParams, excitation_arrays
 from ftx8_interfaces_py import cdr, topics
 from ftx8_interfaces_py.bag import BagWriter
-from ftx8_interfaces_py.config import ConfigError, default_config_dir, from_dict, node_params
+from ftx8_interfaces_py.config import ConfigError, node_params
 from ftx8_sim import plant as plant_mod
 from ftx8_sim import sensor as sensor_mod
-from ftx8_sim.scenario import CASES, ScenarioParams
+from ftx8_sim.scenario import CONFIG_DIR, SYSID, ScenarioParams, load_scenario, scenario_path
 
 __all__ = ["SysidScenario", "load_sysid_scenario", "fly", "SYSID_SCENARIO", "BRIDGE_TOPICS"]
 
-#: the identification scenario shipped with the repository
-SYSID_SCENARIO = Path(default_config_dir("ftx8_sim")) / "sysid" / "sysid.yaml"
+#: the identification scenario shipped with the repository (config/scenarios/sysid.yaml)
+SYSID_SCENARIO = scenario_path(SYSID)
 #: the topics a bridge publishes and identify.py reads (topic -> type)
 BRIDGE_TOPICS = {tp: topics.TOPIC_TYPES[tp] for tp in (topics.ODOM, topics.ROTOR_SPEED, topics.ROTOR_CMD)}
 
@@ -55,46 +56,32 @@ class SysidScenario:
 
 
 def load_sysid_scenario(path=None) -> SysidScenario:
-    """Load the identification scenario strictly (default :data:`SYSID_SCENARIO`).
-
-    ``scenario`` is checked by :class:`ftx8_sim.scenario.ScenarioParams` (every key, type and bound)
-    except ``name``, which must be ``sysid`` (the scenario loader's cases are the paper's two);
-    ``excitation`` by :class:`ExcitationParams`; their start point and yaw must agree, and
-    ``t_end`` must cover the excitation. Errors name the file, the key, the value and the bound.
-    """
+    """Load the identification scenario strictly (default :data:`SYSID_SCENARIO`) through the
+    scenario loader (``ftx8_sim.scenario.load_scenario``: every key, type and bound of both
+    sections; start point and yaw agree; ``t_end`` covers the excitation). The file must be the
+    ``sysid`` scenario. Errors name the file, the key, the value and the bound."""
     path = Path(path) if path is not None else SYSID_SCENARIO
-    params = node_params(path)
-    for sec in ("scenario", "excitation"):
-        if sec not in params:
-            raise ConfigError(f"{path}: /**.ros__parameters: missing section {sec!r}; sections: {sorted(params)}")
-    d = dict(params["scenario"])
-    if d.get("name") != "sysid":
-        raise ConfigError(f"{path}: scenario.name = {d.get('name')!r}: must be 'sysid'")
-    d["name"] = CASES[0]          # the other keys through the one scenario schema
-    sc = from_dict(ScenarioParams, d, where=f"{path}: scenario")
-    ex = from_dict(ExcitationParams, params["excitation"], where=f"{path}: excitation")
-    for key in ("p_start", "psi0"):
-        if getattr(ex, key) != getattr(sc, key):
-            raise ConfigError(f"{path}: excitation.{key} = {getattr(ex, key)!r} must equal scenario.{key} = "
-                              f"{getattr(sc, key)!r}")
-    need = excitation_duration(ex)
-    if sc.t_end + 1e-9 < need:
-        raise ConfigError(f"{path}: scenario.t_end = {sc.t_end}: must be >= {need:.3f} s (the excitation's end)")
-    return SysidScenario(sc, ex, path)
+    name = node_params(path).get("scenario", {})
+    name = name.get("name") if isinstance(name, dict) else None
+    if name != SYSID:
+        raise ConfigError(f"{path}: scenario.name = {name!r}: must be 'sysid'")
+    sc = load_scenario(str(path))
+    return SysidScenario(sc, sc.excitation, path)
 
 
 def fly(bag_dir, *, scenario=None, config_dir=None, plant_config_dir=None, t_end=None, progress=None) -> dict:
     """Fly the identification scenario and write the bridge's topics into a new bag ``bag_dir``.
 
+    ``scenario``: the scenario file (default: ``config_dir``'s ``scenarios/sysid.yaml``);
     ``config_dir``: the controllers' vehicle and control files (default: the repository's
     ``config/``); ``plant_config_dir``: the plant's vehicle and sim files, sensor model included
     (default: ``config_dir``). ``t_end`` shortens the flight (tests). Returns a summary: samples,
     wall time, min/max rotor command, allocation saturation share, largest position and yaw
     excursion from the hover point after the climb (true state).
     """
-    ss_ = load_sysid_scenario(scenario)
+    cdir = Path(config_dir) if config_dir is not None else Path(CONFIG_DIR)
+    ss_ = load_sysid_scenario(scenario if scenario is not None else scenario_path(SYSID, cdir))
     sc, ex = ss_.scenario, ss_.excitation
-    cdir = Path(config_dir) if config_dir is not None else Path(default_config_dir("ftx8_sim"))
     pdir = Path(plant_config_dir) if plant_config_dir is not None else cdir
     pp = plant_mod.load_plant_params(sc.path("vehicle_file", pdir), sc.path("sim_file", pdir),
                                      a_b=sc.a_b, alpha=sc.alpha, p_T0=sc.p_T0)
@@ -103,7 +90,6 @@ def fly(bag_dir, *, scenario=None, config_dir=None, plant_config_dir=None, t_end
     dt = sc.dt
     t_stop = sc.t_end if t_end is None else min(float(t_end), sc.t_end)
     n = int(round(t_stop / dt)) + 1
-    sched = excitation_schedule(ex)
     x = plant_mod.initial_state(pp, p_n0=sc.p_start, psi0=sc.psi0)
     sst = sensor_mod.sensor_init(sp)
 
@@ -115,7 +101,7 @@ def fly(bag_dir, *, scenario=None, config_dir=None, plant_config_dir=None, t_end
                                      np.asarray(y.q), np.asarray(y.w))
 
     def ref(t):
-        return chain_mod.Reference(*excitation_arrays(t, ex, sched))
+        return chain_mod.Reference(*excitation_arrays(t, ex))
 
     y = meas(0, x)
     cs = chain_mod.chain_init(cp, y, ref(0.0), dt)

@@ -1,8 +1,10 @@
 # Identification flight ("sysid" scenario): hover, then per-axis smooth steps in the position and yaw
 # setpoints, flown by the unchanged controllers, about 60 s, no contact. Loaded strictly by
-# ftx8_sim.sysid.flight.load_sysid_scenario (section scenario: the keys of a Section 4 scenario;
-# section excitation: ftx8_control.excitation.ExcitationParams). Kept out of config/scenarios/ until
-# the scenario loader knows the case name "sysid" (every file there is loaded as a Section 4 case).
+# ftx8_sim.scenario.load_scenario("sysid") (section scenario: the keys of a Section 4 scenario;
+# section excitation: ftx8_control.excitation.ExcitationParams, the controllers' reference). Not a
+# Section 4 case: the tables, reproduction, studies and figures iterate over yb and zb only
+# (ftx8_sim.scenario.CASES). Flown by scripts/launch.py --scenario sysid (the node graph),
+# scripts/simulate.py --scenario sysid and scripts/sysid_flight.py (the batch flight).
 /**:
   ros__parameters:
     scenario:
