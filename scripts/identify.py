@@ -6,7 +6,8 @@ inertia (and k_m, drag) by least squares over the plant's eqs. (1)-(4) (docs/sys
                         [--f-cut HZ] [--namespace NS]
 
 BAG holds what a bridge publishes: /ftx8/odom, /ftx8/rotor_speed, /ftx8/rotor_cmd (a free flight,
-no contact; e.g. the identification flight, scripts/sysid_flight.py). The geometry and the scale come
+no contact; e.g. the identification flight: launch.py --scenario sysid --record BAG, or
+scripts/sysid_flight.py). The geometry and the scale come
 from --config-dir's vehicle.yaml (default: the repository's config/): k_f is taken as known unless
 --mass gives the weighed mass, then k_f is identified instead (only k_f/m is observable). Prints the
 estimates beside vehicle.yaml. --out DIR writes a copy of the config directory whose vehicle.yaml

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Fly the identification scenario (config/sysid/sysid.yaml) on a plant of its own and record a bag.
+"""Fly the identification scenario (config/scenarios/sysid.yaml) on a plant of its own and record a bag.
 
     scripts/sysid_flight.py --out BAG [--plant-config-dir DIR] [--config-dir DIR] [--t-end S]
 
@@ -8,7 +8,8 @@ its own vehicle and sim files from --plant-config-dir (default: the same), so th
 plant that differs from the controllers' model. BAG gets what a bridge publishes (/ftx8/odom,
 /ftx8/rotor_speed, /ftx8/rotor_cmd; ftx8_sim.sysid.flight), the input of scripts/identify.py. Prints
 the rotor command range against the limits, the allocation's saturated share and the largest
-excursion from the hover point.
+excursion from the hover point. This is the batch flight (no DDS); the node graph flies the same
+scenario and records the same topics: launch.py --scenario sysid --plant-config-dir DIR --record BAG.
 
 Exit codes: 0 done; 2 bad arguments or configuration.
 """
@@ -25,7 +26,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, required=True, help="bag directory to create")
     ap.add_argument("--config-dir", type=Path, help="the controllers' config directory (default: config/)")
     ap.add_argument("--plant-config-dir", type=Path, help="the plant's vehicle and sim files (default: --config-dir)")
-    ap.add_argument("--scenario", type=Path, help="identification scenario file (default: config/sysid/sysid.yaml)")
+    ap.add_argument("--scenario", type=Path, help="identification scenario file (default: --config-dir's scenarios/sysid.yaml)")
     ap.add_argument("--t-end", type=float, help="stop earlier, s")
     ap.add_argument("--quiet", action="store_true", help="no progress line")
     args = ap.parse_args(argv)

@@ -50,6 +50,8 @@ def warm() -> None:
             plant_mod.outputs(x, pp)
             plant_mod.contact_truth(x, pp)
             x = plant_mod.step(x, co.w_cmd, pp, sc.dt)
+    # the identification reference (scenario sysid) as the admittance node and the batch flight call it
+    reference(0.0, batch.load("sysid", "aa").scenario.reference)
     # the sensor model as the simulator node calls it (one step per published measurement)
     from ftx8_interfaces_py.config import with_overrides
     from ftx8_sim import sensor as sensor_mod

@@ -315,6 +315,7 @@ class AdmittanceNode(StageNode):
         super().__init__(**kw)
         self.ref = load_trajectory(self.rp["reference_file"] or self.config_dir / "reference.yaml")
         declare_readonly(self, trajectory_section(self.ref), self.ref)
+        reference_arrays(0.0, self.ref)     # loads its kernel (the sysid excitation's is not in warm_core)
         self.aa = self.rp["controller"] == "aa"
         declare_readonly(self, "aa" if self.aa else "fa", self.cp.aa if self.aa else self.cp.fa)  # as in control.yaml
         mk = self.create_publisher
