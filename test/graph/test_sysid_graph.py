@@ -15,7 +15,7 @@ from ftx8_sim.batch import run
 from ftx8_sim.scenario import load_scenario
 from helpers.graph import run_launch
 
-pytestmark = pytest.mark.graph
+pytestmark = [pytest.mark.graph, pytest.mark.parallel]  # lock-step only (test/conftest.py)
 
 KEYS = ("t", "p_n", "q_sp", "a_n")
 CFG = default_config_dir("ftx8_sim")
