@@ -44,3 +44,14 @@ ftx8_sim:
       bias_omega: [0.0, 0.0, 0.0] # rad/s
       bias_w: 0.0                # -, relative rotor speed scale error
       bias_f: [0.0, 0.0, 0.0]    # N, force sensor bias in F_b
+    command_loss:                # ftx8_sim/command_loss.py: the simulated vehicle's own reaction when no good
+                                 #   rotor command came for max_age_s + hold_s (+ the simulator's command_grace_s),
+                                 #   as an autopilot leaves offboard (PX4: COM_OF_LOSS_T, then COM_OBL_RC_ACT)
+      reaction: hold             # hold | land | disarm. hold: contact work is flown close to a structure, where
+                                 #   a descent or a fall is the worse outcome; it is the stand-in for the
+                                 #   autopilot's position hold (docs/paper-notes.md)
+      retake: arm                # arm: the controllers take the vehicle back only after a new arm request
+                                 #   (bridge/arm true), as PX4 requires; fresh: as soon as their commands are fresh
+      hold_omega: 4.0            # rad/s, position hold natural frequency (critically damped PD)
+      att_omega: 8.0             # rad/s, attitude hold natural frequency (critically damped PD)
+      land_speed: 0.5            # m/s, descent speed of land (level)

@@ -11,8 +11,8 @@ controllers' model (docs/sysid.md).
 
 --json writes {"case", "controller", "alpha", "MAE_a", "F_max", "F_MA", "xi_max", "t_c", "wall_s",
 "sim_s"} (SI units) and the integrity fields of every record (ftx8_sim.run_status): "failsafe_s",
-"rejected" and "slips" are 0 here (the batch runner has no transport, so nothing to reject) and
-"status" is "ok" unless the state diverged; --log writes the time series (keys in README, "Batch log").
+"rejected", "slips" and "command_lost_s" are 0 and "command_loss_reaction" "none" here (the batch
+runner has no transport, so nothing to reject or lose) and "status" is "ok" unless the state diverged; --log writes the time series (keys in README, "Batch log").
 
 Exit codes: 0 done and clean; 2 bad arguments or configuration; 3 the run completed but was not clean.
 """
@@ -83,7 +83,7 @@ def main(argv=None) -> int:
     from ftx8_sim.batch import setup
     from ftx8_sim.metrics import contact_window
     import math
-    record.update(failsafe_s=0.0, rejected={}, slips=0)
+    record.update(failsafe_s=0.0, rejected={}, slips=0, command_lost_s=0.0, command_loss_reaction="none")
     if log is not None and not all(math.isfinite(float(v)) for v in log["p_n"].ravel()):
         record["diverged"] = True
     record["status"] = run_status.status_of(record)

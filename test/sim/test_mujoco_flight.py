@@ -91,7 +91,8 @@ def test_crosscheck_script_main_path(tmp_path):
 
 
 def test_mujoco_io_is_the_bridge_plug():
-    """The VehicleIO over MuJoCo: held on the stand until armed, stepped to the clock once armed."""
+    """The VehicleIO over MuJoCo: held on the stand until armed, stepped to the clock once armed, and
+    after a loss of command flying the vehicle's own reaction (PlantIO's)."""
     import time
     from ftx8_sim.mujoco.io import MujocoIO
     io = MujocoIO()
@@ -103,8 +104,9 @@ def test_mujoco_io_is_the_bridge_plug():
     s1 = io.read(0)
     assert io.k >= 1                  # at least one step of the 50 ms that passed
     assert np.abs(np.array(s1.p_n) - np.array(s0.p_n)).max() < 1e-6    # hover command: still
-    io.on_command_lost()
+    io.on_command_lost()   # the vehicle's own reaction (sim.yaml command_loss: hold) flies it on
     k = io.k
     time.sleep(0.02)
-    io.read(0)
-    assert io.k == k and io.lost_ns is not None
+    s2 = io.read(0)
+    assert io.k > k and io.lost_ns is not None and io.loss.active and io.loss.reaction == "hold"
+    assert np.abs(np.array(s2.p_n) - np.array(s0.p_n)).max() < 1e-3    # held where it was

@@ -8,7 +8,10 @@ lock-step) and ``status``: ``ok`` or what went wrong, ``; ``-separated. A run th
 not ``ok`` ends the scripts with :data:`EXIT_UNCLEAN`. A free-running graph's record also has
 ``start_lag_s``: how long after the run start (``/ftx8/run/start``) the admittance first stepped
 knowing it (None: never); past ``start_lag_limit_s`` (its ``max_age_s + hold_s``) its reference r_q(t) began
-late, and the run is not clean.
+late, and the run is not clean. ``command_lost_s`` is the longest time the simulated vehicle went
+without a fresh rotor command and ``command_loss_reaction`` what it then did of its own
+(``ftx8_sim.command_loss``: hold, land, disarm; ``none`` without a loss): a run with a loss is not
+clean.
 """
 from __future__ import annotations
 
@@ -17,7 +20,7 @@ import math
 __all__ = ["EXIT_UNCLEAN", "INTEGRITY_KEYS", "PAPER_T_END", "merge_stats", "status_of", "notes"]
 
 #: the integrity fields every record carries beside metrics.RECORD_KEYS
-INTEGRITY_KEYS = ("failsafe_s", "rejected", "slips", "status")
+INTEGRITY_KEYS = ("failsafe_s", "rejected", "slips", "command_lost_s", "command_loss_reaction", "status")
 #: exit code of launch.py / simulate.py for a run that completed but was not clean
 EXIT_UNCLEAN = 3
 #: s, the duration of the paper's runs (Section 4), which Tables 3 and 4 report
@@ -25,18 +28,24 @@ PAPER_T_END = 40.0
 
 
 def merge_stats(stats: dict) -> dict:
-    """``{node: run_stats}`` -> the record's ``failsafe_s``, ``rejected``, ``slips``."""
+    """``{node: run_stats}`` -> the record's ``failsafe_s``, ``rejected``, ``slips``,
+    ``command_lost_s``, ``command_loss_reaction`` (the plant's)."""
     rejected: dict[str, int] = {}
     failsafe_s, slips = 0.0, 0
+    lost_s, reaction = 0.0, "none"
     lag = {}
     for s in stats.values():
+        lost_s = max(lost_s, float(s.get("command_lost_s", 0.0)))
+        if s.get("command_loss_reaction", "none") != "none":
+            reaction = s["command_loss_reaction"]
         for tp, n in s.get("rejected", {}).items():
             rejected[tp] = rejected.get(tp, 0) + int(n)
         failsafe_s = max(failsafe_s, float(s.get("failsafe_s", 0.0)))
         slips += int(s.get("slips", 0))
         if "start_lag_s" in s:   # free-running admittance (ftx8_control.nodes.stages)
             lag = dict(start_lag_s=s["start_lag_s"], start_lag_limit_s=float(s["start_lag_limit_s"]))
-    return dict(failsafe_s=failsafe_s, rejected=rejected, slips=slips, **lag)
+    return dict(failsafe_s=failsafe_s, rejected=rejected, slips=slips, command_lost_s=lost_s,
+                command_loss_reaction=reaction, **lag)
 
 
 def status_of(record: dict, missing=()) -> str:
@@ -47,6 +56,9 @@ def status_of(record: dict, missing=()) -> str:
     n_rej = sum(record.get("rejected", {}).values())
     if n_rej:
         bad.append(f"{n_rej} input samples rejected")
+    if record.get("command_loss_reaction", "none") != "none":
+        bad.append(f"command lost {record.get('command_lost_s', math.nan):.3f} s (the vehicle flew its own "
+                   f"{record['command_loss_reaction']})")
     if record.get("slips", 0):
         bad.append(f"{record['slips']} slips (real time dropped)")
     if "start_lag_s" in record:

@@ -207,9 +207,14 @@ def answer_age_now_ns(now_ns: int, t_answered_ns: Optional[int], published, own_
     ``own_gap_ns``: how long the plant's own loop was not run just before this judgement (its tick
     late by that much beyond one period), subtracted too: its last measurement may have been
     answered meanwhile, the answer still waiting in its queue behind this tick. Before the first
-    command (``t_answered_ns`` None) ``now_ns`` unchanged."""
+    command (``t_answered_ns`` None) ``now_ns`` unchanged. ``published`` must reach back to the first
+    unanswered measurement (a deque that drops old stamps caps the age at its span: with 256 stamps
+    the simulator's 0.37-s loss of command was never declared); its oldest stamp newer than
+    ``t_answered_ns`` is taken as the first unanswered one without a walk."""
     if t_answered_ns is None or not published:
         return now_ns
+    if published[0] > t_answered_ns:   # none answered (a caller may drop the answered ones: no walk)
+        return now_ns - (published[0] - t_answered_ns) - max(0, int(own_gap_ns))
     first = None
     for s in reversed(published):  # the newest first: a healthy chain is a step or two behind
         if s <= t_answered_ns:

@@ -7,7 +7,11 @@ classes are what the plant does with them (``sim_node`` module doc):
   conductor, ``lockstep.LockstepConductor``), /clock every ``clock_every`` steps, a recorder that
   falls behind holds the next step (``recorder_flow.RecorderFlow``, recorders that join later too).
 * :class:`FreeSim`: a wall timer advances the plant to the wall clock with the latest good command
-  (zero-order hold); the run starts when the chain first answers; the ``LOOP`` line at exit.
+  (zero-order hold); the run starts when the chain first answers; the ``LOOP`` line at exit. After
+  ``max_age_s + hold_s + command_grace_s`` without a good command the vehicle flies its own reaction
+  (``ftx8_sim.command_loss``: hold, land or disarm, sim.yaml ``command_loss``) instead of the last
+  command, and the controllers take it back by its ``retake`` rule (a new ``bridge/arm`` request,
+  or at once).
 
 Both offer the same face to the node: ``start``, ``before_measurement``, ``on_setpoint``,
 ``on_command``, ``watchdog``, ``slips``, ``start_wait_s``, ``close``.
@@ -21,6 +25,7 @@ from collections import deque
 
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Bool
 
 from ftx8_interfaces_py import cdr, topics
 from ftx8_interfaces_py.runtime import steppolicy, timing
@@ -33,6 +38,8 @@ __all__ = ["LockstepSim", "FreeSim", "SIM_MODES", "MAX_CATCHUP"]
 
 #: free-running: most plant steps one timer tick may take to catch up with the wall clock
 MAX_CATCHUP = 50
+#: s: the longest span of unanswered measurements the free-running simulator keeps (the command's age)
+PUB_SPAN_S = 600.0
 _PROGRESS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -41,6 +48,7 @@ class LockstepSim:
 
     slips = 0            # no real time to lose: the plant waits for the chain
     start_wait_s = 0.0   # the run starts at stamp 0, when the graph is connected
+    command_lost_s = 0.0  # the plant waits for every command (a bad one stops the run)
 
     def __init__(self, node):
         self.node = node
@@ -162,17 +170,28 @@ class FreeSim:
         # latency, from a measurement's stamp to the rotor command carrying it arriving
         self.loop = timing.LoopStats(dt)
         self.chain_latency = []
-        # stamps of the recent measurements, for judging the command by what it could answer
-        # (timing.answer_age_now_ns): 0.25 s of them at 1 kHz, beyond max_age_s + hold_s
-        self.pub_ns: deque = deque(maxlen=256)
+        # stamps of the measurements not answered yet (the answered ones are dropped at each tick),
+        # for judging the command by what it could answer (timing.answer_age_now_ns). It must reach
+        # back to the first unanswered one: the 256 stamps it used to keep capped a command's age
+        # at 0.256 s, below max_age_s + hold_s + command_grace_s (0.37 s), and a stopped attitude
+        # stage was never declared lost (the plant flew its last command for 4 s). Bounded at
+        # PUB_SPAN_S of them (a run whose chain stays silent that long)
+        self.pub_ns: deque = deque(maxlen=int(PUB_SPAN_S / dt))
+        self.command_lost_s = 0.0   # the longest time without a fresh rotor command (the record's)
         self.t_tick_ns, self.dt_ns = None, timing.t_ns_of(1, dt)
         self.slips = 0
         self.t_wall0 = self.t_wait0 = None   # wall time of the plant's t = 0 (moves on when slips drop time)
         self.start_wait_s = 0.0              # how long the chain took to answer
         node.create_timer(dt, node.callback(self._tick), clock=wall_clock())
+        # the retake rule's arm request (command_loss.retake = arm), as the bridge template takes it
+        node.create_subscription(Bool, topics.BRIDGE_ARM, node.callback(self._on_arm),
+                                 QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
 
     def start(self, now: float) -> None:
         self.t_wall0 = self.t_wait0 = now
+
+    def _on_arm(self, msg) -> None:
+        self.node.command_loss.request_arm(bool(msg.data))
 
     def before_measurement(self, t_ns: int) -> None:
         self.pub_ns.append(t_ns)
@@ -221,26 +240,40 @@ class FreeSim:
                                    f"clock; dropping {(due - MAX_CATCHUP) * dt * 1e3:.0f} ms",
                                    throttle_duration_sec=1.0)
             due = MAX_CATCHUP
-        # aged from the first measurement it has not answered: a stall of this process (no
-        # measurement published meanwhile, counted in slips above) is not a lost command
-        guard = node.guard
-        w_cmd, st = guard.get(timing.answer_age_now_ns(now_ns, guard.t_good_ns, self.pub_ns,
-                                                       own_gap_ns=own_gap_ns))
-        if st == timing.FAILSAFE:
-            raise GraphStop(EXIT_FAILSAFE, f"failsafe: no valid {topics.ROTOR_CMD} for more than "
-                                           f"{guard.max_age_s + guard.hold_s:.3f} s "
-                                           f"(last: {guard.last_reason or 'none'})")
+        w_cmd, loss = self._judge_command(now_ns, own_gap_ns), node.command_loss
         for i in range(due):
             node.record_step(node.q_sp_last)
             if node.k >= node.n - 1:
                 node.finish()
                 return
-            node.step_plant(w_cmd)
+            node.step_plant(loss.rotor_speeds(node.x, node.k * dt) if loss.active else w_cmd)
             if i < due - 1:  # metric samples of the intermediate steps; the last one is published
                 node.truth(node.x, node.k * dt, node.now_ns())
         node.report_progress()
         node.publish_step()
         self.loop.add(t_tick, time.perf_counter(), None)
+
+    def _judge_command(self, now_ns: int, own_gap_ns: int):
+        """The rotor command of this tick, judged by its age from the first measurement it has not
+        answered (a stall of this process, no measurement published meanwhile and counted in
+        slips, is not a lost command); past ``max_age_s + hold_s`` (+ grace) the vehicle's own
+        reaction starts (``command_loss``), and ends when the retake rule allows."""
+        node, guard, pub = self.node, self.node.guard, self.pub_ns
+        if guard.t_good_ns is not None:
+            while pub and pub[0] <= guard.t_good_ns:
+                pub.popleft()
+        judged = timing.answer_age_now_ns(now_ns, guard.t_good_ns, pub, own_gap_ns=own_gap_ns)
+        w_cmd, st = guard.get(judged)
+        if st != timing.FRESH and guard.t_good_ns is not None:
+            self.command_lost_s = max(self.command_lost_s, (judged - guard.t_good_ns) * 1e-9)
+        loss, t = node.command_loss, node.k * node.dt
+        if st == timing.FAILSAFE and not loss.active:
+            node.get_logger().error(f"command lost: no valid {topics.ROTOR_CMD} for more than "
+                                    f"{guard.max_age_s + guard.hold_s:.3f} s (last: {guard.last_reason or 'none'}); "
+                                    + loss.start(node.x, guard.value, t))
+        elif loss.active and st == timing.FRESH and loss.may_retake():
+            node.get_logger().warn(loss.end(t))
+        return w_cmd
 
     def _wait_for_chain(self):
         """Before the chain has answered: the world waits at t = 0. The plant is not stepped (it does

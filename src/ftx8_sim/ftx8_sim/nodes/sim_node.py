@@ -18,8 +18,11 @@ r_q(t) begins (lock-step: stamp 0, published at the start). The record's ``start
 long the chain took to answer.
 
 Input checks: a rotor command with NaN/Inf, the wrong length or outside [0, 2 w_max] is rejected
-(throttled log) and the last good command is held for ``hold_s``; beyond that the run stops with
-exit code 4 (failsafe: a plant cannot invent motor commands).
+(throttled log) and the last good command is held for ``hold_s``. Beyond that, lock-step, the run
+stops with exit code 4 (failsafe: a plant cannot invent motor commands); free-running (plus
+``command_grace_s``) the vehicle flies its own reaction, as an autopilot does when its offboard
+computer falls silent (``ftx8_sim.command_loss``, sim.yaml ``command_loss``), and the record says so
+(``command_lost_s``, ``command_loss_reaction``, the status).
 
 At the end the metrics (``ftx8_sim.metrics.compute_metrics``, same samples as the batch runner) are
 written to ``metrics_json`` if set.
@@ -53,6 +56,7 @@ from ftx8_interfaces_py.runtime.node import RecordableNode, guarded, node_clock_
 from ftx8_interfaces_py.runtime.params import declare_readonly, declare_run_params
 from ftx8_interfaces_py.runtime.steppolicy import policy_for
 from ftx8_sim import plant, sensor
+from ftx8_sim.command_loss import CommandLoss, load_command_loss_params
 from ftx8_sim.batch import setup
 from ftx8_sim.nodes.run_record import RunRecord
 from ftx8_sim.nodes.sim_io import GraphStart, Inbox, SensorSamples, SimPublishers
@@ -159,6 +163,9 @@ class SimNode(RecordableNode, Node):
         plant.outputs(self.x, self.pp)
         self.sensor = SensorSamples(self.make_sensor_params(), self.x)
         declare_readonly(self, "sensor", self.sensor.params)
+        # the vehicle's own reaction to a loss of command (free-running; ftx8_sim.command_loss)
+        self.command_loss = CommandLoss(load_command_loss_params(self.sim_file()), self.pp)
+        declare_readonly(self, "command_loss", self.command_loss.params)
         self.k, self.t_ns = 0, None
         self.meas_bytes, self.q_sp_last, self.n_pub, self.truth_k = (), np.full(4, np.nan), 0, None
         vp = self.pp.vehicle if hasattr(self.pp, "vehicle") else None
@@ -179,10 +186,13 @@ class SimNode(RecordableNode, Node):
             else:
                 self.create_subscription(mt, tp, self.callback(fn), reader, raw=True)
 
+    def sim_file(self):
+        """The plant's sim.yaml (``plant_config_dir``'s, else ``config_dir``'s)."""
+        return self.sc.path("sim_file", self.rp["plant_config_dir"] or self.rp["config_dir"] or None)
+
     def make_sensor_params(self):
         """The sensor model of sim.yaml in ``config_dir`` (the batch runner's; a bridge overrides it)."""
-        return sensor.load_sensor_params(self.sc.path("sim_file", self.rp["plant_config_dir"] or self.rp["config_dir"]
-                                                      or None))
+        return sensor.load_sensor_params(self.sim_file())
 
     def callback(self, fn):
         """A callback of this node: errors stop the run (``guarded``), then what it published goes to
@@ -275,7 +285,8 @@ class SimNode(RecordableNode, Node):
 
     def run_stats(self) -> dict:
         return dict(rejected={topics.ROTOR_CMD: self.guard.rejected}, failsafe_s=0.0, slips=self.mode.slips,
-                    steps=self.k + 1)
+                    steps=self.k + 1, command_lost_s=float(self.mode.command_lost_s),
+                    command_loss_reaction=self.command_loss.reaction)
 
     # -- the chain's answers -----------------------------------------------------------------------
     def _on_sp(self, data):
