@@ -25,6 +25,7 @@ INTERFACES_WITHOUT_RCLPY = (
     "ftx8_interfaces_py.bag.salvage", "ftx8_interfaces_py.bag.qos", "ftx8_interfaces_py.bag.msgdefs",
     "ftx8_interfaces_py.runtime", "ftx8_interfaces_py.runtime.timing", "ftx8_interfaces_py.runtime.localbus",
     "ftx8_interfaces_py.runtime.domains", "ftx8_interfaces_py.runtime.runs", "ftx8_interfaces_py.runtime.rt",
+    "ftx8_interfaces_py.runtime.transport",
     "ftx8_interfaces_py.runtime.exits", "ftx8_interfaces_py.runtime.steppolicy",
 )
 

@@ -17,6 +17,14 @@ samples (:func:`recorded_writer`): a reliable keep-last writer drops a sample it
 acknowledged once ``depth`` newer ones exist, so a recorder process starved for more than 20 ms
 (1 ms for /clock) lost samples under load. Readers keep their own depth, so a slow controller
 still sees at most 20 samples of backlog.
+
+No publication may wait for a reader, and no QoS here can make that so: a stopped reader process
+stalled the free-running simulator's ``publish`` for 2 s with best-effort and reliable readers
+alike, inside Fast DDS's shared-memory transport. The cause and the fix (UDP only for free-running
+node processes) are in ``runtime/transport.py``. The writers' QoS stays: a reliable keep-last writer
+did not block on a stopped reliable reader (keep-last 20, 4000 samples in a 4-s stop, over UDP
+and shared memory: a full history drops its oldest sample), and ``RECORDED_WRITER_DEPTH``
+applies with a recorder or in lock-step, where the recorder's lossless flow control holds a step.
 """
 from __future__ import annotations
 

@@ -27,6 +27,7 @@ a plug that flies the simulator's plant (``test/test_bridge_template.py``).
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 import time
 from pathlib import Path
@@ -45,6 +46,7 @@ from ftx8_interfaces_py.config import ConfigError, default_config_dir, load_sect
 from ftx8_interfaces_py.runtime.node import RecordableNode, guarded, wall_clock
 from ftx8_interfaces_py.runtime.params import declare_run_params
 from ftx8_interfaces_py.runtime.executor import run_nodes
+from ftx8_interfaces_py.runtime.transport import nonblocking_env
 
 from ..bridge import BridgeCore, VehicleIO
 from ..vehicle import VehicleParams
@@ -146,6 +148,8 @@ class BridgeTemplateNode(RecordableNode, Node):
 
 
 def main(args=None) -> None:
+    # a bridge never waits for a reader: UDP only, unless the user chose a transport (ftx8_interfaces_py.runtime.transport)
+    os.environ.update(nonblocking_env(os.environ))
     sys.exit(run_nodes([BridgeTemplateNode], args=args))
 
 

@@ -14,6 +14,7 @@ from pathlib import Path
 from ftx8_interfaces_py.runtime.domains import DomainError, claim_domain
 from ftx8_interfaces_py.runtime.exits import EXIT_CONFIG, EXIT_MEANING
 from ftx8_interfaces_py.runtime.rt import CpuLatencyRequest
+from ftx8_interfaces_py.runtime.transport import nonblocking_env
 from ftx8_interfaces_py.runtime.runs import live_runs, unregister
 
 from .children import (Child, recorder_error, start_recorder, stop_nodes_then_recorder, thread_cpu,
@@ -46,6 +47,14 @@ def pick_domain(args):
         sys.stderr.write(f"launch.py: error: {e}\n")
         return None, None
     return claim.id, claim
+
+
+def child_env(base, domain: int, mode: str) -> dict:
+    """The environment of every child: ``base`` on the run's domain, localhost only, unbuffered;
+    free-running also on UDP only, so that no publication waits for a stopped reader
+    (``ftx8_interfaces_py.runtime.transport``; a transport set in ``base`` is kept)."""
+    env = dict(base, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+    return nonblocking_env(env) if mode == "free" else env
 
 
 def existing_graph(env, namespace: str, cwd, wait_s: float = 0.8) -> list:
@@ -162,8 +171,7 @@ def run(args, root: Path) -> int:
     domain, claim = pick_domain(args)  # noqa: F841 - the claim is held by reference
     if domain is None:
         return 2
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               PYTHONUNBUFFERED="1")
+    env = child_env(os.environ, domain, args.mode)
     out = NodeOutput(args.quiet)
     stop_sig: list = []
     for sig in (signal.SIGINT, signal.SIGTERM):
