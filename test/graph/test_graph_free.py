@@ -106,8 +106,8 @@ def test_a_stalled_stage_is_met_by_the_controllers_failsafe_before_the_plant_sto
     """One process per node; the observer's process stopped for 0.2 s (SIGSTOP): the chain behind it
     has no trigger, and each stage steps on its fallback timer with its failsafe reaction after
     max_age_s + hold_s (0.12 s) plus its 10 ms watchdog, which keeps rotor commands coming. The
-    plant stops only after max_age_s + hold_s + command_grace_s (0.37 s): before the grace it
-    stopped at 0.12 s, first, and the controllers' failsafe reactions never reached it. The run
+    plant's own loss-of-command reaction comes only after max_age_s + hold_s + command_grace_s
+    (0.37 s): before the grace it stopped at 0.12 s, first, and the controllers' failsafe reactions never reached it. The run
     completes, not clean, the failsafe time in its record (degrading safely, not a cascade)."""
     t_end = 3.0
 
@@ -120,6 +120,7 @@ def test_a_stalled_stage_is_met_by_the_controllers_failsafe_before_the_plant_sto
     rec = json.loads((tmp_path / "f.json").read_text())
     assert rec["failsafe_s"] > 0 and "failsafe" in rec["status"], rec
     assert "stepping on the clock" in err  # a stage behind the observer flew its failsafe reaction
+    assert rec["command_loss_reaction"] == "none", rec   # the controllers' failsafe reached the plant first
 
 
 def test_bench_graph_free_mode_alternates_schedulers_and_counts_clean_runs(tmp_path, ros_domain):

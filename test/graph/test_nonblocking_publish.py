@@ -40,9 +40,9 @@ def _wait_line(p, mark, limit=60.0):
     raise AssertionError(f"{mark}: the process ended (exit {p.wait()}): {p.stderr.read()[-2000:]}")
 
 
-def test_a_stopped_reader_process_never_stalls_the_publisher(ros_domain):
+def test_a_stopped_reader_process_never_stalls_the_publisher(ros_domain, tmp_path):
     env = nonblocking_env(dict(env_for(ros_domain), PYTHONPATH=os.pathsep.join(
-        [str(ROOT / "test"), os.environ.get("PYTHONPATH", "")])))
+        [str(ROOT / "test"), os.environ.get("PYTHONPATH", "")])), tmp_path)
     sub = _start("sub", env)
     pub = None
     try:

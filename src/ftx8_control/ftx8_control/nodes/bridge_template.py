@@ -46,7 +46,7 @@ from ftx8_interfaces_py.config import ConfigError, default_config_dir, load_sect
 from ftx8_interfaces_py.runtime.node import RecordableNode, guarded, wall_clock
 from ftx8_interfaces_py.runtime.params import declare_run_params
 from ftx8_interfaces_py.runtime.executor import run_nodes
-from ftx8_interfaces_py.runtime.transport import nonblocking_env
+from ftx8_interfaces_py.runtime.transport import default_profile_dir, nonblocking_env
 
 from ..bridge import BridgeCore, VehicleIO
 from ..vehicle import VehicleParams
@@ -148,8 +148,9 @@ class BridgeTemplateNode(RecordableNode, Node):
 
 
 def main(args=None) -> None:
-    # a bridge never waits for a reader: UDP only, unless the user chose a transport (ftx8_interfaces_py.runtime.transport)
-    os.environ.update(nonblocking_env(os.environ))
+    # a bridge never waits for a reader: UDP only on this host with non-blocking sends, unless the user
+    # named a Fast DDS profiles file of their own (ftx8_interfaces_py.runtime.transport)
+    os.environ.update(nonblocking_env(os.environ, default_profile_dir()))
     sys.exit(run_nodes([BridgeTemplateNode], args=args))
 
 

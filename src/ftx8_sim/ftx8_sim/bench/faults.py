@@ -45,16 +45,18 @@ def _cmdline(pid: int) -> str:
         return ""
 
 
-def cases_of(layout: str, bridge: bool, which, kinds) -> list[tuple[str, str, str]]:
+def cases_of(layout: str, bridge: bool, which, kinds, baseline: bool = False) -> list[tuple[str, str, str]]:
     """(process name, the argv text that finds it, kind) of every case: ``which`` names the
-    processes (None: every one of the layout), ``kinds`` of :data:`KINDS`."""
+    processes (None: every one of the layout), ``kinds`` of :data:`KINDS`; ``baseline``: first a
+    run without a fault (``none``), the same figures under the same load."""
     specs = layout_specs(layout, bridge)
     names = [n for n, _ in specs]
     bad = [w for w in (which or []) if w not in names]
     if bad:
         raise ValueError(f"--processes {','.join(bad)}: not a process of layout {layout} (its processes: "
                          f"{', '.join(names)})")
-    return [(n, " ".join(argv), k) for n, argv in specs if not which or n in which for k in kinds]
+    cases = [(n, " ".join(argv), k) for n, argv in specs if not which or n in which for k in kinds]
+    return ([("none", "", "none")] if baseline else []) + cases
 
 
 def _find(launcher: subprocess.Popen, needle: str, timeout: float = 60.0) -> int:
@@ -106,9 +108,11 @@ def run_case(base: list, name: str, needle: str, kind: str, fault_at: float, sto
     t_out.start()
     t_fault = float("nan")
     try:
-        pid = _find(p, needle)
+        pid = _find(p, needle) if kind != "none" else None
         t_fault = _wait_sim_time(p, fault_at, lines)
-        if kind == "stop":
+        if kind == "none":
+            pass
+        elif kind == "stop":
             os.kill(pid, signal.SIGSTOP)
             time.sleep(stop_s)
             os.kill(pid, signal.SIGCONT)
@@ -143,7 +147,7 @@ def _line(r: dict) -> str:
 def bench_faults(launch: Path, args) -> dict:
     """Every case of ``args`` (layout, processes, kinds, runs, t_end, fault_at, stop_s), runs
     interleaved case by case; prints a line per run and a summary per case; returns the results."""
-    cases = cases_of(args.layout, args.bridge, args.processes, args.kinds)
+    cases = cases_of(args.layout, args.bridge, args.processes, args.kinds, args.baseline)
     base = [sys.executable, str(launch), "--mode", "free", "--layout", args.layout, "--t-end", str(args.t_end)]
     base += (["--bridge"] if args.bridge else []) + (["--config-dir", str(args.config_dir)] if args.config_dir else [])
     print(f"load average (1, 5, 15 min) before: {load_average()} on {os.cpu_count()} cores; layout {args.layout}, "

@@ -14,7 +14,7 @@ from pathlib import Path
 from ftx8_interfaces_py.runtime.domains import DomainError, claim_domain
 from ftx8_interfaces_py.runtime.exits import EXIT_CONFIG, EXIT_MEANING
 from ftx8_interfaces_py.runtime.rt import CpuLatencyRequest
-from ftx8_interfaces_py.runtime.transport import nonblocking_env
+from ftx8_interfaces_py.runtime.transport import default_profile_dir, nonblocking_env
 from ftx8_interfaces_py.runtime.runs import live_runs, unregister
 
 from .children import (Child, recorder_error, start_recorder, stop_nodes_then_recorder, thread_cpu,
@@ -52,9 +52,9 @@ def pick_domain(args):
 def child_env(base, domain: int, mode: str) -> dict:
     """The environment of every child: ``base`` on the run's domain, localhost only, unbuffered;
     free-running also on UDP only, so that no publication waits for a stopped reader
-    (``ftx8_interfaces_py.runtime.transport``; a transport set in ``base`` is kept)."""
+    (``ftx8_interfaces_py.runtime.transport``; a profiles file or RMW set in ``base`` is kept)."""
     env = dict(base, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
-    return nonblocking_env(env) if mode == "free" else env
+    return nonblocking_env(env, default_profile_dir()) if mode == "free" else env
 
 
 def existing_graph(env, namespace: str, cwd, wait_s: float = 0.8) -> list:

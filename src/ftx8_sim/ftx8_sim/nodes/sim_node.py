@@ -72,9 +72,9 @@ SIM_EXTRA = {
                        (0.01, 600.0)),
     "command_grace_s": (0.25, "s, free-running: how long beyond max_age_s + hold_s (where the controllers "
                               "declare their own inputs lost) the plant flies on its last good rotor command "
-                              "before its loss-of-command stop (exit 4), so that the controllers' failsafe "
+                              "before its own loss-of-command reaction (sim.yaml command_loss), so that the controllers' failsafe "
                               "reactions (stepping on the clock once their trigger is lost, seen by a 10 ms "
-                              "watchdog) reach it first: with no grace the plant stopped first whenever one "
+                              "watchdog) reach it first: with no grace the plant reacted first whenever one "
                               "stage stalled the chain. A flight controller's offboard-loss timeout is "
                               "likewise longer than the offboard computer's own (PX4: COM_OF_LOSS_T; "
                               "setpoints at > 2 Hz)", (0.02, 60.0)),
