@@ -9,7 +9,7 @@ Per case (process x kind) and run: one ``launch.py --mode free`` run of ``--t-en
 once the run reaches sim time ``--fault-at`` (default 11 s, inside the contact) the process is
 stopped for ``--stop-s`` s (SIGSTOP, then SIGCONT; kind ``stop``) or killed (SIGKILL; kind ``kill``:
 the launcher then names the dead node and stops the run); ``--baseline`` adds a run without a
-fault to each round (case ``none``: the same figures under the same load). Printed per run: the world's (the
+fault to each round (case ``no fault``: the same figures under the same load). Printed per run: the world's (the
 simulator's or the bridge's) loop period max, the record's ``command_lost_s`` (the longest time the
 vehicle had no fresh rotor command), ``failsafe_s`` (the controllers' longest failsafe) and
 ``command_loss_reaction`` (what the vehicle did of its own, sim.yaml ``command_loss``), the vehicle's
@@ -55,7 +55,7 @@ def main(argv=None) -> int:
     ap.add_argument("--fault-at", type=float, default=11.0, help="s of sim time at which the fault begins")
     ap.add_argument("--t-end", type=float, default=22.0, help="s, the run's duration")
     ap.add_argument("--runs", type=int, default=1, help="runs per case (interleaved)")
-    ap.add_argument("--baseline", action="store_true", help="also a run without a fault in each round (case none)")
+    ap.add_argument("--baseline", action="store_true", help="also a run without a fault in each round (case: no fault)")
     ap.add_argument("--bridge", action="store_true", help="the stand-in bridge instead of the simulator")
     ap.add_argument("--config-dir", type=Path, default=None, help="launch.py --config-dir")
     ap.add_argument("--json", type=Path, default=None, help="write every run's figures here")

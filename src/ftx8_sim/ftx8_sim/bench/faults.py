@@ -56,7 +56,7 @@ def cases_of(layout: str, bridge: bool, which, kinds, baseline: bool = False) ->
         raise ValueError(f"--processes {','.join(bad)}: not a process of layout {layout} (its processes: "
                          f"{', '.join(names)})")
     cases = [(n, " ".join(argv), k) for n, argv in specs if not which or n in which for k in kinds]
-    return ([("none", "", "none")] if baseline else []) + cases
+    return ([("no", "", "fault")] if baseline else []) + cases
 
 
 def _find(launcher: subprocess.Popen, needle: str, timeout: float = 60.0) -> int:
@@ -108,9 +108,9 @@ def run_case(base: list, name: str, needle: str, kind: str, fault_at: float, sto
     t_out.start()
     t_fault = float("nan")
     try:
-        pid = _find(p, needle) if kind != "none" else None
+        pid = _find(p, needle) if kind != "fault" else None
         t_fault = _wait_sim_time(p, fault_at, lines)
-        if kind == "none":
+        if kind == "fault":   # the baseline: "no fault"
             pass
         elif kind == "stop":
             os.kill(pid, signal.SIGSTOP)
