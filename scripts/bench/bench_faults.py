@@ -9,8 +9,8 @@ Per case (process x kind) and run: one ``launch.py --mode free`` run of ``--t-en
 once the run reaches sim time ``--fault-at`` (default 11 s, inside the contact) the process is
 stopped for ``--stop-s`` s (SIGSTOP, then SIGCONT; kind ``stop``) or killed (SIGKILL; kind ``kill``:
 the launcher then names the dead node and stops the run); ``--baseline`` adds a run without a
-fault to each round (case ``no fault``: the same figures under the same load). Printed per run: the world's (the
-simulator's or the bridge's) loop period max, the record's ``command_lost_s`` (the longest time the
+fault to each round (case ``no fault``: the same figures under the same load). Printed per run:
+the world's (the simulator's or the bridge's) loop period max, the record's ``command_lost_s`` (the longest time the
 vehicle had no fresh rotor command), ``failsafe_s`` (the controllers' longest failsafe) and
 ``command_loss_reaction`` (what the vehicle did of its own, sim.yaml ``command_loss``), the vehicle's
 largest excursion from where it was when the fault began and the peak contact force after it (from
