@@ -13,7 +13,7 @@ setup(
     ],
     # rclpy and the message packages come from ROS (apt on a full install, the pinned
     # ros-* wheels in requirements.txt here), so they are not listed as pip requirements.
-    install_requires=["numpy", "pyyaml", "mcap", "mcap-ros2-support"],
+    install_requires=["numpy", "pyyaml", "mcap", "mcap-ros2-support", "zstandard", "lz4"],
     zip_safe=True,
     maintainer="ftx8 developers",
     maintainer_email="ftx8@example.org",

@@ -8,6 +8,7 @@ import time
 
 import pytest
 
+from helpers.bag_read import assert_reads_as_mcap
 from helpers.graph import (LAUNCH, ROOT, alive, cmdline, env_for, reap, run_launch, start_launch, wait_children,
                            wait_progress)
 
@@ -107,6 +108,7 @@ def test_record_holds_every_step_of_the_run(tmp_path, layout, ros_domain):
            "--quiet"] + (["--single-process"] if layout == "single-process" else [])
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env_for(ros_domain), cwd=str(ROOT))
     assert r.returncode == 0, r.stderr[-3000:]
+    assert assert_reads_as_mcap(bag) == open_bag(bag).message_count  # the index reader = mcap's, every topic
     b = open_bag(bag)
     want = set(range(501))
     # status: once per progress period; the run start once per run (lock-step: stamp 0)

@@ -31,6 +31,9 @@ THIRD_PARTY = {
     "matplotlib": ("python3-matplotlib", "matplotlib"),
     "mcap": ("python3-mcap", "mcap"),
     "mcap_ros2": ("python3-mcap-ros2-support", "mcap-ros2-support"),
+    # the bag reader's chunk decompression (ftx8_interfaces_py/bag/chunks.py), what mcap itself uses
+    "zstandard": ("python3-zstandard", "zstandard"),
+    "lz4": ("python3-lz4", "lz4"),
     "dask": ("python3-dask", "dask"),
     "distributed": ("python3-distributed", "distributed"),
     "pyarrow": ("python3-pyarrow", "pyarrow"),

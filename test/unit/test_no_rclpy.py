@@ -23,6 +23,7 @@ INTERFACES_WITHOUT_RCLPY = (
     "ftx8_interfaces_py.bag", "ftx8_interfaces_py.bag.reader", "ftx8_interfaces_py.bag.writer",
     "ftx8_interfaces_py.bag.series", "ftx8_interfaces_py.bag.fmt", "ftx8_interfaces_py.bag.units",
     "ftx8_interfaces_py.bag.salvage", "ftx8_interfaces_py.bag.qos", "ftx8_interfaces_py.bag.msgdefs",
+    "ftx8_interfaces_py.bag.chunks", "ftx8_interfaces_py.bag.layout",
     "ftx8_interfaces_py.runtime", "ftx8_interfaces_py.runtime.timing", "ftx8_interfaces_py.runtime.localbus",
     "ftx8_interfaces_py.runtime.domains", "ftx8_interfaces_py.runtime.runs", "ftx8_interfaces_py.runtime.rt",
     "ftx8_interfaces_py.runtime.exits", "ftx8_interfaces_py.runtime.steppolicy",

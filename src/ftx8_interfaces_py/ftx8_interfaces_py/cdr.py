@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import struct as _struct
 
+import numpy as np
+
 from . import topics
 from .quaternion import yaw_from_xyzw, yaw_quat_xyzw
 
@@ -280,10 +282,8 @@ class LabelledCdr:
         return self._head + self._pack(*values)
 
 
-@_decoder
-def _labelled_from_cdr(b: bytes):
-    """(labels tuple, values tuple) of a raw labelled std_msgs/Float64MultiArray (``LabelledCdr``):
-    the first dimension's label split at commas, and the data."""
+def _labelled_layout(b: bytes):
+    """(labels, n, data offset after the data count) of a raw labelled Float64MultiArray."""
     (ndim,) = _S_U32.unpack_from(b, 4)
     off = 4
     labels = ()
@@ -298,7 +298,14 @@ def _labelled_from_cdr(b: bytes):
         off += _pad(off, 4) + 8                    # size, stride (uint32 each)
     off += 4                                       # data_offset
     (n,) = _S_U32.unpack_from(b, 4 + off)
-    off += 4
+    return labels, n, off + 4
+
+
+@_decoder
+def _labelled_from_cdr(b: bytes):
+    """(labels tuple, values tuple) of a raw labelled std_msgs/Float64MultiArray (``LabelledCdr``):
+    the first dimension's label split at commas, and the data."""
+    labels, n, off = _labelled_layout(b)
     off += _pad(off, 8)
     values = _struct.unpack_from(f"<{n}d", b, 4 + off)
     return labels, values
@@ -306,3 +313,90 @@ def _labelled_from_cdr(b: bytes):
 
 labelled_from_cdr = _labelled_from_cdr
 __all__ += ["labelled_from_cdr"]
+
+
+# -- whole topics at once -------------------------------------------------------------------------
+# A topic read from a bag as one (N, L) uint8 array, one message a row (``BagReader.topic_data``).
+# The layout of these types depends only on their strings and sequence lengths, all of which stand
+# before the numbers; when every row has the first row's bytes there, every row has its layout, and
+# the numbers are columns of the array, taken as float64 in one step: the same bytes, so the same
+# values as the per-message decoders above. None when the rows differ there (then decode each).
+# The alignment padding is not compared: a serializer may leave it unset (Fast CDR does).
+
+def _uniform(rows, start: int, end: int) -> bool:
+    """Every row has the first row's bytes ``start:end`` (the layout-defining part)."""
+    return bool(len(rows)) and end <= rows.shape[1] and bool(np.all(rows[:, start:end] == rows[0, start:end]))
+
+
+def _stamps(rows):
+    sec = rows[:, 4:8].copy().view("<i4").ravel().astype(np.int64)
+    nsec = rows[:, 8:12].copy().view("<u4").ravel().astype(np.int64)
+    return sec * NS + nsec
+
+
+def _f64(rows, at: int, n: int):
+    return rows[:, at:at + 8 * n].copy().view("<f8")
+
+
+def odom_rows(rows):
+    """(t_ns (N,), (N, 13) p_n, q_wxyz, v_b, omega_b) of raw nav_msgs/Odometry rows, or None."""
+    b = rows[0].tobytes()
+    try:
+        _t, end = _after_header(b)
+        end = _skip_string(b, end)
+    except (_struct.error, IndexError):
+        return None
+    off = end + _pad(end, 8)
+    if rows.shape[1] < 4 + off + 85 * 8 or not _uniform(rows, 12, 4 + end):
+        return None
+    pose, tw = _f64(rows, 4 + off, 7), _f64(rows, 4 + off + 43 * 8, 6)
+    return _stamps(rows), np.column_stack([pose[:, :3], pose[:, 6:7], pose[:, 3:6], tw])
+
+
+def _six_rows(rows):
+    b = rows[0].tobytes()
+    try:
+        _t, end = _after_header(b)
+    except (_struct.error, IndexError):
+        return None
+    off = end + _pad(end, 8)
+    if rows.shape[1] < 4 + off + 48 or not _uniform(rows, 12, 4 + end):
+        return None
+    return _stamps(rows), _f64(rows, 4 + off, 6)
+
+
+def wrench4_rows(rows):
+    """(t_ns (N,), (N, 4) f_x, f_y, f_z, m_psi) of raw WrenchStamped rows, or None."""
+    got = _six_rows(rows)
+    return None if got is None else (got[0], got[1][:, [0, 1, 2, 5]])
+
+
+def pose4_rows(rows):
+    """(t_ns (N,), (N, 4) x, y, z, psi) of raw PoseStamped rows (psi as :func:`pose4_from_cdr`), or None."""
+    b = rows[0].tobytes()
+    try:
+        _t, end = _after_header(b)
+    except (_struct.error, IndexError):
+        return None
+    off = end + _pad(end, 8)
+    if rows.shape[1] < 4 + off + 56 or not _uniform(rows, 12, 4 + end):
+        return None
+    v = _f64(rows, 4 + off, 7)
+    psi = [yaw_from_xyzw(qx, qy, qz, qw) for qx, qy, qz, qw in v[:, 3:7].tolist()]  # math.atan2, as per message
+    return _stamps(rows), np.column_stack([v[:, :3], psi])
+
+
+def labelled_rows(rows):
+    """(labels, (N, n) values) of raw labelled Float64MultiArray rows with one label list, or None."""
+    b = rows[0].tobytes()
+    try:
+        labels, n, end = _labelled_layout(b)
+    except (_struct.error, IndexError, UnicodeDecodeError):
+        return None
+    off = end + _pad(end, 8)
+    if rows.shape[1] < 4 + off + 8 * n or not _uniform(rows, 4, 4 + end):
+        return None
+    return labels, _f64(rows, 4 + off, n)
+
+
+__all__ += ["odom_rows", "wrench4_rows", "pose4_rows", "labelled_rows"]

@@ -91,10 +91,14 @@ def _legend_below(fig, ax, ncol=4):
 
 
 def _save(plt, fig, out: Path, stem: str, formats) -> list[Path]:
+    """``fig`` in each of ``formats``; the constrained layout is solved for the first and kept for
+    the others (solving it is most of a save: text extents of every tick label, twice over)."""
     paths = []
-    for ext in formats:
+    for i, ext in enumerate(formats):
         p = out / f"{stem}.{ext}"
         fig.savefig(p, format=ext, dpi=DPI)
+        if i == 0:
+            fig.set_layout_engine("none")
         paths.append(p)
     plt.close(fig)
     return paths

@@ -9,7 +9,6 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from ftx8_control.reference import ReferenceParams
 from ftx8_interfaces_py.config import ConfigError, default_config_dir, load_section, with_overrides, param
 
 __all__ = ["ScenarioParams", "load_scenario", "CASES", "CONFIG_DIR", "scenario_path"]
@@ -51,7 +50,10 @@ class ScenarioParams:
     @property
     def reference(self) -> ReferenceParams:
         """The controllers' reference r_q(t) for this run (``ftx8_control.reference``): the same
-        start, target, approach time and yaw the plant starts from and places the beam at."""
+        start, target, approach time and yaw the plant starts from and places the beam at.
+        Imported here: ``ftx8_control.reference`` loads the compiled core (numba, seconds), which
+        reading a scenario (``plot.py --paper``'s alpha) does not need."""
+        from ftx8_control.reference import ReferenceParams
         return ReferenceParams(p_start=self.p_start, p_T0=self.p_T0, T_approach=self.T_approach,
                                psi0=self.psi0)
 

@@ -4,6 +4,8 @@
 - :mod:`.qos`: QoS profiles <-> the ``offered_qos_profiles`` YAML.
 - :mod:`.writer`: :class:`BagWriter` (raw CDR in, zstd-chunked MCAP + ``metadata.yaml`` out).
 - :mod:`.reader`: :func:`open_bag`, :func:`info_text`, :func:`recover` (damaged bag -> complete bag).
+- :mod:`.chunks`: messages through the file's chunk and message indexes (what :class:`BagReader` reads).
+- :mod:`.layout`: a topic's numeric fields as columns of its messages' bytes (``series.field_series``).
 - :mod:`.salvage`: the record-by-record scan behind :func:`recover` (intact chunks kept, damage counted).
 - :mod:`.fmt`: YAML echo formatting and field paths.
 

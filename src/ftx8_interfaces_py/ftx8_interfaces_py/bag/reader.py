@@ -4,6 +4,10 @@ A bag is a directory with ``metadata.yaml`` and the ``.mcap`` files it names, a 
 ``.mcap`` file, or an ``.mcap`` file. Every error is a :class:`BagError` whose message says what is
 wrong and what to do (a truncated file names ``bag.py recover``). Decoding uses the definitions stored
 in the bag (``mcap_ros2``), so a type that is not installed can still be decoded.
+
+Messages are read through the file's indexes (:mod:`.chunks`: only the chunks holding a topic asked
+for, only that topic's records), in the ``mcap`` reader's order; a file without message indexes is
+read with the ``mcap`` reader itself. :meth:`BagReader.raw` gives one topic as arrays in one call.
 """
 from __future__ import annotations
 
@@ -13,15 +17,16 @@ import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import yaml
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
 from ..config import parse_yaml
-from . import qos as qosmod
+from . import chunks as chunkmod, qos as qosmod
 from .writer import BagWriteError, BagWriter, mcap_path_for
 
-__all__ = ["BagError", "TopicInfo", "BagReader", "open_bag", "recover", "recover_report", "info_text", "DecodeError"]
+__all__ = ["BagError", "TopicInfo", "TopicData", "BagReader", "open_bag", "recover", "recover_report", "info_text", "DecodeError"]
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
@@ -59,6 +64,35 @@ class TopicInfo:
             except msgdefs.MsgDefError as exc:
                 return f"the bag holds no definition of {self.type} and {exc}"
         return None
+
+
+@dataclass
+class TopicData:
+    """One topic's messages as arrays: ``log_ns``, ``publish_ns`` (int64, N) and either ``rows``
+    (N, L) uint8, when every message has L bytes, or only ``data`` (the list of the messages' bytes)."""
+    log_ns: np.ndarray
+    publish_ns: np.ndarray
+    rows: np.ndarray | None
+    _data: list | None = field(default=None, repr=False)
+
+    @property
+    def data(self) -> list:
+        if self._data is None:
+            self._data = [r.tobytes() for r in self.rows]
+        return self._data
+
+    @classmethod
+    def join(cls, parts) -> "TopicData":
+        """One TopicData of ``(log, publish, rows, data)`` parts (one per file), in order."""
+        parts = [p for p in parts if len(p[0])] or parts[:1]
+        if len(parts) == 1:
+            return cls(*parts[0])
+        log = np.concatenate([p[0] for p in parts]) if parts else np.zeros(0, np.int64)
+        pub = np.concatenate([p[1] for p in parts]) if parts else np.zeros(0, np.int64)
+        if parts and all(p[2] is not None for p in parts) and len({p[2].shape[1] for p in parts}) == 1:
+            return cls(log, pub, np.concatenate([p[2] for p in parts]))
+        data = [d for p in parts for d in (p[3] if p[2] is None else [r.tobytes() for r in p[2]])]
+        return cls(log, pub, None, data)
 
 
 def _check_mcap(path: Path) -> None:
@@ -114,6 +148,7 @@ class BagReader:
         self.start_ns, self.end_ns, self.message_count = None, None, 0
         self.profile = ""
         self.library = ""
+        self._summaries: dict = {}
         for f in self.files:
             self._load_summary(f)
         if self.start_ns is None:
@@ -135,6 +170,7 @@ class BagReader:
             raise BagError(f"{f}: the file is truncated or incomplete ({why}); a recorder was probably "
                            f"killed. Run: scripts/bag.py recover {self.path}")
         self.profile, self.library = header.profile, header.library
+        self._summaries[f] = summary
         st = summary.statistics
         for cid, ch in summary.channels.items():
             sc = summary.schemas.get(ch.schema_id)
@@ -168,10 +204,54 @@ class BagReader:
         if topics is not None:
             topics = self.check_topics(topics)
         for f in self.files:
+            summary = self._summaries[f]
             with open(f, "rb") as fh:
-                reader = make_reader(fh)
-                for _sc, ch, msg in reader.iter_messages(topics=topics, log_time_order=True):
-                    yield ch.topic, msg.log_time, msg.publish_time, msg.data
+                if not chunkmod.indexed(summary):
+                    yield from self._mcap_messages(fh, topics)
+                    continue
+                topic_of = {cid: ch.topic for cid, ch in summary.channels.items()
+                            if topics is None or ch.topic in topics}
+                try:
+                    for cid, t, pt, data in chunkmod.iter_messages(fh, summary, topic_of, f):
+                        yield topic_of[cid], t, pt, data
+                except chunkmod.ChunkError as exc:
+                    raise BagError(f"{exc}; scripts/bag.py recover {self.path} keeps the intact chunks") from None
+
+    def raw(self, topic: str):
+        """``(log_ns, publish_ns, data)`` of one topic in :meth:`messages` order: two int64 arrays and
+        the list of the messages' CDR bytes."""
+        d = self.topic_data([topic])[topic]
+        return d.log_ns, d.publish_ns, d.data
+
+    def topic_data(self, topics) -> dict:
+        """Topic -> :class:`TopicData` (its messages as arrays, in :meth:`messages` order) of each of
+        ``topics``, reading each chunk that holds any of them once."""
+        topics = self.check_topics(topics)
+        parts = {t: [] for t in topics}
+        for f in self.files:
+            summary = self._summaries[f]
+            with open(f, "rb") as fh:
+                if not chunkmod.indexed(summary):
+                    for t in topics:
+                        got = list(self._mcap_messages(fh, [t]))
+                        parts[t].append((np.array([m[1] for m in got], dtype=np.int64),
+                                         np.array([m[2] for m in got], dtype=np.int64), None,
+                                         [m[3] for m in got]))
+                    continue
+                by_cid = {cid: ch.topic for cid, ch in summary.channels.items() if ch.topic in parts}
+                try:
+                    got = chunkmod.collect(fh, summary, by_cid, f)
+                except chunkmod.ChunkError as exc:
+                    raise BagError(f"{exc}; scripts/bag.py recover {self.path} keeps the intact chunks") from None
+                for cid, topic in by_cid.items():
+                    parts[topic].append(got[cid])
+        return {t: TopicData.join(ps) for t, ps in parts.items()}
+
+    @staticmethod
+    def _mcap_messages(fh, topics):
+        """:meth:`messages` of one file through the ``mcap`` reader (a file without message indexes)."""
+        for _sc, ch, msg in make_reader(fh).iter_messages(topics=topics, log_time_order=True):
+            yield ch.topic, msg.log_time, msg.publish_time, msg.data
 
     def decoder(self, topic: str):
         """A function CDR bytes -> message object (fields as attributes) for ``topic``."""
