@@ -20,7 +20,7 @@ setup(
     ],
     # rclpy and the message packages come from ROS (apt on a full install, the pinned
     # ros-* wheels in requirements.txt here), so they are not listed as pip requirements.
-    install_requires=["ftx8_interfaces_py", "ftx8_control", "numpy", "scipy", "matplotlib", "dask",
+    install_requires=["ftx8_interfaces_py", "ftx8_control", "numpy", "scipy", "matplotlib", "mcap", "dask",
                       "distributed", "pyarrow", "foxglove-sdk", "tqdm", "pyyaml", "mujoco"],
     zip_safe=True,
     maintainer="ftx8 developers",

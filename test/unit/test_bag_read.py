@@ -70,6 +70,12 @@ def test_file_without_message_indexes_is_read_the_mcap_way(tmp_path):
     bag = open_bag(path)
     assert not chunkmod.indexed(bag._summaries[path])
     assert assert_reads_as_mcap(path) == 50
+    got = []
+    for idx, log, pub, blob, ends in bag.batches(size=7):
+        got += [("/chatter", t, p, blob[a:b]) for t, p, a, b in
+                zip(log.tolist(), pub.tolist(), [0] + ends[:-1].tolist(), ends.tolist())]
+        assert idx.tolist() == [0] * len(log)
+    assert got == list(bag.messages())
 
 
 def test_lz4_and_uncompressed_chunks(tmp_path):
@@ -220,3 +226,19 @@ def test_field_columns_equal_the_message_by_message_series(tmp_path, monkeypatch
     t, v, labels = series.field_series(bag, tp.ROTOR_SPEED, "velocity", x)
     assert t.tolist() == [float(k) if x != "log" else 10**9 * k * 1e-9 for k in range(20)]
     assert v[:, 0].tolist() == [float(k) for k in range(20)]
+
+
+@pytest.mark.parametrize("chunk_size", [300, 1 << 20])
+def test_batches_are_the_messages(tmp_path, chunk_size):
+    """BagReader.batches (what play.py's read-ahead process sends) = messages(), in order."""
+    path = tmp_path / "b"
+    _overlapping_bag(path, 1500, chunk_size)
+    bag = open_bag(path)
+    for topics in (None, [tp.ODOM, "/other"]):
+        names = topics or sorted(bag.topics)
+        got = []
+        for idx, log, pub, blob, ends in bag.batches(topics, size=100):
+            starts = np.r_[0, ends[:-1]]
+            got += [(names[i], t, p, blob[a:b]) for i, t, p, a, b in
+                    zip(idx.tolist(), log.tolist(), pub.tolist(), starts.tolist(), ends.tolist())]
+        assert got == list(bag.messages(topics))

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from geometry_msgs.msg import AccelStamped, PoseStamped, WrenchStamped
+from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
@@ -71,6 +71,9 @@ def test_wrench_pose_accel_both_ways():
         assert t == T_NS and back == tuple(q4)  # yaw bit for bit (graph == batch needs it)
     a = RNG.normal(size=3)
     _same(deserialize_message(cdr.accel3_cdr(T_NS, a), AccelStamped), cv.accel3_msg(T_NS, a))
+    q4 = RNG.normal(size=4)
+    _same(deserialize_message(cdr.twist4_cdr(T_NS, q4), TwistStamped), cv.twist4_msg(T_NS, q4))
+    _same(deserialize_message(cdr.accel4_cdr(T_NS, q4), AccelStamped), cv.accel4_msg(T_NS, q4))
     assert cdr.accel3_from_cdr(serialize_message(cv.accel3_msg(T_NS, a))) == (T_NS, tuple(a))
 
 

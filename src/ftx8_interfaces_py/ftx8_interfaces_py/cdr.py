@@ -23,7 +23,7 @@ from .quaternion import yaw_from_xyzw, yaw_quat_xyzw
 
 __all__ = ["CdrError", "clock_cdr", "odom_cdr", "odom_from_cdr", "rotor_cdr", "rotor_from_cdr",
             "wrench_cdr", "wrench4_from_cdr", "pose4_cdr", "pose4_from_cdr", "accel3_cdr",
-            "accel3_from_cdr", "LabelledCdr", "stamp_from_cdr", "NS"]
+            "accel3_from_cdr", "twist4_cdr", "accel4_cdr", "LabelledCdr", "stamp_from_cdr", "NS"]
 
 NS = 1_000_000_000  # ns per s
 
@@ -243,6 +243,19 @@ pose4_from_cdr = _pose4_from_cdr
 def accel3_cdr(t_ns: int, a_n) -> bytes:
     """geometry_msgs/AccelStamped in ``ned`` of a_cmd (angular = 0) as CDR."""
     return b"".join((_ENCAP, _stamp_bytes(t_ns), _POSE_MID, _S6.pack(a_n[0], a_n[1], a_n[2], 0.0, 0.0, 0.0)))
+
+
+def twist4_cdr(t_ns: int, q4_dot) -> bytes:
+    """geometry_msgs/TwistStamped in ``ned``: linear = (x', y', z'), angular.z = psi' (as
+    ``conversions.twist4_msg``), as CDR."""
+    return b"".join((_ENCAP, _stamp_bytes(t_ns), _POSE_MID,
+                     _S6.pack(q4_dot[0], q4_dot[1], q4_dot[2], 0.0, 0.0, q4_dot[3])))
+
+
+def accel4_cdr(t_ns: int, q4_ddot) -> bytes:
+    """geometry_msgs/AccelStamped in ``ned``: linear = (x'', y'', z''), angular.z = psi'' (as
+    ``conversions.accel4_msg``), as CDR (the layout of a TwistStamped)."""
+    return twist4_cdr(t_ns, q4_ddot)
 
 
 @_decoder

@@ -52,7 +52,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from ftx8_interfaces_py import cdr, conversions as cv
+from ftx8_interfaces_py import cdr
 from ftx8_interfaces_py import qos, topics
 from ftx8_interfaces_py.config import default_config_dir
 from ftx8_interfaces_py.runtime import timing
@@ -324,7 +324,6 @@ class AdmittanceNode(StageNode):
                          st=mk(TwistStamped, topics.SETPOINT_TWIST, qos.CONTROL),
                          sa=mk(AccelStamped, topics.SETPOINT_ACCEL, qos.CONTROL),
                          state=mk(Float64MultiArray, topics.ADMITTANCE_STATE, qos.TELEMETRY))
-        self._m = {}
 
     @property
     def run_start_ns(self):
@@ -332,10 +331,10 @@ class AdmittanceNode(StageNode):
         rs = getattr(self.mode, "run_start", None)
         return None if rs is None else rs.t_ns
 
-    def _obj(self, key, writer, *args):
-        """Telemetry as message objects (refilled in place); published every telemetry_every steps."""
-        self._m[key] = writer(*args, self._m.get(key))
-        self.publish(self.pubs[key], self._m[key])
+    def _obj(self, key, encode, t_ns, values):
+        """Telemetry as raw CDR (``cdr``'s codecs, no message object to serialise: a recorded run
+        publishes it every step); published every telemetry_every steps."""
+        self.publish(self.pubs[key], encode(t_ns, values.tolist()))
 
     def step(self, t_ns, t, vals, status):
         w_hat = vals[topics.WRENCH_ESTIMATE]
@@ -353,11 +352,11 @@ class AdmittanceNode(StageNode):
             self.state, a = step(self.state, inp, par, self.dt)
         self.publish(self.pubs["sp"], cdr.pose4_cdr(t_ns, a.q_sp.tolist()))
         if self.telemetry:
-            self._obj("st", cv.twist4_msg, t_ns, a.q_sp_dot)
-            self._obj("sa", cv.accel4_msg, t_ns, a.q_sp_ddot)
-            self._obj("rp", cv.pose4_msg, t_ns, r)
-            self._obj("rt", cv.twist4_msg, t_ns, r_dot)
-            self._obj("ra", cv.accel4_msg, t_ns, r_ddot)
+            self._obj("st", cdr.twist4_cdr, t_ns, a.q_sp_dot)
+            self._obj("sa", cdr.accel4_cdr, t_ns, a.q_sp_ddot)
+            self._obj("rp", cdr.pose4_cdr, t_ns, r)
+            self._obj("rt", cdr.twist4_cdr, t_ns, r_dot)
+            self._obj("ra", cdr.accel4_cdr, t_ns, r_ddot)
             self.publish_state(self.pubs["state"], t, a)
 
 

@@ -52,10 +52,12 @@ def _put(out: queue.Queue, item, stop: threading.Event) -> None:
             continue
 
 
-def _reader_proc(path, topics, out, stop, loop: bool, batch=500):
-    """Read messages in a child process and hand them over in batches.
+def _reader_proc(path, topics, out, stop, loop: bool, batch=2000):
+    """Read messages in a child process and hand them over in batches (:meth:`BagReader.batches`:
+    a few numpy arrays and one bytes object each, so the player unpickles four objects, not a
+    tuple per message).
 
-    Parsing MCAP records is Python code: in a thread of the player it would hold the GIL for
+    Reading is Python and numpy code: in a thread of the player it would hold the GIL for
     milliseconds at a time and make publications late; in a process the player only unpickles.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops us
@@ -63,23 +65,25 @@ def _reader_proc(path, topics, out, stop, loop: bool, batch=500):
     try:
         bag = open_bag(path)
         while not stop.is_set():
-            buf = []
-            for item in bag.messages(topics):
-                buf.append(item)
-                if len(buf) >= batch:
-                    _put(out, buf, stop)
-                    buf = []
+            for item in bag.batches(topics, size=batch):
+                _put(out, item, stop)
                 if stop.is_set():
                     break
-            if buf:
-                _put(out, buf, stop)
             if not loop:
                 break
-            _put(out, [("__loop__", None, None, None)], stop)
+            _put(out, "__loop__", stop)
     except BaseException as exc:  # surfaced by the main loop
-        out.put([("__error__", f"{type(exc).__name__}: {exc}", None, None)])
+        out.put(("__error__", f"{type(exc).__name__}: {exc}"))
     finally:
-        out.put([_END])
+        out.put(_END)
+
+
+def _unbatch(item, topics):
+    """The ``(topic, log_ns, publish_ns, data)`` of one batch of :func:`_reader_proc`."""
+    idx, log, _pub, blob, ends = item
+    starts = [0] + ends[:-1].tolist()
+    for i, t, a, b in zip(idx.tolist(), log.tolist(), starts, ends.tolist()):
+        yield topics[i], t, None, blob[a:b]
 
 
 #: s (wall) a step-locked replay waits for an acknowledgement before publishing the step again
@@ -103,6 +107,28 @@ def _sleep_until(target: float, spin_s: float = SPIN_S) -> float:
             time.sleep(dt)
         else:
             time.sleep(dt - spin_s if dt > spin_s + 0.0005 else 0)
+
+
+def _timed_batch(item, topics, pubs, base: float, start: int, rate: float, spin_s: float, stop) -> list:
+    """Publish one batch of :func:`_reader_proc` on schedule (message k due at ``base + (log_k -
+    start) / rate``); returns the lateness (s) of each message published (fewer on a stop). The
+    loop of a timed replay: due times computed for the batch at once, publishers looked up by index,
+    one clock reading per message that is already due."""
+    idx, log, _pub, blob, ends = item
+    due = (base + (log - start) / (rate * 1e9)).tolist()
+    publish = [pubs[t].publish for t in topics]
+    starts = [0] + ends[:-1].tolist()
+    late = []
+    clock = time.perf_counter
+    for i, d, a, b in zip(idx.tolist(), due, starts, ends.tolist()):
+        now = clock()
+        if now < d:
+            if stop.is_set():
+                break
+            now = _sleep_until(d, spin_s)
+        late.append(now - d)
+        publish[i](blob[a:b])
+    return late
 
 
 def _stamp_of(cls):
@@ -165,7 +191,7 @@ def play(bag_path, rate: float = 1.0, topics=None, loop: bool = False, clock_hz:
     stop = threading.Event()
     # the read-ahead process is forked before rclpy exists in this process
     ctx = mp.get_context("fork")
-    q = ctx.Queue(maxsize=40)  # batches of 500 messages
+    q = ctx.Queue(maxsize=10)  # batches of 2000 messages
     child_stop = ctx.Event()
     reader = None
     if selected:
@@ -236,7 +262,7 @@ def play(bag_path, rate: float = 1.0, topics=None, loop: bool = False, clock_hz:
         if not selected and clock_pub is None:
             raise BagError(f"{bag.path}: nothing to play (no playable topics)")
         if not selected:
-            q.put([_END])
+            q.put(_END)
         start = bag.start_ns
         t0 = time.perf_counter()
         clock_period = None if clock_pub is None else 1.0 / clock_hz
@@ -278,16 +304,26 @@ def play(bag_path, rate: float = 1.0, topics=None, loop: bool = False, clock_hz:
         while not stop.is_set():
             item = next(items, None)
             if item is None:
-                items = iter(q.get())
+                got = q.get()
+                if isinstance(got, str) and got == _END:
+                    break
+                if isinstance(got, str):  # "__loop__"
+                    offset = last_due - t0 + 1e-3
+                    continue
+                if isinstance(got[0], str):  # ("__error__", why)
+                    raise BagError(f"{bag.path}: reading failed: {got[1]}")
+                if step_on is None and not fast and clock_pub is None:
+                    late_batch = _timed_batch(got, selected, pubs, t0 + offset, start, rate, spin_s, stop)
+                    late += late_batch
+                    published += len(late_batch)
+                    if late_batch:
+                        last_due = t0 + offset + (int(got[1][len(late_batch) - 1]) - start) / (rate * 1e9)
+                        first_due = (t0 + offset + (int(got[1][0]) - start) / (rate * 1e9)
+                                     if first_due is None else first_due)
+                    continue
+                items = _unbatch(got, selected)
                 continue
-            if item == _END:
-                break
             topic, t_ns, _pt, data = item
-            if topic == "__error__":
-                raise BagError(f"{bag.path}: reading failed: {t_ns}")
-            if topic == "__loop__":
-                offset = last_due - t0 + 1e-3
-                continue
             due = t0 + offset + (t_ns - start) / (rate * 1e9)
             last_due = due
             first_due = due if first_due is None else first_due

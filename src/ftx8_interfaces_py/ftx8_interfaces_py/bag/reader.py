@@ -217,6 +217,46 @@ class BagReader:
                 except chunkmod.ChunkError as exc:
                     raise BagError(f"{exc}; scripts/bag.py recover {self.path} keeps the intact chunks") from None
 
+    def batches(self, topics=None, size: int = 2000):
+        """:meth:`messages` in batches ``(topic indices, log_ns, publish_ns, blob, ends)``: message i
+        is ``blob[ends[i-1]:ends[i]]`` (``ends[-1]`` = 0) on topic ``topics[index]`` (all of the bag's,
+        sorted, when ``topics`` is None); numpy arrays and one bytes object per batch, cheap to send
+        to another process."""
+        names = self.check_topics(topics) if topics is not None else sorted(self.topics)
+        index = {t: i for i, t in enumerate(names)}
+
+        def pack(idx, log, pub, parts):
+            ends = np.cumsum([len(p) for p in parts], dtype=np.int64)
+            return (np.asarray(idx, dtype=np.int32), np.asarray(log, dtype=np.int64),
+                    np.asarray(pub, dtype=np.int64), b"".join(parts), ends)
+        for f in self.files:
+            summary = self._summaries[f]
+            with open(f, "rb") as fh:
+                if not chunkmod.indexed(summary):
+                    got = [], [], [], []
+                    for topic, t, pt, data in self._mcap_messages(fh, names):
+                        for lst, v in zip(got, (index[topic], t, pt, data)):
+                            lst.append(v)
+                        if len(got[0]) >= size:
+                            yield pack(*got)
+                            got = [], [], [], []
+                    if got[0]:
+                        yield pack(*got)
+                    continue
+                of_cid = {cid: index[ch.topic] for cid, ch in summary.channels.items() if ch.topic in index}
+                lut = np.full(max(of_cid, default=0) + 1, -1, dtype=np.int32)
+                for cid, i in of_cid.items():
+                    lut[cid] = i
+                try:
+                    for records, cid, start, end, log, pub in chunkmod.iter_batches(fh, summary, of_cid, f):
+                        mv = memoryview(records)
+                        for a in range(0, len(cid), size):
+                            b = a + size
+                            parts = [mv[x:y] for x, y in zip(start[a:b].tolist(), end[a:b].tolist())]
+                            yield lut[cid[a:b]], log[a:b], pub[a:b], b"".join(parts), np.cumsum(end[a:b] - start[a:b])
+                except chunkmod.ChunkError as exc:
+                    raise BagError(f"{exc}; scripts/bag.py recover {self.path} keeps the intact chunks") from None
+
     def raw(self, topic: str):
         """``(log_ns, publish_ns, data)`` of one topic in :meth:`messages` order: two int64 arrays and
         the list of the messages' CDR bytes."""

@@ -15,6 +15,14 @@ READY_MARK = "[record] writing"
 RECORDER_READY_S = 30.0
 RECORDER_DRAIN_S = 1.0  # s between stopping the nodes and stopping the recorder
 RECORDER_ERROR = "record.py: error: "
+#: nice of a lock-step run's recorder (launch.py --record). The lock-step chain is serial: one node
+#: works while the others wait, so on a 2-core machine a core is mostly idle, and a recorder at the
+#: nodes' priority took it at the moments a node of the chain woke (recorded runs at 0.6x the
+#: plain run's speed). At nice 19 it runs in the gaps; it may fall behind, never lose anything:
+#: the simulator holds the next step while it is 250 steps behind (ftx8_sim.nodes.recorder_flow)
+#: and the writers keep 1000 samples. Free-running runs have no such hold: their recorder keeps
+#: the nodes' priority.
+RECORDER_NICE_LOCKSTEP = 19
 
 
 def pdeathsig():
@@ -111,10 +119,11 @@ def stop_nodes_then_recorder(children) -> None:
         stop_all(children)
 
 
-def start_recorder(record_argv, env, out, cwd, stop_sig) -> tuple[Child, int]:
-    """Start record.py and wait until it subscribes (or the bag misses the first steps): the child
-    and 0, or 2 (bad output directory, named) / 1 (it died or is not ready) with the reason printed."""
-    rec = Child("record", record_argv, env, out, cwd)
+def start_recorder(record_argv, env, out, cwd, stop_sig, nice: int = 0) -> tuple[Child, int]:
+    """Start record.py (at ``nice``) and wait until it subscribes (or the bag misses the first
+    steps): the child and 0, or 2 (bad output directory, named) / 1 (it died or is not ready) with
+    the reason printed."""
+    rec = Child("record", record_argv, env, out, cwd, nice=nice)
     t0 = time.monotonic()
     while not rec.ready.wait(0.05):
         if rec.proc.poll() is not None or time.monotonic() - t0 > RECORDER_READY_S or stop_sig:

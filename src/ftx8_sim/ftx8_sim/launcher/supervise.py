@@ -16,8 +16,8 @@ from ftx8_interfaces_py.runtime.exits import EXIT_CONFIG, EXIT_MEANING
 from ftx8_interfaces_py.runtime.rt import CpuLatencyRequest
 from ftx8_interfaces_py.runtime.runs import live_runs, unregister
 
-from .children import (Child, recorder_error, start_recorder, stop_nodes_then_recorder, thread_cpu,
-                       write_thread_cpu)
+from .children import (RECORDER_NICE_LOCKSTEP, Child, recorder_error, start_recorder, stop_nodes_then_recorder,
+                       thread_cpu, write_thread_cpu)
 from .live import announce_run, live_children
 from .output import NodeOutput
 from .record import report
@@ -132,7 +132,8 @@ def run_children(args, specs, ros, env, out, stop_sig, root: Path, domain: int) 
     cpu_seen: dict = {}
     try:
         if args.record:
-            rec, rc = start_recorder(recorder_argv(args, root), env, out, root, stop_sig)
+            rec, rc = start_recorder(recorder_argv(args, root), env, out, root, stop_sig,
+                                     nice=RECORDER_NICE_LOCKSTEP if args.mode == "lockstep" else 0)
             children.append(rec)
         if rc == 0:
             children += live_children(args, env, out, root)
