@@ -75,9 +75,9 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=2, help="--record-cost: rounds per layout (default 2)")
     ap.add_argument("--replay", metavar="BAG", help="replay lateness of this bag (no sweep)")
     ap.add_argument("--replay-rates", type=float, nargs="+", default=[1, 4, 8], help="--replay rates")
+    ap.add_argument("--replay-priority", type=int, help="--replay under play.py --priority P (SCHED_FIFO)")
     ap.add_argument("--before", metavar="DIR", help="--read/--record-cost/--replay: also this checkout, alternated")
-    ap.add_argument("--listen", default="/ftx8/odom", metavar="TOPIC",
-                    help="--replay: the topic echo.py listens to ('' for none; default /ftx8/odom)")
+    ap.add_argument("--listen", default="/ftx8/odom", metavar="TOPIC", help="--replay: echo.py's topic ('': none)")
     args = ap.parse_args(argv)
     if args.read or args.record_cost or args.replay:
         return speed_main(args)
@@ -138,8 +138,8 @@ def speed_main(args) -> int:
                 print(f"{label:<6} {layout}: recorded/plain real-time factor {', '.join(f'{x:.3f}' for x in ratios)} "
                       f"(mean {sum(ratios) / len(ratios):.3f}; target >= 0.85)", flush=True)
     if args.replay:
-        print(f"replay of {args.replay}:")
-        res["replay"] = bagspeed.replay(trees, args.replay, args.replay_rates, args.listen or None)
+        res["replay"] = bagspeed.replay(trees, args.replay, args.replay_rates, args.listen or None,
+                                        args.replay_priority)
     print(f"load average {load_average()}")
     if args.json:
         print(json.dumps(res))

@@ -25,26 +25,7 @@ from .. import cdr
 from . import msgdefs, qos as qosmod
 from .writer import BagWriteError, BagWriter
 
-__all__ = ["Recorder", "run_recorder", "BATCH_S"]
-
-#: s the recorder's loop sleeps between two turns; each turn takes everything queued meanwhile. Woken
-#: for each message (about 20 per step of a lock-step run), it took a core at the moments the graph's
-#: nodes woke; batched, it wakes 500 times a second whatever the message rate, and its middleware
-#: keeps the messages meanwhile (readers of 1000 samples: 2 ms at 20k msg/s is 40 of them)
-BATCH_S = 0.002
-
-
-def _spin_batch(executor, count, max_n: int = 100000) -> None:
-    """Sleep :data:`BATCH_S`, then run the executor until a turn takes no message (``count()``: the
-    messages written so far) or ``max_n`` turns have run."""
-    time.sleep(BATCH_S)
-    last = count()
-    for _ in range(max_n):
-        executor.spin_once(timeout_sec=0.0)
-        n = count()
-        if n == last:
-            return
-        last = n
+__all__ = ["Recorder", "run_recorder"]
 
 
 def _hidden(topic: str) -> bool:
@@ -306,9 +287,8 @@ def run_recorder(bag_dir, topics=(), all_topics=False, exclude=None, events=True
         rec.discover()
         print(f"[record] writing {writer.path}", file=sys.stderr, flush=True)
         t_end = None if max_duration is None else time.monotonic() + max_duration
-        count = writer.messages_written
         while not stop.is_set() and rec.error is None and (t_end is None or time.monotonic() < t_end):
-            _spin_batch(executor, count)
+            executor.spin_once(timeout_sec=0.05)
         # drain: what the middleware has already delivered to our readers still goes into the bag
         t_quit = time.monotonic() + 30.0
         last, quiet = sum(writer.counts.values()), time.monotonic()

@@ -180,10 +180,6 @@ class BagWriter:
         if self.end_ns is None or log_time_ns > self.end_ns:
             self.end_ns = log_time_ns
 
-    def messages_written(self) -> int:
-        """Messages handed to :meth:`write` so far (the recorder's loop counts them)."""
-        return self._written
-
     def flush(self) -> None:
         """End the open chunk and push everything to the OS (a kill after this loses nothing)."""
         if not self.closed:

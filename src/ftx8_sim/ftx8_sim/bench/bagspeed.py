@@ -112,11 +112,13 @@ def record_cost(trees, layouts, t_end: float, repeat: int, scenario: str = "yb",
     return out
 
 
-def replay(trees, bag_path, rates, listen_topic: str | None, log=print) -> list:
+def replay(trees, bag_path, rates, listen_topic: str | None, priority: int | None = None, log=print) -> list:
     """``play.py --stats`` of the whole bag at each rate, alone and (``listen_topic``) with ``echo.py
-    --rate 1`` on that topic, for each tree (``(label, root, env)``) in turn; lateness p50/p99/max
-    (ms) and the messages the listener received."""
+    --rate 1`` on that topic, for each tree (``(label, root, env)``) in turn (``priority``: under
+    ``play.py --priority``, SCHED_FIFO); lateness p50/p99/max (ms) and the messages the listener
+    received."""
     rows = []
+    log(f"replay of {bag_path}" + (f" under SCHED_FIFO {priority}" if priority is not None else "") + ":")
     for rate, listen, (label, root, env) in [(r, li, t) for r in rates
                                               for li in ([False, True] if listen_topic else [False])
                                               for t in trees]:
@@ -131,6 +133,8 @@ def replay(trees, bag_path, rates, listen_topic: str | None, log=print) -> list:
                 cmd = [PY, str(root / "scripts/play.py"), str(bag_path), "--rate", str(rate), "--stats"]
                 if listen:
                     cmd += ["--delay", "2"]
+                if priority is not None:
+                    cmd += ["--priority", str(priority)]
                 r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120 + 100 / rate)
             finally:
                 got = None

@@ -15,13 +15,14 @@ READY_MARK = "[record] writing"
 RECORDER_READY_S = 30.0
 RECORDER_DRAIN_S = 1.0  # s between stopping the nodes and stopping the recorder
 RECORDER_ERROR = "record.py: error: "
-#: nice of a lock-step run's recorder (launch.py --record). The lock-step chain is serial: one node
-#: works while the others wait, so on a 2-core machine a core is mostly idle, and a recorder at the
-#: nodes' priority took it at the moments a node of the chain woke (recorded runs at 0.6x the
-#: plain run's speed). At nice 19 it runs in the gaps; it may fall behind, never lose anything:
-#: the simulator holds the next step while it is 250 steps behind (ftx8_sim.nodes.recorder_flow)
-#: and the writers keep 1000 samples. Free-running runs have no such hold: their recorder keeps
-#: the nodes' priority.
+#: nice of the recorder of a lock-step run with a process per node (launch.py --record). That chain
+#: is serial: one node works while the others wait, so on a 2-core machine a core is mostly idle,
+#: and a recorder at the nodes' priority took it at the moments a node of the chain woke (recorded
+#: runs at 0.43x the plain run's speed). At nice 19 it runs in the gaps; it may fall behind, never
+#: lose anything: the simulator holds the next step while it is 250 steps behind
+#: (ftx8_sim.nodes.recorder_flow) and the writers keep 1000 samples. Free-running runs have no such
+#: hold, and a single-process graph (several times real time) is limited by the recorder's own
+#: throughput, not by its wake-ups: there the recorder keeps the nodes' priority.
 RECORDER_NICE_LOCKSTEP = 19
 
 

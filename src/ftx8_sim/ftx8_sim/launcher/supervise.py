@@ -133,7 +133,8 @@ def run_children(args, specs, ros, env, out, stop_sig, root: Path, domain: int) 
     try:
         if args.record:
             rec, rc = start_recorder(recorder_argv(args, root), env, out, root, stop_sig,
-                                     nice=RECORDER_NICE_LOCKSTEP if args.mode == "lockstep" else 0)
+                                     nice=RECORDER_NICE_LOCKSTEP if args.mode == "lockstep"
+                                     and args.layout != "single" else 0)
             children.append(rec)
         if rc == 0:
             children += live_children(args, env, out, root)
