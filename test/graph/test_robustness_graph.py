@@ -120,7 +120,7 @@ def test_lockstep_graph_bad_wrench_estimate_held_then_failsafe_then_recovers(ros
 
 
 def test_free_running_stray_publisher_is_named_and_stops_the_run(tmp_path, ros_domain):
-    """Issue 12: in-range odometry stamped 15 ms in the future at 200 Hz from a stray node used to
+    """In-range odometry stamped 15 ms in the future at 200 Hz from a stray node used to
     make every genuine sample look stale (the vehicle fell, the run exited 0). Now the 15 ms stamps
     are beyond the 2 ms tolerance, and the second publisher on /ftx8/odom stops the run, named."""
     import threading
@@ -153,7 +153,7 @@ def test_free_running_stray_publisher_is_named_and_stops_the_run(tmp_path, ros_d
 
 @pytest.mark.parallel
 def test_lockstep_graph_future_stamp_is_rejected_and_the_stray_node_named(ros_domain):
-    """Issue 12: one /ftx8/wrench_estimate stamped +100 s used to make the admittance step to
+    """One /ftx8/wrench_estimate stamped +100 s used to make the admittance step to
     t = 103 s and reject every genuine input, and the run ended blaming a silent node. Now the stray
     node is named by the integrity check (the run stops, exit 5); the stamp rule that rejects such a
     stamp as ahead of the current step even between two checks is tested in test_interfaces.py."""

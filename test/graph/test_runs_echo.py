@@ -19,9 +19,10 @@ def test_echo_joins_the_latest_run_keeps_up_and_says_when_the_publisher_goes(ros
     every message of the 1 kHz topic, and ends by itself once the simulator has gone."""
     env = dict(os.environ, FTX8_RUN_DIR=str(tmp_path), PYTHONUNBUFFERED="1")
     env.pop("ROS_DOMAIN_ID", None)
-    # 15 s of sim time: the single-process graph runs at 2-2.5x on a quiet machine (in-process
-    # delivery), and echo must join before the run is over (3 s were over before echo subscribed)
-    launch = subprocess.Popen([sys.executable, str(ROOT / "scripts/launch.py"), "--t-end", "15", "--single-process",
+    # 15 s of sim time, one process per node (below real time): echo must join before the run is
+    # over. The single-process graph (2-2.5x real time) was over before echo had joined beside
+    # another graph test (echo: "topic /ftx8/odom not found on the graph within 60.0 s")
+    launch = subprocess.Popen([sys.executable, str(ROOT / "scripts/launch.py"), "--t-end", "15",
                                "--domain-id", str(ros_domain)], env=env, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     try:
         t0 = time.monotonic()

@@ -211,7 +211,7 @@ def test_one_yaw_from_quaternion_for_conversions_cdr_and_attitude():
 
 
 def test_lockstep_next_step_rule_and_free_running_future_tolerance():
-    """Issue 12 stamp rules: lock-step accepts only the next step as new; free-running a stamp more
+    """Stamp rules: lock-step accepts only the next step as new; free-running a stamp more
     than future_tol_s ahead is rejected, and an accepted one locks genuine samples out for at most
     that long (so a stray stream cannot make the genuine one look stale)."""
     dt = 0.001

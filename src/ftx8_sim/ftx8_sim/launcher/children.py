@@ -16,14 +16,13 @@ RECORDER_READY_S = 30.0
 RECORDER_DRAIN_S = 1.0  # s between stopping the nodes and stopping the recorder
 RECORDER_ERROR = "record.py: error: "
 #: nice of the recorder of a lock-step run with a process per node (launch.py --record). That chain
-#: is serial: one node works while the others wait, so on a 2-core machine a core is mostly idle,
-#: and a recorder at the nodes' priority took it at the moments a node of the chain woke (recorded
-#: runs at 0.43x the plain run's speed). At nice 19 it runs in the gaps; it may fall behind, never
-#: lose anything: the simulator holds the next step while it is 250 steps behind
-#: (ftx8_sim.nodes.recorder_flow) and the writers keep 1000 samples. Free-running runs have no such
-#: hold, and a single-process graph (several times real time) is limited by the recorder's own
-#: throughput, not by its wake-ups: there the recorder keeps the nodes' priority.
-RECORDER_NICE_LOCKSTEP = 19
+#: is serial: one node works while the others wait, and a recorder at the nodes' priority takes a
+#: core at the moments a node of the chain wakes. At nice 19 it would run in the gaps, losing nothing
+#: (the simulator holds the next step while it is 250 steps behind, ftx8_sim.nodes.recorder_flow),
+#: but the gain was not shown (recorded/plain 0.87, 0.44, 0.69 per node in three alternated rounds,
+#: 0.43-0.79 at nice 0: the load between runs varies it 2x) and a machine at load 23 starved the
+#: niced recorder and the run with it (0.054x real time). So 0: the nodes' priority.
+RECORDER_NICE_LOCKSTEP = 0
 
 
 def pdeathsig():
