@@ -1,11 +1,11 @@
-"""launch.py's command line without a graph: --help, bad rates refused, control.yaml's node names."""
+"""launch.py's command line without a graph: --help, bad rates and contradictory plant options refused,
+control.yaml's node names."""
 import subprocess
 import sys
 
 import pytest
 
-from helpers.graph import (LAUNCH, ROOT)
-
+from helpers.graph import LAUNCH, ROOT
 
 
 @pytest.mark.unit
@@ -34,3 +34,13 @@ def test_control_yaml_targets_the_controller_nodes():
 
     doc = yaml.safe_load((ROOT / "config" / "control.yaml").read_text())
     assert set(doc) == set(tp.CONTROL_NODES)
+
+
+@pytest.mark.parametrize("args,named", [
+    (["--beam", "elastic"], "--beam elastic: only with --plant mujoco"),
+    (["--plant", "mujoco", "--bridge"], "--plant mujoco with --bridge"),
+    (["--plant", "mujoco", "--scenario", "sysid"], "--plant mujoco --scenario sysid"),
+])
+def test_plant_mujoco_contradictions_are_refused(args, named):
+    r = subprocess.run([sys.executable, str(LAUNCH), *args], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2 and named in r.stderr, r.stderr

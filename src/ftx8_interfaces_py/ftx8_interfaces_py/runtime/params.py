@@ -206,7 +206,7 @@ def _flat_params(d, prefix=""):
 #: node that does. Kept equal to the nodes' own lists (their ``extra_run_params()``: the simulator, the
 #: stand-in bridge, the stages) by test_unknown_params.py; this layer cannot import them.
 GRAPH_RUN_PARAMS = {
-    "ftx8_sim": ("alpha", "clock_every", "command_grace_s", "log_npz", "metrics_json", "plant_config_dir", "probe_s", "progress_s", "recorder_max_lag",
+    "ftx8_sim": ("alpha", "beam", "clock_every", "command_grace_s", "log_npz", "metrics_json", "plant", "plant_config_dir", "probe_s", "progress_s", "recorder_max_lag",
                  "recorder_timeout_s", "scenario", "startup_timeout_s", "step_timeout_s", "t_end"),
     "ftx8_standin_bridge": ("fault", "latency_steps", "noise_omega", "noise_p", "noise_v", "noise_w", "seed"),
     "admittance": ("reference_file",),

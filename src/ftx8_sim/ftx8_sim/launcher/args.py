@@ -64,6 +64,11 @@ def _run_args(ap) -> None:
                     help="lockstep: sim time, deterministic (default); free: wall clock")
     ap.add_argument("--t-end", type=float, help="override the scenario duration (s)")
     ap.add_argument("--config-dir", type=Path, help="config directory (default: the repo's config/)")
+    ap.add_argument("--plant", choices=("ftx8", "mujoco"), default="ftx8",
+                    help="the simulated world: ftx8 (our plant, default) or mujoco (MuJoCo integrates and "
+                         "gives the contact force: docs/mujoco.md); the controllers are the same")
+    ap.add_argument("--beam", choices=("tip", "elastic"), default="tip",
+                    help="with --plant mujoco: the paper's lumped tip (default) or an elastic cantilever")
     ap.add_argument("--plant-config-dir", type=Path, help="the simulated plant's own vehicle.yaml and sim.yaml "
                     "(default: --config-dir's); the controllers keep --config-dir")
     ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a free id in 1..101 claimed for this run, "
@@ -165,6 +170,15 @@ def _check_values(ap, args) -> None:
         ap.error(f"--t-end {args.t_end:g}: must be in (0, 3600] s (leave it out for the scenario file's duration)")
     if not 0 < args.alpha <= 10:
         ap.error(f"--alpha {args.alpha}: must be in (0, 10]")
+    if args.plant == "mujoco" and args.bridge:
+        ap.error("--plant mujoco with --bridge: the stand-in bridge flies our plant (the bridge template "
+                 "flies MuJoCo through its plug: docs/mujoco.md)")
+    if args.plant == "mujoco" and args.scenario == "sysid":
+        ap.error("--plant mujoco --scenario sysid: the MuJoCo world is built for the Section 4 cases (yb, zb)")
+    if args.plant == "mujoco" and args.plant_config_dir is not None:
+        ap.error("--plant-config-dir is our plant's; the MuJoCo model is generated from --config-dir")
+    if args.beam != "tip" and args.plant != "mujoco":
+        ap.error(f"--beam {args.beam}: only with --plant mujoco")
     if args.plant_config_dir is not None and not args.plant_config_dir.is_dir():
         ap.error(f"--plant-config-dir {args.plant_config_dir}: not a directory")
     if args.recorder_timeout is not None and not 0.1 <= args.recorder_timeout <= 600:

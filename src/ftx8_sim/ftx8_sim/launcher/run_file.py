@@ -60,6 +60,8 @@ def _sim_params(args, metrics_json: Path) -> dict:
                clock_every=int(args.clock_every if args.clock_every is not None else 1),
                recorder_max_lag=RECORDER_MAX_LAG if args.record else 0,
                plant_config_dir=str(args.plant_config_dir.resolve()) if args.plant_config_dir else "")
+    if not args.bridge:   # the stand-in bridge flies our plant only (args refuses the combination)
+        sim.update(plant=args.plant, beam=args.beam)
     if args.recorder_timeout is not None:
         sim["recorder_timeout_s"] = float(args.recorder_timeout)
     return sim

@@ -11,9 +11,8 @@ Two adapters over one :class:`ftx8_sim.mujoco.world.MujocoWorld`:
 * :class:`MujocoPlant`: the plant-module interface the simulator node calls (``initial_state``,
   ``step``, ``outputs``, ``contact_truth`` with the signatures of ``ftx8_sim.plant``), for lock-step
   (MuJoCo stepped once per control step). The world is stateful: ``step`` must be given the state
-  the previous call returned (it advances MuJoCo and returns a snapshot). For the lead's
-  ``launch.py --plant mujoco``: in ``SimNode.__init__`` replace ``self.plant = plant`` by
-  ``self.plant = MujocoPlant(self.sc, self.pp, beam)``.
+  the previous call returned (it advances MuJoCo and returns a snapshot). The simulator node flies
+  it with ``launch.py --plant mujoco`` (run parameter ``plant``), in both modes.
 """
 from __future__ import annotations
 

@@ -13,7 +13,7 @@ The metrics' truth is MuJoCo's: the contact force from ``mj_contactForce`` proje
 beam-tip deformation of MuJoCo's beam. The sensor model is not applied (the paper's simulation
 measures the true state; ``sim.yaml: sensor: enabled`` must be false, else an error).
 
-For the lead's ``simulate.py --plant mujoco [--beam tip|elastic] [--mjcf-out FILE]``: call
+``simulate.py --plant mujoco [--beam tip|elastic] [--mjcf-out FILE]`` calls
 :func:`run_mujoco` with the script's case, controller, alpha, config_dir and overrides (``t_end``);
 it returns ``(record, log)`` like ``batch.run`` (record keys ``metrics.RECORD_KEYS`` plus ``plant``
 = "mujoco" and ``beam``; log keys of ``batch.LOG_DOC`` except the sensor's, p_meas = p_n, w_meas =

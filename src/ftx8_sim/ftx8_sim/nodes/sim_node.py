@@ -55,7 +55,8 @@ from ftx8_interfaces_py.runtime.localbus import BUS, then_flush
 from ftx8_interfaces_py.runtime.node import RecordableNode, guarded, node_clock_ns, wall_clock, watch_inputs
 from ftx8_interfaces_py.runtime.params import declare_readonly, declare_run_params
 from ftx8_interfaces_py.runtime.steppolicy import policy_for
-from ftx8_sim import plant, sensor
+from ftx8_sim import plant as plant_module
+from ftx8_sim import sensor
 from ftx8_sim.command_loss import CommandLoss, load_command_loss_params
 from ftx8_sim.batch import setup
 from ftx8_sim.nodes.run_record import RunRecord
@@ -81,6 +82,11 @@ SIM_EXTRA = {
     "startup_timeout_s": (30.0, "s (wall), wait for the controller nodes to appear, and free-running then for "
                                 "their first valid rotor command", (0.1, 600.0)),
     "metrics_json": ("", "file to write the run's metrics to at the end; empty = none", None),
+    "plant": ("ftx8", "the simulated world: ftx8 (ftx8_sim.plant, eqs. (1)-(4), (9)) or mujoco (ftx8_sim.mujoco: "
+                      "MuJoCo integrates body, rotors, arm and beam, its contact solver gives the force; "
+                      "config mujoco.yaml beside sim.yaml)", ("ftx8", "mujoco")),
+    "beam": ("tip", "plant mujoco: the beam, tip (the paper's lumped tip, Sec. 4) or elastic (a segmented "
+                    "cantilever with the same static tip stiffness)", ("tip", "elastic")),
     "plant_config_dir": ("", "directory of the plant's own vehicle.yaml and sim.yaml (a vehicle that differs "
                              "from the controllers' model, which keep config_dir); empty = config_dir's", None),
     "log_npz": ("", "file to write the metric time series to (t, p_n, q_sp, f_T_n, xi, a_n); empty = none",
@@ -158,9 +164,11 @@ class SimNode(RecordableNode, Node):
     def _init_plant(self):
         """Initial state, sensor model and rotor-command guard; the compiled plant and sensor loaded
         by discarded calls before the start."""
-        self.x = plant.initial_state(self.pp, p_n0=self.sc.p_start, psi0=self.sc.psi0)
-        plant.step(self.x, self.x.w, self.pp, self.dt)  # discarded: loads the compiled plant
-        plant.outputs(self.x, self.pp)
+        self.plant = self._make_plant()
+        self.x = self.plant.initial_state(self.pp, p_n0=self.sc.p_start, psi0=self.sc.psi0)
+        if self.plant is plant_module:   # MuJoCo's world is stateful: no discarded step there
+            plant_module.step(self.x, self.x.w, self.pp, self.dt)  # discarded: loads the compiled plant
+            plant_module.outputs(self.x, self.pp)
         self.sensor = SensorSamples(self.make_sensor_params(), self.x)
         declare_readonly(self, "sensor", self.sensor.params)
         # the vehicle's own reaction to a loss of command (free-running; ftx8_sim.command_loss)
@@ -172,8 +180,17 @@ class SimNode(RecordableNode, Node):
         self.guard = self.policy.guard(topics.ROTOR_CMD, 8, 0.0, 2.0 * (vp.w_max if vp is not None else 1e4),
                                        self.get_logger().warn, initial=np.array(self.x.w, dtype=float),
                                        grace_s=self.rp["command_grace_s"])
-        plant.outputs(self.x, self.pp)  # discarded, as plant.step above: loads their compiled code
-        plant.contact_truth(self.x, self.pp)
+        self.plant.outputs(self.x, self.pp)  # discarded, as plant.step above: loads their compiled code
+        self.plant.contact_truth(self.x, self.pp)
+
+    def _make_plant(self):
+        """The world this node flies (run parameter ``plant``): the plant module ``ftx8_sim.plant``,
+        or a :class:`ftx8_sim.mujoco.io.MujocoPlant` with the same functions over MuJoCo (imported
+        only then: mujoco is loaded by the runs that use it)."""
+        if self.rp["plant"] == "ftx8":
+            return plant_module
+        from ftx8_sim.mujoco.io import MujocoPlant
+        return MujocoPlant(self.sc, self.pp, self.rp["beam"], config_dir=self.rp["config_dir"] or None)
 
     def _subscribe_answers(self):
         """The chain's answers: in-process when the controllers share the process (``sim_io.Inbox``),
@@ -208,7 +225,10 @@ class SimNode(RecordableNode, Node):
         """Measurement (raw CDR) every step; ground truth every ``telemetry_every`` steps."""
         x, t = self.x, self.k * self.dt
         if x.t != t:  # the plant's clock is the run's clock (as in the batch runner)
-            self.x = x = dataclasses.replace(x, t=t)
+            if self.plant is plant_module:
+                self.x = x = dataclasses.replace(x, t=t)
+            else:         # MuJoCo's snapshot: the same object (its world's own clock is untouched)
+                x.t = t
         self.t_ns = t_ns = self.policy.stamp(self.k, self.now_ns)
         self.mode.before_measurement(t_ns)
         y = self.sensor.sample(self.k, x)
@@ -236,9 +256,9 @@ class SimNode(RecordableNode, Node):
         tele = self.policy.telemetry_index(self.k, self.n_pub) % self.rp["telemetry_every"] == 0
         self.n_pub += 1
         if not tele:
-            self.truth_k = (x.p_n, x.xi, *plant.contact_truth(x, self.pp))
+            self.truth_k = (x.p_n, x.xi, *self.plant.contact_truth(x, self.pp))
             return
-        o = plant.outputs(x, self.pp)
+        o = self.plant.outputs(x, self.pp)
         self.truth_k = (x.p_n, x.xi, o.f_T_n, o.a_n)
         self.pubs.truth(t_ns, t, o)
 
@@ -252,7 +272,7 @@ class SimNode(RecordableNode, Node):
         self.record.add(self.k * self.dt, p_n, q_sp, f_T_n, xi, a_n)
 
     def step_plant(self, w_cmd):
-        self.x = plant.step(self.x, w_cmd, self.pp, self.dt)
+        self.x = self.plant.step(self.x, w_cmd, self.pp, self.dt)
         self.k += 1
 
     def report_progress(self):
