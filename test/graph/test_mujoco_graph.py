@@ -37,6 +37,7 @@ def test_lockstep_graph_on_mujoco_equals_the_one_process_mujoco_run(tmp_path, ro
         assert np.max(np.linalg.norm(g["f_T_n"], axis=1)) > 0.01     # MuJoCo's contact force, in the run
     rec = json.loads((tmp_path / "r.json").read_text())
     assert rec["mode"] == "lockstep" and rec["status"] == "ok", rec["status"]
+    assert rec["plant"] == "mujoco" and rec["beam"] == "tip"
 
 
 def test_free_running_graph_flies_mujoco(tmp_path, ros_domain):

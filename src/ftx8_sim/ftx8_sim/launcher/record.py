@@ -63,6 +63,8 @@ def report(args, rec_all: dict, stats: dict, loops: list) -> int:
     record = run_record(rec_all, stats, args.run_id, args.bridge)
     print_summary(record, rec_all, loops, args.mode)
     add_graph_figures(record, rec_all, loops, args.cpu_latency_us)
+    if getattr(args, "plant", "ftx8") == "mujoco":   # as simulate.py --plant mujoco's record
+        record.update(plant="mujoco", beam=args.beam)
     if args.json is not None:
         try:
             write_json_atomic(args.json, record)
