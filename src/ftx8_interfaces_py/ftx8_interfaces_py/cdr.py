@@ -366,16 +366,22 @@ def odom_rows(rows):
     return _stamps(rows), np.column_stack([pose[:, :3], pose[:, 6:7], pose[:, 3:6], tw])
 
 
-def _six_rows(rows):
+def _header_f64_rows(rows, n: int):
+    """(t_ns (N,), (N, n) float64) of raw rows of a stamped message whose body starts with ``n``
+    float64 after its header (Pose, Wrench, Twist), or None when the rows do not share one layout."""
     b = rows[0].tobytes()
     try:
         _t, end = _after_header(b)
     except (_struct.error, IndexError):
         return None
     off = end + _pad(end, 8)
-    if rows.shape[1] < 4 + off + 48 or not _uniform(rows, 12, 4 + end):
+    if rows.shape[1] < 4 + off + 8 * n or not _uniform(rows, 12, 4 + end):
         return None
-    return _stamps(rows), _f64(rows, 4 + off, 6)
+    return _stamps(rows), _f64(rows, 4 + off, n)
+
+
+def _six_rows(rows):
+    return _header_f64_rows(rows, 6)
 
 
 def wrench4_rows(rows):
@@ -386,17 +392,12 @@ def wrench4_rows(rows):
 
 def pose4_rows(rows):
     """(t_ns (N,), (N, 4) x, y, z, psi) of raw PoseStamped rows (psi as :func:`pose4_from_cdr`), or None."""
-    b = rows[0].tobytes()
-    try:
-        _t, end = _after_header(b)
-    except (_struct.error, IndexError):
+    got = _header_f64_rows(rows, 7)
+    if got is None:
         return None
-    off = end + _pad(end, 8)
-    if rows.shape[1] < 4 + off + 56 or not _uniform(rows, 12, 4 + end):
-        return None
-    v = _f64(rows, 4 + off, 7)
+    t_ns, v = got
     psi = [yaw_from_xyzw(qx, qy, qz, qw) for qx, qy, qz, qw in v[:, 3:7].tolist()]  # math.atan2, as per message
-    return _stamps(rows), np.column_stack([v[:, :3], psi])
+    return t_ns, np.column_stack([v[:, :3], psi])
 
 
 def labelled_rows(rows):
